@@ -1,0 +1,150 @@
+//! The crate's error type.
+
+/// Everything that can go wrong in casteljau, each variant naming the offending input.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// A Bézier segment was given fewer than two control points.
+    #[error("a Bézier segment needs at least 2 control points, got {got}")]
+    TooFewPoints {
+        /// How many points were given.
+        got: usize,
+    },
+    /// A point has a number of coordinates other than 2 or 3.
+    #[error("point {point} has {got} coordinates; points have 2 or 3")]
+    BadDimension {
+        /// Index of the point within its segment.
+        point: usize,
+        /// Its number of coordinates.
+        got: usize,
+    },
+    /// Points of one segment disagree on their dimension.
+    #[error(
+        "point {point} has {got} coordinates but point 0 has {expected}; one segment has one dimension"
+    )]
+    DimensionMismatch {
+        /// Index of the point within its segment.
+        point: usize,
+        /// The dimension of point 0.
+        expected: usize,
+        /// The dimension of this point.
+        got: usize,
+    },
+    /// A coordinate, parameter or tolerance is NaN or infinite.
+    #[error("{what} is not finite")]
+    NonFinite {
+        /// Which input: e.g. "control point 2", "parameter t".
+        what: String,
+    },
+    /// An interval `[start, end]` with `end <= start`.
+    #[error("interval [{start}, {end}] is empty or reversed")]
+    BadInterval {
+        /// Start of the interval.
+        start: f64,
+        /// End of the interval.
+        end: f64,
+    },
+    /// A parameter lies outside the domain where the operation is defined.
+    #[error("{name} = {value} is outside {domain}")]
+    OutOfDomain {
+        /// Name of the parameter.
+        name: &'static str,
+        /// The value given.
+        value: f64,
+        /// The allowed domain, e.g. "[0, 1]".
+        domain: &'static str,
+    },
+    /// A linear system has no unique solution.
+    #[error("singular system: {0}")]
+    Singular(&'static str),
+    /// An operation defined only up to some degree was given a higher one.
+    #[error("{operation} needs degree at most {max}, got {got}")]
+    DegreeTooHigh {
+        /// The operation.
+        operation: &'static str,
+        /// The highest supported degree.
+        max: usize,
+        /// The degree given.
+        got: usize,
+    },
+    /// A count or length argument is out of range.
+    #[error("invalid argument: {0}")]
+    InvalidArgument(String),
+    /// A segment of a batch is invalid; `source` says why.
+    #[error("segment {segment}: {source}")]
+    Segment {
+        /// Index of the segment in the batch.
+        segment: usize,
+        /// What is wrong with it.
+        source: Box<Error>,
+    },
+    /// A segment needs a finer subdivision than `max_level` allows.
+    #[error(
+        "segment {segment} needs subdivision level {needed} (2^{needed} pieces) but max_level is {max_level}"
+    )]
+    LevelExceeded {
+        /// Index of the first such segment.
+        segment: usize,
+        /// The level it needs.
+        needed: u32,
+        /// The configured maximum.
+        max_level: u32,
+    },
+    /// No GPU adapter could be found or opened.
+    #[error("no GPU adapter: {0}")]
+    NoAdapter(String),
+    /// wgpu reported a validation error.
+    #[error("GPU validation error: {0}")]
+    GpuValidation(String),
+    /// The GPU ran out of memory.
+    #[error("GPU out of memory: {0}")]
+    GpuOutOfMemory(String),
+    /// The device was lost.
+    #[error("GPU device lost: {0}")]
+    DeviceLost(String),
+    /// Waiting for the GPU (a poll or a buffer map) timed out.
+    #[error("GPU timed out after {seconds} s while {during}")]
+    Timeout {
+        /// What was being waited for.
+        during: &'static str,
+        /// The timeout.
+        seconds: f64,
+    },
+    /// Any other failure reported by wgpu.
+    #[error("GPU error: {0}")]
+    Gpu(String),
+}
+
+/// Result with [`Error`].
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+pub(crate) fn check_finite(value: f64, what: impl FnOnce() -> String) -> Result<()> {
+    if value.is_finite() {
+        Ok(())
+    } else {
+        Err(Error::NonFinite { what: what() })
+    }
+}
+
+pub(crate) fn check_unit(name: &'static str, value: f64) -> Result<()> {
+    check_finite(value, || format!("parameter {name}"))?;
+    if (0.0..=1.0).contains(&value) {
+        Ok(())
+    } else {
+        Err(Error::OutOfDomain {
+            name,
+            value,
+            domain: "[0, 1]",
+        })
+    }
+}
+
+pub(crate) fn check_interval(start: f64, end: f64) -> Result<()> {
+    check_finite(start, || "interval start".into())?;
+    check_finite(end, || "interval end".into())?;
+    if end > start {
+        Ok(())
+    } else {
+        Err(Error::BadInterval { start, end })
+    }
+}

@@ -1,0 +1,241 @@
+//! Tessellation: options, the error bound, the CPU reference tessellator and the
+//! output types (DESIGN.md §5). The GPU tessellator is in [`gpu`].
+
+mod cpu;
+pub mod gpu;
+
+pub use cpu::{max_second_derivative_bound, tessellate_cpu};
+
+use glam::DVec3;
+
+use crate::curve::{Bezier, Curve, Hermite};
+use crate::error::{Error, Result};
+
+/// Highest Bézier degree the tessellators take (8 control points).
+pub const MAX_DEGREE: usize = 7;
+
+/// Default `max_level`: 2^16 pieces per segment, 65,537 vertices (1 MiB of output).
+pub const DEFAULT_MAX_LEVEL: u32 = 16;
+
+/// The highest `max_level` accepted (2^24 pieces per segment).
+pub const LEVEL_LIMIT: u32 = 24;
+
+/// How many pieces a segment is cut into.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Subdivision {
+    /// `2^L` pieces, `L = ceil(log2(sqrt(max|Q''| / (8·tol))))`.
+    #[default]
+    Pow2,
+    /// `N = ceil(sqrt(max|Q''| / (8·tol)))` pieces (lyon_geom's count).
+    Exact,
+}
+
+/// Options shared by the CPU and GPU tessellators.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TessellationOptions {
+    /// Largest allowed distance between the curve and its chords (same units as the
+    /// coordinates); finite and > 0.
+    pub tolerance: f64,
+    /// Power-of-two or exact piece counts.
+    pub subdivision: Subdivision,
+    /// Highest level (pow2) or `2^max_level` pieces (exact); a segment needing more
+    /// is an [`Error::LevelExceeded`], never under-sampled.
+    pub max_level: u32,
+}
+
+impl TessellationOptions {
+    /// Pow2 subdivision at `tolerance` with [`DEFAULT_MAX_LEVEL`].
+    pub fn new(tolerance: f64) -> Result<Self> {
+        if !tolerance.is_finite() || tolerance <= 0.0 {
+            return Err(Error::InvalidArgument(format!(
+                "tolerance must be finite and > 0, got {tolerance}"
+            )));
+        }
+        Ok(TessellationOptions {
+            tolerance,
+            subdivision: Subdivision::Pow2,
+            max_level: DEFAULT_MAX_LEVEL,
+        })
+    }
+
+    /// The same options with another subdivision mode.
+    pub fn with_subdivision(mut self, subdivision: Subdivision) -> Self {
+        self.subdivision = subdivision;
+        self
+    }
+
+    /// The same options with another `max_level` (at most [`LEVEL_LIMIT`]).
+    pub fn with_max_level(mut self, max_level: u32) -> Result<Self> {
+        if max_level > LEVEL_LIMIT {
+            return Err(Error::InvalidArgument(format!(
+                "max_level must be at most {LEVEL_LIMIT}, got {max_level}"
+            )));
+        }
+        self.max_level = max_level;
+        Ok(self)
+    }
+
+    pub(crate) fn validate(&self) -> Result<()> {
+        Self::new(self.tolerance)?.with_max_level(self.max_level)?;
+        Ok(())
+    }
+}
+
+/// The subdivision level `L ≥ 0`: the least L with `4^L ≥ max|Q''| / (8·tol)`, i.e.
+/// `ceil(log2(sqrt(max|Q''| / (8·tol))))` computed without rounding trouble
+/// (powers of 4 are exact in f64). Not clamped; saturates at 1024 for infinite input.
+pub fn level_for(max_second_derivative: f64, tolerance: f64) -> u32 {
+    let r = max_second_derivative / (8.0 * tolerance);
+    if r.is_nan() || r <= 1.0 {
+        return 0;
+    }
+    if !r.is_finite() {
+        return 1024;
+    }
+    let mut level = (0.5 * r.log2()).ceil().max(0.0) as i32;
+    while 4f64.powi(level) < r {
+        level += 1;
+    }
+    while level > 0 && 4f64.powi(level - 1) >= r {
+        level -= 1;
+    }
+    level as u32
+}
+
+/// The exact piece count `N = max(1, ceil(sqrt(max|Q''| / (8·tol))))`: the least
+/// N ≥ 1 with `N² ≥ max|Q''| / (8·tol)`. Saturates at `u64::MAX` for infinite input.
+pub fn pieces_for(max_second_derivative: f64, tolerance: f64) -> u64 {
+    let r = max_second_derivative / (8.0 * tolerance);
+    if r.is_nan() || r <= 1.0 {
+        return 1;
+    }
+    if !r.is_finite() || r >= 1e36 {
+        return u64::MAX;
+    }
+    let mut n = r.sqrt().ceil() as u64;
+    while (n as f64) * (n as f64) < r {
+        n += 1;
+    }
+    while n > 1 && ((n - 1) as f64) * ((n - 1) as f64) >= r {
+        n -= 1;
+    }
+    n
+}
+
+/// One segment of a batch.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Segment {
+    /// A Bézier segment of degree 1–7.
+    Bezier(Bezier),
+    /// A cubic Hermite segment.
+    Hermite(Hermite),
+}
+
+impl From<Bezier> for Segment {
+    fn from(b: Bezier) -> Self {
+        Segment::Bezier(b)
+    }
+}
+
+impl From<Hermite> for Segment {
+    fn from(h: Hermite) -> Self {
+        Segment::Hermite(h)
+    }
+}
+
+impl Segment {
+    /// Polynomial degree (3 for Hermite).
+    pub fn degree(&self) -> usize {
+        match self {
+            Segment::Bezier(b) => b.degree(),
+            Segment::Hermite(_) => 3,
+        }
+    }
+
+    /// The point at t.
+    pub fn eval(&self, t: f64) -> DVec3 {
+        match self {
+            Segment::Bezier(b) => b.eval(t),
+            Segment::Hermite(h) => h.eval(t),
+        }
+    }
+
+    /// The bound on `max|Q''|` the tessellators use (exact up to degree 3).
+    pub fn max_second_derivative(&self) -> f64 {
+        match self {
+            Segment::Bezier(b) => b.max_second_derivative(),
+            Segment::Hermite(h) => h.max_second_derivative(),
+        }
+    }
+
+    /// The geometry vectors as stored (control points, or `[P0, P1, T0, T1]`) copied
+    /// into `out`; returns how many.
+    pub fn geometry_into(&self, out: &mut [DVec3; MAX_DEGREE + 1]) -> usize {
+        match self {
+            Segment::Bezier(b) => {
+                let p = b.control_points();
+                let n = p.len().min(out.len());
+                out[..n].copy_from_slice(&p[..n]);
+                n
+            }
+            Segment::Hermite(h) => {
+                out[..4].copy_from_slice(&h.geometry());
+                4
+            }
+        }
+    }
+
+    /// Checks what the tessellators need: degree ≤ 7 and finite geometry.
+    pub fn validate(&self) -> Result<()> {
+        match self {
+            Segment::Bezier(b) => {
+                if b.degree() > MAX_DEGREE {
+                    return Err(Error::DegreeTooHigh {
+                        operation: "tessellation",
+                        max: MAX_DEGREE,
+                        got: b.degree(),
+                    });
+                }
+                for (i, p) in b.control_points().iter().enumerate() {
+                    if !p.is_finite() {
+                        return Err(Error::NonFinite {
+                            what: format!("control point {i}"),
+                        });
+                    }
+                }
+                Ok(())
+            }
+            Segment::Hermite(h) => Hermite::try_new(h.p0, h.p1, h.t0, h.t1).map(|_| ()),
+        }
+    }
+}
+
+/// Where one segment's vertices are in [`Tessellation::vertices`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C)]
+pub struct SegmentRange {
+    /// Index of the segment's first vertex.
+    pub first: u32,
+    /// Number of vertices (pieces + 1).
+    pub count: u32,
+    /// The pow2 level `L` (in exact mode, the level pow2 would have used).
+    pub level: u32,
+}
+
+/// A tessellated batch on the CPU.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Tessellation {
+    /// Vertices `(x, y, z, t)`, `t` the curve parameter, segment after segment in
+    /// input order.
+    pub vertices: Vec<[f32; 4]>,
+    /// One range per input segment, in input order.
+    pub segments: Vec<SegmentRange>,
+}
+
+impl Tessellation {
+    /// The vertices of segment `i`.
+    pub fn segment_vertices(&self, i: usize) -> &[[f32; 4]] {
+        let r = self.segments[i];
+        &self.vertices[r.first as usize..(r.first + r.count) as usize]
+    }
+}

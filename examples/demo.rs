@@ -1,5 +1,7 @@
-//! Evaluates a few curves with the f64 reference and tessellates them on the CPU.
+//! Evaluates a few curves with the f64 reference and tessellates them on the GPU
+//! (lavapipe where there is no GPU) and on the CPU.
 
+use casteljau::tessellate::gpu::GpuTessellator;
 use casteljau::{Bezier, Curve, Hermite, Segment, TessellationOptions, tessellate_cpu};
 use glam::DVec3;
 
@@ -43,5 +45,26 @@ fn main() -> Result<(), casteljau::Error> {
         tess.vertices.len(),
         options.tolerance
     );
+    match GpuTessellator::from_env() {
+        Ok(gpu) => {
+            let name = gpu
+                .context()
+                .adapter_info()
+                .map_or("?".into(), |i| i.name.clone());
+            let g = gpu.tessellate(&batch, &options)?;
+            let worst = g
+                .vertices
+                .iter()
+                .zip(&tess.vertices)
+                .map(|(a, b)| (0..3).map(|k| (a[k] - b[k]).abs()).fold(0.0f32, f32::max))
+                .fold(0.0f32, f32::max);
+            println!(
+                "GPU ({name}): {} vertices, same ranges as the CPU: {}, largest difference {worst:e}",
+                g.vertices.len(),
+                g.segments == tess.segments
+            );
+        }
+        Err(e) => println!("no GPU: {e}"),
+    }
     Ok(())
 }

@@ -90,6 +90,9 @@ pub enum Error {
         /// The configured maximum.
         max_level: u32,
     },
+    /// A size beyond what the device or the output format can hold.
+    #[error("limit exceeded: {0}")]
+    LimitExceeded(String),
     /// No GPU adapter could be found or opened.
     #[error("no GPU adapter: {0}")]
     NoAdapter(String),

@@ -1,1 +1,785 @@
-//! GPU tessellator.
+//! The GPU tessellator: count, scan and emit passes in WGSL compute shaders
+//! (`shaders/`), batches chunked to the device's binding and dispatch limits.
+
+mod context;
+pub mod layout;
+
+pub use context::{DEFAULT_TIMEOUT, GpuContext, list_adapters};
+
+use std::time::{Duration, Instant};
+
+use wgpu::util::DeviceExt;
+
+use self::layout::{GpuParams, GpuRange, GpuStatus, Packed, ScanParams};
+use crate::error::{Error, Result};
+use crate::tessellate::{Segment, SegmentRange, Tessellation, TessellationOptions, level_for};
+
+/// WGSL sources, each pass with the shared snippet prepended.
+pub mod shaders {
+    /// Types shared by every pass.
+    pub const COMMON: &str = include_str!("../../../shaders/common.wgsl");
+    /// Count pass.
+    pub const COUNT: &str = concat!(
+        include_str!("../../../shaders/common.wgsl"),
+        include_str!("../../../shaders/count.wgsl")
+    );
+    /// Scan pass.
+    pub const SCAN: &str = include_str!("../../../shaders/scan.wgsl");
+    /// Emit pass.
+    pub const EMIT: &str = concat!(
+        include_str!("../../../shaders/common.wgsl"),
+        include_str!("../../../shaders/emit.wgsl")
+    );
+    /// The write-only ceiling kernel (benches).
+    pub const FILL: &str = concat!(
+        include_str!("../../../shaders/common.wgsl"),
+        include_str!("../../../shaders/fill.wgsl")
+    );
+    /// Every shader with its name.
+    pub const ALL: [(&str, &str); 4] = [
+        ("count", COUNT),
+        ("scan", SCAN),
+        ("emit", EMIT),
+        ("fill", FILL),
+    ];
+}
+
+/// How the emit pass maps invocations to vertices.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum EmitMapping {
+    /// One invocation per segment, looping over its vertices (the default: the
+    /// fastest measured on lavapipe).
+    #[default]
+    PerSegment,
+    /// Eight invocations per segment, each taking every eighth vertex.
+    Grouped,
+    /// One invocation per vertex, finding its segment by binary search.
+    PerVertex,
+}
+
+/// Default bound on the segments of one chunk.
+pub const DEFAULT_CHUNK_SEGMENTS: usize = 1 << 20;
+
+const WORKGROUP: u32 = 64;
+const SCAN_BLOCK: u64 = 256;
+const MAX_GROUPS: u32 = 65535;
+
+/// Time spent per phase, summed over chunks (wall clock on the host, each phase
+/// waited for).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Timings {
+    /// Packing and uploading the segments.
+    pub upload: Duration,
+    /// Count and scan passes, with the read-back of the totals.
+    pub count_scan: Duration,
+    /// Emit pass.
+    pub emit: Duration,
+    /// Copying results to the host.
+    pub readback: Duration,
+}
+
+/// One chunk of a GPU-resident tessellation.
+#[derive(Debug)]
+pub struct GpuChunk {
+    /// `vec4<f32>` vertices `(x, y, z, t)`; usages `VERTEX | STORAGE | COPY_SRC`.
+    pub vertices: wgpu::Buffer,
+    /// One `GpuRange` (first, count, level, pad: 4 × u32) per segment of the chunk;
+    /// `first` counts from the start of this chunk's vertex buffer. Usages
+    /// `STORAGE | COPY_SRC`.
+    pub ranges: wgpu::Buffer,
+    /// Index of the chunk's first segment in the batch.
+    pub first_segment: usize,
+    /// Segments in the chunk.
+    pub segment_count: usize,
+    /// Index of the chunk's first vertex in the whole tessellation.
+    pub first_vertex: u64,
+    /// Vertices in the chunk.
+    pub vertex_count: u32,
+}
+
+/// A tessellation left on the GPU: the buffers a renderer draws from, no readback.
+#[derive(Debug, Default)]
+pub struct GpuTessellation {
+    /// The chunks, in batch order (one for any batch within the device's limits).
+    pub chunks: Vec<GpuChunk>,
+    /// Total vertices.
+    pub vertex_count: u64,
+    /// Total segments.
+    pub segment_count: usize,
+}
+
+/// The buffers of one counted chunk.
+struct Counted {
+    segments: wgpu::Buffer,
+    coefficients: wgpu::Buffer,
+    counts: wgpu::Buffer,
+    levels: wgpu::Buffer,
+    offsets: wgpu::Buffer,
+    params: GpuParams,
+    total: u32,
+}
+
+/// The GPU tessellator: pipelines built once on a [`GpuContext`], reused for every batch.
+#[derive(Debug)]
+pub struct GpuTessellator {
+    ctx: GpuContext,
+    count: wgpu::ComputePipeline,
+    scan_blocks: wgpu::ComputePipeline,
+    add_block_offsets: wgpu::ComputePipeline,
+    emit_per_segment: wgpu::ComputePipeline,
+    emit_grouped: wgpu::ComputePipeline,
+    emit_per_vertex: wgpu::ComputePipeline,
+    fill: wgpu::ComputePipeline,
+    mapping: EmitMapping,
+    chunk_segments: usize,
+}
+
+impl GpuTessellator {
+    /// Opens a device from the environment ([`GpuContext::from_env`]) and builds the pipelines.
+    pub fn from_env() -> Result<Self> {
+        Self::new(GpuContext::from_env()?)
+    }
+
+    /// Builds the pipelines on `ctx` (use [`GpuContext::from_device`] for your own device).
+    pub fn new(ctx: GpuContext) -> Result<Self> {
+        let device = ctx.device().clone();
+        let pipelines = ctx.scoped(|| {
+            let module = |label: &str, source: &str| {
+                device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                    label: Some(label),
+                    source: wgpu::ShaderSource::Wgsl(source.into()),
+                })
+            };
+            let pipeline = |module: &wgpu::ShaderModule, entry: &str| {
+                device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                    label: Some(entry),
+                    layout: None,
+                    module,
+                    entry_point: Some(entry),
+                    compilation_options: Default::default(),
+                    cache: None,
+                })
+            };
+            let count = module("count", shaders::COUNT);
+            let scan = module("scan", shaders::SCAN);
+            let emit = module("emit", shaders::EMIT);
+            let fill = module("fill", shaders::FILL);
+            [
+                pipeline(&count, "count"),
+                pipeline(&scan, "scan_blocks"),
+                pipeline(&scan, "add_block_offsets"),
+                pipeline(&emit, "emit_per_segment"),
+                pipeline(&emit, "emit_grouped"),
+                pipeline(&emit, "emit_per_vertex"),
+                pipeline(&fill, "fill"),
+            ]
+        })?;
+        let [
+            count,
+            scan_blocks,
+            add_block_offsets,
+            emit_per_segment,
+            emit_grouped,
+            emit_per_vertex,
+            fill,
+        ] = pipelines;
+        Ok(GpuTessellator {
+            ctx,
+            count,
+            scan_blocks,
+            add_block_offsets,
+            emit_per_segment,
+            emit_grouped,
+            emit_per_vertex,
+            fill,
+            mapping: EmitMapping::default(),
+            chunk_segments: DEFAULT_CHUNK_SEGMENTS,
+        })
+    }
+
+    /// The context (device, queue, adapter).
+    pub fn context(&self) -> &GpuContext {
+        &self.ctx
+    }
+
+    /// The same tessellator with another emit thread mapping.
+    pub fn with_mapping(mut self, mapping: EmitMapping) -> Self {
+        self.mapping = mapping;
+        self
+    }
+
+    /// The same tessellator with at most `segments` segments per chunk (≥ 1);
+    /// chunks are also bounded by the device's binding size.
+    pub fn with_chunk_segments(mut self, segments: usize) -> Self {
+        self.chunk_segments = segments.clamp(1, DEFAULT_CHUNK_SEGMENTS);
+        self
+    }
+
+    /// Tessellates a batch and reads the vertices back to the host.
+    pub fn tessellate(
+        &self,
+        segments: &[Segment],
+        options: &TessellationOptions,
+    ) -> Result<Tessellation> {
+        self.tessellate_timed(segments, options).map(|(t, _)| t)
+    }
+
+    /// [`GpuTessellator::tessellate`], also returning the time per phase.
+    pub fn tessellate_timed(
+        &self,
+        segments: &[Segment],
+        options: &TessellationOptions,
+    ) -> Result<(Tessellation, Timings)> {
+        let mut out = Tessellation {
+            vertices: Vec::new(),
+            segments: Vec::with_capacity(segments.len()),
+        };
+        let mut timings = Timings::default();
+        self.run(
+            segments,
+            options,
+            &mut timings,
+            &mut |this, counted, base, timings| {
+                let (vertices, ranges) = this.emit(&counted, base as u32, timings)?;
+                let start = Instant::now();
+                this.read_back(
+                    &vertices,
+                    &ranges,
+                    counted.total,
+                    counted.params.segment_count,
+                    &mut out,
+                )?;
+                timings.readback += start.elapsed();
+                Ok(())
+            },
+        )?;
+        Ok((out, timings))
+    }
+
+    /// Tessellates a batch and leaves the result on the GPU.
+    pub fn tessellate_resident(
+        &self,
+        segments: &[Segment],
+        options: &TessellationOptions,
+    ) -> Result<GpuTessellation> {
+        self.tessellate_resident_timed(segments, options)
+            .map(|(t, _)| t)
+    }
+
+    /// [`GpuTessellator::tessellate_resident`], also returning the time per phase.
+    pub fn tessellate_resident_timed(
+        &self,
+        segments: &[Segment],
+        options: &TessellationOptions,
+    ) -> Result<(GpuTessellation, Timings)> {
+        let mut out = GpuTessellation {
+            segment_count: segments.len(),
+            ..Default::default()
+        };
+        let mut timings = Timings::default();
+        let mut first_segment = 0usize;
+        self.run(
+            segments,
+            options,
+            &mut timings,
+            &mut |this, counted, base, timings| {
+                let (vertices, ranges) = this.emit(&counted, 0, timings)?;
+                let n = counted.params.segment_count as usize;
+                out.chunks.push(GpuChunk {
+                    vertices,
+                    ranges,
+                    first_segment,
+                    segment_count: n,
+                    first_vertex: base,
+                    vertex_count: counted.total,
+                });
+                first_segment += n;
+                out.vertex_count += counted.total as u64;
+                Ok(())
+            },
+        )?;
+        Ok((out, timings))
+    }
+
+    /// Copies a resident tessellation back to the host (ranges made global).
+    pub fn read_resident(&self, resident: &GpuTessellation) -> Result<Tessellation> {
+        let mut out = Tessellation::default();
+        for chunk in &resident.chunks {
+            let start = out.segments.len();
+            self.read_back(
+                &chunk.vertices,
+                &chunk.ranges,
+                chunk.vertex_count,
+                chunk.segment_count as u32,
+                &mut out,
+            )?;
+            for r in &mut out.segments[start..] {
+                r.first += chunk.first_vertex as u32;
+            }
+        }
+        Ok(out)
+    }
+
+    /// Largest number of vertices one chunk's vertex buffer may hold.
+    fn vertex_capacity(&self) -> u64 {
+        self.ctx.max_binding_bytes() / 16
+    }
+
+    /// Splits the batch into chunks, counts each, and hands it to `sink` with the
+    /// index of its first vertex in the whole output.
+    fn run(
+        &self,
+        segments: &[Segment],
+        options: &TessellationOptions,
+        timings: &mut Timings,
+        sink: &mut dyn FnMut(&Self, Counted, u64, &mut Timings) -> Result<()>,
+    ) -> Result<()> {
+        options.validate()?;
+        let tol32 = options.tolerance as f32;
+        if !tol32.is_normal() {
+            return Err(Error::InvalidArgument(format!(
+                "tolerance {} is outside the f32 range the GPU computes in",
+                options.tolerance
+            )));
+        }
+        self.ctx.check_health()?;
+        let max_points = (self.ctx.max_binding_bytes() / 16) as usize;
+        let mut start = 0;
+        let mut base = 0u64;
+        let mut packed = Packed::default();
+        while start < segments.len() {
+            let mut end = start;
+            let mut points = 0;
+            while end < segments.len() && end - start < self.chunk_segments {
+                let n = segments[end].degree() + 1;
+                if points + n > max_points {
+                    break;
+                }
+                points += n;
+                end += 1;
+            }
+            base = self.run_chunk(
+                segments,
+                start,
+                end,
+                options,
+                base,
+                &mut packed,
+                timings,
+                sink,
+            )?;
+            start = end;
+        }
+        if base > u32::MAX as u64 {
+            return Err(Error::LimitExceeded(format!(
+                "the batch needs {base} vertices, more than a u32 index can address"
+            )));
+        }
+        Ok(())
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn run_chunk(
+        &self,
+        segments: &[Segment],
+        start: usize,
+        end: usize,
+        options: &TessellationOptions,
+        base: u64,
+        packed: &mut Packed,
+        timings: &mut Timings,
+        sink: &mut dyn FnMut(&Self, Counted, u64, &mut Timings) -> Result<()>,
+    ) -> Result<u64> {
+        let t0 = Instant::now();
+        layout::pack(&segments[start..end], start, packed)?;
+        timings.upload += t0.elapsed();
+        let counted = self.count_and_scan(packed, options, timings)?;
+        if let Some(first) = counted.1 {
+            let index = start + first as usize;
+            let needed = level_for(segments[index].max_second_derivative(), options.tolerance)
+                .max(options.max_level + 1);
+            return Err(Error::LevelExceeded {
+                segment: index,
+                needed,
+                max_level: options.max_level,
+            });
+        }
+        let counted = counted.0;
+        let total = counted.total as u64;
+        if total > self.vertex_capacity() || total >= 0x8000_0000 {
+            if end - start == 1 {
+                return Err(Error::LimitExceeded(format!(
+                    "segment {start} needs {total} vertices, more than one GPU buffer holds ({})",
+                    self.vertex_capacity()
+                )));
+            }
+            let mid = start + (end - start) / 2;
+            let base =
+                self.run_chunk(segments, start, mid, options, base, packed, timings, sink)?;
+            return self.run_chunk(segments, mid, end, options, base, packed, timings, sink);
+        }
+        sink(self, counted, base, timings)?;
+        Ok(base + total)
+    }
+
+    fn storage(&self, label: &str, bytes: u64, extra: wgpu::BufferUsages) -> wgpu::Buffer {
+        self.ctx.device().create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            // Zero-sized bindings are invalid; 16 bytes keeps every array non-empty.
+            size: bytes.max(16),
+            usage: wgpu::BufferUsages::STORAGE | extra,
+            mapped_at_creation: false,
+        })
+    }
+
+    fn bind(&self, pipeline: &wgpu::ComputePipeline, buffers: &[&wgpu::Buffer]) -> wgpu::BindGroup {
+        let entries: Vec<wgpu::BindGroupEntry> = buffers
+            .iter()
+            .enumerate()
+            .map(|(i, b)| wgpu::BindGroupEntry {
+                binding: i as u32,
+                resource: b.as_entire_binding(),
+            })
+            .collect();
+        self.ctx
+            .device()
+            .create_bind_group(&wgpu::BindGroupDescriptor {
+                label: None,
+                layout: &pipeline.get_bind_group_layout(0),
+                entries: &entries,
+            })
+    }
+
+    /// Count and scan one packed chunk; returns the buffers and the total, or the
+    /// index (within the chunk) of the first segment over `max_level`.
+    fn count_and_scan(
+        &self,
+        packed: &Packed,
+        options: &TessellationOptions,
+        timings: &mut Timings,
+    ) -> Result<(Counted, Option<u32>)> {
+        let device = self.ctx.device();
+        let n = packed.segments.len() as u64;
+        let t0 = Instant::now();
+        let (counted, staging, submission) = self.ctx.scoped(|| {
+            let init = |label: &str, contents: &[u8], usage: wgpu::BufferUsages| {
+                device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some(label),
+                    contents,
+                    usage,
+                })
+            };
+            let params = layout::params(options, n as u32, 0);
+            let params_buffer = init(
+                "params",
+                bytemuck::bytes_of(&params),
+                wgpu::BufferUsages::UNIFORM,
+            );
+            let segments = init(
+                "segments",
+                bytemuck::cast_slice(&packed.segments),
+                wgpu::BufferUsages::STORAGE,
+            );
+            let points = init(
+                "points",
+                bytemuck::cast_slice(&packed.points),
+                wgpu::BufferUsages::STORAGE,
+            );
+            let point_bytes = packed.points.len() as u64 * 16;
+            let coefficients =
+                self.storage("coefficients", point_bytes, wgpu::BufferUsages::empty());
+            let counts = self.storage("counts", n * 4, wgpu::BufferUsages::COPY_SRC);
+            let levels = self.storage("levels", n * 4, wgpu::BufferUsages::empty());
+            let offsets = self.storage("offsets", n * 4, wgpu::BufferUsages::COPY_DST);
+            let status = init(
+                "status",
+                bytemuck::bytes_of(&GpuStatus {
+                    total: 0,
+                    first_exceeding: u32::MAX,
+                    _pad: [0; 2],
+                }),
+                wgpu::BufferUsages::STORAGE
+                    | wgpu::BufferUsages::COPY_SRC
+                    | wgpu::BufferUsages::COPY_DST,
+            );
+            let staging = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("status staging"),
+                size: 16,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+
+            // Scan levels: offsets, then the block sums of each level, down to one value.
+            let mut level_sizes = vec![n];
+            while *level_sizes.last().unwrap_or(&1) > 1 {
+                let last = *level_sizes.last().unwrap_or(&1);
+                level_sizes.push(last.div_ceil(SCAN_BLOCK));
+            }
+            if level_sizes.len() == 1 {
+                level_sizes.push(1);
+            }
+            let mut level_buffers = vec![offsets.clone()];
+            for (k, size) in level_sizes.iter().enumerate().skip(1) {
+                level_buffers.push(self.storage(
+                    &format!("block sums {k}"),
+                    size * 4,
+                    wgpu::BufferUsages::COPY_SRC,
+                ));
+            }
+            let scan_params: Vec<wgpu::Buffer> = level_sizes
+                .iter()
+                .map(|&size| {
+                    init(
+                        "scan params",
+                        bytemuck::bytes_of(&ScanParams {
+                            n: size as u32,
+                            _pad: [0; 3],
+                        }),
+                        wgpu::BufferUsages::UNIFORM,
+                    )
+                })
+                .collect();
+
+            let mut encoder = device.create_command_encoder(&Default::default());
+            {
+                let group = self.bind(
+                    &self.count,
+                    &[
+                        &params_buffer,
+                        &segments,
+                        &points,
+                        &coefficients,
+                        &counts,
+                        &levels,
+                        &status,
+                    ],
+                );
+                let mut pass = encoder.begin_compute_pass(&Default::default());
+                pass.set_pipeline(&self.count);
+                pass.set_bind_group(0, &group, &[]);
+                dispatch_linear(&mut pass, n);
+            }
+            encoder.copy_buffer_to_buffer(&counts, 0, &offsets, 0, n.max(1) * 4);
+            let scans = level_sizes.len() - 1;
+            let groups: Vec<wgpu::BindGroup> = (0..scans)
+                .map(|k| {
+                    self.bind(
+                        &self.scan_blocks,
+                        &[&scan_params[k], &level_buffers[k], &level_buffers[k + 1]],
+                    )
+                })
+                .collect();
+            {
+                let mut pass = encoder.begin_compute_pass(&Default::default());
+                pass.set_pipeline(&self.scan_blocks);
+                for (k, group) in groups.iter().enumerate() {
+                    pass.set_bind_group(0, group, &[]);
+                    pass.dispatch_workgroups(level_sizes[k].div_ceil(SCAN_BLOCK) as u32, 1, 1);
+                }
+                pass.set_pipeline(&self.add_block_offsets);
+                for k in (0..scans.saturating_sub(1)).rev() {
+                    let group = self.bind(
+                        &self.add_block_offsets,
+                        &[&scan_params[k], &level_buffers[k], &level_buffers[k + 1]],
+                    );
+                    pass.set_bind_group(0, &group, &[]);
+                    pass.dispatch_workgroups(level_sizes[k].div_ceil(SCAN_BLOCK) as u32, 1, 1);
+                }
+            }
+            // The top level's single block sum is the total.
+            encoder.copy_buffer_to_buffer(&level_buffers[scans], 0, &status, 0, 4);
+            encoder.copy_buffer_to_buffer(&status, 0, &staging, 0, 16);
+            let submission = self.ctx.queue().submit([encoder.finish()]);
+            (
+                Counted {
+                    segments,
+                    coefficients,
+                    counts,
+                    levels,
+                    offsets,
+                    params,
+                    total: 0,
+                },
+                staging,
+                submission,
+            )
+        })?;
+        let status: GpuStatus = self.ctx.read_mapped(&staging, 16, submission, |bytes| {
+            bytemuck::pod_read_unaligned(bytes)
+        })?;
+        timings.count_scan += t0.elapsed();
+        let exceeding = (status.first_exceeding != u32::MAX).then_some(status.first_exceeding);
+        Ok((
+            Counted {
+                total: status.total,
+                ..counted
+            },
+            exceeding,
+        ))
+    }
+
+    /// Emit pass of a counted chunk into new vertex and range buffers.
+    fn emit(
+        &self,
+        counted: &Counted,
+        vertex_base: u32,
+        timings: &mut Timings,
+    ) -> Result<(wgpu::Buffer, wgpu::Buffer)> {
+        let device = self.ctx.device();
+        let n = counted.params.segment_count as u64;
+        let t0 = Instant::now();
+        let (vertices, ranges, submission) = self.ctx.scoped(|| {
+            let params = GpuParams {
+                vertex_base,
+                vertex_total: counted.total,
+                ..counted.params
+            };
+            let params_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("emit params"),
+                contents: bytemuck::bytes_of(&params),
+                usage: wgpu::BufferUsages::UNIFORM,
+            });
+            let vertices = self.storage(
+                "vertices",
+                counted.total as u64 * 16,
+                wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_SRC,
+            );
+            let ranges = self.storage(
+                "ranges",
+                n * std::mem::size_of::<GpuRange>() as u64,
+                wgpu::BufferUsages::COPY_SRC,
+            );
+            let (pipeline, invocations) = match self.mapping {
+                EmitMapping::PerSegment => (&self.emit_per_segment, n),
+                EmitMapping::Grouped => (&self.emit_grouped, n * 8),
+                EmitMapping::PerVertex => (&self.emit_per_vertex, counted.total as u64),
+            };
+            let group = self.bind(
+                pipeline,
+                &[
+                    &params_buffer,
+                    &counted.segments,
+                    &counted.coefficients,
+                    &counted.counts,
+                    &counted.levels,
+                    &counted.offsets,
+                    &vertices,
+                    &ranges,
+                ],
+            );
+            let mut encoder = device.create_command_encoder(&Default::default());
+            {
+                let mut pass = encoder.begin_compute_pass(&Default::default());
+                pass.set_pipeline(pipeline);
+                pass.set_bind_group(0, &group, &[]);
+                dispatch_linear(&mut pass, invocations);
+            }
+            let submission = self.ctx.queue().submit([encoder.finish()]);
+            (vertices, ranges, submission)
+        })?;
+        self.ctx.wait(submission, "emitting vertices")?;
+        timings.emit += t0.elapsed();
+        Ok((vertices, ranges))
+    }
+
+    /// Runs the write-only ceiling kernel on a counted batch (same vertex bytes as
+    /// the emit pass, one invocation per segment) and returns its wall time.
+    /// For the benches.
+    pub fn fill_ceiling(
+        &self,
+        segments: &[Segment],
+        options: &TessellationOptions,
+    ) -> Result<Duration> {
+        let mut packed = Packed::default();
+        layout::pack(segments, 0, &mut packed)?;
+        let mut timings = Timings::default();
+        let (counted, exceeding) = self.count_and_scan(&packed, options, &mut timings)?;
+        if exceeding.is_some() {
+            return Err(Error::InvalidArgument("a segment exceeds max_level".into()));
+        }
+        let device = self.ctx.device();
+        let t0 = Instant::now();
+        let submission = self.ctx.scoped(|| {
+            let params = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("fill params"),
+                contents: bytemuck::bytes_of(&counted.params),
+                usage: wgpu::BufferUsages::UNIFORM,
+            });
+            let vertices = self.storage(
+                "fill vertices",
+                counted.total as u64 * 16,
+                wgpu::BufferUsages::empty(),
+            );
+            let group = self.bind(
+                &self.fill,
+                &[&params, &counted.counts, &counted.offsets, &vertices],
+            );
+            let mut encoder = device.create_command_encoder(&Default::default());
+            {
+                let mut pass = encoder.begin_compute_pass(&Default::default());
+                pass.set_pipeline(&self.fill);
+                pass.set_bind_group(0, &group, &[]);
+                dispatch_linear(&mut pass, counted.params.segment_count as u64);
+            }
+            self.ctx.queue().submit([encoder.finish()])
+        })?;
+        self.ctx.wait(submission, "filling vertices")?;
+        Ok(t0.elapsed())
+    }
+
+    /// Copies a chunk's vertices and ranges to the host, appending to `out`.
+    fn read_back(
+        &self,
+        vertices: &wgpu::Buffer,
+        ranges: &wgpu::Buffer,
+        vertex_count: u32,
+        segment_count: u32,
+        out: &mut Tessellation,
+    ) -> Result<()> {
+        let device = self.ctx.device();
+        let vertex_bytes = vertex_count as u64 * 16;
+        let range_bytes = segment_count as u64 * std::mem::size_of::<GpuRange>() as u64;
+        let (staging, submission) = self.ctx.scoped(|| {
+            let staging = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("readback staging"),
+                size: (vertex_bytes + range_bytes).max(16),
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let mut encoder = device.create_command_encoder(&Default::default());
+            if vertex_bytes > 0 {
+                encoder.copy_buffer_to_buffer(vertices, 0, &staging, 0, vertex_bytes);
+            }
+            if range_bytes > 0 {
+                encoder.copy_buffer_to_buffer(ranges, 0, &staging, vertex_bytes, range_bytes);
+            }
+            (staging, self.ctx.queue().submit([encoder.finish()]))
+        })?;
+        self.ctx
+            .read_mapped(&staging, vertex_bytes + range_bytes, submission, |bytes| {
+                let (v, r) = bytes.split_at(vertex_bytes as usize);
+                out.vertices
+                    .extend_from_slice(bytemuck::cast_slice::<u8, [f32; 4]>(v));
+                out.segments
+                    .extend(
+                        bytemuck::cast_slice::<u8, GpuRange>(r)
+                            .iter()
+                            .map(|g| SegmentRange {
+                                first: g.first,
+                                count: g.count,
+                                level: g.level,
+                            }),
+                    );
+            })
+    }
+}
+
+/// Dispatches `invocations` 64-wide invocations over a 2D grid within the
+/// 65535-workgroups-per-dimension limit (shaders recover the index with
+/// `linear_index`).
+fn dispatch_linear(pass: &mut wgpu::ComputePass<'_>, invocations: u64) {
+    let groups = invocations.div_ceil(WORKGROUP as u64).max(1);
+    let x = groups.min(MAX_GROUPS as u64) as u32;
+    let y = groups.div_ceil(x as u64) as u32;
+    pass.dispatch_workgroups(x, y, 1);
+}

@@ -1,0 +1,44 @@
+// Types shared by every pass. Rust mirrors: src/tessellate/gpu/layout.rs.
+
+// One input segment. Its geometry vectors (control points, or Hermite
+// [P0, P1, T0, T1]) are points[first_point .. first_point + degree + 1], stored
+// relative to `origin` so that f32 keeps the precision of the segment's extent.
+struct Segment {
+    origin: vec3<f32>,
+    first_point: u32,
+    // bits 0..7: degree (1..7); bit 8: 1 = cubic Hermite
+    info: u32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
+}
+
+struct Params {
+    segment_count: u32,
+    // added to every range's `first` (the chunk's first vertex in the output)
+    vertex_base: u32,
+    // 0 = pow2, 1 = exact
+    mode: u32,
+    max_level: u32,
+    tolerance: f32,
+    // the chunk's vertex total (emit_per_vertex only)
+    vertex_total: u32,
+    _pad1: u32,
+    _pad2: u32,
+}
+
+// Where one segment's vertices are: first vertex, vertex count, level.
+struct Range {
+    first: u32,
+    count: u32,
+    level: u32,
+    _pad: u32,
+}
+
+const HERMITE_KIND: u32 = 256u;
+
+// Invocation index of a 1D workload spread over a 2D dispatch (at most 65535
+// workgroups per dimension) of 64-wide workgroups.
+fn linear_index(gid: vec3<u32>, groups: vec3<u32>) -> u32 {
+    return gid.x + gid.y * groups.x * 64u;
+}

@@ -1,0 +1,136 @@
+// Emit pass: vertices (x, y, z, t) evaluated from the power coefficients by
+// Horner's rule, t_k = k / pieces, plus each segment's range. Three thread
+// mappings; the tessellator uses `emit_per_segment` (the benches compare them).
+
+@group(0) @binding(0) var<uniform> params: Params;
+@group(0) @binding(1) var<storage, read> segments: array<Segment>;
+@group(0) @binding(2) var<storage, read> coefficients: array<vec4<f32>>;
+@group(0) @binding(3) var<storage, read> counts: array<u32>;
+@group(0) @binding(4) var<storage, read> levels: array<u32>;
+@group(0) @binding(5) var<storage, read> offsets: array<u32>;
+@group(0) @binding(6) var<storage, read_write> vertices: array<vec4<f32>>;
+@group(0) @binding(7) var<storage, read_write> ranges: array<Range>;
+
+// The coefficients right-aligned in 8 slots (leading zeros for lower degrees:
+// 0·t + 0 is exact, so Horner over all slots equals Horner over n + 1).
+struct Power {
+    c: array<vec3<f32>, 8>,
+    cubic: bool,
+}
+
+fn load_power(segment: Segment) -> Power {
+    var p: Power;
+    let n = segment.info & 0xffu;
+    for (var j = 0u; j <= n; j += 1u) {
+        p.c[7u - n + j] = coefficients[segment.first_point + j].xyz;
+    }
+    p.cubic = n <= 3u;
+    return p;
+}
+
+fn eval_power(p: Power, t: f32) -> vec3<f32> {
+    var acc: vec3<f32>;
+    if p.cubic {
+        acc = p.c[4];
+    } else {
+        acc = p.c[0];
+        for (var j = 1u; j < 5u; j += 1u) {
+            acc = acc * t + p.c[j];
+        }
+    }
+    for (var j = 5u; j < 8u; j += 1u) {
+        acc = acc * t + p.c[j];
+    }
+    return acc;
+}
+
+fn write_range(index: u32, first: u32, count: u32) {
+    ranges[index] = Range(params.vertex_base + first, count, levels[index], 0u);
+}
+
+// One invocation per segment, looping over its vertices.
+@compute @workgroup_size(64)
+fn emit_per_segment(
+    @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(num_workgroups) groups: vec3<u32>,
+) {
+    let index = linear_index(gid, groups);
+    if index >= params.segment_count {
+        return;
+    }
+    let segment = segments[index];
+    let count = counts[index];
+    let first = offsets[index];
+    write_range(index, first, count);
+    let p = load_power(segment);
+    let pieces = f32(count - 1u);
+    for (var k = 0u; k < count; k += 1u) {
+        let t = f32(k) / pieces;
+        vertices[first + k] = vec4<f32>(segment.origin + eval_power(p, t), t);
+    }
+}
+
+const GROUP: u32 = 8u;
+
+// GROUP invocations per segment, each taking every GROUP-th vertex.
+@compute @workgroup_size(64)
+fn emit_grouped(
+    @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(num_workgroups) groups: vec3<u32>,
+) {
+    let invocation = linear_index(gid, groups);
+    let index = invocation / GROUP;
+    let lane = invocation % GROUP;
+    if index >= params.segment_count {
+        return;
+    }
+    let segment = segments[index];
+    let count = counts[index];
+    let first = offsets[index];
+    if lane == 0u {
+        write_range(index, first, count);
+    }
+    let p = load_power(segment);
+    let pieces = f32(count - 1u);
+    for (var k = lane; k < count; k += GROUP) {
+        let t = f32(k) / pieces;
+        vertices[first + k] = vec4<f32>(segment.origin + eval_power(p, t), t);
+    }
+}
+
+// One invocation per vertex; the segment is found by binary search in the
+// offsets. `params.vertex_total` is the chunk's vertex total; a 2D dispatch covers
+// totals above 65535 workgroups.
+@compute @workgroup_size(64)
+fn emit_per_vertex(
+    @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(num_workgroups) groups: vec3<u32>,
+) {
+    let v = linear_index(gid, groups);
+    if v >= params.vertex_total {
+        return;
+    }
+    // last index with offsets[index] <= v
+    var lo = 0u;
+    var hi = params.segment_count;
+    while hi - lo > 1u {
+        let mid = (lo + hi) / 2u;
+        if offsets[mid] <= v {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    // skip empty segments (count 0 never happens: counts are ≥ 2)
+    let index = lo;
+    let segment = segments[index];
+    let count = counts[index];
+    let first = offsets[index];
+    let k = v - first;
+    if k == 0u {
+        write_range(index, first, count);
+    }
+    let p = load_power(segment);
+    let t = f32(k) / f32(count - 1u);
+    vertices[v] = vec4<f32>(segment.origin + eval_power(p, t), t);
+}

@@ -1,0 +1,25 @@
+// The write-only ceiling for the emit pass: writes the same number of vec4<f32>
+// vertices, one invocation per segment as emit_per_segment does, without
+// evaluating anything. Used by the benches only.
+
+@group(0) @binding(0) var<uniform> params: Params;
+@group(0) @binding(1) var<storage, read> counts: array<u32>;
+@group(0) @binding(2) var<storage, read> offsets: array<u32>;
+@group(0) @binding(3) var<storage, read_write> vertices: array<vec4<f32>>;
+
+@compute @workgroup_size(64)
+fn fill(
+    @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(num_workgroups) groups: vec3<u32>,
+) {
+    let index = linear_index(gid, groups);
+    if index >= params.segment_count {
+        return;
+    }
+    let count = counts[index];
+    let first = offsets[index];
+    let value = f32(index);
+    for (var k = 0u; k < count; k += 1u) {
+        vertices[first + k] = vec4<f32>(value, value, value, f32(k));
+    }
+}

@@ -1,0 +1,238 @@
+//! The wgpu device: created from the environment or handed over by the caller,
+//! with every failure turned into an [`Error`] and every wait bounded.
+
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use crate::error::{Error, Result};
+
+/// Default bound on any single wait for the GPU.
+pub const DEFAULT_TIMEOUT: Duration = Duration::from_secs(120);
+
+/// A wgpu device and queue with casteljau's error handling installed: errors
+/// outside an error scope are collected instead of panicking (wgpu's default), a
+/// lost device is recorded, and polls time out.
+#[derive(Debug, Clone)]
+pub struct GpuContext {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    adapter_info: Option<wgpu::AdapterInfo>,
+    uncaptured: Arc<Mutex<Option<String>>>,
+    lost: Arc<Mutex<Option<String>>>,
+    timeout: Duration,
+}
+
+/// The adapters wgpu finds for the backends in `WGPU_BACKEND` (all when unset).
+pub fn list_adapters() -> Vec<wgpu::AdapterInfo> {
+    let instance = instance_from_env();
+    pollster::block_on(instance.enumerate_adapters(backends_from_env()))
+        .iter()
+        .map(|a| a.get_info())
+        .collect()
+}
+
+fn backends_from_env() -> wgpu::Backends {
+    wgpu::Backends::from_env().unwrap_or(wgpu::Backends::all())
+}
+
+fn instance_from_env() -> wgpu::Instance {
+    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+    desc.backends = backends_from_env();
+    wgpu::Instance::new(desc)
+}
+
+impl GpuContext {
+    /// Opens a device from the environment: `WGPU_BACKEND` picks the backends
+    /// (e.g. `vulkan`), `WGPU_ADAPTER_NAME` an adapter whose name contains it
+    /// (case-insensitive); otherwise wgpu's default adapter. The adapter's own
+    /// limits are requested, so large storage bindings are available.
+    pub fn from_env() -> Result<Self> {
+        let instance = instance_from_env();
+        let adapter = match std::env::var("WGPU_ADAPTER_NAME") {
+            Ok(name) if !name.is_empty() => {
+                let wanted = name.to_lowercase();
+                pollster::block_on(instance.enumerate_adapters(backends_from_env()))
+                    .into_iter()
+                    .find(|a| a.get_info().name.to_lowercase().contains(&wanted))
+                    .ok_or_else(|| {
+                        Error::NoAdapter(format!(
+                            "no adapter's name contains WGPU_ADAPTER_NAME={name:?}"
+                        ))
+                    })?
+            }
+            _ => pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+                power_preference: wgpu::PowerPreference::from_env().unwrap_or_default(),
+                ..Default::default()
+            }))
+            .map_err(|e| Error::NoAdapter(e.to_string()))?,
+        };
+        let info = adapter.get_info();
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("casteljau"),
+            required_features: wgpu::Features::empty(),
+            required_limits: adapter.limits(),
+            ..Default::default()
+        }))
+        .map_err(|e| Error::NoAdapter(format!("{} could not open a device: {e}", info.name)))?;
+        let mut ctx = Self::from_device(device, queue);
+        ctx.adapter_info = Some(info);
+        Ok(ctx)
+    }
+
+    /// Uses the caller's device and queue. casteljau installs its own uncaptured-error
+    /// handler and device-lost callback on it (replacing any the caller set).
+    pub fn from_device(device: wgpu::Device, queue: wgpu::Queue) -> Self {
+        let uncaptured = Arc::new(Mutex::new(None));
+        let sink = uncaptured.clone();
+        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+            if let Ok(mut slot) = sink.lock() {
+                slot.get_or_insert_with(|| e.to_string());
+            }
+        }));
+        let lost = Arc::new(Mutex::new(None));
+        let lost_sink = lost.clone();
+        device.set_device_lost_callback(move |reason, message| {
+            if let Ok(mut slot) = lost_sink.lock() {
+                slot.get_or_insert_with(|| format!("{reason:?}: {message}"));
+            }
+        });
+        GpuContext {
+            device,
+            queue,
+            adapter_info: None,
+            uncaptured,
+            lost,
+            timeout: DEFAULT_TIMEOUT,
+        }
+    }
+
+    /// The same context with another bound on each wait for the GPU.
+    pub fn with_timeout(mut self, timeout: Duration) -> Self {
+        self.timeout = timeout;
+        self
+    }
+
+    /// The device.
+    pub fn device(&self) -> &wgpu::Device {
+        &self.device
+    }
+
+    /// The queue.
+    pub fn queue(&self) -> &wgpu::Queue {
+        &self.queue
+    }
+
+    /// The adapter's description, when this context opened the device itself.
+    pub fn adapter_info(&self) -> Option<&wgpu::AdapterInfo> {
+        self.adapter_info.as_ref()
+    }
+
+    /// Largest buffer that can be bound as one storage binding, in bytes.
+    pub fn max_binding_bytes(&self) -> u64 {
+        let limits = self.device.limits();
+        limits
+            .max_storage_buffer_binding_size
+            .min(limits.max_buffer_size)
+    }
+
+    /// Fails if the device was lost or an uncaptured error was recorded.
+    pub(crate) fn check_health(&self) -> Result<()> {
+        if let Some(m) = self.lost.lock().ok().and_then(|s| s.clone()) {
+            return Err(Error::DeviceLost(m));
+        }
+        if let Some(m) = self.uncaptured.lock().ok().and_then(|mut s| s.take()) {
+            return Err(Error::Gpu(m));
+        }
+        Ok(())
+    }
+
+    /// Runs `f` inside validation and out-of-memory error scopes; an error in either
+    /// becomes the matching [`Error`].
+    pub(crate) fn scoped<T>(&self, f: impl FnOnce() -> T) -> Result<T> {
+        let oom = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let validation = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let value = f();
+        let validation = pollster::block_on(validation.pop());
+        let oom = pollster::block_on(oom.pop());
+        if let Some(e) = oom {
+            return Err(Error::GpuOutOfMemory(e.to_string()));
+        }
+        if let Some(e) = validation {
+            return Err(Error::GpuValidation(e.to_string()));
+        }
+        self.check_health()?;
+        Ok(value)
+    }
+
+    /// Waits for `submission` with the context's timeout.
+    pub(crate) fn wait(
+        &self,
+        submission: wgpu::SubmissionIndex,
+        during: &'static str,
+    ) -> Result<()> {
+        match self.device.poll(wgpu::PollType::Wait {
+            submission_index: Some(submission),
+            timeout: Some(self.timeout),
+        }) {
+            Ok(_) => self.check_health(),
+            Err(wgpu::PollError::Timeout) => Err(Error::Timeout {
+                during,
+                seconds: self.timeout.as_secs_f64(),
+            }),
+            Err(e) => Err(Error::Gpu(e.to_string())),
+        }
+    }
+
+    /// Maps `buffer` (whose last use was in `submission`) for reading, waiting at
+    /// most the timeout, and hands the bytes to `read`; unmaps afterwards.
+    pub(crate) fn read_mapped<T>(
+        &self,
+        buffer: &wgpu::Buffer,
+        size: u64,
+        submission: wgpu::SubmissionIndex,
+        read: impl FnOnce(&[u8]) -> T,
+    ) -> Result<T> {
+        if size == 0 {
+            return Ok(read(&[]));
+        }
+        let result = Arc::new(Mutex::new(None));
+        let slot = result.clone();
+        buffer.map_async(wgpu::MapMode::Read, ..size, move |r| {
+            if let Ok(mut s) = slot.lock() {
+                *s = Some(r);
+            }
+        });
+        self.wait(submission, "reading results back")?;
+        // The callback runs inside poll; if the wait finished without it, poll once more.
+        if result.lock().map(|s| s.is_none()).unwrap_or(true) {
+            self.device
+                .poll(wgpu::PollType::Wait {
+                    submission_index: None,
+                    timeout: Some(self.timeout),
+                })
+                .map_err(|_| Error::Timeout {
+                    during: "mapping a buffer",
+                    seconds: self.timeout.as_secs_f64(),
+                })?;
+        }
+        let status = result.lock().ok().and_then(|mut s| s.take());
+        match status {
+            Some(Ok(())) => {}
+            Some(Err(e)) => return Err(Error::Gpu(format!("buffer map failed: {e}"))),
+            None => {
+                return Err(Error::Timeout {
+                    during: "mapping a buffer",
+                    seconds: self.timeout.as_secs_f64(),
+                });
+            }
+        }
+        let value = {
+            let view = buffer
+                .get_mapped_range(..size)
+                .map_err(|e| Error::Gpu(format!("mapped range: {e}")))?;
+            read(&view)
+        };
+        buffer.unmap();
+        Ok(value)
+    }
+}

@@ -1,0 +1,597 @@
+//! GPU tessellator against the f64 CPU reference, on lavapipe in CI.
+//!
+//! One device for the whole binary (llvmpipe can deadlock when many are created at
+//! once). With `CI=true` a missing adapter fails every test instead of skipping.
+
+use std::sync::OnceLock;
+
+use casteljau::tessellate::gpu::{EmitMapping, GpuContext, GpuTessellator};
+use casteljau::{
+    Bezier, Curve, Error, Hermite, Segment, Subdivision, Tessellation, TessellationOptions,
+    level_for, pieces_for, tessellate_cpu,
+};
+use glam::DVec3;
+
+fn gpu() -> Option<&'static GpuTessellator> {
+    static GPU: OnceLock<Option<GpuTessellator>> = OnceLock::new();
+    GPU.get_or_init(|| match GpuTessellator::from_env() {
+        Ok(g) => Some(g),
+        Err(e) => {
+            if std::env::var("CI").is_ok_and(|v| v == "true") {
+                panic!("CI=true but no GPU adapter works: {e}");
+            }
+            eprintln!("skipping GPU tests: {e}");
+            None
+        }
+    })
+    .as_ref()
+}
+
+// ---------------------------------------------------------------- random batches
+
+/// SplitMix64: a fixed-seed generator, so failures reproduce.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    fn unit(&mut self) -> f64 {
+        (self.next() >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn range(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.unit()
+    }
+    fn below(&mut self, n: u64) -> u64 {
+        self.next() % n
+    }
+}
+
+/// A random segment: Bézier of degree 1–7 or Hermite, 2D or 3D, extent `scale`,
+/// placed at `offset`.
+fn random_segment(rng: &mut Rng, scale: f64, offset: f64) -> Segment {
+    let planar = rng.below(2) == 0;
+    let point = |rng: &mut Rng| {
+        DVec3::new(
+            offset + rng.range(-scale, scale),
+            offset + rng.range(-scale, scale),
+            if planar {
+                0.0
+            } else {
+                offset + rng.range(-scale, scale)
+            },
+        )
+    };
+    if rng.below(8) == 0 {
+        let (p0, p1) = (point(rng), point(rng));
+        let tangent = |rng: &mut Rng| {
+            DVec3::new(
+                rng.range(-3.0, 3.0) * scale,
+                rng.range(-3.0, 3.0) * scale,
+                if planar {
+                    0.0
+                } else {
+                    rng.range(-3.0, 3.0) * scale
+                },
+            )
+        };
+        let (t0, t1) = (tangent(rng), tangent(rng));
+        Segment::Hermite(Hermite::new(p0, p1, t0, t1))
+    } else {
+        let n = 1 + rng.below(7) as usize;
+        Segment::Bezier(Bezier::new((0..=n).map(|_| point(rng)).collect()).unwrap())
+    }
+}
+
+fn random_batch(seed: u64, count: usize) -> Vec<Segment> {
+    let mut rng = Rng(seed);
+    (0..count)
+        .map(|_| {
+            let scale = 10f64.powf(rng.range(-2.0, 3.0));
+            let offset = if rng.below(4) == 0 {
+                rng.range(-1e4, 1e4)
+            } else {
+                0.0
+            };
+            random_segment(&mut rng, scale, offset)
+        })
+        .collect()
+}
+
+// ---------------------------------------------------------------- f32 error bounds
+
+/// Unit roundoff of f32.
+const EPS32: f64 = 1.0 / (1u64 << 24) as f64;
+
+/// What the GPU sees of a segment: geometry relative to the f32-rounded first point
+/// (tangents unshifted), as in `layout::pack`, and the basis matrix it multiplies.
+struct Local {
+    geometry: Vec<DVec3>,
+    basis: casteljau::curve::basis::Matrix,
+    hermite: bool,
+}
+
+fn local(segment: &Segment) -> Local {
+    use casteljau::curve::basis::{HERMITE_BASIS, Matrix, bernstein_matrix};
+    match segment {
+        Segment::Bezier(b) => {
+            let origin = b.control_points()[0].as_vec3().as_dvec3();
+            Local {
+                geometry: b.control_points().iter().map(|p| *p - origin).collect(),
+                basis: bernstein_matrix(b.degree()),
+                hermite: false,
+            }
+        }
+        Segment::Hermite(h) => {
+            let origin = h.p0.as_vec3().as_dvec3();
+            let mut m = Matrix::zeros(4, 4);
+            for i in 0..4 {
+                for j in 0..4 {
+                    m[(i, j)] = HERMITE_BASIS.row(i)[j];
+                }
+            }
+            Local {
+                geometry: vec![h.p0 - origin, h.p1 - origin, h.t0, h.t1],
+                basis: m,
+                hermite: true,
+            }
+        }
+    }
+}
+
+impl Local {
+    /// `|G|·|M|`: the power coefficients computed with absolute values, which bound
+    /// every intermediate of the f32 product G·M.
+    fn abs_coefficients(&self) -> Vec<DVec3> {
+        let n = self.geometry.len();
+        (0..n)
+            .map(|j| {
+                (0..n).fold(DVec3::ZERO, |acc, i| {
+                    acc + self.geometry[i].abs() * self.basis[(i, j)].abs()
+                })
+            })
+            .collect()
+    }
+
+    /// The magnitude of every term in the f32 computation of max|Q''| (the same
+    /// formula with absolute values).
+    fn abs_second_derivative(&self) -> f64 {
+        let n = self.geometry.len() - 1;
+        if n <= 3 || self.hermite {
+            let c = self.abs_coefficients();
+            let (a, b) = match n {
+                3 => (c[0], c[1]),
+                2 => (DVec3::ZERO, c[0]),
+                _ => (DVec3::ZERO, DVec3::ZERO),
+            };
+            (2.0 * b).length().max((6.0 * a + 2.0 * b).length())
+        } else {
+            let g = &self.geometry;
+            let d = (0..n - 1)
+                .map(|i| (g[i].abs() + 2.0 * g[i + 1].abs() + g[i + 2].abs()).length())
+                .fold(0.0, f64::max);
+            (n * (n - 1)) as f64 * d
+        }
+    }
+}
+
+/// A level or piece count differs only when the f64 ratio r = max|Q''|/(8·tol) lies
+/// within the f32 evaluation error of the boundary between them. That error: the
+/// geometry rounded to f32 (ε per value), the (n+1)-term products G·M (γ_{n+1}),
+/// the 3-term length (≤ 3ε, sqrt correctly rounded on lavapipe, 1 ulp allowed
+/// more), the scaling by 8·tol and the rounding of tol itself (3ε) — all relative
+/// to the same computation in absolute values, so (n + 12)·ε·r_abs bounds it.
+fn assert_tie(
+    segment: &Segment,
+    index: usize,
+    options: &TessellationOptions,
+    boundary: f64,
+    what: &str,
+) {
+    let l = local(segment);
+    let n = l.geometry.len() - 1;
+    let r = segment.max_second_derivative() / (8.0 * options.tolerance);
+    let r_abs = l.abs_second_derivative() / (8.0 * options.tolerance);
+    let band = (n as f64 + 12.0) * EPS32 * r_abs.max(r);
+    assert!(
+        (r - boundary).abs() <= band,
+        "segment {index}: {what} differ but r = {r} is {} from the boundary {boundary} (band {band})",
+        (r - boundary).abs()
+    );
+}
+
+/// Per-component bound on |v_gpu − Q(t_gpu)|: ε·(|v| + (3n + 4)·A), A the sum of the
+/// absolute coefficients — input rounding (ε·A), the product G·M (γ_{n+1}·A), Horner
+/// on [0,1] with those coefficients (γ_{2n}·A), adding the origin (ε·|v|); t is the
+/// GPU's own, so its rounding does not enter.
+fn vertex_bound(l: &Local, v: DVec3) -> DVec3 {
+    let n = (l.geometry.len() - 1) as f64;
+    let a = l
+        .abs_coefficients()
+        .iter()
+        .fold(DVec3::ZERO, |acc, c| acc + *c);
+    EPS32 * (v.abs() + (3.0 * n + 4.0) * a) + DVec3::splat(f64::MIN_POSITIVE)
+}
+
+fn as_dvec(v: [f32; 4]) -> (DVec3, f64) {
+    (
+        DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64),
+        v[3] as f64,
+    )
+}
+
+/// Compares a GPU tessellation with the CPU one: identical counts and levels (ties at
+/// a boundary detected and asserted), every vertex within its f32 bound, t within
+/// 2 ulp of k/N. Returns the number of ties found.
+fn assert_matches(
+    segments: &[Segment],
+    options: &TessellationOptions,
+    gpu: &Tessellation,
+    cpu: &Tessellation,
+) -> usize {
+    assert_eq!(gpu.segments.len(), segments.len());
+    assert_eq!(cpu.segments.len(), segments.len());
+    let mut ties = 0;
+    let mut expected_first = 0;
+    for (i, s) in segments.iter().enumerate() {
+        let (g, c) = (gpu.segments[i], cpu.segments[i]);
+        assert_eq!(
+            g.first, expected_first,
+            "segment {i}: ranges are contiguous"
+        );
+        expected_first += g.count;
+        if g.level != c.level {
+            assert_eq!(
+                g.level.abs_diff(c.level),
+                1,
+                "segment {i}: levels {} vs {}",
+                g.level,
+                c.level
+            );
+            assert_tie(
+                s,
+                i,
+                options,
+                4f64.powi(g.level.min(c.level) as i32),
+                "levels",
+            );
+            ties += 1;
+        }
+        if g.count != c.count {
+            match options.subdivision {
+                Subdivision::Pow2 => {
+                    assert_ne!(g.level, c.level, "segment {i}: counts differ at one level")
+                }
+                Subdivision::Exact => {
+                    assert_eq!(
+                        g.count.abs_diff(c.count),
+                        1,
+                        "segment {i}: counts {} vs {}",
+                        g.count,
+                        c.count
+                    );
+                    let pieces = (g.count.min(c.count) - 1) as f64;
+                    assert_tie(s, i, options, pieces * pieces, "piece counts");
+                    ties += 1;
+                }
+            }
+            continue;
+        }
+        let l = local(s);
+        let pieces = (c.count - 1) as f64;
+        for (k, v) in gpu.segment_vertices(i).iter().enumerate() {
+            let (p, t) = as_dvec(*v);
+            let exact_t = k as f64 / pieces;
+            assert!(
+                (t - exact_t).abs() <= 4.0 * EPS32 * exact_t,
+                "segment {i} vertex {k}: t = {t}, want {exact_t}"
+            );
+            let want = s.eval(t);
+            let bound = vertex_bound(&l, want);
+            let err = (p - want).abs();
+            assert!(
+                err.cmple(bound).all(),
+                "segment {i} vertex {k} (t = {t}): GPU {p} vs f64 {want}, error {err} > bound {bound}"
+            );
+        }
+    }
+    assert_eq!(gpu.vertices.len() as u32, expected_first);
+    ties
+}
+
+/// The guarantee: on every piece, dense f64 sampling of the curve stays within the
+/// tolerance of the chord between the emitted vertices, at the same parameter. The
+/// slack is the vertices' own f32 error, plus 1e-6·tol for the f32 rounding of the
+/// parameters (a piece of length h(1+δ), |δ| ≤ 4ε, has error bound ≤ tol(1+2δ)).
+fn assert_within_tolerance(segments: &[Segment], tess: &Tessellation, tolerance: f64) {
+    for (i, s) in segments.iter().enumerate() {
+        let l = local(s);
+        let vs = tess.segment_vertices(i);
+        for w in vs.windows(2) {
+            let ((p0, t0), (p1, t1)) = (as_dvec(w[0]), as_dvec(w[1]));
+            let slack = vertex_bound(&l, s.eval(t0))
+                .length()
+                .max(vertex_bound(&l, s.eval(t1)).length());
+            for k in 1..16 {
+                let f = k as f64 / 16.0;
+                let t = t0 + f * (t1 - t0);
+                let chord = p0 + f * (p1 - p0);
+                let d = (s.eval(t) - chord).length();
+                assert!(
+                    d <= tolerance * (1.0 + 1e-6) + slack,
+                    "segment {i}: curve at t = {t} is {d} from its chord (tolerance {tolerance})"
+                );
+            }
+        }
+    }
+}
+
+fn options(tolerance: f64, subdivision: Subdivision) -> TessellationOptions {
+    TessellationOptions::new(tolerance)
+        .unwrap()
+        .with_subdivision(subdivision)
+}
+
+// ---------------------------------------------------------------- tests
+
+#[test]
+fn random_batches_match_the_reference() {
+    let Some(gpu) = gpu() else { return };
+    let mut ties = 0;
+    for (seed, tolerance) in [(1, 0.25), (2, 0.01), (3, 1.0), (4, 1e-3)] {
+        let segments = random_batch(seed, 3000);
+        for mode in [Subdivision::Pow2, Subdivision::Exact] {
+            let opts = options(tolerance, mode);
+            let g = gpu.tessellate(&segments, &opts).unwrap();
+            let c = tessellate_cpu(&segments, &opts).unwrap();
+            ties += assert_matches(&segments, &opts, &g, &c);
+            assert_within_tolerance(&segments, &g, tolerance);
+            assert_within_tolerance(&segments, &c, tolerance);
+        }
+    }
+    eprintln!("level/count ties at a boundary: {ties}");
+}
+
+#[test]
+fn every_emit_mapping_gives_the_same_vertices() {
+    let Some(gpu) = gpu() else { return };
+    let segments = random_batch(7, 2000);
+    let opts = options(0.1, Subdivision::Exact);
+    let reference = gpu.tessellate(&segments, &opts).unwrap();
+    for mapping in [EmitMapping::Grouped, EmitMapping::PerVertex] {
+        let other = GpuTessellator::new(gpu.context().clone())
+            .unwrap()
+            .with_mapping(mapping);
+        let t = other.tessellate(&segments, &opts).unwrap();
+        assert_eq!(t.segments, reference.segments, "{mapping:?}");
+        assert_eq!(t.vertices, reference.vertices, "{mapping:?}");
+    }
+}
+
+#[test]
+fn resident_output_reads_back_the_same() {
+    let Some(gpu) = gpu() else { return };
+    let segments = random_batch(11, 1500);
+    let opts = options(0.25, Subdivision::Pow2);
+    let resident = gpu.tessellate_resident(&segments, &opts).unwrap();
+    let direct = gpu.tessellate(&segments, &opts).unwrap();
+    assert_eq!(resident.segment_count, segments.len());
+    assert_eq!(resident.vertex_count, direct.vertices.len() as u64);
+    assert!(
+        resident.chunks[0]
+            .vertices
+            .usage()
+            .contains(wgpu::BufferUsages::VERTEX)
+    );
+    assert_eq!(gpu.read_resident(&resident).unwrap(), direct);
+}
+
+#[test]
+fn chunking_is_transparent() {
+    let Some(gpu) = gpu() else { return };
+    let segments = random_batch(5, 5000);
+    let opts = options(0.05, Subdivision::Pow2);
+    let whole = gpu.tessellate(&segments, &opts).unwrap();
+    let chunked = GpuTessellator::new(gpu.context().clone())
+        .unwrap()
+        .with_chunk_segments(777);
+    assert_eq!(chunked.tessellate(&segments, &opts).unwrap(), whole);
+    let resident = chunked.tessellate_resident(&segments, &opts).unwrap();
+    assert_eq!(resident.chunks.len(), 5000usize.div_ceil(777));
+    assert_eq!(chunked.read_resident(&resident).unwrap(), whole);
+}
+
+#[test]
+fn two_million_segments_in_one_call() {
+    let Some(gpu) = gpu() else { return };
+    // Lines and small quadratics/cubics (level 0–2): 2M segments need two chunks of
+    // at most 2^20 segments each.
+    let mut rng = Rng(99);
+    let segments: Vec<Segment> = (0..2_000_000)
+        .map(|i| {
+            let x = (i % 2000) as f64;
+            let y = (i / 2000) as f64;
+            let n = 1 + (i % 3);
+            let pts = (0..=n)
+                .map(|k| DVec3::new(x + k as f64 * 0.3, y + rng.range(-0.5, 0.5), 0.0))
+                .collect();
+            Segment::Bezier(Bezier::new(pts).unwrap())
+        })
+        .collect();
+    let opts = options(0.25, Subdivision::Pow2);
+    let g = gpu.tessellate(&segments, &opts).unwrap();
+    let c = tessellate_cpu(&segments, &opts).unwrap();
+    assert_eq!(g.segments.len(), 2_000_000);
+    assert_eq!(assert_matches(&segments, &opts, &g, &c), 0);
+    let resident = gpu.tessellate_resident(&segments, &opts).unwrap();
+    assert_eq!(resident.chunks.len(), 2);
+    assert_eq!(resident.vertex_count, c.vertices.len() as u64);
+}
+
+#[test]
+fn degenerate_segments() {
+    let Some(gpu) = gpu() else { return };
+    let p = DVec3::new(3.0, -2.0, 1.0);
+    let segments: Vec<Segment> = vec![
+        // all points equal, every degree
+        Bezier::new(vec![p; 2]).unwrap().into(),
+        Bezier::new(vec![p; 4]).unwrap().into(),
+        Bezier::new(vec![p; 8]).unwrap().into(),
+        // zero tangents: a straight Hermite with a speed profile, and a point
+        Hermite::new(p, p + DVec3::X * 10.0, DVec3::ZERO, DVec3::ZERO).into(),
+        Hermite::new(p, p, DVec3::ZERO, DVec3::ZERO).into(),
+        // cusp: P1 and P2 swapped across the chord
+        Bezier::from_2d(&[[0.0, 0.0], [10.0, 10.0], [0.0, 10.0], [10.0, 0.0]])
+            .unwrap()
+            .into(),
+        // collinear, doubling back
+        Bezier::from_2d(&[[0.0, 0.0], [10.0, 0.0], [-5.0, 0.0], [3.0, 0.0]])
+            .unwrap()
+            .into(),
+        // collinear and evenly spaced: a line in cubic form, level 0
+        Bezier::from_2d(&[[0.0, 0.0], [1.0, 1.0], [2.0, 2.0], [3.0, 3.0]])
+            .unwrap()
+            .into(),
+    ];
+    for mode in [Subdivision::Pow2, Subdivision::Exact] {
+        let opts = options(0.01, mode);
+        let g = gpu.tessellate(&segments, &opts).unwrap();
+        let c = tessellate_cpu(&segments, &opts).unwrap();
+        assert_matches(&segments, &opts, &g, &c);
+        assert_within_tolerance(&segments, &g, 0.01);
+        assert!(g.vertices.iter().flatten().all(|x| x.is_finite()));
+        for i in [0, 1, 2, 4, 7] {
+            assert_eq!(g.segments[i].level, 0, "segment {i}");
+            assert_eq!(g.segments[i].count, 2, "segment {i}");
+        }
+    }
+}
+
+#[test]
+fn single_segment_and_empty_batch() {
+    let Some(gpu) = gpu() else { return };
+    let opts = options(0.25, Subdivision::Pow2);
+    let empty = gpu.tessellate(&[], &opts).unwrap();
+    assert!(empty.vertices.is_empty() && empty.segments.is_empty());
+    assert_eq!(gpu.tessellate_resident(&[], &opts).unwrap().vertex_count, 0);
+    // The seed vector: max|Q''| = 848.53 at tolerance 0.25 → level 5, 33 vertices; 21 exact pieces.
+    let one: Vec<Segment> = vec![
+        Bezier::from_2d(&[[0.0, 0.0], [0.0, 100.0], [100.0, 100.0], [100.0, 0.0]])
+            .unwrap()
+            .into(),
+    ];
+    let g = gpu.tessellate(&one, &opts).unwrap();
+    assert_eq!((g.segments[0].level, g.segments[0].count), (5, 33));
+    assert_eq!(g.vertices[0], [0.0, 0.0, 0.0, 0.0]);
+    assert_eq!(g.vertices[32], [100.0, 0.0, 0.0, 1.0]);
+    let e = gpu
+        .tessellate(&one, &opts.with_subdivision(Subdivision::Exact))
+        .unwrap();
+    assert_eq!(e.segments[0].count, 22);
+}
+
+#[test]
+fn far_from_the_origin() {
+    let Some(gpu) = gpu() else { return };
+    // Cubics of extent ~10 around (1e5, 1e5). The output is absolute f32, so each
+    // coordinate carries the rounding of p = fl(origin + local), at most half an ulp of p
+    // (0.0039 near 1e5); what evaluation adds beyond that stays within 1e-6 of the
+    // extent, because it runs relative to the segment's first point.
+    let mut rng = Rng(17);
+    let segments: Vec<Segment> = (0..500)
+        .map(|_| {
+            let pts = (0..4)
+                .map(|_| DVec3::new(1e5 + rng.range(-5.0, 5.0), 1e5 + rng.range(-5.0, 5.0), 0.0))
+                .collect();
+            Segment::Bezier(Bezier::new(pts).unwrap())
+        })
+        .collect();
+    let opts = options(0.01, Subdivision::Pow2);
+    let g = gpu.tessellate(&segments, &opts).unwrap();
+    let half_ulp = |x: f32| (x.abs().next_up() - x.abs()) as f64 / 2.0;
+    let mut worst = 0.0f64;
+    for (i, s) in segments.iter().enumerate() {
+        let Segment::Bezier(b) = s else {
+            unreachable!()
+        };
+        let extent = b.extent();
+        for v in g.segment_vertices(i) {
+            let want = s.eval(v[3] as f64);
+            for (got, want) in v[..3].iter().zip(want.to_array()) {
+                let excess = ((*got as f64 - want).abs() - half_ulp(*got)).max(0.0);
+                worst = worst.max(excess / extent);
+            }
+        }
+    }
+    eprintln!("far from origin: worst error beyond the output rounding = {worst:e} × extent");
+    assert!(worst <= 1e-6, "{worst}");
+}
+
+#[test]
+fn caller_supplied_device() {
+    let Some(gpu) = gpu() else { return };
+    let ctx = GpuContext::from_device(
+        gpu.context().device().clone(),
+        gpu.context().queue().clone(),
+    );
+    let mine = GpuTessellator::new(ctx).unwrap();
+    let segments = random_batch(21, 300);
+    let opts = options(0.25, Subdivision::Pow2);
+    assert_eq!(
+        mine.tessellate(&segments, &opts).unwrap(),
+        gpu.tessellate(&segments, &opts).unwrap()
+    );
+}
+
+#[test]
+fn errors_are_typed() {
+    let Some(gpu) = gpu() else { return };
+    let big: Vec<Segment> = vec![
+        Bezier::from_2d(&[[0.0, 0.0], [1.0, 1.0]]).unwrap().into(),
+        Bezier::from_2d(&[[0.0, 0.0], [1e6, 1e6], [0.0, 0.0]])
+            .unwrap()
+            .into(),
+    ];
+    let opts = options(0.25, Subdivision::Pow2).with_max_level(4).unwrap();
+    match gpu.tessellate(&big, &opts) {
+        Err(Error::LevelExceeded {
+            segment: 1,
+            max_level: 4,
+            needed,
+        }) => {
+            assert_eq!(needed, level_for(big[1].max_second_derivative(), 0.25));
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(matches!(
+        tessellate_cpu(&big, &opts),
+        Err(Error::LevelExceeded { segment: 1, .. })
+    ));
+    let exact = opts.with_subdivision(Subdivision::Exact);
+    assert!(pieces_for(big[1].max_second_derivative(), 0.25) > 16);
+    assert!(matches!(
+        gpu.tessellate(&big, &exact),
+        Err(Error::LevelExceeded { segment: 1, .. })
+    ));
+    let octic = Bezier::new(vec![DVec3::ZERO; 9]).unwrap();
+    assert!(matches!(
+        gpu.tessellate(&[octic.into()], &opts),
+        Err(Error::Segment { segment: 0, .. })
+    ));
+    let bad_tolerance = TessellationOptions {
+        tolerance: 1e-300,
+        ..opts
+    };
+    assert!(matches!(
+        gpu.tessellate(&big, &bad_tolerance),
+        Err(Error::InvalidArgument(_))
+    ));
+    assert!(TessellationOptions::new(0.0).is_err());
+    assert!(TessellationOptions::new(f64::NAN).is_err());
+    // The device still works after the errors.
+    assert!(gpu.tessellate(&big[..1], &opts).is_ok());
+}

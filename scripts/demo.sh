@@ -4,4 +4,4 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/ensure-lavapipe.sh
-cargo run --release --example demo -- "$@"
+cargo run --release -- demo "$@"

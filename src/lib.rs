@@ -38,3 +38,4 @@ pub use crate::tessellate::{
 #[doc = include_str!("../README.md")]
 #[cfg(doctest)]
 pub struct ReadmeDoctests;
+pub mod io;

@@ -1,0 +1,29 @@
+//! Readers (SVG, JSON) and writers (JSON, OBJ, SVG, binary) for the `casteljau`
+//! binary and for anyone who wants its file formats.
+
+mod read;
+mod write;
+
+pub use read::{read_json, read_svg};
+pub use write::{
+    Format, OutputInfo, Polyline, polylines, write_bin, write_json, write_obj, write_svg,
+};
+
+use crate::tessellate::Segment;
+
+/// Segments read from a file, with the path each belongs to.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Scene {
+    /// The segments in input order.
+    pub segments: Vec<Segment>,
+    /// The path (group for `--join` and `analyze`) of each segment.
+    pub paths: Vec<u32>,
+    /// The input's viewBox `[x, y, width, height]` when it has one (SVG).
+    pub view_box: Option<[f64; 4]>,
+}
+
+/// A bad input file: what is wrong and where (JSON line and column, segment index,
+/// or usvg's message).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct InputError(pub String);

@@ -1,0 +1,577 @@
+//! End-to-end runs of the `casteljau` binary: real drawings and JSON written here,
+//! every output format, the tiger's published edge count, and every error path.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+use casteljau::io::read_svg;
+use casteljau::{SegmentRange, Subdivision, Tessellation, TessellationOptions, pieces_for};
+use serde_json::Value;
+
+mod common;
+use common::{assert_matches, assert_within_tolerance};
+
+fn bin() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_casteljau"));
+    c.env(
+        "WGPU_BACKEND",
+        std::env::var("WGPU_BACKEND").unwrap_or_else(|_| "vulkan".into()),
+    );
+    c
+}
+
+fn run(args: &[&str]) -> Output {
+    bin().args(args).output().expect("run casteljau")
+}
+
+fn data(name: &str) -> String {
+    format!("{}/data/{name}", env!("CARGO_MANIFEST_DIR"))
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("casteljau-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+fn in_ci() -> bool {
+    std::env::var("CI").is_ok_and(|v| v == "true")
+}
+
+/// The tessellation in a JSON output, with its ranges rebuilt from the segments.
+fn parse_json(bytes: &[u8]) -> (Value, Tessellation) {
+    let json: Value = serde_json::from_slice(bytes).expect("output JSON parses");
+    let mut tess = Tessellation::default();
+    for s in json["segments"].as_array().unwrap() {
+        let vs = s["vertices"].as_array().unwrap();
+        tess.segments.push(SegmentRange {
+            first: tess.vertices.len() as u32,
+            count: vs.len() as u32,
+            level: s["level"].as_u64().map_or(u32::MAX, |l| l as u32),
+        });
+        for v in vs {
+            let c: Vec<f32> = v
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_f64().unwrap() as f32)
+                .collect();
+            tess.vertices.push([c[0], c[1], c[2], c[3]]);
+        }
+    }
+    assert_eq!(
+        json["vertex_count"].as_u64().unwrap() as usize,
+        tess.vertices.len()
+    );
+    (json, tess)
+}
+
+/// Runs `tessellate` on `input` with `backend`; `None` when the GPU is asked for,
+/// there is none, and this is not CI.
+fn tessellate_json(input: &str, backend: &str, extra: &[&str]) -> Option<(Value, Tessellation)> {
+    let mut args = vec![
+        "tessellate",
+        input,
+        "--format",
+        "json",
+        "--backend",
+        backend,
+    ];
+    args.extend_from_slice(extra);
+    let out = run(&args);
+    if out.status.code() == Some(3) && backend == "gpu" && !in_ci() {
+        eprintln!("skipping GPU run: {}", String::from_utf8_lossy(&out.stderr));
+        return None;
+    }
+    assert!(
+        out.status.success(),
+        "{input}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    Some(parse_json(&out.stdout))
+}
+
+fn check_drawing(name: &str, tolerance: f64, mode: Subdivision) {
+    let path = data(name);
+    let scene = read_svg(&std::fs::read(&path).unwrap(), true).unwrap();
+    let options = TessellationOptions::new(tolerance)
+        .unwrap()
+        .with_subdivision(mode);
+    let tol = tolerance.to_string();
+    let mode_flag = if mode == Subdivision::Exact {
+        "exact"
+    } else {
+        "pow2"
+    };
+    let flags = ["--tolerance", tol.as_str(), "--subdivision", mode_flag];
+    let (json, cpu) = tessellate_json(&path, "cpu", &flags).unwrap();
+    assert_eq!(json["backend"], "cpu");
+    assert_eq!(
+        json["segments"].as_array().unwrap().len(),
+        scene.segments.len(),
+        "{name}"
+    );
+    for (i, s) in json["segments"].as_array().unwrap().iter().enumerate() {
+        assert_eq!(s["index"].as_u64(), Some(i as u64));
+        assert_eq!(s["path"].as_u64(), Some(scene.paths[i] as u64));
+    }
+    assert_within_tolerance(&scene.segments, &cpu, tolerance);
+    if let Some((json, gpu)) = tessellate_json(&path, "gpu", &flags) {
+        assert_eq!(json["backend"], "gpu");
+        assert_within_tolerance(&scene.segments, &gpu, tolerance);
+        let mut gpu_ranges = gpu.clone();
+        let mut cpu_ranges = cpu.clone();
+        if mode == Subdivision::Exact {
+            // JSON's level is null in exact mode; compare counts only.
+            for r in gpu_ranges
+                .segments
+                .iter_mut()
+                .chain(cpu_ranges.segments.iter_mut())
+            {
+                r.level = 0;
+            }
+        }
+        assert_matches(&scene.segments, &options, &gpu_ranges, &cpu_ranges);
+    }
+}
+
+#[test]
+fn drawings_end_to_end() {
+    check_drawing("tiger.svg", 0.25, Subdivision::Pow2);
+    check_drawing("tiger.svg", 0.1, Subdivision::Exact);
+    check_drawing("nehab_spiral.svg", 0.25, Subdivision::Pow2);
+    check_drawing("nehab_waves.svg", 0.5, Subdivision::Exact);
+}
+
+/// DESIGN.md §8 publishes 13,461 edges for the tiger at 0.25 in exact mode (uniform
+/// Wang count): every cubic and quadratic, lines skipped, on the path data as
+/// written, without the tiger's group transform. Reading the file without
+/// transforms reproduces it exactly. (At 0.01 and 0.1 this reads 63,519 and 20,710
+/// against the published 63,524 and 20,709: usvg stores coordinates in f32, which
+/// moves a few segments across a ceil() boundary.) With the transform applied — what
+/// the binary sees — the count grows to 17,573, as §8 says it must.
+#[test]
+fn tiger_edge_count() {
+    let bytes = std::fs::read(data("tiger.svg")).unwrap();
+    let count = |scene: &casteljau::io::Scene| -> u64 {
+        scene
+            .segments
+            .iter()
+            .filter(|s| s.degree() >= 2)
+            .map(|s| pieces_for(s.max_second_derivative(), 0.25))
+            .sum()
+    };
+    let as_written = read_svg(&bytes, false).unwrap();
+    assert_eq!(count(&as_written), 13_461);
+    assert_eq!(
+        read_svg(&bytes, false)
+            .unwrap()
+            .segments
+            .iter()
+            .filter(|s| s.degree() >= 2)
+            .count(),
+        1883
+    );
+    let transformed = read_svg(&bytes, true).unwrap();
+    let expected = count(&transformed);
+    assert_eq!(expected, 17_573);
+    // The binary in exact mode: pieces of the curve segments = vertices − 1 each.
+    let (_, tess) =
+        tessellate_json(&data("tiger.svg"), "cpu", &["--subdivision", "exact"]).unwrap();
+    let pieces: u64 = transformed
+        .segments
+        .iter()
+        .zip(&tess.segments)
+        .filter(|(s, _)| s.degree() >= 2)
+        .map(|(_, r)| (r.count - 1) as u64)
+        .sum();
+    assert_eq!(pieces, expected);
+    eprintln!(
+        "tiger at 0.25, exact: {} edges as written, {pieces} with transforms",
+        count(&as_written)
+    );
+}
+
+const SCENE_JSON: &str = r#"{ "segments": [
+    { "bezier": [[0, 0], [1, 2], [3, 3], [4, 0]] },
+    { "bezier": [[4, 0], [6, -2], [8, 0]] },
+    { "bezier": [[8, 0], [9, 1]] },
+    { "bezier": [[0, 0, 0], [1, 0, 1], [2, 1, 1], [3, 1, 0], [4, 0, 0], [5, 2, 1], [6, 0, 0], [7, 1, 1]], "path": 1 },
+    { "hermite": { "p0": [0, 0, 0], "p1": [4, 0, 0], "t0": [0, 6, 0], "t1": [0, -6, 0] }, "path": 2 },
+    { "hermite": { "p0": [4, 0, 0], "p1": [8, 0, 0], "t0": [0, -6, 0], "t1": [0, 6, 0] }, "path": 2 }
+] }"#;
+
+fn scene_file() -> PathBuf {
+    let p = scratch("scene.json");
+    std::fs::write(&p, SCENE_JSON).unwrap();
+    p
+}
+
+#[test]
+fn json_input_every_format() {
+    let input = scene_file();
+    let input = input.to_str().unwrap();
+    let scene = casteljau::io::read_json(SCENE_JSON).unwrap();
+    let (json, tess) = tessellate_json(input, "cpu", &["--tolerance", "0.01"]).unwrap();
+    assert_eq!(json["tolerance"], 0.01);
+    assert_eq!(json["subdivision"], "pow2");
+    assert_eq!(json["adapter"], Value::Null);
+    assert_eq!(tess.segments.len(), 6);
+    assert_within_tolerance(&scene.segments, &tess, 0.01);
+    assert_eq!(json["segments"][3]["path"], 1);
+    if let Some((_, gpu)) = tessellate_json(input, "gpu", &["--tolerance", "0.01"]) {
+        let options = TessellationOptions::new(0.01).unwrap();
+        assert_matches(&scene.segments, &options, &gpu, &tess);
+    }
+    let total = tess.vertices.len();
+
+    // --join: paths 0 (three segments meeting end to start) and 2 (two) merge; the
+    // duplicate vertex at each of the 3 joints is dropped.
+    let (joined_json, _) =
+        tessellate_json(input, "cpu", &["--tolerance", "0.01", "--join"]).unwrap();
+    let runs = joined_json["segments"].as_array().unwrap();
+    assert_eq!(runs.len(), 3);
+    assert_eq!(runs[0]["segment_count"], 3);
+    assert_eq!(runs[2]["index"], 4);
+    assert_eq!(
+        joined_json["vertex_count"].as_u64().unwrap() as usize,
+        total - 3
+    );
+
+    // OBJ by extension: v lines for every vertex, one l line per polyline.
+    let obj = scratch("out.obj");
+    let out = run(&[
+        "tessellate",
+        input,
+        "--tolerance",
+        "0.01",
+        "--backend",
+        "cpu",
+        "-o",
+        obj.to_str().unwrap(),
+    ]);
+    assert!(out.status.success());
+    let text = std::fs::read_to_string(&obj).unwrap();
+    assert_eq!(text.lines().filter(|l| l.starts_with("v ")).count(), total);
+    let lines: Vec<&str> = text.lines().filter(|l| l.starts_with("l ")).collect();
+    assert_eq!(lines.len(), 6);
+    assert_eq!(lines[0].split_whitespace().nth(1), Some("1"));
+    let last: usize = lines[5].split_whitespace().last().unwrap().parse().unwrap();
+    assert_eq!(last, total);
+
+    // SVG: a document usvg reads back, with one path per polyline.
+    let svg = scratch("out.svg");
+    let out = run(&[
+        "tessellate",
+        input,
+        "--backend",
+        "cpu",
+        "--join",
+        "-o",
+        svg.to_str().unwrap(),
+    ]);
+    assert!(out.status.success());
+    let back = read_svg(&std::fs::read(&svg).unwrap(), false).unwrap();
+    assert_eq!(
+        back.paths
+            .iter()
+            .collect::<std::collections::BTreeSet<_>>()
+            .len(),
+        3
+    );
+
+    // Binary: header, vertices, ranges as documented in io::write_bin.
+    let binf = scratch("out.bin");
+    let out = run(&[
+        "tessellate",
+        input,
+        "--tolerance",
+        "0.01",
+        "--backend",
+        "cpu",
+        "-o",
+        binf.to_str().unwrap(),
+    ]);
+    assert!(out.status.success());
+    let b = std::fs::read(&binf).unwrap();
+    let u32_at = |o: usize| u32::from_le_bytes(b[o..o + 4].try_into().unwrap());
+    assert_eq!(&b[..8], b"CSTLJAU\0");
+    assert_eq!(u32_at(8), 1);
+    assert_eq!(u32_at(12), 0);
+    assert_eq!(u32_at(16), 6);
+    assert_eq!(u32_at(20) as usize, total);
+    assert_eq!(f64::from_le_bytes(b[24..32].try_into().unwrap()), 0.01);
+    assert_eq!(b.len(), 32 + 16 * total + 12 * 6);
+    let ranges = 32 + 16 * total;
+    for (i, r) in tess.segments.iter().enumerate() {
+        assert_eq!(u32_at(ranges + 12 * i), r.first);
+        assert_eq!(u32_at(ranges + 12 * i + 4), r.count);
+        assert_eq!(u32_at(ranges + 12 * i + 8), r.level);
+    }
+    let x0 = f32::from_le_bytes(b[32 + 16..36 + 16].try_into().unwrap());
+    assert_eq!(x0, tess.vertices[1][0]);
+}
+
+#[test]
+fn stdin_and_stats() {
+    let mut child = bin()
+        .args([
+            "tessellate",
+            "-",
+            "--backend",
+            "cpu",
+            "--stats",
+            "--subdivision",
+            "exact",
+        ])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    use std::io::Write;
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(SCENE_JSON.as_bytes())
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success());
+    let (json, _) = parse_json(&out.stdout);
+    assert_eq!(json["subdivision"], "exact");
+    assert!(
+        json["segments"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|s| s["level"].is_null())
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("segments: 6"), "{err}");
+    assert!(err.contains("levels"), "{err}");
+    assert!(err.contains("time:"), "{err}");
+    let quiet = run(&[
+        "tessellate",
+        scene_file().to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--stats",
+        "--quiet",
+    ]);
+    assert!(quiet.status.success() && quiet.stderr.is_empty());
+}
+
+fn assert_fails(args: &[&str], code: i32, message: &str) {
+    let out = run(args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(code), "{args:?}: {err}");
+    assert!(
+        err.contains(message),
+        "{args:?}: expected {message:?} in {err:?}"
+    );
+    assert!(
+        !err.contains("panicked") && !err.contains("RUST_BACKTRACE"),
+        "{err}"
+    );
+}
+
+#[test]
+fn error_paths() {
+    let write = |name: &str, text: &str| {
+        let p = scratch(name);
+        std::fs::write(&p, text).unwrap();
+        p.to_str().unwrap().to_string()
+    };
+    let syntax = write(
+        "syntax.json",
+        "{ \"segments\": [\n  { \"bezier\": [[0, 0], [1, 1]] },\n  { \"bezier\": [[0, 0] [1, 1]] }\n] }",
+    );
+    assert_fails(&["tessellate", &syntax], 2, "syntax.json: line 3, column");
+    let mixed = write(
+        "mixed.json",
+        r#"{"segments":[{"bezier":[[0,0],[1,1]]},{"bezier":[[0,0],[1,2,3]]}]}"#,
+    );
+    assert_fails(
+        &["tessellate", &mixed],
+        2,
+        "segment 1: point 1 has 3 coordinates",
+    );
+    let nine = write(
+        "nine.json",
+        r#"{"segments":[{"bezier":[[0,0],[1,1],[2,2],[3,3],[4,4],[5,5],[6,6],[7,7],[8,8]]}]}"#,
+    );
+    assert_fails(
+        &["tessellate", &nine],
+        2,
+        "segment 0: \"bezier\" takes 2 to 8 control points, got 9",
+    );
+    let one = write("one.json", r#"{"segments":[{"bezier":[[0,0]]}]}"#);
+    assert_fails(
+        &["tessellate", &one],
+        2,
+        "takes 2 to 8 control points, got 1",
+    );
+    let neither = write("neither.json", r#"{"segments":[{"path":3}]}"#);
+    assert_fails(
+        &["tessellate", &neither],
+        2,
+        "segment 0: needs \"bezier\" or \"hermite\"",
+    );
+    let herm = write(
+        "herm.json",
+        r#"{"segments":[{"hermite":{"p0":[0,0],"p1":[1,1,1],"t0":[0,0],"t1":[0,0]}}]}"#,
+    );
+    assert_fails(
+        &["tessellate", &herm],
+        2,
+        "segment 0: hermite p1 has 3 coordinates",
+    );
+    let huge = write(
+        "huge.json",
+        r#"{"segments":[{"bezier":[[0,0],[1e400,0]]}]}"#,
+    );
+    assert_fails(&["tessellate", &huge], 2, "huge.json: line 1");
+    let svg = write(
+        "broken.svg",
+        "<svg xmlns=\"http://www.w3.org/2000/svg\"><path d=\"M0 0 L",
+    );
+    assert_fails(&["tessellate", &svg], 2, "broken.svg:");
+    let txt = write("input.txt", "hello");
+    assert_fails(&["tessellate", &txt], 2, "unknown input type");
+    assert_fails(
+        &["tessellate", "/no/such/file.json"],
+        2,
+        "/no/such/file.json:",
+    );
+    let good = scene_file();
+    let good = good.to_str().unwrap();
+    assert_fails(&["tessellate", good, "--tolerance", "0"], 2, "--tolerance");
+    assert_fails(&["tessellate", good, "--tolerance", "-1"], 2, "--tolerance");
+    assert_fails(
+        &["tessellate", good, "--tolerance", "nan"],
+        2,
+        "--tolerance",
+    );
+    assert_fails(&["tessellate", good, "--max-level", "99"], 2, "--max-level");
+    assert_fails(
+        &["tessellate", good, "--subdivision", "cubic"],
+        2,
+        "invalid value 'cubic'",
+    );
+    assert_fails(
+        &["tessellate", good, "--format", "png"],
+        2,
+        "invalid value 'png'",
+    );
+    assert_fails(
+        &["tessellate", good, "--frobnicate"],
+        2,
+        "unexpected argument",
+    );
+    assert_fails(&["frobnicate"], 2, "unrecognized subcommand");
+    // A segment over max_level: an error naming it, and no output file left behind.
+    let out = scratch("never.json");
+    let _ = std::fs::remove_file(&out);
+    assert_fails(
+        &[
+            "tessellate",
+            good,
+            "--max-level",
+            "1",
+            "--tolerance",
+            "0.001",
+            "--backend",
+            "cpu",
+            "-o",
+            out.to_str().unwrap(),
+        ],
+        2,
+        "segment 0 needs subdivision level",
+    );
+    assert!(!out.exists());
+    // An existing output survives a failed run untouched.
+    std::fs::write(&out, "keep").unwrap();
+    assert_fails(
+        &["tessellate", &syntax, "-o", out.to_str().unwrap()],
+        2,
+        "line 3",
+    );
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), "keep");
+    // --backend gpu with no adapter (the GL backend is not compiled in): exit 3;
+    // auto falls back to the CPU with a notice.
+    let no_gpu = bin()
+        .env("WGPU_BACKEND", "gl")
+        .args(["tessellate", good, "--backend", "gpu"])
+        .output()
+        .unwrap();
+    assert_eq!(no_gpu.status.code(), Some(3));
+    assert!(String::from_utf8_lossy(&no_gpu.stderr).contains("--backend gpu: no GPU adapter"));
+    let auto = bin()
+        .env("WGPU_BACKEND", "gl")
+        .args(["tessellate", good])
+        .output()
+        .unwrap();
+    assert!(auto.status.success());
+    assert!(String::from_utf8_lossy(&auto.stderr).contains("using the CPU"));
+    assert_eq!(parse_json(&auto.stdout).0["backend"], "cpu");
+    assert_fails(&["analyze", good, "--relative", "-1"], 2, "--relative");
+}
+
+#[test]
+fn help_tells_every_command() {
+    for cmd in ["tessellate", "demo", "info", "analyze"] {
+        let out = run(&[cmd, "--help"]);
+        assert!(out.status.success());
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(text.contains("Example"), "{cmd} --help: {text}");
+    }
+    let out = run(&["tessellate", "--help"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    for flag in [
+        "--tolerance",
+        "--subdivision",
+        "--max-level",
+        "--backend",
+        "--format",
+        "--join",
+        "--stats",
+        "--quiet",
+    ] {
+        assert!(text.contains(flag), "{flag}");
+    }
+}
+
+#[test]
+fn demo_writes_its_outputs() {
+    let dir = scratch("demo");
+    let out = run(&["demo", "--out", dir.to_str().unwrap(), "--backend", "cpu"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    for name in ["demo.json", "demo.obj", "demo.svg", "demo.bin"] {
+        assert!(Path::new(&dir).join(name).exists(), "{name}");
+        assert!(text.contains(name));
+    }
+    let (json, tess) = parse_json(&std::fs::read(dir.join("demo.json")).unwrap());
+    assert!(tess.vertices.len() > 1000);
+    assert_eq!(json["backend"], "cpu");
+}
+
+#[test]
+fn analyze_reports_joints() {
+    let out = run(&["analyze", scene_file().to_str().unwrap()]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    // Path 0: cubic (…,[3,3],[4,0]) then quadratic ([4,0],[6,-2],…): end tangent
+    // 3(1,−3), start tangent 2(2,−2): different directions → C0; the quadratic's end
+    // (8,0) meets the line's start, tangents 2(2,2) and (1,1) → G1.
+    assert!(text.contains("path 0 joint 0→1: C0"), "{text}");
+    assert!(text.contains("path 0 joint 1→2: G1"), "{text}");
+    // Path 2: Hermite tangents (0,−6,0) and (0,−6,0) meet → C1 at least; Q'' differ.
+    assert!(text.contains("path 2 joint 4→5: C1"), "{text}");
+    assert!(!text.contains("joint 2→3"), "joints only within a path");
+}

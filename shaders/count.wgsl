@@ -31,25 +31,22 @@ const BINOMIAL = array<array<f32, 8>, 8>(
     array<f32, 8>(1.0, 7.0, 21.0, 35.0, 35.0, 21.0, 7.0, 1.0),
 );
 
-// M_H, row i = coefficients (t³, t², t, 1) of the basis function of column i of G.
-const HERMITE_BASIS = array<array<f32, 4>, 4>(
-    array<f32, 4>(2.0, -3.0, 0.0, 1.0),
-    array<f32, 4>(-2.0, 3.0, 0.0, 0.0),
-    array<f32, 4>(1.0, -2.0, 1.0, 0.0),
-    array<f32, 4>(1.0, -1.0, 0.0, 0.0),
+// The cubic basis matrices as WGSL matrices. WGSL is column-major and
+// `G * M` takes column j of the product as Σ_i G_i·M[i][j], so each matrix is
+// written by its columns (column j holds the coefficients of t^(3−j) of the four
+// basis functions). M_B is symmetric; M_H's rows are h1..h4 of DESIGN.md §2.
+const BEZIER_BASIS = mat4x4<f32>(
+    vec4<f32>(-1.0, 3.0, -3.0, 1.0),
+    vec4<f32>(3.0, -6.0, 3.0, 0.0),
+    vec4<f32>(-3.0, 3.0, 0.0, 0.0),
+    vec4<f32>(1.0, 0.0, 0.0, 0.0),
 );
-
-// Entry (i, j) of the degree-n Bernstein matrix M_n: the coefficient of t^(n−j)
-// in B(i,n)(t) = C(n,i) tⁱ (1−t)ⁿ⁻ⁱ, i.e. C(n,i)·C(n−i,p−i)·(−1)^(p−i), p = n − j.
-fn bernstein_entry(n: u32, i: u32, j: u32) -> f32 {
-    let p = n - j;
-    if p < i {
-        return 0.0;
-    }
-    var binomial = BINOMIAL;
-    let sign = select(1.0, -1.0, ((p - i) & 1u) == 1u);
-    return binomial[n][i] * binomial[n - i][p - i] * sign;
-}
+const HERMITE_BASIS = mat4x4<f32>(
+    vec4<f32>(2.0, -2.0, 1.0, 1.0),
+    vec4<f32>(-3.0, 3.0, -2.0, -1.0),
+    vec4<f32>(0.0, 0.0, 1.0, 0.0),
+    vec4<f32>(1.0, 0.0, 0.0, 0.0),
+);
 
 // 2^e exactly, for 0 ≤ e ≤ 127 (built from the exponent bits: WGSL's exp2 is
 // not required to be exact).
@@ -103,24 +100,46 @@ fn count(
     let n = segment.info & 0xffu;
     let base = segment.first_point;
     var g: array<vec3<f32>, 8>;
-    for (var i = 0u; i <= n; i += 1u) {
-        g[i] = points[base + i].xyz;
-    }
-
-    // C = G·M: coefficient j multiplies t^(n−j).
+    // C = G·M: c[j] multiplies t^(n−j).
     var c: array<vec3<f32>, 8>;
-    if (segment.info & HERMITE_KIND) != 0u {
-        var m = HERMITE_BASIS;
-        for (var j = 0u; j < 4u; j += 1u) {
-            c[j] = g[0] * m[0][j] + g[1] * m[1][j] + g[2] * m[2][j] + g[3] * m[3][j];
+    if n == 3u {
+        // Cubics (Bézier or Hermite), the common case: the 4×4 matrix product itself.
+        let geometry = mat4x4<f32>(points[base], points[base + 1u], points[base + 2u], points[base + 3u]);
+        var m = BEZIER_BASIS;
+        if (segment.info & HERMITE_KIND) != 0u {
+            m = HERMITE_BASIS;
         }
+        let power = geometry * m;
+        for (var j = 0u; j < 4u; j += 1u) {
+            c[j] = power[j].xyz;
+        }
+    } else if n == 2u {
+        g[0] = points[base].xyz;
+        g[1] = points[base + 1u].xyz;
+        g[2] = points[base + 2u].xyz;
+        // M_2 = [[1, −2, 1], [−2, 2, 0], [1, 0, 0]]
+        c[0] = g[0] - 2.0 * g[1] + g[2];
+        c[1] = -2.0 * g[0] + 2.0 * g[1];
+        c[2] = g[0];
+    } else if n == 1u {
+        g[0] = points[base].xyz;
+        g[1] = points[base + 1u].xyz;
+        c[0] = g[1] - g[0];
+        c[1] = g[0];
     } else {
-        for (var j = 0u; j <= n; j += 1u) {
-            var sum = vec3<f32>(0.0);
-            for (var i = 0u; i <= n - j; i += 1u) {
-                sum += g[i] * bernstein_entry(n, i, j);
+        // Degree 4–7: G·M_n factored, M_n[i][n−p] = C(n,p)·(−1)^(p−i)·C(p,i), so the
+        // coefficient of t^p is C(n,p)·Δ^p P0 (forward differences).
+        var d: array<vec3<f32>, 8>;
+        for (var i = 0u; i <= n; i += 1u) {
+            g[i] = points[base + i].xyz;
+            d[i] = g[i];
+        }
+        var binomial = BINOMIAL;
+        for (var p = 0u; p <= n; p += 1u) {
+            c[n - p] = binomial[n][p] * d[0];
+            for (var i = 0u; i + p < n; i += 1u) {
+                d[i] = d[i + 1u] - d[i];
             }
-            c[j] = sum;
         }
     }
     for (var j = 0u; j <= n; j += 1u) {

@@ -11,34 +11,38 @@
 @group(0) @binding(6) var<storage, read_write> vertices: array<vec4<f32>>;
 @group(0) @binding(7) var<storage, read_write> ranges: array<Range>;
 
-// The coefficients right-aligned in 8 slots (leading zeros for lower degrees:
-// 0·t + 0 is exact, so Horner over all slots equals Horner over n + 1).
+// The power coefficients of a segment, right-aligned in 8 slots: slot 7 − k
+// holds the coefficient of t^k, the slots above the degree are zero (0·t + 0 is
+// exact, so Horner over the slots equals Horner over n + 1 coefficients). Every
+// index is a constant after unrolling, so the slots stay in registers.
 struct Power {
     c: array<vec3<f32>, 8>,
+    // degree ≤ 3: only slots 4..7 are evaluated
     cubic: bool,
 }
 
 fn load_power(segment: Segment) -> Power {
     var p: Power;
     let n = segment.info & 0xffu;
-    for (var j = 0u; j <= n; j += 1u) {
-        p.c[7u - n + j] = coefficients[segment.first_point + j].xyz;
+    // the constant term is the last coefficient
+    let constant = segment.first_point + n;
+    for (var k = 0u; k < 8u; k += 1u) {
+        if k <= n {
+            p.c[7u - k] = coefficients[constant - k].xyz;
+        } else {
+            p.c[7u - k] = vec3<f32>(0.0);
+        }
     }
     p.cubic = n <= 3u;
     return p;
 }
 
 fn eval_power(p: Power, t: f32) -> vec3<f32> {
-    var acc: vec3<f32>;
     if p.cubic {
-        acc = p.c[4];
-    } else {
-        acc = p.c[0];
-        for (var j = 1u; j < 5u; j += 1u) {
-            acc = acc * t + p.c[j];
-        }
+        return ((p.c[4] * t + p.c[5]) * t + p.c[6]) * t + p.c[7];
     }
-    for (var j = 5u; j < 8u; j += 1u) {
+    var acc = p.c[0];
+    for (var j = 1u; j < 8u; j += 1u) {
         acc = acc * t + p.c[j];
     }
     return acc;
@@ -63,9 +67,11 @@ fn emit_per_segment(
     let first = offsets[index];
     write_range(index, first, count);
     let p = load_power(segment);
-    let pieces = f32(count - 1u);
+    // t = k·(1/pieces): exact for pow2 (1/2^L is exact); in exact mode within two
+    // roundings of k/pieces. A product per vertex instead of a division.
+    let step = 1.0 / f32(count - 1u);
     for (var k = 0u; k < count; k += 1u) {
-        let t = f32(k) / pieces;
+        let t = f32(k) * step;
         vertices[first + k] = vec4<f32>(segment.origin + eval_power(p, t), t);
     }
 }
@@ -91,9 +97,11 @@ fn emit_grouped(
         write_range(index, first, count);
     }
     let p = load_power(segment);
-    let pieces = f32(count - 1u);
+    // t = k·(1/pieces): exact for pow2 (1/2^L is exact); in exact mode within two
+    // roundings of k/pieces. A product per vertex instead of a division.
+    let step = 1.0 / f32(count - 1u);
     for (var k = lane; k < count; k += GROUP) {
-        let t = f32(k) / pieces;
+        let t = f32(k) * step;
         vertices[first + k] = vec4<f32>(segment.origin + eval_power(p, t), t);
     }
 }
@@ -131,6 +139,6 @@ fn emit_per_vertex(
         write_range(index, first, count);
     }
     let p = load_power(segment);
-    let t = f32(k) / f32(count - 1u);
+    let t = f32(k) * (1.0 / f32(count - 1u));
     vertices[v] = vec4<f32>(segment.origin + eval_power(p, t), t);
 }

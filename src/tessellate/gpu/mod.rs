@@ -6,9 +6,8 @@ pub mod layout;
 
 pub use context::{DEFAULT_TIMEOUT, GpuContext, list_adapters};
 
+use std::sync::Mutex;
 use std::time::{Duration, Instant};
-
-use wgpu::util::DeviceExt;
 
 use self::layout::{GpuParams, GpuRange, GpuStatus, Packed, ScanParams};
 use crate::error::{Error, Result};
@@ -115,6 +114,7 @@ struct Counted {
     counts: wgpu::Buffer,
     levels: wgpu::Buffer,
     offsets: wgpu::Buffer,
+    emit_params: wgpu::Buffer,
     params: GpuParams,
     total: u32,
 }
@@ -132,6 +132,40 @@ pub struct GpuTessellator {
     fill: wgpu::ComputePipeline,
     mapping: EmitMapping,
     chunk_segments: usize,
+    /// Count/scan buffers reused from chunk to chunk and call to call; held for a
+    /// whole call, so concurrent calls on one tessellator take turns.
+    workspace: Mutex<Option<Workspace>>,
+    /// Output and staging buffers of the read-back path, reused likewise.
+    pool: Mutex<Pool>,
+}
+
+/// The count and scan buffers for up to `segments` segments and `points` points.
+#[derive(Debug)]
+struct Workspace {
+    segment_capacity: u64,
+    point_capacity: u64,
+    params: wgpu::Buffer,
+    emit_params: wgpu::Buffer,
+    segments: wgpu::Buffer,
+    points: wgpu::Buffer,
+    coefficients: wgpu::Buffer,
+    counts: wgpu::Buffer,
+    levels: wgpu::Buffer,
+    offsets: wgpu::Buffer,
+    status: wgpu::Buffer,
+    status_staging: wgpu::Buffer,
+    /// Per scan level above the first: its uniform and its block sums.
+    scan_levels: Vec<(wgpu::Buffer, wgpu::Buffer)>,
+    /// The uniform of the first scan level.
+    scan_params: wgpu::Buffer,
+}
+
+/// A buffer and its size in bytes, regrown when too small.
+#[derive(Debug, Default)]
+struct Pool {
+    vertices: Option<wgpu::Buffer>,
+    ranges: Option<wgpu::Buffer>,
+    staging: Option<wgpu::Buffer>,
 }
 
 impl GpuTessellator {
@@ -194,6 +228,8 @@ impl GpuTessellator {
             fill,
             mapping: EmitMapping::default(),
             chunk_segments: DEFAULT_CHUNK_SEGMENTS,
+            workspace: Mutex::new(None),
+            pool: Mutex::new(Pool::default()),
         })
     }
 
@@ -240,7 +276,7 @@ impl GpuTessellator {
             options,
             &mut timings,
             &mut |this, counted, base, timings| {
-                let (vertices, ranges) = this.emit(&counted, base as u32, timings)?;
+                let (vertices, ranges) = this.emit(&counted, base as u32, false, timings)?;
                 let start = Instant::now();
                 this.read_back(
                     &vertices,
@@ -283,7 +319,7 @@ impl GpuTessellator {
             options,
             &mut timings,
             &mut |this, counted, base, timings| {
-                let (vertices, ranges) = this.emit(&counted, 0, timings)?;
+                let (vertices, ranges) = this.emit(&counted, 0, true, timings)?;
                 let n = counted.params.segment_count as usize;
                 out.chunks.push(GpuChunk {
                     vertices,
@@ -343,6 +379,7 @@ impl GpuTessellator {
             )));
         }
         self.ctx.check_health()?;
+        let mut workspace = self.workspace.lock().unwrap_or_else(|e| e.into_inner());
         let max_points = (self.ctx.max_binding_bytes() / 16) as usize;
         let mut start = 0;
         let mut base = 0u64;
@@ -358,16 +395,13 @@ impl GpuTessellator {
                 points += n;
                 end += 1;
             }
-            base = self.run_chunk(
+            let chunk = Chunk {
                 segments,
                 start,
                 end,
                 options,
-                base,
-                &mut packed,
-                timings,
-                sink,
-            )?;
+            };
+            base = self.run_chunk(&chunk, base, &mut workspace, &mut packed, timings, sink)?;
             start = end;
         }
         if base > u32::MAX as u64 {
@@ -378,23 +412,27 @@ impl GpuTessellator {
         Ok(())
     }
 
-    #[allow(clippy::too_many_arguments)]
+    /// Counts `chunk`; when its vertices do not fit one buffer, splits it in halves.
     fn run_chunk(
         &self,
-        segments: &[Segment],
-        start: usize,
-        end: usize,
-        options: &TessellationOptions,
+        chunk: &Chunk,
         base: u64,
+        workspace: &mut Option<Workspace>,
         packed: &mut Packed,
         timings: &mut Timings,
         sink: &mut dyn FnMut(&Self, Counted, u64, &mut Timings) -> Result<()>,
     ) -> Result<u64> {
+        let Chunk {
+            segments,
+            start,
+            end,
+            options,
+        } = *chunk;
         let t0 = Instant::now();
         layout::pack(&segments[start..end], start, packed)?;
         timings.upload += t0.elapsed();
-        let counted = self.count_and_scan(packed, options, timings)?;
-        if let Some(first) = counted.1 {
+        let (counted, exceeding) = self.count_and_scan(packed, options, workspace, timings)?;
+        if let Some(first) = exceeding {
             let index = start + first as usize;
             let needed = level_for(segments[index].max_second_derivative(), options.tolerance)
                 .max(options.max_level + 1);
@@ -404,7 +442,6 @@ impl GpuTessellator {
                 max_level: options.max_level,
             });
         }
-        let counted = counted.0;
         let total = counted.total as u64;
         if total > self.vertex_capacity() || total >= 0x8000_0000 {
             if end - start == 1 {
@@ -414,9 +451,13 @@ impl GpuTessellator {
                 )));
             }
             let mid = start + (end - start) / 2;
-            let base =
-                self.run_chunk(segments, start, mid, options, base, packed, timings, sink)?;
-            return self.run_chunk(segments, mid, end, options, base, packed, timings, sink);
+            let left = Chunk { end: mid, ..*chunk };
+            let right = Chunk {
+                start: mid,
+                ..*chunk
+            };
+            let base = self.run_chunk(&left, base, workspace, packed, timings, sink)?;
+            return self.run_chunk(&right, base, workspace, packed, timings, sink);
         }
         sink(self, counted, base, timings)?;
         Ok(base + total)
@@ -430,6 +471,41 @@ impl GpuTessellator {
             usage: wgpu::BufferUsages::STORAGE | extra,
             mapped_at_creation: false,
         })
+    }
+
+    fn uniform(&self, label: &str, bytes: u64) -> wgpu::Buffer {
+        self.ctx.device().create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: bytes,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        })
+    }
+
+    /// The buffer in `slot` if it holds `bytes`, else a new one of at least
+    /// `bytes` (grown by half again, so that slowly growing batches do not
+    /// reallocate every time).
+    fn pooled(
+        &self,
+        slot: &mut Option<wgpu::Buffer>,
+        label: &str,
+        bytes: u64,
+        usage: wgpu::BufferUsages,
+    ) -> wgpu::Buffer {
+        let bytes = bytes.max(16);
+        if let Some(b) = slot.as_ref().filter(|b| b.size() >= bytes) {
+            return b.clone();
+        }
+        let limit = self.ctx.max_binding_bytes().max(bytes);
+        let size = (bytes + bytes / 2).min(limit).next_multiple_of(16);
+        let b = self.ctx.device().create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size,
+            usage,
+            mapped_at_creation: false,
+        });
+        *slot = Some(b.clone());
+        b
     }
 
     fn bind(&self, pipeline: &wgpu::ComputePipeline, buffers: &[&wgpu::Buffer]) -> wgpu::BindGroup {
@@ -450,108 +526,129 @@ impl GpuTessellator {
             })
     }
 
+    /// A workspace for `segments` segments and `points` points (both grown by half
+    /// again over the request).
+    fn new_workspace(&self, segments: u64, points: u64) -> Workspace {
+        let (segments, points) = (segments + segments / 2, points + points / 2);
+        let usage = wgpu::BufferUsages::COPY_DST;
+        let mut scan_levels = Vec::new();
+        let mut size = segments;
+        while size > 1 {
+            size = size.div_ceil(SCAN_BLOCK);
+            scan_levels.push((
+                self.uniform("scan params", std::mem::size_of::<ScanParams>() as u64),
+                self.storage("block sums", size * 4, wgpu::BufferUsages::COPY_SRC),
+            ));
+        }
+        if scan_levels.is_empty() {
+            scan_levels.push((
+                self.uniform("scan params", std::mem::size_of::<ScanParams>() as u64),
+                self.storage("block sums", 4, wgpu::BufferUsages::COPY_SRC),
+            ));
+        }
+        Workspace {
+            segment_capacity: segments,
+            point_capacity: points,
+            params: self.uniform("params", std::mem::size_of::<GpuParams>() as u64),
+            emit_params: self.uniform("emit params", std::mem::size_of::<GpuParams>() as u64),
+            segments: self.storage(
+                "segments",
+                segments * std::mem::size_of::<layout::GpuSegment>() as u64,
+                usage,
+            ),
+            points: self.storage("points", points * 16, usage),
+            coefficients: self.storage("coefficients", points * 16, wgpu::BufferUsages::empty()),
+            counts: self.storage("counts", segments * 4, wgpu::BufferUsages::COPY_SRC),
+            levels: self.storage("levels", segments * 4, wgpu::BufferUsages::empty()),
+            offsets: self.storage("offsets", segments * 4, usage),
+            status: self.storage(
+                "status",
+                16,
+                wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+            ),
+            status_staging: self.ctx.device().create_buffer(&wgpu::BufferDescriptor {
+                label: Some("status staging"),
+                size: 16,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
+            scan_levels,
+            scan_params: self.uniform("scan params", std::mem::size_of::<ScanParams>() as u64),
+        }
+    }
+
     /// Count and scan one packed chunk; returns the buffers and the total, or the
     /// index (within the chunk) of the first segment over `max_level`.
     fn count_and_scan(
         &self,
         packed: &Packed,
         options: &TessellationOptions,
+        workspace: &mut Option<Workspace>,
         timings: &mut Timings,
     ) -> Result<(Counted, Option<u32>)> {
         let device = self.ctx.device();
+        let queue = self.ctx.queue();
         let n = packed.segments.len() as u64;
+        let points = packed.points.len() as u64;
         let t0 = Instant::now();
-        let (counted, staging, submission) = self.ctx.scoped(|| {
-            let init = |label: &str, contents: &[u8], usage: wgpu::BufferUsages| {
-                device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                    label: Some(label),
-                    contents,
-                    usage,
-                })
+        let (counted, submission) = self.ctx.scoped(|| {
+            let fits = workspace
+                .as_ref()
+                .is_some_and(|w| w.segment_capacity >= n && w.point_capacity >= points);
+            if !fits {
+                *workspace = Some(self.new_workspace(n, points));
+            }
+            let Some(ws) = workspace.as_ref() else {
+                unreachable!("workspace was just created");
             };
             let params = layout::params(options, n as u32, 0);
-            let params_buffer = init(
-                "params",
-                bytemuck::bytes_of(&params),
-                wgpu::BufferUsages::UNIFORM,
-            );
-            let segments = init(
-                "segments",
-                bytemuck::cast_slice(&packed.segments),
-                wgpu::BufferUsages::STORAGE,
-            );
-            let points = init(
-                "points",
-                bytemuck::cast_slice(&packed.points),
-                wgpu::BufferUsages::STORAGE,
-            );
-            let point_bytes = packed.points.len() as u64 * 16;
-            let coefficients =
-                self.storage("coefficients", point_bytes, wgpu::BufferUsages::empty());
-            let counts = self.storage("counts", n * 4, wgpu::BufferUsages::COPY_SRC);
-            let levels = self.storage("levels", n * 4, wgpu::BufferUsages::empty());
-            let offsets = self.storage("offsets", n * 4, wgpu::BufferUsages::COPY_DST);
-            let status = init(
-                "status",
-                bytemuck::bytes_of(&GpuStatus {
-                    total: 0,
-                    first_exceeding: u32::MAX,
-                    _pad: [0; 2],
-                }),
-                wgpu::BufferUsages::STORAGE
-                    | wgpu::BufferUsages::COPY_SRC
-                    | wgpu::BufferUsages::COPY_DST,
-            );
-            let staging = device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("status staging"),
-                size: 16,
-                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            });
+            queue.write_buffer(&ws.params, 0, bytemuck::bytes_of(&params));
+            queue.write_buffer(&ws.segments, 0, bytemuck::cast_slice(&packed.segments));
+            queue.write_buffer(&ws.points, 0, bytemuck::cast_slice(&packed.points));
+            let status = GpuStatus {
+                total: 0,
+                first_exceeding: u32::MAX,
+                _pad: [0; 2],
+            };
+            queue.write_buffer(&ws.status, 0, bytemuck::bytes_of(&status));
 
-            // Scan levels: offsets, then the block sums of each level, down to one value.
-            let mut level_sizes = vec![n];
-            while *level_sizes.last().unwrap_or(&1) > 1 {
-                let last = *level_sizes.last().unwrap_or(&1);
-                level_sizes.push(last.div_ceil(SCAN_BLOCK));
+            // Scan levels: the offsets, then the block sums of each level, down to
+            // one value (the total).
+            let mut sizes = vec![n];
+            while *sizes.last().unwrap_or(&1) > 1 {
+                let last = *sizes.last().unwrap_or(&1);
+                sizes.push(last.div_ceil(SCAN_BLOCK));
             }
-            if level_sizes.len() == 1 {
-                level_sizes.push(1);
+            if sizes.len() == 1 {
+                sizes.push(1);
             }
-            let mut level_buffers = vec![offsets.clone()];
-            for (k, size) in level_sizes.iter().enumerate().skip(1) {
-                level_buffers.push(self.storage(
-                    &format!("block sums {k}"),
-                    size * 4,
-                    wgpu::BufferUsages::COPY_SRC,
-                ));
+            let scans = sizes.len() - 1;
+            let mut values = vec![&ws.offsets];
+            let mut uniforms = vec![&ws.scan_params];
+            for (u, sums) in &ws.scan_levels[..scans] {
+                values.push(sums);
+                uniforms.push(u);
             }
-            let scan_params: Vec<wgpu::Buffer> = level_sizes
-                .iter()
-                .map(|&size| {
-                    init(
-                        "scan params",
-                        bytemuck::bytes_of(&ScanParams {
-                            n: size as u32,
-                            _pad: [0; 3],
-                        }),
-                        wgpu::BufferUsages::UNIFORM,
-                    )
-                })
-                .collect();
+            for (k, u) in uniforms.iter().enumerate().take(scans) {
+                let p = ScanParams {
+                    n: sizes[k] as u32,
+                    _pad: [0; 3],
+                };
+                queue.write_buffer(u, 0, bytemuck::bytes_of(&p));
+            }
 
             let mut encoder = device.create_command_encoder(&Default::default());
             {
                 let group = self.bind(
                     &self.count,
                     &[
-                        &params_buffer,
-                        &segments,
-                        &points,
-                        &coefficients,
-                        &counts,
-                        &levels,
-                        &status,
+                        &ws.params,
+                        &ws.segments,
+                        &ws.points,
+                        &ws.coefficients,
+                        &ws.counts,
+                        &ws.levels,
+                        &ws.status,
                     ],
                 );
                 let mut pass = encoder.begin_compute_pass(&Default::default());
@@ -559,54 +656,49 @@ impl GpuTessellator {
                 pass.set_bind_group(0, &group, &[]);
                 dispatch_linear(&mut pass, n);
             }
-            encoder.copy_buffer_to_buffer(&counts, 0, &offsets, 0, n.max(1) * 4);
-            let scans = level_sizes.len() - 1;
-            let groups: Vec<wgpu::BindGroup> = (0..scans)
-                .map(|k| {
-                    self.bind(
-                        &self.scan_blocks,
-                        &[&scan_params[k], &level_buffers[k], &level_buffers[k + 1]],
-                    )
-                })
-                .collect();
+            encoder.copy_buffer_to_buffer(&ws.counts, 0, &ws.offsets, 0, n.max(1) * 4);
             {
                 let mut pass = encoder.begin_compute_pass(&Default::default());
                 pass.set_pipeline(&self.scan_blocks);
-                for (k, group) in groups.iter().enumerate() {
-                    pass.set_bind_group(0, group, &[]);
-                    pass.dispatch_workgroups(level_sizes[k].div_ceil(SCAN_BLOCK) as u32, 1, 1);
+                for k in 0..scans {
+                    let group =
+                        self.bind(&self.scan_blocks, &[uniforms[k], values[k], values[k + 1]]);
+                    pass.set_bind_group(0, &group, &[]);
+                    pass.dispatch_workgroups(sizes[k].div_ceil(SCAN_BLOCK) as u32, 1, 1);
                 }
                 pass.set_pipeline(&self.add_block_offsets);
                 for k in (0..scans.saturating_sub(1)).rev() {
                     let group = self.bind(
                         &self.add_block_offsets,
-                        &[&scan_params[k], &level_buffers[k], &level_buffers[k + 1]],
+                        &[uniforms[k], values[k], values[k + 1]],
                     );
                     pass.set_bind_group(0, &group, &[]);
-                    pass.dispatch_workgroups(level_sizes[k].div_ceil(SCAN_BLOCK) as u32, 1, 1);
+                    pass.dispatch_workgroups(sizes[k].div_ceil(SCAN_BLOCK) as u32, 1, 1);
                 }
             }
             // The top level's single block sum is the total.
-            encoder.copy_buffer_to_buffer(&level_buffers[scans], 0, &status, 0, 4);
-            encoder.copy_buffer_to_buffer(&status, 0, &staging, 0, 16);
-            let submission = self.ctx.queue().submit([encoder.finish()]);
+            encoder.copy_buffer_to_buffer(values[scans], 0, &ws.status, 0, 4);
+            encoder.copy_buffer_to_buffer(&ws.status, 0, &ws.status_staging, 0, 16);
+            let submission = queue.submit([encoder.finish()]);
             (
                 Counted {
-                    segments,
-                    coefficients,
-                    counts,
-                    levels,
-                    offsets,
+                    segments: ws.segments.clone(),
+                    coefficients: ws.coefficients.clone(),
+                    counts: ws.counts.clone(),
+                    levels: ws.levels.clone(),
+                    offsets: ws.offsets.clone(),
+                    emit_params: ws.emit_params.clone(),
                     params,
                     total: 0,
                 },
-                staging,
                 submission,
             )
         })?;
-        let status: GpuStatus = self.ctx.read_mapped(&staging, 16, submission, |bytes| {
-            bytemuck::pod_read_unaligned(bytes)
-        })?;
+        let status: GpuStatus =
+            self.ctx
+                .read_mapped(&counted_staging(workspace), 16, submission, |bytes| {
+                    bytemuck::pod_read_unaligned(bytes)
+                })?;
         timings.count_scan += t0.elapsed();
         let exceeding = (status.first_exceeding != u32::MAX).then_some(status.first_exceeding);
         Ok((
@@ -618,11 +710,13 @@ impl GpuTessellator {
         ))
     }
 
-    /// Emit pass of a counted chunk into new vertex and range buffers.
+    /// Emit pass of a counted chunk. `resident` output goes to new buffers (the
+    /// caller keeps them); otherwise to pooled ones that the read-back copies from.
     fn emit(
         &self,
         counted: &Counted,
         vertex_base: u32,
+        resident: bool,
         timings: &mut Timings,
     ) -> Result<(wgpu::Buffer, wgpu::Buffer)> {
         let device = self.ctx.device();
@@ -634,21 +728,34 @@ impl GpuTessellator {
                 vertex_total: counted.total,
                 ..counted.params
             };
-            let params_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("emit params"),
-                contents: bytemuck::bytes_of(&params),
-                usage: wgpu::BufferUsages::UNIFORM,
-            });
-            let vertices = self.storage(
-                "vertices",
-                counted.total as u64 * 16,
-                wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_SRC,
-            );
-            let ranges = self.storage(
-                "ranges",
-                n * std::mem::size_of::<GpuRange>() as u64,
-                wgpu::BufferUsages::COPY_SRC,
-            );
+            self.ctx
+                .queue()
+                .write_buffer(&counted.emit_params, 0, bytemuck::bytes_of(&params));
+            let vertex_bytes = counted.total as u64 * 16;
+            let range_bytes = n * std::mem::size_of::<GpuRange>() as u64;
+            let vertex_usage = wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_SRC;
+            let (vertices, ranges) = if resident {
+                (
+                    self.storage("vertices", vertex_bytes, vertex_usage),
+                    self.storage("ranges", range_bytes, wgpu::BufferUsages::COPY_SRC),
+                )
+            } else {
+                let mut pool = self.pool.lock().unwrap_or_else(|e| e.into_inner());
+                (
+                    self.pooled(
+                        &mut pool.vertices,
+                        "vertices",
+                        vertex_bytes,
+                        wgpu::BufferUsages::STORAGE | vertex_usage,
+                    ),
+                    self.pooled(
+                        &mut pool.ranges,
+                        "ranges",
+                        range_bytes,
+                        wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+                    ),
+                )
+            };
             let (pipeline, invocations) = match self.mapping {
                 EmitMapping::PerSegment => (&self.emit_per_segment, n),
                 EmitMapping::Grouped => (&self.emit_grouped, n * 8),
@@ -657,7 +764,7 @@ impl GpuTessellator {
             let group = self.bind(
                 pipeline,
                 &[
-                    &params_buffer,
+                    &counted.emit_params,
                     &counted.segments,
                     &counted.coefficients,
                     &counted.counts,
@@ -683,7 +790,8 @@ impl GpuTessellator {
     }
 
     /// Runs the write-only ceiling kernel on a counted batch (same vertex bytes as
-    /// the emit pass, one invocation per segment) and returns its wall time.
+    /// the emit pass, one invocation per segment, into a pooled buffer as the emit
+    /// pass of [`GpuTessellator::tessellate`] uses) and returns its wall time.
     /// For the benches.
     pub fn fill_ceiling(
         &self,
@@ -693,26 +801,42 @@ impl GpuTessellator {
         let mut packed = Packed::default();
         layout::pack(segments, 0, &mut packed)?;
         let mut timings = Timings::default();
-        let (counted, exceeding) = self.count_and_scan(&packed, options, &mut timings)?;
+        let mut workspace = self.workspace.lock().unwrap_or_else(|e| e.into_inner());
+        let (counted, exceeding) =
+            self.count_and_scan(&packed, options, &mut workspace, &mut timings)?;
         if exceeding.is_some() {
             return Err(Error::InvalidArgument("a segment exceeds max_level".into()));
+        }
+        if counted.total as u64 > self.vertex_capacity() {
+            return Err(Error::LimitExceeded(
+                "the fill ceiling runs on one chunk".into(),
+            ));
         }
         let device = self.ctx.device();
         let t0 = Instant::now();
         let submission = self.ctx.scoped(|| {
-            let params = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("fill params"),
-                contents: bytemuck::bytes_of(&counted.params),
-                usage: wgpu::BufferUsages::UNIFORM,
-            });
-            let vertices = self.storage(
-                "fill vertices",
+            self.ctx.queue().write_buffer(
+                &counted.emit_params,
+                0,
+                bytemuck::bytes_of(&counted.params),
+            );
+            let mut pool = self.pool.lock().unwrap_or_else(|e| e.into_inner());
+            let vertices = self.pooled(
+                &mut pool.vertices,
+                "vertices",
                 counted.total as u64 * 16,
-                wgpu::BufferUsages::empty(),
+                wgpu::BufferUsages::STORAGE
+                    | wgpu::BufferUsages::VERTEX
+                    | wgpu::BufferUsages::COPY_SRC,
             );
             let group = self.bind(
                 &self.fill,
-                &[&params, &counted.counts, &counted.offsets, &vertices],
+                &[
+                    &counted.emit_params,
+                    &counted.counts,
+                    &counted.offsets,
+                    &vertices,
+                ],
             );
             let mut encoder = device.create_command_encoder(&Default::default());
             {
@@ -739,13 +863,14 @@ impl GpuTessellator {
         let device = self.ctx.device();
         let vertex_bytes = vertex_count as u64 * 16;
         let range_bytes = segment_count as u64 * std::mem::size_of::<GpuRange>() as u64;
+        let mut pool = self.pool.lock().unwrap_or_else(|e| e.into_inner());
         let (staging, submission) = self.ctx.scoped(|| {
-            let staging = device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("readback staging"),
-                size: (vertex_bytes + range_bytes).max(16),
-                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            });
+            let staging = self.pooled(
+                &mut pool.staging,
+                "readback staging",
+                vertex_bytes + range_bytes,
+                wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            );
             let mut encoder = device.create_command_encoder(&Default::default());
             if vertex_bytes > 0 {
                 encoder.copy_buffer_to_buffer(vertices, 0, &staging, 0, vertex_bytes);
@@ -771,6 +896,22 @@ impl GpuTessellator {
                             }),
                     );
             })
+    }
+}
+
+/// One chunk of a batch: `segments[start..end]`.
+#[derive(Clone, Copy)]
+struct Chunk<'a> {
+    segments: &'a [Segment],
+    start: usize,
+    end: usize,
+    options: &'a TessellationOptions,
+}
+
+fn counted_staging(workspace: &Option<Workspace>) -> wgpu::Buffer {
+    match workspace {
+        Some(ws) => ws.status_staging.clone(),
+        None => unreachable!("count_and_scan creates the workspace"),
     }
 }
 

@@ -1,11 +1,21 @@
-//! Throughput of casteljau's tessellators on fixed-seed workloads, medians over
-//! repeated runs in one process: `cargo bench --bench compare`.
+//! The comparison bench: casteljau (GPU, GPU-resident, CPU reference; pow2 and
+//! exact), lyon_geom's and kurbo's flatteners, and two ceilings (a GPU kernel that
+//! only writes the vertex bytes, CPU memset/memcpy of the same bytes), on the same
+//! segments and tolerances, in one process and one run.
+//!
+//! `cargo bench --bench compare` prints a markdown table and writes
+//! `target/bench/compare.json`. `COMPARE_QUICK=1` runs the small workloads only.
 
 use std::time::{Duration, Instant};
 
-use casteljau::tessellate::gpu::{EmitMapping, GpuTessellator};
-use casteljau::{Bezier, Segment, Subdivision, TessellationOptions, tessellate_cpu};
+use casteljau::io::read_svg;
+use casteljau::tessellate::gpu::GpuTessellator;
+use casteljau::{
+    Bezier, Curve, Hermite, Segment, Subdivision, Tessellation, TessellationOptions, tessellate_cpu,
+};
 use glam::DVec3;
+use lyon_geom::{CubicBezierSegment, point};
+use serde_json::json;
 
 /// SplitMix64, fixed seed.
 struct Rng(u64);
@@ -23,66 +33,214 @@ impl Rng {
     }
 }
 
-/// Random 2D cubics: start in a 1000 × 1000 square, control points within ±50.
+/// Random 2D cubics: a start in a 1024 × 1024 square, control points within ±16 of it.
 fn random_cubics(count: usize, seed: u64) -> Vec<Segment> {
     let mut rng = Rng(seed);
     (0..count)
         .map(|_| {
-            let (x, y) = (rng.range(0.0, 1000.0), rng.range(0.0, 1000.0));
+            let (x, y) = (rng.range(0.0, 1024.0), rng.range(0.0, 1024.0));
             let pts = (0..4)
-                .map(|_| DVec3::new(x + rng.range(-50.0, 50.0), y + rng.range(-50.0, 50.0), 0.0))
+                .map(|_| DVec3::new(x + rng.range(-16.0, 16.0), y + rng.range(-16.0, 16.0), 0.0))
                 .collect();
             Segment::Bezier(Bezier::new(pts).expect("finite"))
         })
         .collect()
 }
 
-fn median(mut samples: Vec<Duration>) -> Duration {
+/// Random 3D Hermite segments of the same size, tangents up to 48 long per axis.
+fn random_hermites(count: usize, seed: u64) -> Vec<Segment> {
+    let mut rng = Rng(seed);
+    (0..count)
+        .map(|_| {
+            let o = DVec3::new(
+                rng.range(0.0, 1024.0),
+                rng.range(0.0, 1024.0),
+                rng.range(0.0, 1024.0),
+            );
+            let mut v = |s: f64| DVec3::new(rng.range(-s, s), rng.range(-s, s), rng.range(-s, s));
+            let (p0, p1, t0, t1) = (o + v(16.0), o + v(16.0), v(48.0), v(48.0));
+            Segment::Hermite(Hermite::new(p0, p1, t0, t1))
+        })
+        .collect()
+}
+
+/// The curves of a drawing as cubics: its cubic segments, quadratics elevated (the
+/// same curve), lines left out; path data as written (no transforms), as the
+/// published counts of DESIGN.md §8 are taken.
+fn drawing_cubics(file: &str) -> Vec<Segment> {
+    let path = format!("{}/data/{file}", env!("CARGO_MANIFEST_DIR"));
+    let bytes = std::fs::read(&path).expect("drawing");
+    read_svg(&bytes, false)
+        .expect("svg")
+        .segments
+        .into_iter()
+        .filter_map(|s| match s {
+            Segment::Bezier(b) if b.degree() >= 2 && b.degree() <= 3 => {
+                Some(Segment::Bezier(b.elevated_to(3)))
+            }
+            _ => None,
+        })
+        .collect()
+}
+
+/// Runs `f` and returns its first result with the median wall time. The first run
+/// is a warm-up unless it took over half a second (then it counts, and two more
+/// follow); otherwise runs repeat until at least 3 and a second in all, at most 10.
+fn measure<T>(mut f: impl FnMut() -> T) -> (T, Duration) {
+    let t = Instant::now();
+    let first = f();
+    let first_time = t.elapsed();
+    let mut samples = Vec::new();
+    if first_time > Duration::from_millis(500) {
+        samples.push(first_time);
+    }
+    let start = Instant::now();
+    while samples.len() < 3 || (samples.len() < 10 && start.elapsed() < Duration::from_secs(1)) {
+        let t = Instant::now();
+        std::hint::black_box(f());
+        samples.push(t.elapsed());
+    }
     samples.sort();
-    samples[samples.len() / 2]
+    (first, samples[samples.len() / 2])
 }
 
-fn time<T>(runs: usize, mut f: impl FnMut() -> T) -> Duration {
-    f(); // warm-up
-    median(
-        (0..runs)
-            .map(|_| {
-                let start = Instant::now();
-                std::hint::black_box(f());
-                start.elapsed()
+/// Largest distance from the curve to its polyline: the curve sampled at
+/// max(64, 8 × chords) parameters, each sample's distance to the nearest chord of
+/// the segment's polyline (all chords searched).
+fn polyline_error(curve: &Segment, poly: &[DVec3]) -> f64 {
+    if poly.len() < 2 {
+        return f64::INFINITY;
+    }
+    let samples = (8 * (poly.len() - 1)).max(64);
+    let dist = |p: DVec3, a: DVec3, b: DVec3| {
+        let ab = b - a;
+        let len2 = ab.length_squared();
+        let s = if len2 > 0.0 {
+            ((p - a).dot(ab) / len2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        (a + ab * s - p).length_squared()
+    };
+    let mut worst = 0.0f64;
+    for k in 0..=samples {
+        let p = curve.eval(k as f64 / samples as f64);
+        let nearest = poly
+            .windows(2)
+            .map(|w| dist(p, w[0], w[1]))
+            .fold(f64::INFINITY, f64::min);
+        worst = worst.max(nearest);
+    }
+    worst.sqrt()
+}
+
+/// Every `stride`-th segment, at most 1,000 of them, for the error measurement.
+fn error_sample(count: usize) -> impl Iterator<Item = usize> {
+    let stride = count.div_ceil(1000).max(1);
+    (0..count).step_by(stride)
+}
+
+fn casteljau_error(segments: &[Segment], tess: &Tessellation) -> f64 {
+    error_sample(segments.len())
+        .map(|i| {
+            let poly: Vec<DVec3> = tess
+                .segment_vertices(i)
+                .iter()
+                .map(|v| DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64))
+                .collect();
+            polyline_error(&segments[i], &poly)
+        })
+        .fold(0.0, f64::max)
+}
+
+/// Flattened points of a peer: all points, and where each segment's start.
+struct Flattened {
+    points: Vec<DVec3>,
+    starts: Vec<usize>,
+}
+
+impl Flattened {
+    fn error(&self, segments: &[Segment]) -> f64 {
+        error_sample(segments.len())
+            .map(|i| {
+                let end = self.starts.get(i + 1).copied().unwrap_or(self.points.len());
+                polyline_error(&segments[i], &self.points[self.starts[i]..end])
             })
-            .collect(),
-    )
+            .fold(0.0, f64::max)
+    }
 }
 
-struct Row {
-    what: String,
-    mode: &'static str,
-    segments: usize,
-    vertices: usize,
-    seconds: f64,
+fn cubic_points(s: &Segment) -> [DVec3; 4] {
+    match s {
+        Segment::Bezier(b) => {
+            let p = b.control_points();
+            [p[0], p[1], p[2], p[3]]
+        }
+        Segment::Hermite(h) => h.to_cubic_bezier(),
+    }
 }
 
-fn print(rows: &[Row]) {
-    println!("| what | mode | segments | vertices | median ms | segments/s | vertices/s |");
-    println!("|---|---|---:|---:|---:|---:|---:|");
-    for r in rows {
-        println!(
-            "| {} | {} | {} | {} | {:.2} | {:.3e} | {:.3e} |",
-            r.what,
-            r.mode,
-            r.segments,
-            r.vertices,
-            r.seconds * 1e3,
-            r.segments as f64 / r.seconds,
-            r.vertices as f64 / r.seconds
+/// lyon_geom's cubic flattening in f32 (the precision renderers use it in), storing
+/// every point of every segment.
+fn lyon(
+    segments: &[[[f32; 2]; 4]],
+    tolerance: f32,
+    out: &mut Vec<[f32; 2]>,
+    starts: &mut Vec<usize>,
+) {
+    out.clear();
+    starts.clear();
+    for c in segments {
+        let curve = CubicBezierSegment {
+            from: point(c[0][0], c[0][1]),
+            ctrl1: point(c[1][0], c[1][1]),
+            ctrl2: point(c[2][0], c[2][1]),
+            to: point(c[3][0], c[3][1]),
+        };
+        starts.push(out.len());
+        out.push(c[0]);
+        curve.for_each_flattened(tolerance, &mut |line| out.push([line.to.x, line.to.y]));
+    }
+}
+
+/// kurbo's `flatten` (Levien's method, f64), storing every point.
+fn kurbo(
+    segments: &[kurbo::CubicBez],
+    tolerance: f64,
+    out: &mut Vec<kurbo::Point>,
+    starts: &mut Vec<usize>,
+) {
+    out.clear();
+    starts.clear();
+    for c in segments {
+        starts.push(out.len());
+        kurbo::flatten(
+            [
+                kurbo::PathEl::MoveTo(c.p0),
+                kurbo::PathEl::CurveTo(c.p1, c.p2, c.p3),
+            ],
+            tolerance,
+            |el| match el {
+                kurbo::PathEl::MoveTo(p) | kurbo::PathEl::LineTo(p) => out.push(p),
+                _ => {}
+            },
         );
     }
 }
 
+struct Row {
+    workload: String,
+    tolerance: f64,
+    implementation: String,
+    mode: String,
+    segments: usize,
+    vertices: usize,
+    seconds: f64,
+    max_error: Option<f64>,
+}
+
 fn main() {
-    let runs = 15;
-    let segments = random_cubics(100_000, 0x5eed);
+    let quick = std::env::var("COMPARE_QUICK").is_ok();
     let gpu = match GpuTessellator::from_env() {
         Ok(g) => Some(g),
         Err(e) => {
@@ -90,80 +248,180 @@ fn main() {
             None
         }
     };
-    if let Some(info) = gpu.as_ref().and_then(|g| g.context().adapter_info()) {
-        println!("adapter: {} ({:?})", info.name, info.backend);
+    let adapter = gpu
+        .as_ref()
+        .and_then(|g| g.context().adapter_info().map(|i| i.name.clone()))
+        .unwrap_or_else(|| "none".into());
+    let mut workloads: Vec<(&str, Vec<Segment>, bool)> = vec![
+        ("random-cubics-100k", random_cubics(100_000, 0x5eed), true),
+        ("tiger", drawing_cubics("tiger.svg"), true),
+        ("nehab-waves", drawing_cubics("nehab_waves.svg"), true),
+        (
+            "random-hermite-3d-100k",
+            random_hermites(100_000, 0x4e2d),
+            false,
+        ),
+    ];
+    if !quick {
+        workloads.insert(
+            1,
+            ("random-cubics-1m", random_cubics(1_000_000, 0x5eed), true),
+        );
     }
-    let mut rows = Vec::new();
-    for (mode, subdivision) in [("pow2", Subdivision::Pow2), ("exact", Subdivision::Exact)] {
-        let options = TessellationOptions::new(0.25)
-            .expect("tolerance")
-            .with_subdivision(subdivision);
-        let cpu = tessellate_cpu(&segments, &options).expect("cpu");
-        let vertices = cpu.vertices.len();
-        let mut row = |what: &str, d: Duration| {
-            rows.push(Row {
-                what: what.into(),
-                mode,
-                segments: segments.len(),
-                vertices,
-                seconds: d.as_secs_f64(),
-            })
-        };
-        row(
-            "casteljau-cpu (f64 reference)",
-            time(5, || tessellate_cpu(&segments, &options)),
-        );
-        let Some(gpu) = &gpu else { continue };
-        row(
-            "casteljau-gpu resident (upload + compute)",
-            time(runs, || {
-                gpu.tessellate_resident(&segments, &options).expect("gpu")
-            }),
-        );
-        row(
-            "casteljau-gpu with readback",
-            time(runs, || gpu.tessellate(&segments, &options).expect("gpu")),
-        );
-        // Emit pass alone per thread mapping, against the write-only kernel.
-        for (name, mapping) in [
-            ("emit pass, per segment", EmitMapping::PerSegment),
-            ("emit pass, 8 per segment", EmitMapping::Grouped),
-            ("emit pass, per vertex", EmitMapping::PerVertex),
-        ] {
-            let t = GpuTessellator::new(gpu.context().clone())
-                .expect("pipelines")
-                .with_mapping(mapping);
-            let mut emit = Vec::new();
-            t.tessellate_resident_timed(&segments, &options)
-                .expect("gpu");
-            for _ in 0..runs {
-                let (_, timings) = t
-                    .tessellate_resident_timed(&segments, &options)
-                    .expect("gpu");
-                emit.push(timings.emit);
+    let bench_start = Instant::now();
+    let mut rows: Vec<Row> = Vec::new();
+    for (name, segments, peers) in &workloads {
+        for tolerance in [0.25, 0.01] {
+            let mut push = |implementation: &str,
+                            mode: &str,
+                            vertices: usize,
+                            d: Duration,
+                            max_error: Option<f64>| {
+                rows.push(Row {
+                    workload: name.to_string(),
+                    tolerance,
+                    implementation: implementation.into(),
+                    mode: mode.into(),
+                    segments: segments.len(),
+                    vertices,
+                    seconds: d.as_secs_f64(),
+                    max_error,
+                });
+            };
+            let mut bytes_per_mode = Vec::new();
+            for (mode, subdivision) in [("pow2", Subdivision::Pow2), ("exact", Subdivision::Exact)]
+            {
+                let options = TessellationOptions::new(tolerance)
+                    .expect("tolerance")
+                    .with_subdivision(subdivision);
+                let (cpu, d) = measure(|| tessellate_cpu(segments, &options).expect("cpu"));
+                let vertices = cpu.vertices.len();
+                push(
+                    "casteljau-cpu",
+                    mode,
+                    vertices,
+                    d,
+                    Some(casteljau_error(segments, &cpu)),
+                );
+                drop(cpu);
+                bytes_per_mode.push((mode, vertices * 16));
+                let Some(gpu) = &gpu else { continue };
+                let (out, d) = measure(|| gpu.tessellate(segments, &options).expect("gpu"));
+                assert_eq!(out.vertices.len(), vertices, "{name}: GPU and CPU counts");
+                let gpu_error = casteljau_error(segments, &out);
+                drop(out);
+                push("casteljau-gpu", mode, vertices, d, Some(gpu_error));
+                let (_, d) = measure(|| gpu.tessellate_resident(segments, &options).expect("gpu"));
+                push("casteljau-gpu-resident", mode, vertices, d, Some(gpu_error));
+                let mut kernel = Vec::new();
+                for _ in 0..3 {
+                    kernel.push(gpu.fill_ceiling(segments, &options).expect("fill"));
+                }
+                kernel.sort();
+                push("ceiling-gpu-write-only", mode, vertices, kernel[1], None);
             }
-            row(name, median(emit));
+            for (mode, bytes) in bytes_per_mode {
+                let floats = bytes / 4;
+                let mut dst = vec![0f32; floats];
+                let (_, d) = measure(|| dst.fill(1.0));
+                push("ceiling-cpu-memset", mode, bytes / 16, d, None);
+                let src = vec![2f32; floats];
+                let (_, d) = measure(|| dst.copy_from_slice(&src));
+                push("ceiling-cpu-memcpy", mode, bytes / 16, d, None);
+            }
+            if *peers {
+                let as_f32: Vec<[[f32; 2]; 4]> = segments
+                    .iter()
+                    .map(|s| cubic_points(s).map(|p| [p.x as f32, p.y as f32]))
+                    .collect();
+                let (mut pts, mut starts) = (Vec::new(), Vec::new());
+                let (_, d) = measure(|| lyon(&as_f32, tolerance as f32, &mut pts, &mut starts));
+                let flat = Flattened {
+                    points: pts
+                        .iter()
+                        .map(|p| DVec3::new(p[0] as f64, p[1] as f64, 0.0))
+                        .collect(),
+                    starts: starts.clone(),
+                };
+                let (vertices, err) = (pts.len(), flat.error(segments));
+                push("lyon_geom", "wang", vertices, d, Some(err));
+
+                let as_kurbo: Vec<kurbo::CubicBez> = segments
+                    .iter()
+                    .map(|s| {
+                        let p = cubic_points(s).map(|p| kurbo::Point::new(p.x, p.y));
+                        kurbo::CubicBez::new(p[0], p[1], p[2], p[3])
+                    })
+                    .collect();
+                let (mut kpts, mut kstarts) = (Vec::new(), Vec::new());
+                let (_, d) = measure(|| kurbo(&as_kurbo, tolerance, &mut kpts, &mut kstarts));
+                let flat = Flattened {
+                    points: kpts.iter().map(|p| DVec3::new(p.x, p.y, 0.0)).collect(),
+                    starts: kstarts.clone(),
+                };
+                let (vertices, err) = (kpts.len(), flat.error(segments));
+                push("kurbo", "levien", vertices, d, Some(err));
+            }
+            eprintln!(
+                "{name} at {tolerance}: done after {:.1} s",
+                bench_start.elapsed().as_secs_f64()
+            );
         }
-        let mut fill = Vec::new();
-        gpu.fill_ceiling(&segments, &options).expect("fill");
-        for _ in 0..runs {
-            fill.push(gpu.fill_ceiling(&segments, &options).expect("fill"));
-        }
-        row("write-only fill kernel (same bytes)", median(fill));
-        let mut phases = Vec::new();
-        for _ in 0..runs {
-            phases.push(gpu.tessellate_timed(&segments, &options).expect("gpu").1);
-        }
-        phases.sort_by_key(|p| p.emit);
-        let p = phases[phases.len() / 2];
+    }
+
+    println!("\nadapter: {adapter}\n");
+    println!(
+        "| workload | tol | impl | mode | segments | vertices | median s | segments/s | vertices/s | max error |"
+    );
+    println!("|---|---:|---|---|---:|---:|---:|---:|---:|---:|");
+    for r in &rows {
         println!(
-            "phases ({mode}, run with the median emit): upload {:.2} ms, count+scan {:.2} ms, emit {:.2} ms, readback {:.2} ms",
-            p.upload.as_secs_f64() * 1e3,
-            p.count_scan.as_secs_f64() * 1e3,
-            p.emit.as_secs_f64() * 1e3,
-            p.readback.as_secs_f64() * 1e3
+            "| {} | {} | {} | {} | {} | {} | {:.4} | {:.3e} | {:.3e} | {} |",
+            r.workload,
+            r.tolerance,
+            r.implementation,
+            r.mode,
+            r.segments,
+            r.vertices,
+            r.seconds,
+            r.segments as f64 / r.seconds,
+            r.vertices as f64 / r.seconds,
+            r.max_error.map_or("–".into(), |e| format!("{e:.4}"))
         );
     }
-    println!("\n100,000 random cubics, tolerance 0.25, medians of {runs} runs\n");
-    print(&rows);
+    let json_rows: Vec<_> = rows
+        .iter()
+        .map(|r| {
+            json!({
+                "workload": r.workload,
+                "tolerance": r.tolerance,
+                "impl": r.implementation,
+                "mode": r.mode,
+                "segments": r.segments,
+                "vertices": r.vertices,
+                "seconds": r.seconds,
+                "segments_per_s": r.segments as f64 / r.seconds,
+                "vertices_per_s": r.vertices as f64 / r.seconds,
+                "max_error": r.max_error,
+            })
+        })
+        .collect();
+    let target = std::env::var("CARGO_TARGET_DIR")
+        .unwrap_or_else(|_| format!("{}/target", env!("CARGO_MANIFEST_DIR")));
+    let dir = std::path::Path::new(&target).join("bench");
+    let written = std::fs::create_dir_all(&dir).and_then(|_| {
+        std::fs::write(
+            dir.join("compare.json"),
+            serde_json::to_string_pretty(&json!({ "adapter": adapter, "rows": json_rows }))
+                .unwrap_or_default(),
+        )
+    });
+    match written {
+        Ok(()) => println!("\nwrote {}", dir.join("compare.json").display()),
+        Err(e) => eprintln!("could not write compare.json: {e}"),
+    }
+    println!(
+        "total bench time {:.1} s",
+        bench_start.elapsed().as_secs_f64()
+    );
 }

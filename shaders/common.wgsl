@@ -14,17 +14,20 @@ struct Segment {
 }
 
 struct Params {
+    // segments in this dispatch (count: the chunk; emit: the window)
     segment_count: u32,
-    // added to every range's `first` (the chunk's first vertex in the output)
+    // added to every range's `first` (the window's first vertex in the output)
     vertex_base: u32,
     // 0 = pow2, 1 = exact
     mode: u32,
     max_level: u32,
     tolerance: f32,
-    // the chunk's vertex total (emit_per_vertex only)
+    // the window's vertex total (emit_per_vertex only)
     vertex_total: u32,
-    _pad1: u32,
-    _pad2: u32,
+    // emit: the window's first segment within the chunk, and its first vertex
+    // (subtracted from the chunk's offsets: the window's buffer starts there)
+    segment_start: u32,
+    vertex_start: u32,
 }
 
 // Where one segment's vertices are: first vertex, vertex count, level.

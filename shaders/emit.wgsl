@@ -48,8 +48,9 @@ fn eval_power(p: Power, t: f32) -> vec3<f32> {
     return acc;
 }
 
-fn write_range(index: u32, first: u32, count: u32) {
-    ranges[index] = Range(params.vertex_base + first, count, levels[index], 0u);
+// Ranges are indexed within the window; `first` is the window-local first vertex.
+fn write_range(local: u32, index: u32, first: u32, count: u32) {
+    ranges[local] = Range(params.vertex_base + first, count, levels[index], 0u);
 }
 
 // One invocation per segment, looping over its vertices.
@@ -58,14 +59,15 @@ fn emit_per_segment(
     @builtin(global_invocation_id) gid: vec3<u32>,
     @builtin(num_workgroups) groups: vec3<u32>,
 ) {
-    let index = linear_index(gid, groups);
-    if index >= params.segment_count {
+    let local = linear_index(gid, groups);
+    if local >= params.segment_count {
         return;
     }
+    let index = params.segment_start + local;
     let segment = segments[index];
     let count = counts[index];
-    let first = offsets[index];
-    write_range(index, first, count);
+    let first = offsets[index] - params.vertex_start;
+    write_range(local, index, first, count);
     let p = load_power(segment);
     // t = k·(1/pieces): exact for pow2 (1/2^L is exact); in exact mode within two
     // roundings of k/pieces. A product per vertex instead of a division.
@@ -85,16 +87,17 @@ fn emit_grouped(
     @builtin(num_workgroups) groups: vec3<u32>,
 ) {
     let invocation = linear_index(gid, groups);
-    let index = invocation / GROUP;
+    let local = invocation / GROUP;
     let lane = invocation % GROUP;
-    if index >= params.segment_count {
+    if local >= params.segment_count {
         return;
     }
+    let index = params.segment_start + local;
     let segment = segments[index];
     let count = counts[index];
-    let first = offsets[index];
+    let first = offsets[index] - params.vertex_start;
     if lane == 0u {
-        write_range(index, first, count);
+        write_range(local, index, first, count);
     }
     let p = load_power(segment);
     // t = k·(1/pieces): exact for pow2 (1/2^L is exact); in exact mode within two
@@ -118,25 +121,26 @@ fn emit_per_vertex(
     if v >= params.vertex_total {
         return;
     }
-    // last index with offsets[index] <= v
-    var lo = 0u;
-    var hi = params.segment_count;
+    // the window's last segment whose first vertex is at or before v
+    // (counts are ≥ 2, so the offsets increase strictly)
+    let global = v + params.vertex_start;
+    var lo = params.segment_start;
+    var hi = params.segment_start + params.segment_count;
     while hi - lo > 1u {
         let mid = (lo + hi) / 2u;
-        if offsets[mid] <= v {
+        if offsets[mid] <= global {
             lo = mid;
         } else {
             hi = mid;
         }
     }
-    // skip empty segments (count 0 never happens: counts are ≥ 2)
     let index = lo;
     let segment = segments[index];
     let count = counts[index];
-    let first = offsets[index];
+    let first = offsets[index] - params.vertex_start;
     let k = v - first;
     if k == 0u {
-        write_range(index, first, count);
+        write_range(index - params.segment_start, index, first, count);
     }
     let p = load_power(segment);
     let t = f32(k) * (1.0 / f32(count - 1u));

@@ -12,12 +12,13 @@ fn fill(
     @builtin(global_invocation_id) gid: vec3<u32>,
     @builtin(num_workgroups) groups: vec3<u32>,
 ) {
-    let index = linear_index(gid, groups);
-    if index >= params.segment_count {
+    let local = linear_index(gid, groups);
+    if local >= params.segment_count {
         return;
     }
+    let index = params.segment_start + local;
     let count = counts[index];
-    let first = offsets[index];
+    let first = offsets[index] - params.vertex_start;
     let value = f32(index);
     for (var k = 0u; k < count; k += 1u) {
         vertices[first + k] = vec4<f32>(value, value, value, f32(k));

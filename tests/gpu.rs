@@ -178,6 +178,35 @@ fn chunking_is_transparent() {
     let resident = chunked.tessellate_resident(&segments, &opts).unwrap();
     assert_eq!(resident.chunks.len(), 5000usize.div_ceil(777));
     assert_eq!(chunked.read_resident(&resident).unwrap(), whole);
+    // Output buffers of at most 10,000 vertices: each chunk is counted once and
+    // emitted in windows of whole segments.
+    let windowed = GpuTessellator::new(gpu.context().clone())
+        .unwrap()
+        .with_chunk_vertices(10_000);
+    assert_eq!(windowed.tessellate(&segments, &opts).unwrap(), whole);
+    let resident = windowed.tessellate_resident(&segments, &opts).unwrap();
+    assert!(resident.chunks.len() as u64 >= (whole.vertices.len() as u64).div_ceil(10_000));
+    assert!(resident.chunks.iter().all(|c| c.vertex_count <= 10_000));
+    assert_eq!(windowed.read_resident(&resident).unwrap(), whole);
+    for mapping in [EmitMapping::Grouped, EmitMapping::PerVertex] {
+        let t = GpuTessellator::new(gpu.context().clone())
+            .unwrap()
+            .with_chunk_vertices(10_000)
+            .with_mapping(mapping);
+        assert_eq!(
+            t.tessellate(&segments, &opts).unwrap(),
+            whole,
+            "{mapping:?}"
+        );
+    }
+    // A segment that alone needs more than one buffer holds is an error, not a hang.
+    let tiny = GpuTessellator::new(gpu.context().clone())
+        .unwrap()
+        .with_chunk_vertices(4);
+    assert!(matches!(
+        tiny.tessellate(&segments, &opts),
+        Err(Error::LimitExceeded(_))
+    ));
 }
 
 #[test]

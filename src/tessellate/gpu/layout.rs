@@ -36,10 +36,12 @@ pub struct GpuParams {
     pub max_level: u32,
     /// Tolerance in f32.
     pub tolerance: f32,
-    /// Vertex total of the chunk (per-vertex emit only).
+    /// Vertex total of the window (per-vertex emit only).
     pub vertex_total: u32,
-    /// Padding to 32 bytes.
-    pub _pad: [u32; 2],
+    /// Emit: the window's first segment within the chunk.
+    pub segment_start: u32,
+    /// Emit: the window's first vertex within the chunk.
+    pub vertex_start: u32,
 }
 
 /// WGSL `Range`: first vertex, count, level, padding.
@@ -141,7 +143,8 @@ pub fn params(options: &TessellationOptions, segment_count: u32, vertex_base: u3
         max_level: options.max_level,
         tolerance: options.tolerance as f32,
         vertex_total: 0,
-        _pad: [0; 2],
+        segment_start: 0,
+        vertex_start: 0,
     }
 }
 

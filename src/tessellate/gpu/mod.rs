@@ -107,7 +107,9 @@ pub struct GpuTessellation {
     pub segment_count: usize,
 }
 
-/// The buffers of one counted chunk.
+/// The buffers of one counted chunk, or of a window of one (`params.segment_start`,
+/// `params.vertex_start`).
+#[derive(Clone)]
 struct Counted {
     segments: wgpu::Buffer,
     coefficients: wgpu::Buffer,
@@ -132,6 +134,7 @@ pub struct GpuTessellator {
     fill: wgpu::ComputePipeline,
     mapping: EmitMapping,
     chunk_segments: usize,
+    chunk_vertices: u64,
     /// Count/scan buffers reused from chunk to chunk and call to call; held for a
     /// whole call, so concurrent calls on one tessellator take turns.
     workspace: Mutex<Option<Workspace>>,
@@ -228,6 +231,7 @@ impl GpuTessellator {
             fill,
             mapping: EmitMapping::default(),
             chunk_segments: DEFAULT_CHUNK_SEGMENTS,
+            chunk_vertices: u64::MAX,
             workspace: Mutex::new(None),
             pool: Mutex::new(Pool::default()),
         })
@@ -248,6 +252,14 @@ impl GpuTessellator {
     /// chunks are also bounded by the device's binding size.
     pub fn with_chunk_segments(mut self, segments: usize) -> Self {
         self.chunk_segments = segments.clamp(1, DEFAULT_CHUNK_SEGMENTS);
+        self
+    }
+
+    /// The same tessellator with at most `vertices` vertices (≥ 1) per output
+    /// buffer, bounding the GPU memory of each chunk below the device's binding
+    /// size (which bounds it anyway). A single segment needing more is an error.
+    pub fn with_chunk_vertices(mut self, vertices: u64) -> Self {
+        self.chunk_vertices = vertices.max(1);
         self
     }
 
@@ -358,7 +370,7 @@ impl GpuTessellator {
 
     /// Largest number of vertices one chunk's vertex buffer may hold.
     fn vertex_capacity(&self) -> u64 {
-        self.ctx.max_binding_bytes() / 16
+        (self.ctx.max_binding_bytes() / 16).min(self.chunk_vertices)
     }
 
     /// Splits the batch into chunks, counts each, and hands it to `sink` with the
@@ -443,12 +455,11 @@ impl GpuTessellator {
             });
         }
         let total = counted.total as u64;
-        if total > self.vertex_capacity() || total >= 0x8000_0000 {
+        let capacity = self.vertex_capacity();
+        if total >= 0x8000_0000 {
+            // The scan saturated, so the offsets are not usable: halve the chunk.
             if end - start == 1 {
-                return Err(Error::LimitExceeded(format!(
-                    "segment {start} needs {total} vertices, more than one GPU buffer holds ({})",
-                    self.vertex_capacity()
-                )));
+                return Err(self.too_many_vertices(start, total));
             }
             let mid = start + (end - start) / 2;
             let left = Chunk { end: mid, ..*chunk };
@@ -459,8 +470,74 @@ impl GpuTessellator {
             let base = self.run_chunk(&left, base, workspace, packed, timings, sink)?;
             return self.run_chunk(&right, base, workspace, packed, timings, sink);
         }
-        sink(self, counted, base, timings)?;
-        Ok(base + total)
+        if total <= capacity {
+            sink(self, counted, base, timings)?;
+            return Ok(base + total);
+        }
+        // More vertices than one buffer holds: emit in windows of whole segments,
+        // cut where the scanned offsets cross the capacity (no second count).
+        let offsets = self.read_offsets(&counted)?;
+        let n = offsets.len();
+        let end_of = |s: usize| if s < n { offsets[s] as u64 } else { total };
+        let mut base = base;
+        let mut s0 = 0;
+        while s0 < n {
+            let first = offsets[s0] as u64;
+            let limit = first + capacity;
+            let within = offsets[s0 + 1..].partition_point(|&o| o as u64 <= limit);
+            let s1 = if s0 + 1 + within == n && total <= limit {
+                n
+            } else {
+                s0 + within
+            };
+            if s1 == s0 {
+                return Err(self.too_many_vertices(start + s0, end_of(s0 + 1) - first));
+            }
+            let window_total = end_of(s1) - first;
+            let window = Counted {
+                params: GpuParams {
+                    segment_count: (s1 - s0) as u32,
+                    segment_start: s0 as u32,
+                    vertex_start: first as u32,
+                    ..counted.params
+                },
+                total: window_total as u32,
+                ..counted.clone()
+            };
+            sink(self, window, base, timings)?;
+            base += window_total;
+            s0 = s1;
+        }
+        Ok(base)
+    }
+
+    fn too_many_vertices(&self, segment: usize, vertices: u64) -> Error {
+        Error::LimitExceeded(format!(
+            "segment {segment} needs {vertices} vertices, more than one GPU buffer holds ({})",
+            self.vertex_capacity()
+        ))
+    }
+
+    /// The scanned offsets of a counted chunk, read back.
+    fn read_offsets(&self, counted: &Counted) -> Result<Vec<u32>> {
+        let n = counted.params.segment_count as u64;
+        let (staging, submission) = self.ctx.scoped(|| {
+            let staging = self.ctx.device().create_buffer(&wgpu::BufferDescriptor {
+                label: Some("offsets staging"),
+                size: (n * 4).max(16),
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let mut encoder = self
+                .ctx
+                .device()
+                .create_command_encoder(&Default::default());
+            encoder.copy_buffer_to_buffer(&counted.offsets, 0, &staging, 0, n * 4);
+            (staging, self.ctx.queue().submit([encoder.finish()]))
+        })?;
+        self.ctx.read_mapped(&staging, n * 4, submission, |bytes| {
+            bytemuck::cast_slice::<u8, u32>(bytes).to_vec()
+        })
     }
 
     fn storage(&self, label: &str, bytes: u64, extra: wgpu::BufferUsages) -> wgpu::Buffer {
@@ -560,7 +637,11 @@ impl GpuTessellator {
             coefficients: self.storage("coefficients", points * 16, wgpu::BufferUsages::empty()),
             counts: self.storage("counts", segments * 4, wgpu::BufferUsages::COPY_SRC),
             levels: self.storage("levels", segments * 4, wgpu::BufferUsages::empty()),
-            offsets: self.storage("offsets", segments * 4, usage),
+            offsets: self.storage(
+                "offsets",
+                segments * 4,
+                usage | wgpu::BufferUsages::COPY_SRC,
+            ),
             status: self.storage(
                 "status",
                 16,
@@ -789,66 +870,64 @@ impl GpuTessellator {
         Ok((vertices, ranges))
     }
 
-    /// Runs the write-only ceiling kernel on a counted batch (same vertex bytes as
-    /// the emit pass, one invocation per segment, into a pooled buffer as the emit
-    /// pass of [`GpuTessellator::tessellate`] uses) and returns its wall time.
+    /// The write-only ceiling for the emit pass: counts the batch as
+    /// [`GpuTessellator::tessellate`] does, then, per chunk, runs a kernel that only
+    /// writes the same vertex bytes (one invocation per segment, into the pooled
+    /// vertex buffer the emit pass uses). Returns the summed kernel wall time.
     /// For the benches.
     pub fn fill_ceiling(
         &self,
         segments: &[Segment],
         options: &TessellationOptions,
     ) -> Result<Duration> {
-        let mut packed = Packed::default();
-        layout::pack(segments, 0, &mut packed)?;
         let mut timings = Timings::default();
-        let mut workspace = self.workspace.lock().unwrap_or_else(|e| e.into_inner());
-        let (counted, exceeding) =
-            self.count_and_scan(&packed, options, &mut workspace, &mut timings)?;
-        if exceeding.is_some() {
-            return Err(Error::InvalidArgument("a segment exceeds max_level".into()));
-        }
-        if counted.total as u64 > self.vertex_capacity() {
-            return Err(Error::LimitExceeded(
-                "the fill ceiling runs on one chunk".into(),
-            ));
-        }
-        let device = self.ctx.device();
-        let t0 = Instant::now();
-        let submission = self.ctx.scoped(|| {
-            self.ctx.queue().write_buffer(
-                &counted.emit_params,
-                0,
-                bytemuck::bytes_of(&counted.params),
-            );
-            let mut pool = self.pool.lock().unwrap_or_else(|e| e.into_inner());
-            let vertices = self.pooled(
-                &mut pool.vertices,
-                "vertices",
-                counted.total as u64 * 16,
-                wgpu::BufferUsages::STORAGE
-                    | wgpu::BufferUsages::VERTEX
-                    | wgpu::BufferUsages::COPY_SRC,
-            );
-            let group = self.bind(
-                &self.fill,
-                &[
-                    &counted.emit_params,
-                    &counted.counts,
-                    &counted.offsets,
-                    &vertices,
-                ],
-            );
-            let mut encoder = device.create_command_encoder(&Default::default());
-            {
-                let mut pass = encoder.begin_compute_pass(&Default::default());
-                pass.set_pipeline(&self.fill);
-                pass.set_bind_group(0, &group, &[]);
-                dispatch_linear(&mut pass, counted.params.segment_count as u64);
-            }
-            self.ctx.queue().submit([encoder.finish()])
-        })?;
-        self.ctx.wait(submission, "filling vertices")?;
-        Ok(t0.elapsed())
+        let mut kernel = Duration::ZERO;
+        self.run(
+            segments,
+            options,
+            &mut timings,
+            &mut |this, counted, _, _| {
+                let device = this.ctx.device();
+                let t0 = Instant::now();
+                let submission = this.ctx.scoped(|| {
+                    this.ctx.queue().write_buffer(
+                        &counted.emit_params,
+                        0,
+                        bytemuck::bytes_of(&counted.params),
+                    );
+                    let mut pool = this.pool.lock().unwrap_or_else(|e| e.into_inner());
+                    let vertices = this.pooled(
+                        &mut pool.vertices,
+                        "vertices",
+                        counted.total as u64 * 16,
+                        wgpu::BufferUsages::STORAGE
+                            | wgpu::BufferUsages::VERTEX
+                            | wgpu::BufferUsages::COPY_SRC,
+                    );
+                    let group = this.bind(
+                        &this.fill,
+                        &[
+                            &counted.emit_params,
+                            &counted.counts,
+                            &counted.offsets,
+                            &vertices,
+                        ],
+                    );
+                    let mut encoder = device.create_command_encoder(&Default::default());
+                    {
+                        let mut pass = encoder.begin_compute_pass(&Default::default());
+                        pass.set_pipeline(&this.fill);
+                        pass.set_bind_group(0, &group, &[]);
+                        dispatch_linear(&mut pass, counted.params.segment_count as u64);
+                    }
+                    this.ctx.queue().submit([encoder.finish()])
+                })?;
+                this.ctx.wait(submission, "filling vertices")?;
+                kernel += t0.elapsed();
+                Ok(())
+            },
+        )?;
+        Ok(kernel)
     }
 
     /// Copies a chunk's vertices and ranges to the host, appending to `out`.

@@ -313,6 +313,18 @@ fn main() {
                 push("casteljau-gpu", mode, vertices, d, Some(gpu_error));
                 let (_, d) = measure(|| gpu.tessellate_resident(segments, &options).expect("gpu"));
                 push("casteljau-gpu-resident", mode, vertices, d, Some(gpu_error));
+                // The emit pass alone (host wall time around its submission, summed over
+                // chunks), timed the way the write-only ceiling below is.
+                let mut emit: Vec<Duration> = (0..3)
+                    .map(|_| {
+                        gpu.tessellate_timed(segments, &options)
+                            .expect("gpu")
+                            .1
+                            .emit
+                    })
+                    .collect();
+                emit.sort();
+                push("casteljau-gpu-emit-kernel", mode, vertices, emit[1], None);
                 let mut kernel = Vec::new();
                 for _ in 0..3 {
                     kernel.push(gpu.fill_ceiling(segments, &options).expect("fill"));
@@ -369,6 +381,47 @@ fn main() {
         }
     }
 
+    // Where the GPU's time goes on the target workload (1M random cubics at 0.25,
+    // pow2): host-side wall time per phase, medians of five calls.
+    let mut profile = Vec::new();
+    if let (Some(gpu), Some((_, segments, _))) =
+        (&gpu, workloads.iter().find(|w| w.0 == "random-cubics-1m"))
+    {
+        let options = TessellationOptions::new(0.25).expect("tolerance");
+        for resident in [true, false] {
+            let mut runs: Vec<(Duration, casteljau::tessellate::gpu::Timings)> = (0..5)
+                .map(|_| {
+                    let t = Instant::now();
+                    let timings = if resident {
+                        gpu.tessellate_resident_timed(segments, &options)
+                            .expect("gpu")
+                            .1
+                    } else {
+                        gpu.tessellate_timed(segments, &options).expect("gpu").1
+                    };
+                    (t.elapsed(), timings)
+                })
+                .collect();
+            runs.sort_by_key(|r| r.0);
+            let (total, p) = runs[2];
+            let ms = |d: Duration| d.as_secs_f64() * 1e3;
+            profile.push(format!(
+                "| {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} |",
+                if resident {
+                    "casteljau-gpu-resident"
+                } else {
+                    "casteljau-gpu"
+                },
+                ms(total),
+                ms(p.upload),
+                ms(p.count_scan),
+                ms(p.emit),
+                ms(p.readback),
+                ms(total.saturating_sub(p.upload + p.count_scan + p.emit + p.readback)),
+            ));
+        }
+    }
+
     println!("\nadapter: {adapter}\n");
     println!(
         "| workload | tol | impl | mode | segments | vertices | median s | segments/s | vertices/s | max error |"
@@ -388,6 +441,14 @@ fn main() {
             r.vertices as f64 / r.seconds,
             r.max_error.map_or("–".into(), |e| format!("{e:.4}"))
         );
+    }
+    if !profile.is_empty() {
+        println!("\nprofile, random-cubics-1m at 0.25, pow2 (ms, median of 5 calls):\n");
+        println!("| impl | total | pack+upload | count+scan | emit | readback | other |");
+        println!("|---|---:|---:|---:|---:|---:|---:|");
+        for line in &profile {
+            println!("{line}");
+        }
     }
     let json_rows: Vec<_> = rows
         .iter()

@@ -7,7 +7,7 @@
 
 use std::time::Duration;
 
-use casteljau::tessellate::gpu::GpuTessellator;
+use casteljau::tessellate::gpu::{EmitMapping, GpuTessellator};
 use casteljau::{Bezier, Segment, TessellationOptions, tessellate_cpu};
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use glam::DVec3;
@@ -75,6 +75,35 @@ fn hot_paths(c: &mut Criterion) {
         }
         group.finish();
     }
+    // The emit pass per thread mapping, against the write-only kernel, at 100,000 cubics.
+    let Some(gpu) = &gpu else { return };
+    let segments = random_cubics(100_000);
+    let mut group = c.benchmark_group("emit_mapping");
+    group.throughput(Throughput::Elements(segments.len() as u64));
+    for (name, mapping) in [
+        ("per_segment", EmitMapping::PerSegment),
+        ("grouped_8", EmitMapping::Grouped),
+        ("per_vertex", EmitMapping::PerVertex),
+    ] {
+        let t = GpuTessellator::new(gpu.context().clone())
+            .expect("pipelines")
+            .with_mapping(mapping);
+        group.bench_function(name, |b| {
+            b.iter_custom(|iters| {
+                (0..iters)
+                    .map(|_| t.tessellate_timed(&segments, &options).expect("gpu").1.emit)
+                    .sum::<Duration>()
+            })
+        });
+    }
+    group.bench_function("write_only_ceiling", |b| {
+        b.iter_custom(|iters| {
+            (0..iters)
+                .map(|_| gpu.fill_ceiling(&segments, &options).expect("fill"))
+                .sum::<Duration>()
+        })
+    });
+    group.finish();
 }
 
 criterion_group! {

@@ -13,6 +13,7 @@ use casteljau::{
 use glam::DVec3;
 
 mod common;
+use common::rng::Rng;
 use common::{assert_matches, assert_within_tolerance};
 
 fn gpu() -> Option<&'static GpuTessellator> {
@@ -31,28 +32,6 @@ fn gpu() -> Option<&'static GpuTessellator> {
 }
 
 // ---------------------------------------------------------------- random batches
-
-/// SplitMix64: a fixed-seed generator, so failures reproduce.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn unit(&mut self) -> f64 {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.unit()
-    }
-    fn below(&mut self, n: u64) -> u64 {
-        self.next() % n
-    }
-}
 
 /// A random segment: Bézier of degree 1–7 or Hermite, 2D or 3D, extent `scale`,
 /// placed at `offset`.
@@ -398,4 +377,45 @@ fn errors_are_typed() {
     assert!(TessellationOptions::new(f64::NAN).is_err());
     // The device still works after the errors.
     assert!(gpu.tessellate(&big[..1], &opts).is_ok());
+}
+
+#[test]
+fn a_timeout_is_an_error() {
+    let Some(gpu) = gpu() else { return };
+    // A zero timeout cannot be met by a batch this size: every wait must fail with
+    // a typed error, not hang and not panic.
+    let impatient = GpuTessellator::new(
+        gpu.context()
+            .clone()
+            .with_timeout(std::time::Duration::ZERO),
+    )
+    .unwrap();
+    let segments = random_batch(31, 100_000);
+    let opts = options(0.01, Subdivision::Pow2);
+    match impatient.tessellate(&segments, &opts) {
+        Err(Error::Timeout { .. }) => {}
+        other => panic!(
+            "expected a timeout, got {:?}",
+            other.map(|t| t.vertices.len())
+        ),
+    }
+}
+
+#[test]
+fn a_lost_device_is_an_error() {
+    let Some(_) = gpu() else { return };
+    // A device of its own, destroyed: every later call reports it.
+    let ctx = GpuContext::from_env().unwrap();
+    let tessellator = GpuTessellator::new(ctx.clone()).unwrap();
+    ctx.device().destroy();
+    let result = tessellator.tessellate(&random_batch(3, 100), &options(0.25, Subdivision::Pow2));
+    eprintln!("after destroy: {:?}", result.as_ref().err());
+    assert!(
+        matches!(
+            result,
+            Err(Error::DeviceLost(_) | Error::GpuValidation(_) | Error::Gpu(_))
+        ),
+        "{:?}",
+        result.map(|t| t.vertices.len())
+    );
 }

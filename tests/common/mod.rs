@@ -2,6 +2,8 @@
 
 #![allow(dead_code)]
 
+pub mod rng;
+
 use casteljau::{Curve, Segment, Subdivision, Tessellation, TessellationOptions};
 use glam::DVec3;
 

@@ -137,6 +137,8 @@ impl GpuContext {
 
     /// Fails if the device was lost or an uncaptured error was recorded.
     pub(crate) fn check_health(&self) -> Result<()> {
+        // A non-blocking poll runs pending callbacks, the device-lost one among them.
+        let _ = self.device.poll(wgpu::PollType::Poll);
         if let Some(m) = self.lost.lock().ok().and_then(|s| s.clone()) {
             return Err(Error::DeviceLost(m));
         }

@@ -603,6 +603,28 @@ impl GpuTessellator {
             })
     }
 
+    /// Binds `buffers` to `pipeline` (bindings 0, 1, …), dispatches `invocations`
+    /// 64-wide invocations in one pass and submits it.
+    fn submit_pass(
+        &self,
+        pipeline: &wgpu::ComputePipeline,
+        buffers: &[&wgpu::Buffer],
+        invocations: u64,
+    ) -> wgpu::SubmissionIndex {
+        let group = self.bind(pipeline, buffers);
+        let mut encoder = self
+            .ctx
+            .device()
+            .create_command_encoder(&Default::default());
+        {
+            let mut pass = encoder.begin_compute_pass(&Default::default());
+            pass.set_pipeline(pipeline);
+            pass.set_bind_group(0, &group, &[]);
+            dispatch_linear(&mut pass, invocations);
+        }
+        self.ctx.queue().submit([encoder.finish()])
+    }
+
     /// A workspace for `segments` segments and `points` points (both grown by half
     /// again over the request).
     fn new_workspace(&self, segments: u64, points: u64) -> Workspace {
@@ -800,7 +822,6 @@ impl GpuTessellator {
         resident: bool,
         timings: &mut Timings,
     ) -> Result<(wgpu::Buffer, wgpu::Buffer)> {
-        let device = self.ctx.device();
         let n = counted.params.segment_count as u64;
         let t0 = Instant::now();
         let (vertices, ranges, submission) = self.ctx.scoped(|| {
@@ -842,7 +863,7 @@ impl GpuTessellator {
                 EmitMapping::Grouped => (&self.emit_grouped, n * 8),
                 EmitMapping::PerVertex => (&self.emit_per_vertex, counted.total as u64),
             };
-            let group = self.bind(
+            let submission = self.submit_pass(
                 pipeline,
                 &[
                     &counted.emit_params,
@@ -854,15 +875,8 @@ impl GpuTessellator {
                     &vertices,
                     &ranges,
                 ],
+                invocations,
             );
-            let mut encoder = device.create_command_encoder(&Default::default());
-            {
-                let mut pass = encoder.begin_compute_pass(&Default::default());
-                pass.set_pipeline(pipeline);
-                pass.set_bind_group(0, &group, &[]);
-                dispatch_linear(&mut pass, invocations);
-            }
-            let submission = self.ctx.queue().submit([encoder.finish()]);
             (vertices, ranges, submission)
         })?;
         self.ctx.wait(submission, "emitting vertices")?;
@@ -887,7 +901,6 @@ impl GpuTessellator {
             options,
             &mut timings,
             &mut |this, counted, _, _| {
-                let device = this.ctx.device();
                 let t0 = Instant::now();
                 let submission = this.ctx.scoped(|| {
                     this.ctx.queue().write_buffer(
@@ -904,7 +917,7 @@ impl GpuTessellator {
                             | wgpu::BufferUsages::VERTEX
                             | wgpu::BufferUsages::COPY_SRC,
                     );
-                    let group = this.bind(
+                    this.submit_pass(
                         &this.fill,
                         &[
                             &counted.emit_params,
@@ -912,15 +925,8 @@ impl GpuTessellator {
                             &counted.offsets,
                             &vertices,
                         ],
-                    );
-                    let mut encoder = device.create_command_encoder(&Default::default());
-                    {
-                        let mut pass = encoder.begin_compute_pass(&Default::default());
-                        pass.set_pipeline(&this.fill);
-                        pass.set_bind_group(0, &group, &[]);
-                        dispatch_linear(&mut pass, counted.params.segment_count as u64);
-                    }
-                    this.ctx.queue().submit([encoder.finish()])
+                        counted.params.segment_count as u64,
+                    )
                 })?;
                 this.ctx.wait(submission, "filling vertices")?;
                 kernel += t0.elapsed();

@@ -69,7 +69,9 @@ impl GpuContext {
         let info = adapter.get_info();
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("casteljau"),
-            required_features: wgpu::Features::empty(),
+            // Where offered (lavapipe does), results are mapped in place instead of
+            // copied to a staging buffer first (DESIGN.md §6).
+            required_features: adapter.features() & wgpu::Features::MAPPABLE_PRIMARY_BUFFERS,
             required_limits: adapter.limits(),
             ..Default::default()
         }))
@@ -77,6 +79,13 @@ impl GpuContext {
         let mut ctx = Self::from_device(device, queue);
         ctx.adapter_info = Some(info);
         Ok(ctx)
+    }
+
+    /// Whether buffers the shaders write can also be mapped for reading.
+    pub(crate) fn maps_primary_buffers(&self) -> bool {
+        self.device
+            .features()
+            .contains(wgpu::Features::MAPPABLE_PRIMARY_BUFFERS)
     }
 
     /// Uses the caller's device and queue. casteljau installs its own uncaptured-error

@@ -559,7 +559,7 @@ impl GpuTessellator {
         })
     }
 
-    /// The buffer in `slot` if it holds `bytes`, else a new one of at least
+    /// The buffer in `slot` if it holds `bytes` and has `usage`, else a new one of at least
     /// `bytes` (grown by half again, so that slowly growing batches do not
     /// reallocate every time).
     fn pooled(
@@ -570,7 +570,10 @@ impl GpuTessellator {
         usage: wgpu::BufferUsages,
     ) -> wgpu::Buffer {
         let bytes = bytes.max(16);
-        if let Some(b) = slot.as_ref().filter(|b| b.size() >= bytes) {
+        if let Some(b) = slot
+            .as_ref()
+            .filter(|b| b.size() >= bytes && b.usage().contains(usage))
+        {
             return b.clone();
         }
         let limit = self.ctx.max_binding_bytes().max(bytes);
@@ -843,18 +846,23 @@ impl GpuTessellator {
                 )
             } else {
                 let mut pool = self.pool.lock().unwrap_or_else(|e| e.into_inner());
+                let mappable = if self.ctx.maps_primary_buffers() {
+                    wgpu::BufferUsages::MAP_READ
+                } else {
+                    wgpu::BufferUsages::empty()
+                };
                 (
                     self.pooled(
                         &mut pool.vertices,
                         "vertices",
                         vertex_bytes,
-                        wgpu::BufferUsages::STORAGE | vertex_usage,
+                        wgpu::BufferUsages::STORAGE | vertex_usage | mappable,
                     ),
                     self.pooled(
                         &mut pool.ranges,
                         "ranges",
                         range_bytes,
-                        wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+                        wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | mappable,
                     ),
                 )
             };
@@ -948,6 +956,34 @@ impl GpuTessellator {
         let device = self.ctx.device();
         let vertex_bytes = vertex_count as u64 * 16;
         let range_bytes = segment_count as u64 * std::mem::size_of::<GpuRange>() as u64;
+        let append_vertices = |out: &mut Tessellation, bytes: &[u8]| {
+            out.vertices
+                .extend_from_slice(bytemuck::cast_slice::<u8, [f32; 4]>(bytes));
+        };
+        let append_ranges =
+            |out: &mut Tessellation, bytes: &[u8]| {
+                out.segments
+                    .extend(bytemuck::cast_slice::<u8, GpuRange>(bytes).iter().map(|g| {
+                        SegmentRange {
+                            first: g.first,
+                            count: g.count,
+                            level: g.level,
+                        }
+                    }));
+            };
+        if vertices.usage().contains(wgpu::BufferUsages::MAP_READ)
+            && ranges.usage().contains(wgpu::BufferUsages::MAP_READ)
+        {
+            // Mapped in place: no staging copy.
+            let submission = self.ctx.queue().submit([]);
+            self.ctx
+                .read_mapped(vertices, vertex_bytes, submission.clone(), |b| {
+                    append_vertices(out, b)
+                })?;
+            return self
+                .ctx
+                .read_mapped(ranges, range_bytes, submission, |b| append_ranges(out, b));
+        }
         let mut pool = self.pool.lock().unwrap_or_else(|e| e.into_inner());
         let (staging, submission) = self.ctx.scoped(|| {
             let staging = self.pooled(
@@ -968,18 +1004,8 @@ impl GpuTessellator {
         self.ctx
             .read_mapped(&staging, vertex_bytes + range_bytes, submission, |bytes| {
                 let (v, r) = bytes.split_at(vertex_bytes as usize);
-                out.vertices
-                    .extend_from_slice(bytemuck::cast_slice::<u8, [f32; 4]>(v));
-                out.segments
-                    .extend(
-                        bytemuck::cast_slice::<u8, GpuRange>(r)
-                            .iter()
-                            .map(|g| SegmentRange {
-                                first: g.first,
-                                count: g.count,
-                                level: g.level,
-                            }),
-                    );
+                append_vertices(out, v);
+                append_ranges(out, r);
             })
     }
 }

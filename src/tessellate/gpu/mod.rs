@@ -67,9 +67,11 @@ const MAX_GROUPS: u32 = 65535;
 /// waited for).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Timings {
-    /// Packing and uploading the segments.
+    /// Packing the segments for the GPU (f64 to f32, relative to each segment's
+    /// first point), on the host.
     pub upload: Duration,
-    /// Count and scan passes, with the read-back of the totals.
+    /// Writing the packed segments to the GPU, the count and scan passes, and the
+    /// read-back of the totals.
     pub count_scan: Duration,
     /// Emit pass.
     pub emit: Duration,
@@ -163,7 +165,8 @@ struct Workspace {
     scan_params: wgpu::Buffer,
 }
 
-/// A buffer and its size in bytes, regrown when too small.
+/// The read-back path's output and staging buffers, kept from call to call and
+/// regrown when too small.
 #[derive(Debug, Default)]
 struct Pool {
     vertices: Option<wgpu::Buffer>,
@@ -288,7 +291,16 @@ impl GpuTessellator {
             options,
             &mut timings,
             &mut |this, counted, base, timings| {
-                let (vertices, ranges) = this.emit(&counted, base as u32, false, timings)?;
+                // Host ranges index one Vec with u32.
+                let base32 = u32::try_from(base + counted.total as u64)
+                    .map(|_| base as u32)
+                    .map_err(|_| {
+                        Error::LimitExceeded(format!(
+                            "the batch needs more than {} vertices, more than a u32 index addresses",
+                            u32::MAX
+                        ))
+                    })?;
+                let (vertices, ranges) = this.emit(&counted, base32, false, timings)?;
                 let start = Instant::now();
                 this.read_back(
                     &vertices,
@@ -416,15 +428,12 @@ impl GpuTessellator {
             base = self.run_chunk(&chunk, base, &mut workspace, &mut packed, timings, sink)?;
             start = end;
         }
-        if base > u32::MAX as u64 {
-            return Err(Error::LimitExceeded(format!(
-                "the batch needs {base} vertices, more than a u32 index can address"
-            )));
-        }
         Ok(())
     }
 
-    /// Counts `chunk`; when its vertices do not fit one buffer, splits it in halves.
+    /// Packs and counts `chunk` and hands it to `sink` whole, or in windows of whole
+    /// segments when its vertices do not fit one buffer (halving it only if the scan
+    /// saturated); returns the vertex index after it.
     fn run_chunk(
         &self,
         chunk: &Chunk,
@@ -628,10 +637,15 @@ impl GpuTessellator {
         self.ctx.queue().submit([encoder.finish()])
     }
 
-    /// A workspace for `segments` segments and `points` points (both grown by half
-    /// again over the request).
+    /// A workspace for `segments` segments and `points` points, both grown by half
+    /// again over the request but never past one binding (chunks are cut to fit).
     fn new_workspace(&self, segments: u64, points: u64) -> Workspace {
-        let (segments, points) = (segments + segments / 2, points + points / 2);
+        let max = self.ctx.max_binding_bytes();
+        let segment_bytes = std::mem::size_of::<layout::GpuSegment>() as u64;
+        let segments = (segments + segments / 2)
+            .min(max / segment_bytes)
+            .max(segments);
+        let points = (points + points / 2).min(max / 16).max(points);
         let usage = wgpu::BufferUsages::COPY_DST;
         let mut scan_levels = Vec::new();
         let mut size = segments;
@@ -653,11 +667,7 @@ impl GpuTessellator {
             point_capacity: points,
             params: self.uniform("params", std::mem::size_of::<GpuParams>() as u64),
             emit_params: self.uniform("emit params", std::mem::size_of::<GpuParams>() as u64),
-            segments: self.storage(
-                "segments",
-                segments * std::mem::size_of::<layout::GpuSegment>() as u64,
-                usage,
-            ),
+            segments: self.storage("segments", segments * segment_bytes, usage),
             points: self.storage("points", points * 16, usage),
             coefficients: self.storage("coefficients", points * 16, wgpu::BufferUsages::empty()),
             counts: self.storage("counts", segments * 4, wgpu::BufferUsages::COPY_SRC),
@@ -697,7 +707,7 @@ impl GpuTessellator {
         let n = packed.segments.len() as u64;
         let points = packed.points.len() as u64;
         let t0 = Instant::now();
-        let (counted, submission) = self.ctx.scoped(|| {
+        let (counted, staging, submission) = self.ctx.scoped(|| {
             let fits = workspace
                 .as_ref()
                 .is_some_and(|w| w.segment_capacity >= n && w.point_capacity >= points);
@@ -797,14 +807,13 @@ impl GpuTessellator {
                     params,
                     total: 0,
                 },
+                ws.status_staging.clone(),
                 submission,
             )
         })?;
         let status: GpuStatus =
             self.ctx
-                .read_mapped(&counted_staging(workspace), 16, submission, |bytes| {
-                    bytemuck::pod_read_unaligned(bytes)
-                })?;
+                .read_mapped(&staging, 16, submission, bytemuck::pod_read_unaligned)?;
         timings.count_scan += t0.elapsed();
         let exceeding = (status.first_exceeding != u32::MAX).then_some(status.first_exceeding);
         Ok((
@@ -1017,13 +1026,6 @@ struct Chunk<'a> {
     start: usize,
     end: usize,
     options: &'a TessellationOptions,
-}
-
-fn counted_staging(workspace: &Option<Workspace>) -> wgpu::Buffer {
-    match workspace {
-        Some(ws) => ws.status_staging.clone(),
-        None => unreachable!("count_and_scan creates the workspace"),
-    }
 }
 
 /// Dispatches `invocations` 64-wide invocations over a 2D grid within the

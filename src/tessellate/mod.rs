@@ -185,28 +185,36 @@ impl Segment {
         }
     }
 
-    /// Checks what the tessellators need: degree ≤ 7 and finite geometry.
+    /// Checks what the tessellators need: degree ≤ 7, and geometry that is finite
+    /// and within the f32 range of the output vertices.
     pub fn validate(&self) -> Result<()> {
-        match self {
-            Segment::Bezier(b) => {
-                if b.degree() > MAX_DEGREE {
-                    return Err(Error::DegreeTooHigh {
-                        operation: "tessellation",
-                        max: MAX_DEGREE,
-                        got: b.degree(),
-                    });
-                }
-                for (i, p) in b.control_points().iter().enumerate() {
-                    if !p.is_finite() {
-                        return Err(Error::NonFinite {
-                            what: format!("control point {i}"),
-                        });
-                    }
-                }
-                Ok(())
+        if let Segment::Bezier(b) = self {
+            if b.degree() > MAX_DEGREE {
+                return Err(Error::DegreeTooHigh {
+                    operation: "tessellation",
+                    max: MAX_DEGREE,
+                    got: b.degree(),
+                });
             }
-            Segment::Hermite(h) => Hermite::try_new(h.p0, h.p1, h.t0, h.t1).map(|_| ()),
         }
+        let mut geometry = [DVec3::ZERO; MAX_DEGREE + 1];
+        let n = self.geometry_into(&mut geometry);
+        for (i, v) in geometry[..n].iter().enumerate() {
+            let what = || match self {
+                Segment::Bezier(_) => format!("control point {i}"),
+                Segment::Hermite(_) => format!("Hermite {}", ["p0", "p1", "t0", "t1"][i]),
+            };
+            if !v.is_finite() {
+                return Err(Error::NonFinite { what: what() });
+            }
+            if !v.as_vec3().is_finite() {
+                return Err(Error::InvalidArgument(format!(
+                    "{} is outside the f32 range of the output",
+                    what()
+                )));
+            }
+        }
+        Ok(())
     }
 }
 

@@ -94,11 +94,76 @@ pub struct Packed {
 
 /// Packs `segments`, checking each (degree ≤ 7, finite, within f32 range);
 /// `index_base` is the index of `segments[0]` in the caller's batch, for errors.
+/// Large batches are packed on all cores (the GPU waits for them anyway).
 pub fn pack(segments: &[Segment], index_base: usize, out: &mut Packed) -> Result<()> {
+    // Where each part's geometry starts: parts are cut by segment count, and the
+    // points are counted up front so that every part writes its own slices.
+    let threads = if segments.len() >= 1 << 16 {
+        std::thread::available_parallelism().map_or(1, |n| n.get().min(8))
+    } else {
+        1
+    };
+    let part = segments.len().div_ceil(threads).max(1);
+    let mut point_starts = vec![0usize];
+    for chunk in segments.chunks(part) {
+        let points: usize = chunk.iter().map(|s| s.degree().min(MAX_DEGREE) + 1).sum();
+        point_starts.push(point_starts[point_starts.len() - 1] + points);
+    }
     out.segments.clear();
     out.points.clear();
+    out.segments.resize(segments.len(), GpuSegment::zeroed());
+    out.points
+        .resize(point_starts[point_starts.len() - 1], [0.0; 4]);
+    let mut segment_slices = out.segments.chunks_mut(part);
+    let mut rest = out.points.as_mut_slice();
+    let mut jobs = Vec::new();
+    for (k, chunk) in segments.chunks(part).enumerate() {
+        let (points, tail) = rest.split_at_mut(point_starts[k + 1] - point_starts[k]);
+        rest = tail;
+        let headers = segment_slices.next().unwrap_or_default();
+        jobs.push((
+            chunk,
+            index_base + k * part,
+            point_starts[k],
+            headers,
+            points,
+        ));
+    }
+    if jobs.len() == 1 {
+        let (chunk, base, first, headers, points) = jobs.pop().unwrap_or_default();
+        return pack_into(chunk, base, first, headers, points);
+    }
+    let results: Vec<Result<()>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = jobs
+            .into_iter()
+            .map(|(chunk, base, first, headers, points)| {
+                scope.spawn(move || pack_into(chunk, base, first, headers, points))
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join()
+                    .unwrap_or_else(|_| Err(Error::InvalidArgument("packing failed".into())))
+            })
+            .collect()
+    });
+    // The first error in batch order.
+    results.into_iter().collect()
+}
+
+/// Packs `segments` into `headers` (one each) and `points` (their geometry, the
+/// first at index `first_point` of the whole points array).
+fn pack_into(
+    segments: &[Segment],
+    index_base: usize,
+    first_point: usize,
+    headers: &mut [GpuSegment],
+    points: &mut [[f32; 4]],
+) -> Result<()> {
     let mut geometry = [DVec3::ZERO; MAX_DEGREE + 1];
-    for (i, s) in segments.iter().enumerate() {
+    let mut next = 0usize;
+    for (i, (s, header)) in segments.iter().zip(headers.iter_mut()).enumerate() {
         let fail = |e: Error| Error::Segment {
             segment: index_base + i,
             source: Box::new(e),
@@ -109,24 +174,24 @@ pub fn pack(segments: &[Segment], index_base: usize, out: &mut Packed) -> Result
         let origin = geometry[0].as_vec3();
         let origin64 = origin.as_dvec3();
         let hermite = matches!(s, Segment::Hermite(_));
-        let first_point = out.points.len() as u32;
         for (k, g) in geometry[..n].iter().enumerate() {
             let local = if hermite && k >= 2 { *g } else { *g - origin64 };
             let v = local.as_vec3();
-            if !v.is_finite() || !origin.is_finite() {
+            if !v.is_finite() {
                 return Err(fail(Error::InvalidArgument(format!(
                     "geometry vector {k} is outside the f32 range"
                 ))));
             }
-            out.points.push([v.x, v.y, v.z, 0.0]);
+            points[next + k] = [v.x, v.y, v.z, 0.0];
         }
         let kind = if hermite { HERMITE_KIND } else { 0 };
-        out.segments.push(GpuSegment {
+        *header = GpuSegment {
             origin: origin.to_array(),
-            first_point,
+            first_point: (first_point + next) as u32,
             info: (n as u32 - 1) | kind,
             _pad: [0; 3],
-        });
+        };
+        next += n;
     }
     Ok(())
 }
@@ -230,6 +295,42 @@ mod tests {
         assert!(matches!(
             pack(&[huge.into()], 7, &mut p),
             Err(Error::Segment { segment: 7, .. })
+        ));
+    }
+
+    #[test]
+    fn parallel_packing_matches_and_reports_the_first_error() {
+        use crate::Bezier;
+        // Mixed degrees, so that the parts' point offsets differ from their segment
+        // offsets; enough segments for several threads.
+        let mut segments: Vec<Segment> = (0..100_000)
+            .map(|i| {
+                let n = 1 + i % 7;
+                let pts = (0..=n)
+                    .map(|k| DVec3::new(i as f64, k as f64, 0.5))
+                    .collect();
+                Bezier::new(pts).unwrap().into()
+            })
+            .collect();
+        let mut p = Packed::default();
+        pack(&segments, 0, &mut p).unwrap();
+        let mut next = 0u32;
+        for (i, (s, h)) in segments.iter().zip(&p.segments).enumerate() {
+            assert_eq!(h.first_point, next, "segment {i}");
+            assert_eq!(h.origin, [i as f32, 0.0, 0.5]);
+            assert_eq!(p.points[(next + 1) as usize], [0.0, 1.0, 0.0, 0.0]);
+            next += s.degree() as u32 + 1;
+        }
+        assert_eq!(p.points.len(), next as usize);
+        let far = || -> Segment { Bezier::from_2d(&[[0.0, 0.0], [1e300, 0.0]]).unwrap().into() };
+        segments[90_000] = far();
+        segments[70_000] = far();
+        assert!(matches!(
+            pack(&segments, 5, &mut p),
+            Err(Error::Segment {
+                segment: 70_005,
+                ..
+            })
         ));
     }
 }

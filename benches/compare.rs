@@ -432,7 +432,7 @@ fn main() {
     }
     if !profile.is_empty() {
         println!("\nprofile, random-cubics-1m at 0.25, pow2 (ms, median of 5 calls):\n");
-        println!("| impl | total | pack+upload | count+scan | emit | readback | other |");
+        println!("| impl | total | pack | upload+count+scan | emit | readback | other |");
         println!("|---|---:|---:|---:|---:|---:|---:|");
         for line in &profile {
             println!("{line}");

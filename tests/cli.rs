@@ -24,6 +24,20 @@ fn run(args: &[&str]) -> Output {
     bin().args(args).output().expect("run casteljau")
 }
 
+/// `casteljau tessellate INPUT --backend cpu -o OUTPUT` plus `extra`; asserts success.
+fn tessellate_to(input: &str, output: &Path, extra: &[&str]) {
+    let mut args = vec!["tessellate", input, "--backend", "cpu", "-o"];
+    let output = output.to_str().unwrap();
+    args.push(output);
+    args.extend_from_slice(extra);
+    let out = run(&args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 fn data(name: &str) -> String {
     format!("{}/data/{name}", env!("CARGO_MANIFEST_DIR"))
 }
@@ -240,17 +254,7 @@ fn json_input_every_format() {
 
     // OBJ by extension: v lines for every vertex, one l line per polyline.
     let obj = scratch("out.obj");
-    let out = run(&[
-        "tessellate",
-        input,
-        "--tolerance",
-        "0.01",
-        "--backend",
-        "cpu",
-        "-o",
-        obj.to_str().unwrap(),
-    ]);
-    assert!(out.status.success());
+    tessellate_to(input, &obj, &["--tolerance", "0.01"]);
     let text = std::fs::read_to_string(&obj).unwrap();
     assert_eq!(text.lines().filter(|l| l.starts_with("v ")).count(), total);
     let lines: Vec<&str> = text.lines().filter(|l| l.starts_with("l ")).collect();
@@ -261,16 +265,7 @@ fn json_input_every_format() {
 
     // SVG: a document usvg reads back, with one path per polyline.
     let svg = scratch("out.svg");
-    let out = run(&[
-        "tessellate",
-        input,
-        "--backend",
-        "cpu",
-        "--join",
-        "-o",
-        svg.to_str().unwrap(),
-    ]);
-    assert!(out.status.success());
+    tessellate_to(input, &svg, &["--join"]);
     let back = read_svg(&std::fs::read(&svg).unwrap(), false).unwrap();
     assert_eq!(
         back.paths
@@ -282,17 +277,7 @@ fn json_input_every_format() {
 
     // Binary: header, vertices, ranges as documented in io::write_bin.
     let binf = scratch("out.bin");
-    let out = run(&[
-        "tessellate",
-        input,
-        "--tolerance",
-        "0.01",
-        "--backend",
-        "cpu",
-        "-o",
-        binf.to_str().unwrap(),
-    ]);
-    assert!(out.status.success());
+    tessellate_to(input, &binf, &["--tolerance", "0.01"]);
     let b = std::fs::read(&binf).unwrap();
     let u32_at = |o: usize| u32::from_le_bytes(b[o..o + 4].try_into().unwrap());
     assert_eq!(&b[..8], b"CSTLJAU\0");

@@ -301,6 +301,25 @@ fn main() {
                 push("casteljau-gpu", mode, vertices, d, Some(gpu_error));
                 let (_, d) = measure(|| gpu.tessellate_resident(segments, &options).expect("gpu"));
                 push("casteljau-gpu-resident", mode, vertices, d, Some(gpu_error));
+                // Resident with the previous call's buffers handed back (a renderer
+                // re-tessellating every frame); a tessellator of its own, so that no
+                // other row sees its recycled buffers.
+                let recycler = GpuTessellator::new(gpu.context().clone()).expect("pipelines");
+                let (_, d) = measure(|| {
+                    recycler.recycle(
+                        recycler
+                            .tessellate_resident(segments, &options)
+                            .expect("gpu"),
+                    )
+                });
+                drop(recycler);
+                push(
+                    "casteljau-gpu-resident-recycled",
+                    mode,
+                    vertices,
+                    d,
+                    Some(gpu_error),
+                );
                 // The emit pass alone (host wall time around its submission, summed over
                 // chunks), timed the way the write-only ceiling below is.
                 let mut emit: Vec<Duration> = (0..3)

@@ -142,6 +142,23 @@ fn resident_output_reads_back_the_same() {
             .contains(wgpu::BufferUsages::VERTEX)
     );
     assert_eq!(gpu.read_resident(&resident).unwrap(), direct);
+    // Handed back, the buffers are written again by the next resident call (a
+    // tessellator of its own: its pool is not shared with the other tests).
+    let own = GpuTessellator::new(gpu.context().clone()).unwrap();
+    let buffer = resident.chunks[0].vertices.clone();
+    own.recycle(resident);
+    let again = own.tessellate_resident(&segments, &opts).unwrap();
+    assert_eq!(again.chunks[0].vertices, buffer);
+    assert_eq!(own.read_resident(&again).unwrap(), direct);
+    // A larger batch does not fit the recycled buffers and gets new ones.
+    own.recycle(again);
+    let bigger = random_batch(12, 6000);
+    let fresh = own.tessellate_resident(&bigger, &opts).unwrap();
+    assert_ne!(fresh.chunks[0].vertices, buffer);
+    assert_eq!(
+        own.read_resident(&fresh).unwrap(),
+        own.tessellate(&bigger, &opts).unwrap()
+    );
 }
 
 #[test]

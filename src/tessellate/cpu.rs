@@ -6,17 +6,11 @@ use super::{
 };
 use crate::error::{Error, Result};
 
-/// The bound on `max|Q''|` over `[0, 1]` that both tessellators use: exact from the
-/// power coefficients up to degree 3 and for Hermite, the second-difference bound
-/// `n(n−1)·max|Pi − 2P(i+1) + P(i+2)|` above.
-pub fn max_second_derivative_bound(segment: &Segment) -> f64 {
-    segment.max_second_derivative()
-}
-
-/// Count pass: the level and vertex count of one segment, or the level it would
-/// need when that exceeds `max_level`.
+/// Count pass: the level and vertex count of one segment from the bound on
+/// `max|Q''|` ([`Segment::max_second_derivative`]), or the level it would need when
+/// that exceeds `max_level`.
 pub(crate) fn count(segment: &Segment, options: &TessellationOptions) -> Result<(u32, u32), u32> {
-    let m = max_second_derivative_bound(segment);
+    let m = segment.max_second_derivative();
     let level = level_for(m, options.tolerance);
     match options.subdivision {
         Subdivision::Pow2 => {
@@ -81,8 +75,8 @@ pub fn tessellate_cpu(segments: &[Segment], options: &TessellationOptions) -> Re
     }
     let total = scan(&mut ranges);
     if total > u32::MAX as u64 {
-        return Err(Error::InvalidArgument(format!(
-            "the batch needs {total} vertices, more than a u32 index can address"
+        return Err(Error::LimitExceeded(format!(
+            "the batch needs {total} vertices, more than a u32 index addresses"
         )));
     }
     let mut vertices = Vec::with_capacity(total as usize);

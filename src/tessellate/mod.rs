@@ -4,7 +4,7 @@
 mod cpu;
 pub mod gpu;
 
-pub use cpu::{max_second_derivative_bound, tessellate_cpu};
+pub use cpu::tessellate_cpu;
 
 use glam::DVec3;
 
@@ -160,7 +160,9 @@ impl Segment {
         }
     }
 
-    /// The bound on `max|Q''|` the tessellators use (exact up to degree 3).
+    /// The bound on `max|Q''|` over `[0, 1]` both tessellators use: exact from the
+    /// power coefficients up to degree 3 and for Hermite, the second-difference
+    /// bound `n(n−1)·max|Pi − 2P(i+1) + P(i+2)|` above.
     pub fn max_second_derivative(&self) -> f64 {
         match self {
             Segment::Bezier(b) => b.max_second_derivative(),

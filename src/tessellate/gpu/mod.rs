@@ -172,7 +172,12 @@ struct Pool {
     vertices: Option<wgpu::Buffer>,
     ranges: Option<wgpu::Buffer>,
     staging: Option<wgpu::Buffer>,
+    /// Resident chunks handed back by [`GpuTessellator::recycle`]: (vertices, ranges).
+    recycled: Vec<(wgpu::Buffer, wgpu::Buffer)>,
 }
+
+/// How many recycled resident chunks are kept at most.
+const RECYCLED_CHUNKS: usize = 8;
 
 impl GpuTessellator {
     /// Opens a device from the environment ([`GpuContext::from_env`]) and builds the pipelines.
@@ -359,6 +364,20 @@ impl GpuTessellator {
             },
         )?;
         Ok((out, timings))
+    }
+
+    /// Hands a resident tessellation's buffers back for reuse: the next resident
+    /// calls write into them (when large enough) instead of allocating, which saves
+    /// the allocation and the zero-fill wgpu gives every new buffer — for a renderer
+    /// that re-tessellates every frame. At most 8 chunks are kept; the rest are
+    /// dropped.
+    pub fn recycle(&self, done: GpuTessellation) {
+        let mut pool = self.pool.lock().unwrap_or_else(|e| e.into_inner());
+        for chunk in done.chunks {
+            if pool.recycled.len() < RECYCLED_CHUNKS {
+                pool.recycled.push((chunk.vertices, chunk.ranges));
+            }
+        }
     }
 
     /// Copies a resident tessellation back to the host (ranges made global).
@@ -849,10 +868,18 @@ impl GpuTessellator {
             let range_bytes = n * std::mem::size_of::<GpuRange>() as u64;
             let vertex_usage = wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_SRC;
             let (vertices, ranges) = if resident {
-                (
-                    self.storage("vertices", vertex_bytes, vertex_usage),
-                    self.storage("ranges", range_bytes, wgpu::BufferUsages::COPY_SRC),
-                )
+                let mut pool = self.pool.lock().unwrap_or_else(|e| e.into_inner());
+                let fits = pool
+                    .recycled
+                    .iter()
+                    .position(|(v, r)| v.size() >= vertex_bytes && r.size() >= range_bytes);
+                match fits {
+                    Some(k) => pool.recycled.swap_remove(k),
+                    None => (
+                        self.storage("vertices", vertex_bytes, vertex_usage),
+                        self.storage("ranges", range_bytes, wgpu::BufferUsages::COPY_SRC),
+                    ),
+                }
             } else {
                 let mut pool = self.pool.lock().unwrap_or_else(|e| e.into_inner());
                 let mappable = if self.ctx.maps_primary_buffers() {

@@ -294,7 +294,14 @@ fn main() {
                 drop(cpu);
                 bytes_per_mode.push((mode, vertices * 16));
                 let Some(gpu) = &gpu else { continue };
-                let (out, d) = measure(|| gpu.tessellate(segments, &options).expect("gpu"));
+                // The emit pass alone is timed inside these calls (host wall time around
+                // its submission, summed over chunks), the way the write-only ceiling is.
+                let mut emit = Vec::new();
+                let (out, d) = measure(|| {
+                    let (t, timings) = gpu.tessellate_timed(segments, &options).expect("gpu");
+                    emit.push(timings.emit);
+                    t
+                });
                 assert_eq!(out.vertices.len(), vertices, "{name}: GPU and CPU counts");
                 let gpu_error = casteljau_error(segments, &out);
                 drop(out);
@@ -320,18 +327,16 @@ fn main() {
                     d,
                     Some(gpu_error),
                 );
-                // The emit pass alone (host wall time around its submission, summed over
-                // chunks), timed the way the write-only ceiling below is.
-                let mut emit: Vec<Duration> = (0..3)
-                    .map(|_| {
-                        gpu.tessellate_timed(segments, &options)
-                            .expect("gpu")
-                            .1
-                            .emit
-                    })
-                    .collect();
+                emit.remove(0); // the warm-up
                 emit.sort();
-                push("casteljau-gpu-emit-kernel", mode, vertices, emit[1], None);
+                let emit_median = emit[emit.len() / 2];
+                push(
+                    "casteljau-gpu-emit-kernel",
+                    mode,
+                    vertices,
+                    emit_median,
+                    None,
+                );
                 let mut kernel = Vec::new();
                 for _ in 0..3 {
                     kernel.push(gpu.fill_ceiling(segments, &options).expect("fill"));

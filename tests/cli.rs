@@ -417,6 +417,12 @@ fn error_paths() {
         r#"{"segments":[{"bezier":[[0,0],[1e400,0]]}]}"#,
     );
     assert_fails(&["tessellate", &huge], 2, "huge.json: line 1");
+    let far = write("far.json", r#"{"segments":[{"bezier":[[0,0],[1e300,0]]}]}"#);
+    assert_fails(
+        &["tessellate", &far, "--backend", "cpu"],
+        2,
+        "far.json: segment 0: invalid argument: control point 1 is outside the f32 range",
+    );
     let svg = write(
         "broken.svg",
         "<svg xmlns=\"http://www.w3.org/2000/svg\"><path d=\"M0 0 L",
@@ -472,7 +478,7 @@ fn error_paths() {
             out.to_str().unwrap(),
         ],
         2,
-        "segment 0 needs subdivision level",
+        "scene.json: segment 0 needs subdivision level",
     );
     assert!(!out.exists());
     // An existing output survives a failed run untouched.

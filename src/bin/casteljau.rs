@@ -392,7 +392,16 @@ fn tessellate(args: &TessellateArgs, quiet: bool) -> Result<(), Failure> {
     let scene = read_input(&args.input)?;
     let read_time = t_read.elapsed();
     let gpu = open_gpu(args.backend, quiet)?;
-    let run = run(&scene, &options, gpu.as_ref(), quiet)?;
+    let name = if args.input == "-" {
+        "stdin"
+    } else {
+        args.input.as_str()
+    };
+    // A segment the tessellator rejects is bad input: name the file as well.
+    let run = run(&scene, &options, gpu.as_ref(), quiet).map_err(|f| match f.code {
+        2 => bad_input(format!("{name}: {}", f.message)),
+        _ => f,
+    })?;
     let t_write = Instant::now();
     let format = output_format(args);
     write_atomically(&args.output, |w| {

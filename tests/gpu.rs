@@ -436,3 +436,22 @@ fn a_lost_device_is_an_error() {
         result.map(|t| t.vertices.len())
     );
 }
+
+#[test]
+fn a_level_tie_at_a_boundary_is_detected() {
+    let Some(gpu) = gpu() else { return };
+    // Quadratic (0,0), (1,h), (2,0): |Q''| = 4h, so at tolerance 0.25, r = 2h. With
+    // h = 8(1 + 2^-30), f64 sees r just above 16 = 4^2 (level 3, 8 pieces), while the
+    // GPU's f32 copy of h is exactly 8, so r = 16 (level 2, 4 pieces): the one case
+    // where the counts may differ, by one level, within the f32 rounding of r.
+    let h = 8.0 * (1.0 + 2f64.powi(-30));
+    let tie: Segment = Bezier::from_2d(&[[0.0, 0.0], [1.0, h], [2.0, 0.0]])
+        .unwrap()
+        .into();
+    let opts = options(0.25, Subdivision::Pow2);
+    let g = gpu.tessellate(std::slice::from_ref(&tie), &opts).unwrap();
+    let c = tessellate_cpu(std::slice::from_ref(&tie), &opts).unwrap();
+    assert_eq!((g.segments[0].level, c.segments[0].level), (2, 3));
+    assert_eq!(assert_matches(std::slice::from_ref(&tie), &opts, &g, &c), 1);
+    assert_within_tolerance(std::slice::from_ref(&tie), &g, 0.25);
+}

@@ -262,7 +262,6 @@ fn run(
         ("readback", Duration::ZERO),
     ];
     for slice in scene.segments.chunks(SLICE) {
-        let base = tess.vertices.len() as u32;
         let part = match gpu {
             Some(g) => {
                 let (t, timings) = g.tessellate_timed(slice, options).map_err(map_err)?;
@@ -278,12 +277,21 @@ fn run(
             }
             None => tessellate_cpu(slice, options).map_err(map_err)?,
         };
-        tess.vertices.extend_from_slice(&part.vertices);
-        tess.segments
-            .extend(part.segments.iter().map(|r| casteljau::SegmentRange {
-                first: r.first + base,
-                ..*r
-            }));
+        if tess.segments.is_empty() {
+            // The first (for most inputs the only) slice is the result as it is.
+            tess = part;
+        } else {
+            let too_many =
+                || other("the output has more than 2^32 vertices, more than a u32 index addresses");
+            let base = u32::try_from(tess.vertices.len()).map_err(|_| too_many())?;
+            u32::try_from(tess.vertices.len() + part.vertices.len()).map_err(|_| too_many())?;
+            tess.vertices.extend_from_slice(&part.vertices);
+            tess.segments
+                .extend(part.segments.iter().map(|r| casteljau::SegmentRange {
+                    first: r.first + base,
+                    ..*r
+                }));
+        }
         if show_bar && start.elapsed() > Duration::from_secs(1) && bar.is_hidden() {
             bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
         }

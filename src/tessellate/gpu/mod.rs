@@ -666,21 +666,15 @@ impl GpuTessellator {
             .max(segments);
         let points = (points + points / 2).min(max / 16).max(points);
         let usage = wgpu::BufferUsages::COPY_DST;
-        let mut scan_levels = Vec::new();
-        let mut size = segments;
-        while size > 1 {
-            size = size.div_ceil(SCAN_BLOCK);
-            scan_levels.push((
-                self.uniform("scan params", std::mem::size_of::<ScanParams>() as u64),
-                self.storage("block sums", size * 4, wgpu::BufferUsages::COPY_SRC),
-            ));
-        }
-        if scan_levels.is_empty() {
-            scan_levels.push((
-                self.uniform("scan params", std::mem::size_of::<ScanParams>() as u64),
-                self.storage("block sums", 4, wgpu::BufferUsages::COPY_SRC),
-            ));
-        }
+        let scan_levels = scan_level_sizes(segments)[1..]
+            .iter()
+            .map(|size| {
+                (
+                    self.uniform("scan params", std::mem::size_of::<ScanParams>() as u64),
+                    self.storage("block sums", size * 4, wgpu::BufferUsages::COPY_SRC),
+                )
+            })
+            .collect();
         Workspace {
             segment_capacity: segments,
             point_capacity: points,
@@ -747,16 +741,7 @@ impl GpuTessellator {
             };
             queue.write_buffer(&ws.status, 0, bytemuck::bytes_of(&status));
 
-            // Scan levels: the offsets, then the block sums of each level, down to
-            // one value (the total).
-            let mut sizes = vec![n];
-            while *sizes.last().unwrap_or(&1) > 1 {
-                let last = *sizes.last().unwrap_or(&1);
-                sizes.push(last.div_ceil(SCAN_BLOCK));
-            }
-            if sizes.len() == 1 {
-                sizes.push(1);
-            }
+            let sizes = scan_level_sizes(n);
             let scans = sizes.len() - 1;
             let mut values = vec![&ws.offsets];
             let mut uniforms = vec![&ws.scan_params];
@@ -1053,6 +1038,19 @@ struct Chunk<'a> {
     start: usize,
     end: usize,
     options: &'a TessellationOptions,
+}
+
+/// The sizes of the scan levels for `n` values: `n`, then the block sums of each
+/// level, down to the single total (always at least two levels).
+fn scan_level_sizes(n: u64) -> Vec<u64> {
+    let mut sizes = vec![n];
+    loop {
+        let next = sizes[sizes.len() - 1].div_ceil(SCAN_BLOCK).max(1);
+        sizes.push(next);
+        if next == 1 {
+            return sizes;
+        }
+    }
 }
 
 /// Dispatches `invocations` 64-wide invocations over a 2D grid within the

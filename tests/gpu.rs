@@ -334,11 +334,16 @@ fn far_from_the_origin() {
 #[test]
 fn caller_supplied_device() {
     let Some(gpu) = gpu() else { return };
-    let ctx = GpuContext::from_device(
-        gpu.context().device().clone(),
-        gpu.context().queue().clone(),
-    );
-    let mine = GpuTessellator::new(ctx).unwrap();
+    // A device the caller opened with plain wgpu, as a renderer would: not the
+    // shared one, whose error handler and lost callback from_device would replace
+    // while the other tests use it.
+    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+    desc.backends = wgpu::Backends::from_env().unwrap_or(wgpu::Backends::all());
+    let instance = wgpu::Instance::new(desc);
+    let adapter = pollster::block_on(instance.request_adapter(&Default::default())).unwrap();
+    let (device, queue) =
+        pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor::default())).unwrap();
+    let mine = GpuTessellator::new(GpuContext::from_device(device, queue)).unwrap();
     let segments = random_batch(21, 300);
     let opts = options(0.25, Subdivision::Pow2);
     assert_eq!(

@@ -1,16 +1,18 @@
 // Types shared by every pass. Rust mirrors: src/tessellate/gpu/layout.rs.
 
-// One input segment. Its geometry vectors (control points, or Hermite
-// [P0, P1, T0, T1]) are points[first_point .. first_point + degree + 1], stored
-// relative to `origin` so that f32 keeps the precision of the segment's extent.
+// One input segment in its prepared form (src/tessellate/budget.rs): a Bézier of
+// degree 1..7 whose control points are points[first_point .. first_point +
+// degree + 1], stored relative to `origin` (the centre of their bounding box) so
+// that f32 keeps the precision of the segment's extent; `start` and `end` are P0
+// and Pn rounded to f32, written as the first and last vertex.
 struct Segment {
     origin: vec3<f32>,
     first_point: u32,
-    // bits 0..7: degree (1..7); bit 8: 1 = cubic Hermite
+    start: vec3<f32>,
+    // bits 0..7: degree (1..7)
     info: u32,
-    _pad0: u32,
-    _pad1: u32,
-    _pad2: u32,
+    end: vec3<f32>,
+    _pad: u32,
 }
 
 struct Params {
@@ -37,8 +39,6 @@ struct Range {
     level: u32,
     _pad: u32,
 }
-
-const HERMITE_KIND: u32 = 256u;
 
 // Invocation index of a 1D workload spread over a 2D dispatch (at most 65535
 // workgroups per dimension) of 64-wide workgroups.

@@ -1,57 +1,71 @@
-// Count pass: one invocation per segment computes the power coefficients
-// C = G·M, the bound on max|Q''|, the level and the vertex count
-// (DESIGN.md §5).
+// Count pass: one invocation per segment computes the bound on max|Q''| and the
+// f32 error bound of its written vertices, the level and the vertex count
+// (DESIGN.md §5). Mirrored step for step in f64 by src/tessellate/budget.rs
+// (`bound`, `count`): change both together.
 
 struct Status {
     // written by the scan pass
     total: u32,
     // least index of a segment that needs more than max_level (0xffffffff: none)
     first_exceeding: atomic<u32>,
-    _pad0: u32,
-    _pad1: u32,
+    // least index of a segment whose error bound reaches the tolerance
+    first_too_fine: atomic<u32>,
+    // the largest vertex count of one segment (the host picks the emit mapping:
+    // lavapipe ends an invocation's loops after 65535 iterations)
+    max_count: atomic<u32>,
 }
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> segments: array<Segment>;
 @group(0) @binding(2) var<storage, read> points: array<vec4<f32>>;
-@group(0) @binding(3) var<storage, read_write> coefficients: array<vec4<f32>>;
-@group(0) @binding(4) var<storage, read_write> counts: array<u32>;
-@group(0) @binding(5) var<storage, read_write> levels: array<u32>;
-@group(0) @binding(6) var<storage, read_write> status: Status;
+@group(0) @binding(3) var<storage, read_write> counts: array<u32>;
+@group(0) @binding(4) var<storage, read_write> levels: array<u32>;
+@group(0) @binding(5) var<storage, read_write> status: Status;
 
-// C(n, k) for n, k < 8.
-const BINOMIAL = array<array<f32, 8>, 8>(
-    array<f32, 8>(1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
-    array<f32, 8>(1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
-    array<f32, 8>(1.0, 2.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0),
-    array<f32, 8>(1.0, 3.0, 3.0, 1.0, 0.0, 0.0, 0.0, 0.0),
-    array<f32, 8>(1.0, 4.0, 6.0, 4.0, 1.0, 0.0, 0.0, 0.0),
-    array<f32, 8>(1.0, 5.0, 10.0, 10.0, 5.0, 1.0, 0.0, 0.0),
-    array<f32, 8>(1.0, 6.0, 15.0, 20.0, 15.0, 6.0, 1.0, 0.0),
-    array<f32, 8>(1.0, 7.0, 21.0, 35.0, 35.0, 21.0, 7.0, 1.0),
-);
-
-// The cubic basis matrices as WGSL matrices. WGSL is column-major and
-// `G * M` takes column j of the product as Σ_i G_i·M[i][j], so each matrix is
-// written by its columns (column j holds the coefficients of t^(3−j) of the four
-// basis functions). M_B is symmetric; M_H's rows are h1..h4 of DESIGN.md §2.
-const BEZIER_BASIS = mat4x4<f32>(
-    vec4<f32>(-1.0, 3.0, -3.0, 1.0),
-    vec4<f32>(3.0, -6.0, 3.0, 0.0),
-    vec4<f32>(-3.0, 3.0, 0.0, 0.0),
-    vec4<f32>(1.0, 0.0, 0.0, 0.0),
-);
-const HERMITE_BASIS = mat4x4<f32>(
-    vec4<f32>(2.0, -2.0, 1.0, 1.0),
-    vec4<f32>(-3.0, 3.0, -2.0, -1.0),
-    vec4<f32>(0.0, 0.0, 1.0, 0.0),
-    vec4<f32>(1.0, 0.0, 0.0, 0.0),
-);
+// Unit roundoff of f32.
+const U: f32 = 0x1p-24f;
+// Relative margin on every bound computed here (their f32 rounding is a few U).
+const MARGIN: f32 = 1.0009765625;
+// Absolute slack for subnormals flushed to zero.
+const SLACK: f32 = 0x1p-120f;
+// Margin on the scaled tolerance and the ratio (f32 subtraction, division).
+const RATIO_MARGIN: f32 = 0x1p-20f;
+// Parameters are written on a 2^-24 grid.
+const GRID: f32 = 0x1p-24f;
 
 // 2^e exactly, for 0 ≤ e ≤ 127 (built from the exponent bits: WGSL's exp2 is
 // not required to be exact).
 fn pow2(e: u32) -> f32 {
     return bitcast<f32>((127u + e) << 23u);
+}
+
+// The exponent e of m = f·2^e, f ∈ [0.5, 1), for finite m > 0 (frexp's), from the
+// bits; subnormals count as 2^-126 (scaling them by 2^126 stays exact).
+fn exponent_of(m: f32) -> i32 {
+    return max(i32((bitcast<u32>(m) >> 23u) & 0xffu), 1) - 126;
+}
+
+// x·2^e in two exact steps: some implementations compute ldexp as x·2^e with 2^e
+// itself in f32, which flushes 2^-128 to zero; each half-step stays normal.
+fn scale(x: f32, e: i32) -> f32 {
+    let h = e / 2;
+    return ldexp(ldexp(x, h), e - h);
+}
+
+fn scale3(v: vec3<f32>, e: i32) -> vec3<f32> {
+    let h = e / 2;
+    return ldexp(ldexp(v, vec3<i32>(h)), vec3<i32>(e - h));
+}
+
+// The Euclidean norm without overflow or underflow in the squares (scaled by a
+// power of two first); infinite only when the norm itself exceeds f32.
+fn norm(v: vec3<f32>) -> f32 {
+    let m = max(max(abs(v.x), abs(v.y)), abs(v.z));
+    if !(m > 0.0) {
+        return 0.0;
+    }
+    let e = exponent_of(m);
+    return scale(length(scale3(v, -e)), e);
 }
 
 // The least L ≥ 0 with 4^L ≥ r, compared against exact powers of two.
@@ -72,17 +86,33 @@ fn level_for(r: f32) -> u32 {
     return level;
 }
 
-// The least N ≥ 1 with N² ≥ r.
-fn pieces_for(r: f32) -> u32 {
-    if !(r > 1.0) {
+// Whether N pieces fit: with parameters rounded to the 2^-24 grid a piece is at
+// most 1/N + 2^-24 long, so N² ≥ r·(1 + N·2^-24)² is needed.
+fn exact_fits(n: u32, r: f32) -> bool {
+    let f = f32(n);
+    let stretch = 1.0 + f * GRID;
+    return f * f >= r * stretch * stretch;
+}
+
+// The least N ≥ 1 that fits, or 0 when none up to 2^24 does.
+fn exact_pieces(r: f32) -> u32 {
+    if !(r > 0.0) {
         return 1u;
     }
-    var n = u32(ceil(sqrt(r)));
-    while f32(n) * f32(n) < r {
+    let s = sqrt(r);
+    let shrink = 1.0 - s * GRID;
+    if !(shrink > 0.0) {
+        return 0u;
+    }
+    var n = u32(clamp(ceil(s / shrink), 1.0, 16777217.0));
+    for (var i = 0u; i < 8u && n > 1u && exact_fits(n - 1u, r); i += 1u) {
+        n -= 1u;
+    }
+    for (var i = 0u; i < 8u && !exact_fits(n, r); i += 1u) {
         n += 1u;
     }
-    while n > 1u && f32(n - 1u) * f32(n - 1u) >= r {
-        n -= 1u;
+    if n > 16777216u || !exact_fits(n, r) {
+        return 0u;
     }
     return n;
 }
@@ -99,76 +129,54 @@ fn count(
     let segment = segments[index];
     let n = segment.info & 0xffu;
     let base = segment.first_point;
-    var g: array<vec3<f32>, 8>;
-    // C = G·M: c[j] multiplies t^(n−j).
-    var c: array<vec3<f32>, 8>;
-    if n == 3u {
-        // Cubics (Bézier or Hermite), the common case: the 4×4 matrix product itself.
-        let geometry = mat4x4<f32>(points[base], points[base + 1u], points[base + 2u], points[base + 3u]);
-        var m = BEZIER_BASIS;
-        if (segment.info & HERMITE_KIND) != 0u {
-            m = HERMITE_BASIS;
-        }
-        let power = geometry * m;
-        for (var j = 0u; j < 4u; j += 1u) {
-            c[j] = power[j].xyz;
-        }
-    } else if n == 2u {
-        g[0] = points[base].xyz;
-        g[1] = points[base + 1u].xyz;
-        g[2] = points[base + 2u].xyz;
-        // M_2 = [[1, −2, 1], [−2, 2, 0], [1, 0, 0]]
-        c[0] = g[0] - 2.0 * g[1] + g[2];
-        c[1] = -2.0 * g[0] + 2.0 * g[1];
-        c[2] = g[0];
-    } else if n == 1u {
-        g[0] = points[base].xyz;
-        g[1] = points[base + 1u].xyz;
-        c[0] = g[1] - g[0];
-        c[1] = g[0];
-    } else {
-        // Degree 4–7: G·M_n factored, M_n[i][n−p] = C(n,p)·(−1)^(p−i)·C(p,i), so the
-        // coefficient of t^p is C(n,p)·Δ^p P0 (forward differences).
-        var d: array<vec3<f32>, 8>;
-        for (var i = 0u; i <= n; i += 1u) {
-            g[i] = points[base + i].xyz;
-            d[i] = g[i];
-        }
-        var binomial = BINOMIAL;
-        for (var p = 0u; p <= n; p += 1u) {
-            c[n - p] = binomial[n][p] * d[0];
-            for (var i = 0u; i + p < n; i += 1u) {
-                d[i] = d[i + 1u] - d[i];
-            }
-        }
+
+    // Scale 2^e: the least power of two at or above the largest relative
+    // coordinate, so that the norms below neither overflow nor underflow.
+    var m = 0.0;
+    for (var i = 0u; i <= n; i += 1u) {
+        let p = abs(points[base + i].xyz);
+        m = max(m, max(max(p.x, p.y), p.z));
     }
-    for (var j = 0u; j <= n; j += 1u) {
-        coefficients[base + j] = vec4<f32>(c[j], 0.0);
+    var e = 0;
+    if m > 0.0 {
+        e = exponent_of(m);
+    }
+    // R: the largest |q_i|; D: the largest second difference.
+    var r = 0.0;
+    var d = 0.0;
+    var q1 = vec3<f32>(0.0);
+    var q2 = vec3<f32>(0.0);
+    for (var i = 0u; i <= n; i += 1u) {
+        let q = scale3(points[base + i].xyz, -e);
+        r = max(r, length(q));
+        if i >= 2u {
+            d = max(d, length(q2 - 2.0 * q1 + q));
+        }
+        q2 = q1;
+        q1 = q;
+    }
+    let m2 = f32(n * (n - 1u)) * (d * MARGIN + 16.0 * U * r);
+    var a = f32(2u * n + 2u);
+    if params.mode == 1u {
+        a += f32(n);
+    }
+    let error = scale(a * U * r * MARGIN, e) + norm(segment.origin * U) * MARGIN + SLACK;
+    if !(params.tolerance > error) {
+        atomicMin(&status.first_too_fine, index);
+        levels[index] = 0u;
+        counts[index] = 0u;
+        return;
+    }
+    // In units of 2^e from here on: every quantity scaled before any arithmetic,
+    // so that no rearrangement by the shader compiler can leave the f32 range.
+    let tolerance = scale(params.tolerance, -e);
+    var ratio = 0.0;
+    if m2 > 0.0 && tolerance < 0x1p100f {
+        let tau = (tolerance - scale(error, -e)) * (1.0 - RATIO_MARGIN);
+        ratio = (0.125 * m2) / tau * (1.0 + RATIO_MARGIN);
     }
 
-    // max|Q''| on [0,1]: exact from the power form up to degree 3
-    // (Q'' = 6a t + 2b is linear), the second-difference bound above.
-    var m2 = 0.0;
-    if n <= 3u {
-        var a = vec3<f32>(0.0);
-        var b = vec3<f32>(0.0);
-        if n == 3u {
-            a = c[0];
-            b = c[1];
-        } else if n == 2u {
-            b = c[0];
-        }
-        m2 = max(length(2.0 * b), length(6.0 * a + 2.0 * b));
-    } else {
-        var d = 0.0;
-        for (var i = 0u; i + 2u <= n; i += 1u) {
-            d = max(d, length(g[i] - 2.0 * g[i + 1u] + g[i + 2u]));
-        }
-        m2 = f32(n * (n - 1u)) * d;
-    }
-
-    let r = m2 / (8.0 * params.tolerance);
-    let level = level_for(r);
+    let level = level_for(ratio);
     levels[index] = level;
     var vertices = 0u;
     if params.mode == 0u {
@@ -176,16 +184,14 @@ fn count(
             vertices = (1u << level) + 1u;
         }
     } else {
-        let limit = pow2(2u * params.max_level);
-        if r <= limit {
-            let pieces = pieces_for(r);
-            if pieces <= (1u << params.max_level) {
-                vertices = pieces + 1u;
-            }
+        let pieces = exact_pieces(ratio);
+        if pieces != 0u && pieces <= (1u << params.max_level) {
+            vertices = pieces + 1u;
         }
     }
     if vertices == 0u {
         atomicMin(&status.first_exceeding, index);
     }
+    atomicMax(&status.max_count, vertices);
     counts[index] = vertices;
 }

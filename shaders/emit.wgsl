@@ -1,51 +1,139 @@
-// Emit pass: vertices (x, y, z, t) evaluated from the power coefficients by
-// Horner's rule, t_k = k / pieces, plus each segment's range. Three thread
-// mappings; the tessellator uses `emit_per_segment` (the benches compare them).
+// Emit pass: vertices (x, y, z, t) by de Casteljau's algorithm in f32 on the
+// control points relative to the segment's origin, plus each segment's range
+// (DESIGN.md §6.4). The parameters are k/N rounded to the nearest multiple of
+// 2^-24 in integer arithmetic (src/tessellate/budget.rs `parameter` mirrors it),
+// so t and 1 − t are exact and every de Casteljau step is a convex combination
+// with two roundings: the error bound the count pass budgets. The first and last
+// vertex are the segment's end points as written (t = 0 and 1 exactly). Three
+// thread mappings; the tessellator uses `emit_per_segment` (the benches compare
+// them).
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> segments: array<Segment>;
-@group(0) @binding(2) var<storage, read> coefficients: array<vec4<f32>>;
+@group(0) @binding(2) var<storage, read> points: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read> counts: array<u32>;
 @group(0) @binding(4) var<storage, read> levels: array<u32>;
 @group(0) @binding(5) var<storage, read> offsets: array<u32>;
 @group(0) @binding(6) var<storage, read_write> vertices: array<vec4<f32>>;
 @group(0) @binding(7) var<storage, read_write> ranges: array<Range>;
 
-// The power coefficients of a segment, right-aligned in 8 slots: slot 7 − k
-// holds the coefficient of t^k, the slots above the degree are zero (0·t + 0 is
-// exact, so Horner over the slots equals Horner over n + 1 coefficients). Every
-// index is a constant after unrolling, so the slots stay in registers.
-struct Power {
-    c: array<vec3<f32>, 8>,
-    // degree ≤ 3: only slots 4..7 are evaluated
-    cubic: bool,
+const GRID_ONE: u32 = 16777216u;
+const GRID: f32 = 0x1p-24f;
+
+// A segment's control points (relative), in registers for the cubic path.
+struct Curve {
+    p: array<vec3<f32>, 8>,
+    n: u32,
+    origin: vec3<f32>,
 }
 
-fn load_power(segment: Segment) -> Power {
-    var p: Power;
-    let n = segment.info & 0xffu;
-    // the constant term is the last coefficient
-    let constant = segment.first_point + n;
-    for (var k = 0u; k < 8u; k += 1u) {
-        if k <= n {
-            p.c[7u - k] = coefficients[constant - k].xyz;
-        } else {
-            p.c[7u - k] = vec3<f32>(0.0);
+fn load_curve(segment: Segment) -> Curve {
+    var c: Curve;
+    c.n = segment.info & 0xffu;
+    c.origin = segment.origin;
+    // Straight-line loads (no loop: see de_casteljau); slots past the degree zero.
+    let b = segment.first_point;
+    c.p[0] = points[b].xyz;
+    c.p[1] = points[b + 1u].xyz;
+    if c.n >= 2u {
+        c.p[2] = points[b + 2u].xyz;
+    }
+    if c.n >= 3u {
+        c.p[3] = points[b + 3u].xyz;
+    }
+    if c.n >= 4u {
+        c.p[4] = points[b + 4u].xyz;
+    }
+    if c.n >= 5u {
+        c.p[5] = points[b + 5u].xyz;
+    }
+    if c.n >= 6u {
+        c.p[6] = points[b + 6u].xyz;
+    }
+    if c.n >= 7u {
+        c.p[7] = points[b + 7u].xyz;
+    }
+    return c;
+}
+
+// Q(t) − origin by de Casteljau, s = 1 − t (exact on the grid).
+fn de_casteljau(c: Curve, t: f32) -> vec3<f32> {
+    let s = 1.0 - t;
+    if c.n == 3u {
+        let a = s * c.p[0] + t * c.p[1];
+        let b = s * c.p[1] + t * c.p[2];
+        let d = s * c.p[2] + t * c.p[3];
+        let ab = s * a + t * b;
+        let bd = s * b + t * d;
+        return s * ab + t * bd;
+    }
+    if c.n == 2u {
+        let a = s * c.p[0] + t * c.p[1];
+        let b = s * c.p[1] + t * c.p[2];
+        return s * a + t * b;
+    }
+    if c.n == 1u {
+        return s * c.p[0] + t * c.p[1];
+    }
+    // Degree 4–7: whole rows of the triangle, straight-line code (no loops: lavapipe
+    // ends an invocation's loops after 65535 iterations in all). After r rows,
+    // q[0..=n−r] are the triangle's; the slots past them are never read by q[0].
+    var q = de_casteljau_row(de_casteljau_row(c.p, s, t), s, t);
+    q = de_casteljau_row(de_casteljau_row(q, s, t), s, t);
+    if c.n >= 5u {
+        q = de_casteljau_row(q, s, t);
+    }
+    if c.n >= 6u {
+        q = de_casteljau_row(q, s, t);
+    }
+    if c.n >= 7u {
+        q = de_casteljau_row(q, s, t);
+    }
+    return q[0];
+}
+
+// One row of de Casteljau's triangle over all eight slots.
+fn de_casteljau_row(q: array<vec3<f32>, 8>, s: f32, t: f32) -> array<vec3<f32>, 8> {
+    return array<vec3<f32>, 8>(
+        s * q[0] + t * q[1],
+        s * q[1] + t * q[2],
+        s * q[2] + t * q[3],
+        s * q[3] + t * q[4],
+        s * q[4] + t * q[5],
+        s * q[5] + t * q[6],
+        s * q[6] + t * q[7],
+        q[7],
+    );
+}
+
+// Vertex k of `pieces`, `fixed` its parameter in units of 2^-24.
+fn vertex(segment: Segment, c: Curve, k: u32, pieces: u32, fixed: u32) -> vec4<f32> {
+    if k == 0u {
+        return vec4<f32>(segment.start, 0.0);
+    }
+    if k >= pieces {
+        return vec4<f32>(segment.end, 1.0);
+    }
+    let t = f32(fixed) * GRID;
+    return vec4<f32>(c.origin + de_casteljau(c, t), t);
+}
+
+// round(k·2^24 / pieces) (halves up) for k ≤ pieces ≤ 2^24, by long division.
+fn fixed_parameter(k: u32, pieces: u32) -> u32 {
+    if k >= pieces {
+        return GRID_ONE;
+    }
+    var q = 0u;
+    var r = k;
+    for (var i = 0u; i < 24u; i += 1u) {
+        r = r << 1u;
+        q = q << 1u;
+        if r >= pieces {
+            r -= pieces;
+            q |= 1u;
         }
     }
-    p.cubic = n <= 3u;
-    return p;
-}
-
-fn eval_power(p: Power, t: f32) -> vec3<f32> {
-    if p.cubic {
-        return ((p.c[4] * t + p.c[5]) * t + p.c[6]) * t + p.c[7];
-    }
-    var acc = p.c[0];
-    for (var j = 1u; j < 8u; j += 1u) {
-        acc = acc * t + p.c[j];
-    }
-    return acc;
+    return q + select(0u, 1u, 2u * r >= pieces);
 }
 
 // Ranges are indexed within the window; `first` is the window-local first vertex.
@@ -53,7 +141,8 @@ fn write_range(local: u32, index: u32, first: u32, count: u32) {
     ranges[local] = Range(params.vertex_base + first, count, levels[index], 0u);
 }
 
-// One invocation per segment, looping over its vertices.
+// One invocation per segment, looping over its vertices; the parameter advances
+// by whole and fractional steps of 2^24 / pieces in integers.
 @compute @workgroup_size(64)
 fn emit_per_segment(
     @builtin(global_invocation_id) gid: vec3<u32>,
@@ -68,13 +157,21 @@ fn emit_per_segment(
     let count = counts[index];
     let first = offsets[index] - params.vertex_start;
     write_range(local, index, first, count);
-    let p = load_power(segment);
-    // t = k·(1/pieces): exact for pow2 (1/2^L is exact); in exact mode within two
-    // roundings of k/pieces. A product per vertex instead of a division.
-    let step = 1.0 / f32(count - 1u);
+    let c = load_curve(segment);
+    let pieces = count - 1u;
+    let step_q = GRID_ONE / pieces;
+    let step_r = GRID_ONE % pieces;
+    var q = 0u;
+    var r = 0u;
     for (var k = 0u; k < count; k += 1u) {
-        let t = f32(k) * step;
-        vertices[first + k] = vec4<f32>(segment.origin + eval_power(p, t), t);
+        let fixed = q + select(0u, 1u, 2u * r >= pieces);
+        vertices[first + k] = vertex(segment, c, k, pieces, fixed);
+        q += step_q;
+        r += step_r;
+        if r >= pieces {
+            r -= pieces;
+            q += 1u;
+        }
     }
 }
 
@@ -99,13 +196,10 @@ fn emit_grouped(
     if lane == 0u {
         write_range(local, index, first, count);
     }
-    let p = load_power(segment);
-    // t = k·(1/pieces): exact for pow2 (1/2^L is exact); in exact mode within two
-    // roundings of k/pieces. A product per vertex instead of a division.
-    let step = 1.0 / f32(count - 1u);
+    let c = load_curve(segment);
+    let pieces = count - 1u;
     for (var k = lane; k < count; k += GROUP) {
-        let t = f32(k) * step;
-        vertices[first + k] = vec4<f32>(segment.origin + eval_power(p, t), t);
+        vertices[first + k] = vertex(segment, c, k, pieces, fixed_parameter(k, pieces));
     }
 }
 
@@ -142,7 +236,7 @@ fn emit_per_vertex(
     if k == 0u {
         write_range(index - params.segment_start, index, first, count);
     }
-    let p = load_power(segment);
-    let t = f32(k) * (1.0 / f32(count - 1u));
-    vertices[v] = vec4<f32>(segment.origin + eval_power(p, t), t);
+    let c = load_curve(segment);
+    let pieces = count - 1u;
+    vertices[v] = vertex(segment, c, k, pieces, fixed_parameter(k, pieces));
 }

@@ -16,13 +16,20 @@ struct ScanParams {
 
 const BLOCK: u32 = 256u;
 
-// Sums saturate here instead of wrapping: every input is at most 2^31 (counts are
-// at most 2^24 + 1), so a + b never wraps before the min. A saturated total tells
-// the host the chunk is too large (it is split; any valid total is far below).
+// Sums saturate here instead of wrapping: every value is at most SATURATE (counts
+// are at most 2^24 + 1, sums are clamped), and a ≥ SATURATE − b is tested before
+// adding, so no sum ever wraps (2^31 + 2^31 would). A saturated total tells the
+// host the chunk is too large (it is split; any valid total is below). Mirrored
+// in u32 by `scan_mirror` in src/tessellate/gpu/plan.rs.
 const SATURATE: u32 = 0x80000000u;
 
 fn add_saturating(a: u32, b: u32) -> u32 {
-    return min(a + b, SATURATE);
+    let x = min(a, SATURATE);
+    let y = min(b, SATURATE);
+    if x >= SATURATE - y {
+        return SATURATE;
+    }
+    return x + y;
 }
 
 var<workgroup> partial: array<u32, 256>;

@@ -90,6 +90,20 @@ pub enum Error {
         /// The configured maximum.
         max_level: u32,
     },
+    /// The tolerance is at or below what the f32 output can honour for a segment:
+    /// the rounding of its coordinates and the error of its evaluation in f32 alone
+    /// come to `finest`.
+    #[error(
+        "segment {segment}: tolerance {tolerance:e} cannot be kept in f32 output; the finest this segment allows is just above {finest:e}"
+    )]
+    ToleranceTooFine {
+        /// Index of the first such segment.
+        segment: usize,
+        /// The tolerance asked for.
+        tolerance: f64,
+        /// The segment's f32 error bound; any tolerance above it is kept.
+        finest: f64,
+    },
     /// A size beyond what the device or the output format can hold.
     #[error("limit exceeded: {0}")]
     LimitExceeded(String),

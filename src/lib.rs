@@ -31,7 +31,7 @@ pub mod tessellate;
 
 pub use crate::tessellate::{
     DEFAULT_MAX_LEVEL, Segment, SegmentRange, Subdivision, Tessellation, TessellationOptions,
-    level_for, pieces_for, tessellate_cpu,
+    finest_tolerance, level_for, parameter, pieces_for, tessellate_cpu,
 };
 
 /// The README's example runs as a doctest, so the README cannot drift from the code.

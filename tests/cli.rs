@@ -187,8 +187,30 @@ fn tiger_edge_count() {
         1883
     );
     let transformed = read_svg(&bytes, true).unwrap();
-    let expected = count(&transformed);
-    assert_eq!(expected, 17_573);
+    let wang = count(&transformed);
+    assert_eq!(wang, 17_573);
+    // The guarantee's budget (the f32 error of the written vertices, about 4e-5 here)
+    // moves the few segments that sit just at a piece boundary up by one.
+    let exact = casteljau::TessellationOptions::new(0.25)
+        .unwrap()
+        .with_subdivision(casteljau::Subdivision::Exact);
+    let budgeted = |scene: &casteljau::io::Scene| -> u64 {
+        scene
+            .segments
+            .iter()
+            .filter(|s| s.degree() >= 2)
+            .map(|s| {
+                let p = casteljau::tessellate::budget::prepare(s).unwrap();
+                let (_, count) = casteljau::tessellate::budget::count(&p, &exact).unwrap();
+                (count - 1) as u64
+            })
+            .sum()
+    };
+    let expected = budgeted(&transformed);
+    assert!(
+        expected >= wang && expected <= wang + wang / 1000,
+        "{expected} vs {wang}"
+    );
     // The binary in exact mode: pieces of the curve segments = vertices − 1 each.
     let (_, tess) =
         tessellate_json(&data("tiger.svg"), "cpu", &["--subdivision", "exact"]).unwrap();
@@ -201,7 +223,8 @@ fn tiger_edge_count() {
         .sum();
     assert_eq!(pieces, expected);
     eprintln!(
-        "tiger at 0.25, exact: {} edges as written, {pieces} with transforms",
+        "tiger at 0.25, exact: {} edges as written ({} by Wang's count alone), {pieces} with transforms ({wang})",
+        budgeted(&as_written),
         count(&as_written)
     );
 }

@@ -14,7 +14,7 @@ use glam::DVec3;
 
 mod common;
 use common::rng::Rng;
-use common::{assert_matches, assert_within_tolerance};
+use common::{assert_matches, assert_vertices, assert_within_tolerance, bezier};
 
 fn gpu() -> Option<&'static GpuTessellator> {
     static GPU: OnceLock<Option<GpuTessellator>> = OnceLock::new();
@@ -90,23 +90,63 @@ fn options(tolerance: f64, subdivision: Subdivision) -> TessellationOptions {
         .with_subdivision(subdivision)
 }
 
+/// The segments of a random batch whose f32 error bound is below the tolerance
+/// (with a margin of 1e-3 against ties at the boundary), and the rest.
+fn honourable(segments: Vec<Segment>, opts: &TessellationOptions) -> (Vec<Segment>, Vec<Segment>) {
+    segments.into_iter().partition(|s| {
+        casteljau::finest_tolerance(s, opts.subdivision).unwrap() < opts.tolerance * (1.0 - 1e-3)
+    })
+}
+
 // ---------------------------------------------------------------- tests
 
 #[test]
-fn random_batches_match_the_reference() {
+fn random_batches_keep_the_tolerance_on_both_backends() {
     let Some(gpu) = gpu() else { return };
     let mut ties = 0;
+    let mut report = Vec::new();
     for (seed, tolerance) in [(1, 0.25), (2, 0.01), (3, 1.0), (4, 1e-3)] {
-        let segments = random_batch(seed, 3000);
         for mode in [Subdivision::Pow2, Subdivision::Exact] {
             let opts = options(tolerance, mode);
-            let g = gpu.tessellate(&segments, &opts).unwrap();
-            let c = tessellate_cpu(&segments, &opts).unwrap();
-            ties += assert_matches(&segments, &opts, &g, &c);
-            assert_within_tolerance(&segments, &g, tolerance);
-            assert_within_tolerance(&segments, &c, tolerance);
+            let (kept, refused) = honourable(random_batch(seed, 3000), &opts);
+            // Most segments can be kept; those at large offsets or extents cannot
+            // at 1e-3 in f32 (ulp 0.0078 at 1e5).
+            assert!(
+                kept.len() >= 2000,
+                "{tolerance} {mode:?}: only {} kept",
+                kept.len()
+            );
+            let g = gpu.tessellate(&kept, &opts).unwrap();
+            let c = tessellate_cpu(&kept, &opts).unwrap();
+            ties += assert_matches(&kept, &opts, &g, &c);
+            let worst_gpu = assert_within_tolerance(&kept, &g, tolerance);
+            let worst_cpu = assert_within_tolerance(&kept, &c, tolerance);
+            report.push(format!(
+                "{tolerance} {mode:?}: {} kept, {} refused; worst chord {worst_gpu:.4}× (gpu) {worst_cpu:.4}× (cpu)",
+                kept.len(),
+                refused.len()
+            ));
+            // Each refused segment is refused by both, typed, with its figures.
+            for s in refused.iter().take(10) {
+                let one = std::slice::from_ref(s);
+                let finest = casteljau::finest_tolerance(s, mode).unwrap();
+                for result in [gpu.tessellate(one, &opts), tessellate_cpu(one, &opts)] {
+                    match result {
+                        Err(Error::ToleranceTooFine {
+                            segment: 0,
+                            tolerance: t,
+                            finest: f,
+                        }) => {
+                            assert_eq!(t, tolerance);
+                            assert_eq!(f, finest);
+                        }
+                        other => panic!("{other:?}"),
+                    }
+                }
+            }
         }
     }
+    eprintln!("{}", report.join("\n"));
     eprintln!("level/count ties at a boundary: {ties}");
 }
 
@@ -357,25 +397,25 @@ fn errors_are_typed() {
     let Some(gpu) = gpu() else { return };
     let big: Vec<Segment> = vec![
         Bezier::from_2d(&[[0.0, 0.0], [1.0, 1.0]]).unwrap().into(),
-        Bezier::from_2d(&[[0.0, 0.0], [1e6, 1e6], [0.0, 0.0]])
+        Bezier::from_2d(&[[0.0, 0.0], [1e5, 1e5], [0.0, 0.0]])
             .unwrap()
             .into(),
     ];
     let opts = options(0.25, Subdivision::Pow2).with_max_level(4).unwrap();
-    match gpu.tessellate(&big, &opts) {
-        Err(Error::LevelExceeded {
+    // The same error from both backends; the level needed is Wang's (the budget is
+    // 1e-5 of the tolerance here).
+    let cpu_error = tessellate_cpu(&big, &opts).unwrap_err();
+    assert_eq!(gpu.tessellate(&big, &opts).unwrap_err(), cpu_error);
+    match cpu_error {
+        Error::LevelExceeded {
             segment: 1,
             max_level: 4,
             needed,
-        }) => {
+        } => {
             assert_eq!(needed, level_for(big[1].max_second_derivative(), 0.25));
         }
         other => panic!("{other:?}"),
     }
-    assert!(matches!(
-        tessellate_cpu(&big, &opts),
-        Err(Error::LevelExceeded { segment: 1, .. })
-    ));
     let exact = opts.with_subdivision(Subdivision::Exact);
     assert!(pieces_for(big[1].max_second_derivative(), 0.25) > 16);
     assert!(matches!(
@@ -442,21 +482,291 @@ fn a_lost_device_is_an_error() {
     );
 }
 
+/// Both backends on one batch: the same outcome — the same tessellation counts and
+/// the guarantee on every chord, or the same typed error.
+fn both(segments: &[Segment], opts: &TessellationOptions) -> Result<f64, Error> {
+    let gpu = gpu().expect("a GPU");
+    let g = gpu.tessellate(segments, opts);
+    let c = tessellate_cpu(segments, opts);
+    match (g, c) {
+        (Ok(g), Ok(c)) => {
+            assert!(g.vertices.iter().flatten().all(|x| x.is_finite()));
+            assert_eq!(
+                assert_matches(segments, opts, &g, &c),
+                0,
+                "no ties expected"
+            );
+            let worst = assert_within_tolerance(segments, &g, opts.tolerance);
+            assert_within_tolerance(segments, &c, opts.tolerance);
+            Ok(worst)
+        }
+        (Err(g), Err(c)) => {
+            assert_eq!(g, c, "the same error from both backends");
+            Err(g)
+        }
+        (g, c) => panic!(
+            "the backends disagree: gpu {:?}, cpu {:?}",
+            g.map(|t| t.vertices.len()),
+            c.map(|t| t.vertices.len())
+        ),
+    }
+}
+
+fn random_bezier(rng: &mut Rng, degree: usize, lo: f64, hi: f64) -> Segment {
+    let pts = (0..=degree)
+        .map(|_| DVec3::new(rng.range(lo, hi), rng.range(lo, hi), 0.0))
+        .collect();
+    Segment::Bezier(Bezier::new(pts).unwrap())
+}
+
 #[test]
-fn a_level_tie_at_a_boundary_is_detected() {
+fn the_reported_inputs_keep_the_tolerance_or_fail_typed() {
+    let Some(_) = gpu() else { return };
+    let mut rng = Rng(808);
+    let exact = |tol: f64| options(tol, Subdivision::Exact);
+    let pow2 = |tol: f64| options(tol, Subdivision::Pow2);
+    let zigzag = bezier(&[
+        [0.0, 0.0],
+        [100.0, 300.0],
+        [200.0, -300.0],
+        [300.0, 300.0],
+        [400.0, -300.0],
+        [500.0, 300.0],
+        [600.0, -300.0],
+        [700.0, 0.0],
+    ]);
+    let septics: Vec<Segment> = (0..200)
+        .map(|_| random_bezier(&mut rng, 7, 0.0, 760.0))
+        .collect();
+    let quintics: Vec<Segment> = (0..300)
+        .map(|_| random_bezier(&mut rng, 5, 0.0, 800.0))
+        .collect();
+    let cubics: Vec<Segment> = (0..300)
+        .map(|_| random_bezier(&mut rng, 3, 0.0, 800.0))
+        .collect();
+    let far: Vec<Segment> = (0..1500)
+        .map(|_| {
+            let offset = rng.range(-1e5, 1e5);
+            let scale = 10f64.powf(rng.range(-2.0, 2.0));
+            random_segment(&mut rng, scale, offset)
+        })
+        .collect();
+    let mut report = Vec::new();
+    for (name, segments, opts) in [
+        ("200 degree-7, exact, 1e-3", &septics, exact(1e-3)),
+        ("200 degree-7, pow2, 1e-3", &septics, pow2(1e-3)),
+        (
+            "zig-zag, exact, 1e-3",
+            &vec![zigzag.clone()],
+            exact(1e-3).with_max_level(20).unwrap(),
+        ),
+        (
+            "zig-zag, pow2, 1e-3",
+            &vec![zigzag.clone()],
+            pow2(1e-3).with_max_level(20).unwrap(),
+        ),
+        ("300 degree-5, pow2, 1e-3", &quintics, pow2(1e-3)),
+        ("300 cubics, exact, 1e-3", &cubics, exact(1e-3)),
+        ("1500 mixed at offsets to 1e5, exact, 0.1", &far, exact(0.1)),
+        ("1500 mixed at offsets to 1e5, pow2, 0.1", &far, pow2(0.1)),
+    ] {
+        let worst = both(segments, &opts).unwrap_or_else(|e| panic!("{name}: {e}"));
+        report.push(format!("{name}: worst chord {worst:.4}× the tolerance"));
+    }
+    // f32 cannot resolve 0.25 at 1e7 (ulp 1): the typed error, naming the segment
+    // and the finest tolerance it allows.
+    let at_1e7 = bezier(&[
+        [1e7, 1e7],
+        [1e7 + 30.0, 1e7 + 100.0],
+        [1e7 + 70.0, 1e7 - 50.0],
+        [1e7 + 100.0, 1e7],
+    ]);
+    let batch = [bezier(&[[0.0, 0.0], [1.0, 1.0]]), at_1e7.clone()];
+    match both(&batch, &pow2(0.25)) {
+        Err(Error::ToleranceTooFine {
+            segment: 1,
+            tolerance,
+            finest,
+        }) => {
+            assert_eq!(tolerance, 0.25);
+            assert_eq!(
+                finest,
+                casteljau::finest_tolerance(&at_1e7, Subdivision::Pow2).unwrap()
+            );
+            // at least the output rounding there: half an ulp of 1e7 per coordinate
+            assert!(finest > 0.5 && finest < 1.0, "{finest}");
+            report.push(format!("cubic at 1e7, 0.25: refused, finest {finest:.3}"));
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(both(std::slice::from_ref(&at_1e7), &pow2(1.0)).is_ok());
+    // Near the top of the f32 range, and at 1e18: finite, the same levels, no false
+    // error.
+    for (scale, tolerance) in [(1.0, 1e38), (1e18 / 3e38, 1e17)] {
+        let huge = bezier(&[
+            [0.0, 0.0],
+            [3e38 * scale, 3e38 * scale],
+            [-3e38 * scale, 3e38 * scale],
+            [0.0, 0.0],
+        ]);
+        for opts in [pow2(tolerance), exact(tolerance)] {
+            both(std::slice::from_ref(&huge), &opts).unwrap();
+        }
+        // The levels the f64 ratio gives (7.1 and 21: levels 2 and 3).
+        let t = tessellate_cpu(std::slice::from_ref(&huge), &pow2(tolerance)).unwrap();
+        assert_eq!(
+            t.segments[0].level,
+            if scale == 1.0 { 2 } else { 3 },
+            "scale {scale}"
+        );
+    }
+    eprintln!("{}", report.join("\n"));
+}
+
+#[test]
+fn a_batch_past_the_u32_index_is_the_same_error_on_both() {
     let Some(gpu) = gpu() else { return };
-    // Quadratic (0,0), (1,h), (2,0): |Q''| = 4h, so at tolerance 0.25, r = 2h. With
-    // h = 8(1 + 2^-30), f64 sees r just above 16 = 4^2 (level 3, 8 pieces), while the
-    // GPU's f32 copy of h is exactly 8, so r = 16 (level 2, 4 pieces): the one case
-    // where the counts may differ, by one level, within the f32 rounding of r.
-    let h = 8.0 * (1.0 + 2f64.powi(-30));
-    let tie: Segment = Bezier::from_2d(&[[0.0, 0.0], [1.0, h], [2.0, 0.0]])
+    // 65,536 copies of a quadratic at a tolerance just above its f32 limit, where it
+    // needs level 16: 65,536 × 65,537 vertices, past a u32 index. The GPU's scan
+    // saturates (it used to wrap at 2^31 + 2^31), the chunk is split and counted
+    // before anything is emitted.
+    let q = bezier(&[[0.0, 0.0], [50.0, 100.0], [100.0, 0.0]]);
+    let finest = casteljau::finest_tolerance(&q, Subdivision::Pow2).unwrap();
+    let opts = (1..200)
+        .map(|k| options(finest * (1.0 + k as f64 * 1e-4), Subdivision::Pow2))
+        .find(|o| {
+            let p = casteljau::tessellate::budget::prepare(&q).unwrap();
+            let (r, band) = common::ratio_and_band(&q, o);
+            casteljau::tessellate::budget::count(&p, o).map(|c| c.0) == Ok(16)
+                && (r - 4f64.powi(15)).abs() > 10.0 * band
+                && (r - 4f64.powi(16)).abs() > 10.0 * band
+        })
+        .expect("a tolerance at level 16");
+    let batch = vec![q; 65_536];
+    let cpu = tessellate_cpu(&batch, &opts).unwrap_err();
+    assert_eq!(gpu.tessellate(&batch, &opts).unwrap_err(), cpu);
+    assert!(cpu.to_string().contains("4295032832"), "{cpu}");
+    // A few of them fit: emitted in windows of whole segments, identical to the CPU.
+    let part = &batch[..40];
+    let windowed = GpuTessellator::new(gpu.context().clone())
         .unwrap()
-        .into();
-    let opts = options(0.25, Subdivision::Pow2);
-    let g = gpu.tessellate(std::slice::from_ref(&tie), &opts).unwrap();
-    let c = tessellate_cpu(std::slice::from_ref(&tie), &opts).unwrap();
-    assert_eq!((g.segments[0].level, c.segments[0].level), (2, 3));
-    assert_eq!(assert_matches(std::slice::from_ref(&tie), &opts, &g, &c), 1);
-    assert_within_tolerance(std::slice::from_ref(&tie), &g, 0.25);
+        .with_chunk_vertices(200_000);
+    let g = windowed.tessellate(part, &opts).unwrap();
+    let c = tessellate_cpu(part, &opts).unwrap();
+    assert_eq!(g.segments, c.segments);
+    assert_eq!(g.vertices.len(), 40 * 65_537);
+    assert_vertices(&part[..3], &g, true);
+}
+
+#[test]
+fn levels_agree_across_magnitudes() {
+    let Some(_) = gpu() else { return };
+    // The same random curves scaled by 10^k, the tolerance with them, from 1e-30 to
+    // 1e38: the count works relative to each segment's extent, so the levels stay
+    // put and nothing overflows.
+    let mut rng = Rng(4242);
+    let base: Vec<Segment> = (0..60)
+        .map(|_| {
+            let n = 1 + rng.below(7) as usize;
+            random_bezier(&mut rng, n, -1.0, 1.0)
+        })
+        .collect();
+    let reference = tessellate_cpu(&base, &options(0.001, Subdivision::Pow2)).unwrap();
+    for k in (-30..=38).step_by(4) {
+        let s = 10f64.powi(k);
+        let scaled: Vec<Segment> = base
+            .iter()
+            .map(|seg| {
+                let Segment::Bezier(b) = seg else {
+                    unreachable!()
+                };
+                Bezier::new(b.control_points().iter().map(|p| *p * s).collect())
+                    .unwrap()
+                    .into()
+            })
+            .collect();
+        for mode in [Subdivision::Pow2, Subdivision::Exact] {
+            let opts = options(0.001 * s, mode);
+            both(&scaled, &opts).unwrap_or_else(|e| panic!("10^{k}: {e}"));
+            if mode == Subdivision::Pow2 {
+                let c = tessellate_cpu(&scaled, &opts).unwrap();
+                for (i, (a, b)) in c.segments.iter().zip(&reference.segments).enumerate() {
+                    assert!(
+                        a.level.abs_diff(b.level) <= 1,
+                        "10^{k} segment {i}: {} vs {}",
+                        a.level,
+                        b.level
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn vertex_error_by_degree() {
+    let Some(gpu) = gpu() else { return };
+    // The GPU's vertex error per degree, in ulps of the extent (the f32 spacing at
+    // the segment's size), beyond the rounding of the written coordinates; every
+    // vertex within the derived bound (assert_vertices).
+    let mut rng = Rng(77);
+    let mut rows = Vec::new();
+    for degree in 1..=7 {
+        let segments: Vec<Segment> = (0..300)
+            .map(|_| random_bezier(&mut rng, degree, 0.0, 760.0))
+            .collect();
+        let opts = options(0.01, Subdivision::Exact);
+        let g = gpu.tessellate(&segments, &opts).unwrap();
+        assert_vertices(&segments, &g, true);
+        let mut worst = 0.0f64;
+        for (i, s) in segments.iter().enumerate() {
+            let extent = common::relative_extent(s) * 2.0;
+            let ulp = 2f64.powi(extent.log2().floor() as i32 - 23);
+            for v in g.segment_vertices(i) {
+                let x = common::exact(s, v[3] as f64);
+                for c in 0..3 {
+                    let e = ((v[c] as f64 - x[c]).abs() - common::half_ulp(v[c])).max(0.0);
+                    worst = worst.max(e / ulp);
+                }
+            }
+        }
+        rows.push(format!("degree {degree}: worst vertex error beyond the output rounding {worst:.2} ulp of the extent"));
+    }
+    eprintln!("{}", rows.join("\n"));
+}
+
+#[test]
+fn the_gpu_scan_matches_its_u32_mirror() {
+    let Some(gpu) = gpu() else { return };
+    use casteljau::tessellate::gpu::plan::{SATURATE, scan_mirror};
+    let mut rng = Rng(5);
+    let level24 = (1u32 << 24) + 1;
+    let cases: Vec<Vec<u32>> = vec![
+        vec![],
+        vec![7],
+        (0..1000).map(|_| 2 + rng.below(5000) as u32).collect(),
+        (0..70_001).map(|_| 2 + rng.below(70) as u32).collect(),
+        // just below and at saturation, within one block
+        vec![level24; 127],
+        vec![level24; 128],
+        // 256 values of 2^24 + 1 in one block, then 2^31 + 2^31 across blocks (it
+        // wrapped to a small total before)
+        vec![level24; 256],
+        vec![level24; 65_536],
+        (0..300)
+            .map(|i| if i % 2 == 0 { level24 } else { 2 })
+            .collect(),
+    ];
+    for counts in cases {
+        let (offsets, total) = gpu.scan_counts(&counts).unwrap();
+        let (want, want_total) = scan_mirror(&counts);
+        assert_eq!(total, want_total, "{} counts", counts.len());
+        let exact: u64 = counts.iter().map(|&c| c as u64).sum();
+        if exact >= SATURATE as u64 {
+            assert_eq!(total, SATURATE, "{} counts", counts.len());
+        } else {
+            assert_eq!(total as u64, exact);
+            assert_eq!(offsets, want, "{} counts", counts.len());
+        }
+    }
 }

@@ -1,34 +1,53 @@
 //! The CPU tessellator in f64: the oracle for the GPU one. Its passes mirror the
-//! GPU's (count, scan, emit) with the same names and the same counts.
+//! GPU's (count, scan, emit) with the same names and the same counts: the count
+//! from the same f32 form of each segment ([`budget::prepare`]) with the same
+//! bound, the scan in u64, the emit from the f64 curve rounded to f32 once.
 
-use super::{
-    Segment, SegmentRange, Subdivision, Tessellation, TessellationOptions, level_for, pieces_for,
-};
+use super::budget::{self, CountFailure, Prepared};
+use super::{Segment, SegmentRange, Tessellation, TessellationOptions};
 use crate::error::{Error, Result};
 
-/// Count pass: the level and vertex count of one segment from the bound on
-/// `max|Q''|` ([`Segment::max_second_derivative`]), or the level it would need when
-/// that exceeds `max_level`.
-pub(crate) fn count(segment: &Segment, options: &TessellationOptions) -> Result<(u32, u32), u32> {
-    let m = segment.max_second_derivative();
-    let level = level_for(m, options.tolerance);
-    match options.subdivision {
-        Subdivision::Pow2 => {
-            if level > options.max_level {
-                Err(level)
-            } else {
-                Ok((level, (1u32 << level) + 1))
-            }
-        }
-        Subdivision::Exact => {
-            let pieces = pieces_for(m, options.tolerance);
-            if pieces > 1u64 << options.max_level {
-                Err(level)
-            } else {
-                Ok((level, pieces as u32 + 1))
-            }
-        }
+/// The typed error for a segment the count pass refuses.
+pub(crate) fn count_error(
+    segment: usize,
+    failure: CountFailure,
+    options: &TessellationOptions,
+) -> Error {
+    match failure {
+        CountFailure::TooFine { finest } => Error::ToleranceTooFine {
+            segment,
+            tolerance: options.tolerance,
+            finest,
+        },
+        CountFailure::Exceeded { needed } => Error::LevelExceeded {
+            segment,
+            needed,
+            max_level: options.max_level,
+        },
     }
+}
+
+/// Prepares and counts one segment: its prepared form, level and vertex count.
+pub(crate) fn prepare_and_count(
+    index: usize,
+    segment: &Segment,
+    options: &TessellationOptions,
+) -> Result<(Prepared, u32, u32)> {
+    let p = budget::prepare(segment).map_err(|e| Error::Segment {
+        segment: index,
+        source: Box::new(e),
+    })?;
+    let (level, count) = budget::count(&p, options).map_err(|f| count_error(index, f, options))?;
+    Ok((p, level, count))
+}
+
+/// The error for a batch whose vertices a u32 index cannot address (`vertices` is
+/// the total, or as much of it as was counted).
+pub(crate) fn index_overflow(vertices: u64) -> Error {
+    Error::LimitExceeded(format!(
+        "the batch needs at least {vertices} vertices, more than a u32 index addresses ({})",
+        u32::MAX
+    ))
 }
 
 /// Scan pass: exclusive prefix sum of the counts; returns the total.
@@ -41,32 +60,14 @@ pub(crate) fn scan(ranges: &mut [SegmentRange]) -> u64 {
     total
 }
 
-/// Emit pass: the vertices of one segment, `t_k = k / (count − 1)`, in f64 rounded
-/// to f32 once.
-pub(crate) fn emit(segment: &Segment, count: u32, out: &mut Vec<[f32; 4]>) {
-    let pieces = (count - 1) as f64;
-    for k in 0..count {
-        let t = k as f64 / pieces;
-        let p = segment.eval(t);
-        out.push([p.x as f32, p.y as f32, p.z as f32, t as f32]);
-    }
-}
-
 /// Tessellates a batch on the CPU in f64: every segment sampled uniformly at its own
-/// level (pow2) or piece count (exact), vertices in input order.
+/// level (pow2) or piece count (exact), vertices in input order. The first segment
+/// (in batch order) that is invalid or cannot be counted is the error.
 pub fn tessellate_cpu(segments: &[Segment], options: &TessellationOptions) -> Result<Tessellation> {
     options.validate()?;
     let mut ranges = Vec::with_capacity(segments.len());
     for (i, s) in segments.iter().enumerate() {
-        s.validate().map_err(|e| Error::Segment {
-            segment: i,
-            source: Box::new(e),
-        })?;
-        let (level, count) = count(s, options).map_err(|needed| Error::LevelExceeded {
-            segment: i,
-            needed,
-            max_level: options.max_level,
-        })?;
+        let (_, level, count) = prepare_and_count(i, s, options)?;
         ranges.push(SegmentRange {
             first: 0,
             count,
@@ -75,13 +76,11 @@ pub fn tessellate_cpu(segments: &[Segment], options: &TessellationOptions) -> Re
     }
     let total = scan(&mut ranges);
     if total > u32::MAX as u64 {
-        return Err(Error::LimitExceeded(format!(
-            "the batch needs {total} vertices, more than a u32 index addresses"
-        )));
+        return Err(index_overflow(total));
     }
     let mut vertices = Vec::with_capacity(total as usize);
     for (s, r) in segments.iter().zip(&ranges) {
-        emit(s, r.count, &mut vertices);
+        budget::emit_cpu(s, r.count, &mut vertices);
     }
     Ok(Tessellation {
         vertices,

@@ -1,9 +1,11 @@
 //! Tessellation: options, the error bound, the CPU reference tessellator and the
 //! output types (DESIGN.md §5). The GPU tessellator is in [`gpu`].
 
+pub mod budget;
 mod cpu;
 pub mod gpu;
 
+pub use budget::{finest_tolerance, parameter};
 pub use cpu::tessellate_cpu;
 
 use glam::DVec3;
@@ -31,10 +33,36 @@ pub enum Subdivision {
 }
 
 /// Options shared by the CPU and GPU tessellators.
+///
+/// # The guarantee
+///
+/// For every segment of a batch, every piece of the output polyline — the chord
+/// between two consecutive vertices **as written** (f32), `V_k` at parameter `t_k`
+/// and `V_(k+1)` at `t_(k+1)`, both as written — stays within `tolerance` of the
+/// exact curve (f64, from the input as given) at the same parameter:
+/// `|Q(t) − L(t)| ≤ tolerance` for `t ∈ [t_k, t_(k+1)]`, `L` the linear
+/// interpolation of the two vertices. This is a parametric distance (it bounds the
+/// Hausdorff distance too). It holds for `pow2` and `exact`, on both backends, for
+/// Bézier degrees 1–7 and cubic Hermite segments, 2D and 3D; it also holds with the
+/// exact parameters `k/N` in place of the written ones.
+///
+/// The subdivision is chosen for the tolerance minus a bound on the f32 error of the
+/// written vertices (DESIGN.md §5, [`budget::bound`]), the same on both backends.
+/// Where that bound reaches the tolerance — the tolerance is below what f32
+/// coordinates of that magnitude can resolve — the call fails with
+/// [`Error::ToleranceTooFine`] naming the segment and the finest tolerance it
+/// allows ([`finest_tolerance`]); where it would need more than `max_level`, with
+/// [`Error::LevelExceeded`]. Never a silent violation.
+///
+/// The first and last vertex of every segment are its end points rounded to f32 (bit
+/// for bit, `t` exactly 0 and 1), so segments that share an end point share the
+/// vertex. Parameters are `k/N` rounded to the nearest multiple of 2^-24
+/// ([`parameter`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TessellationOptions {
     /// Largest allowed distance between the curve and its chords (same units as the
-    /// coordinates); finite and > 0.
+    /// coordinates); at least `f32::MIN_POSITIVE` and at most `f32::MAX` (the GPU
+    /// computes in f32; both backends take the same range).
     pub tolerance: f64,
     /// Power-of-two or exact piece counts.
     pub subdivision: Subdivision,
@@ -49,6 +77,13 @@ impl TessellationOptions {
         if !tolerance.is_finite() || tolerance <= 0.0 {
             return Err(Error::InvalidArgument(format!(
                 "tolerance must be finite and > 0, got {tolerance}"
+            )));
+        }
+        if !(f32::MIN_POSITIVE as f64..=f32::MAX as f64).contains(&tolerance) {
+            return Err(Error::InvalidArgument(format!(
+                "tolerance must be between {:e} and {:e} (the f32 range), got {tolerance:e}",
+                f32::MIN_POSITIVE,
+                f32::MAX
             )));
         }
         Ok(TessellationOptions {
@@ -85,7 +120,11 @@ impl TessellationOptions {
 /// `ceil(log2(sqrt(max|Q''| / (8·tol))))` computed without rounding trouble
 /// (powers of 4 are exact in f64). Not clamped; saturates at 1024 for infinite input.
 pub fn level_for(max_second_derivative: f64, tolerance: f64) -> u32 {
-    let r = max_second_derivative / (8.0 * tolerance);
+    level_for_ratio(max_second_derivative / (8.0 * tolerance))
+}
+
+/// The least `L ≥ 0` with `4^L ≥ r` (0 for NaN, 1024 for infinite `r`).
+pub fn level_for_ratio(r: f64) -> u32 {
     if r.is_nan() || r <= 1.0 {
         return 0;
     }

@@ -213,24 +213,40 @@ impl GpuContext {
                 *s = Some(r);
             }
         });
-        self.wait(submission, "reading results back")?;
-        // The callback runs inside poll; if the wait finished without it, poll once more.
-        if result.lock().map(|s| s.is_none()).unwrap_or(true) {
-            self.device
+        if let Err(e) = self.wait(submission, "reading results back") {
+            buffer.unmap();
+            return Err(e);
+        }
+        // The callback runs inside a poll — possibly another thread's, still running
+        // the callbacks when ours returns: poll until it has run, up to the timeout.
+        let deadline = std::time::Instant::now() + self.timeout;
+        let status = loop {
+            if let Some(status) = result.lock().ok().and_then(|mut s| s.take()) {
+                break Some(status);
+            }
+            let now = std::time::Instant::now();
+            if now >= deadline {
+                break None;
+            }
+            if self
+                .device
                 .poll(wgpu::PollType::Wait {
                     submission_index: None,
-                    timeout: Some(self.timeout),
+                    timeout: Some(deadline - now),
                 })
-                .map_err(|_| Error::Timeout {
-                    during: "mapping a buffer",
-                    seconds: self.timeout.as_secs_f64(),
-                })?;
-        }
-        let status = result.lock().ok().and_then(|mut s| s.take());
+                .is_err()
+            {
+                break result.lock().ok().and_then(|mut s| s.take());
+            }
+            std::thread::yield_now();
+        };
         match status {
             Some(Ok(())) => {}
             Some(Err(e)) => return Err(Error::Gpu(format!("buffer map failed: {e}"))),
             None => {
+                // Cancel the pending map: the buffer must not stay mapped for the
+                // next call.
+                buffer.unmap();
                 return Err(Error::Timeout {
                     during: "mapping a buffer",
                     seconds: self.timeout.as_secs_f64(),

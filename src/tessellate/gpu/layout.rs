@@ -1,25 +1,31 @@
 //! GPU-side structs (mirrors of `shaders/common.wgsl`) and the packing of a batch
 //! into them.
 
-use bytemuck::{Pod, Zeroable};
-use glam::DVec3;
-
+use crate::curve::Curve;
 use crate::error::{Error, Result};
-use crate::tessellate::{MAX_DEGREE, Segment, Subdivision, TessellationOptions};
+use crate::tessellate::{MAX_DEGREE, Segment, Subdivision, TessellationOptions, budget};
+use bytemuck::{Pod, Zeroable};
 
-/// WGSL `Segment`: origin (the f32 rounding of the first geometry vector), where
-/// its geometry starts in the points array, degree and kind.
+/// WGSL `Segment`: a prepared segment's header ([`budget::Prepared`]): the origin
+/// its control points are relative to, where they start in the points array, its
+/// end points as written, its degree.
+///
+/// [`budget::Prepared`]: crate::tessellate::budget::Prepared
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
 pub struct GpuSegment {
-    /// Local origin; geometry is stored relative to it.
+    /// Local origin (the f32 centre of the control points' bounding box).
     pub origin: [f32; 3],
-    /// Index of the first geometry vector in the points array.
+    /// Index of the first control point in the points array.
     pub first_point: u32,
-    /// Bits 0..7 degree, bit 8 set for Hermite.
+    /// The first vertex: `P0` rounded to f32.
+    pub start: [f32; 3],
+    /// Bits 0..7: the degree (1–7).
     pub info: u32,
-    /// Padding to 32 bytes (WGSL struct alignment 16).
-    pub _pad: [u32; 3],
+    /// The last vertex: `Pn` rounded to f32.
+    pub end: [f32; 3],
+    /// Padding to 48 bytes.
+    pub _pad: u32,
 }
 
 /// WGSL `Params`.
@@ -65,7 +71,11 @@ pub struct ScanParams {
     /// Number of values in this level.
     pub n: u32,
     /// Padding to 16 bytes (uniform buffers).
-    pub _pad: [u32; 3],
+    pub _pad0: u32,
+    /// Padding.
+    pub _pad1: u32,
+    /// Padding.
+    pub _pad2: u32,
 }
 
 /// WGSL `Status` (count.wgsl): vertex total, least exceeding segment.
@@ -76,24 +86,28 @@ pub struct GpuStatus {
     pub total: u32,
     /// Least index of a segment over max_level, `u32::MAX` if none.
     pub first_exceeding: u32,
-    /// Padding.
-    pub _pad: [u32; 2],
+    /// Least index of a segment whose f32 error bound reaches the tolerance,
+    /// `u32::MAX` if none.
+    pub first_too_fine: u32,
+    /// The largest vertex count of one segment.
+    pub max_count: u32,
 }
-
-/// Bit 8 of `GpuSegment::info`.
-pub const HERMITE_KIND: u32 = 256;
 
 /// A batch (or a chunk of one) packed for upload.
 #[derive(Debug, Default)]
 pub struct Packed {
     /// One header per segment.
     pub segments: Vec<GpuSegment>,
-    /// Geometry vectors relative to their segment's origin, `w = 0`.
+    /// Bézier control points relative to their segment's origin, `w = 0`.
     pub points: Vec<[f32; 4]>,
 }
 
-/// Packs `segments`, checking each (degree ≤ 7, finite, within f32 range);
-/// `index_base` is the index of `segments[0]` in the caller's batch, for errors.
+/// Packs `segments` in their prepared form ([`budget::prepare`]: degree ≤ 7,
+/// finite, within f32 range; Hermite as cubic Bézier); `index_base` is the index
+/// of `segments[0]` in the caller's batch, for errors. On an invalid segment the
+/// error is the first one in batch order.
+///
+/// [`budget::prepare`]: crate::tessellate::budget::prepare
 /// Large batches are packed on all cores (the GPU waits for them anyway).
 pub fn pack(segments: &[Segment], index_base: usize, out: &mut Packed) -> Result<()> {
     // Where each part's geometry starts: parts are cut by segment count, and the
@@ -106,7 +120,7 @@ pub fn pack(segments: &[Segment], index_base: usize, out: &mut Packed) -> Result
     let part = segments.len().div_ceil(threads).max(1);
     let mut point_starts = vec![0usize];
     for chunk in segments.chunks(part) {
-        let points: usize = chunk.iter().map(|s| s.degree().min(MAX_DEGREE) + 1).sum();
+        let points: usize = chunk.iter().map(packed_points).sum();
         point_starts.push(point_starts[point_starts.len() - 1] + points);
     }
     out.segments.clear();
@@ -152,8 +166,16 @@ pub fn pack(segments: &[Segment], index_base: usize, out: &mut Packed) -> Result
     results.into_iter().collect()
 }
 
-/// Packs `segments` into `headers` (one each) and `points` (their geometry, the
-/// first at index `first_point` of the whole points array).
+/// How many control points a segment takes in the points array.
+pub fn packed_points(segment: &Segment) -> usize {
+    match segment {
+        Segment::Bezier(b) => b.degree().min(MAX_DEGREE) + 1,
+        Segment::Hermite(_) => 4,
+    }
+}
+
+/// Packs `segments` into `headers` (one each) and `points` (their control points,
+/// the first at index `first_point` of the whole points array).
 fn pack_into(
     segments: &[Segment],
     index_base: usize,
@@ -161,35 +183,23 @@ fn pack_into(
     headers: &mut [GpuSegment],
     points: &mut [[f32; 4]],
 ) -> Result<()> {
-    let mut geometry = [DVec3::ZERO; MAX_DEGREE + 1];
     let mut next = 0usize;
     for (i, (s, header)) in segments.iter().zip(headers.iter_mut()).enumerate() {
-        let fail = |e: Error| Error::Segment {
+        let p = budget::prepare(s).map_err(|e| Error::Segment {
             segment: index_base + i,
             source: Box::new(e),
-        };
-        s.validate().map_err(fail)?;
-        let n = s.geometry_into(&mut geometry);
-        // Hermite tangents are vectors: only the points take the origin off.
-        let origin = geometry[0].as_vec3();
-        let origin64 = origin.as_dvec3();
-        let hermite = matches!(s, Segment::Hermite(_));
-        for (k, g) in geometry[..n].iter().enumerate() {
-            let local = if hermite && k >= 2 { *g } else { *g - origin64 };
-            let v = local.as_vec3();
-            if !v.is_finite() {
-                return Err(fail(Error::InvalidArgument(format!(
-                    "geometry vector {k} is outside the f32 range"
-                ))));
-            }
-            points[next + k] = [v.x, v.y, v.z, 0.0];
+        })?;
+        let n = p.degree + 1;
+        for (slot, q) in points[next..next + n].iter_mut().zip(&p.points) {
+            *slot = [q[0], q[1], q[2], 0.0];
         }
-        let kind = if hermite { HERMITE_KIND } else { 0 };
         *header = GpuSegment {
-            origin: origin.to_array(),
+            origin: p.origin,
             first_point: (first_point + next) as u32,
-            info: (n as u32 - 1) | kind,
-            _pad: [0; 3],
+            start: p.start,
+            info: p.degree as u32,
+            end: p.end,
+            _pad: 0,
         };
         next += n;
     }
@@ -206,7 +216,7 @@ pub fn params(options: &TessellationOptions, segment_count: u32, vertex_base: u3
             Subdivision::Exact => 1,
         },
         max_level: options.max_level,
-        tolerance: options.tolerance as f32,
+        tolerance: budget::tolerance_f32(options.tolerance),
         vertex_total: 0,
         segment_start: 0,
         vertex_start: 0,
@@ -236,61 +246,128 @@ mod tests {
         }
     }
 
-    /// Size of the WGSL struct `name` in `source`, by naga's layouter.
-    fn wgsl_size(source: &str, name: &str) -> u32 {
+    /// Offset of every member of the WGSL struct `name`, by naga's layouter, with
+    /// the struct's size.
+    fn wgsl_layout(source: &str, name: &str) -> (Vec<(String, u32)>, u32) {
         let m = module(source);
         let mut layouter = naga::proc::Layouter::default();
         layouter.update(m.to_ctx()).unwrap();
-        let (handle, _) = m
+        let (handle, ty) = m
             .types
             .iter()
             .find(|(_, t)| t.name.as_deref() == Some(name))
             .unwrap_or_else(|| panic!("no struct {name}"));
-        layouter[handle].size
+        let naga::TypeInner::Struct { members, .. } = &ty.inner else {
+            panic!("{name} is not a struct");
+        };
+        let offsets = members
+            .iter()
+            .map(|m| (m.name.clone().unwrap_or_default(), m.offset))
+            .collect();
+        (offsets, layouter[handle].size)
+    }
+
+    /// Asserts that the WGSL struct has exactly these members at these offsets and
+    /// the Rust struct's size.
+    fn assert_layout(source: &str, name: &str, rust_size: usize, rust: &[(&str, usize)]) {
+        let (members, size) = wgsl_layout(source, name);
+        assert_eq!(size as usize, rust_size, "{name}: size");
+        let want: Vec<(String, u32)> = rust
+            .iter()
+            .map(|(n, o)| (n.to_string(), *o as u32))
+            .collect();
+        assert_eq!(members, want, "{name}: members and offsets");
     }
 
     #[test]
-    fn rust_structs_match_wgsl_layout() {
-        use std::mem::size_of;
-        assert_eq!(
-            size_of::<GpuSegment>() as u32,
-            wgsl_size(shaders::COUNT, "Segment")
+    fn rust_structs_match_wgsl_layout_field_by_field() {
+        use std::mem::{offset_of, size_of};
+        assert_layout(
+            shaders::COUNT,
+            "Segment",
+            size_of::<GpuSegment>(),
+            &[
+                ("origin", offset_of!(GpuSegment, origin)),
+                ("first_point", offset_of!(GpuSegment, first_point)),
+                ("start", offset_of!(GpuSegment, start)),
+                ("info", offset_of!(GpuSegment, info)),
+                ("end", offset_of!(GpuSegment, end)),
+                ("_pad", offset_of!(GpuSegment, _pad)),
+            ],
         );
-        assert_eq!(
-            size_of::<GpuParams>() as u32,
-            wgsl_size(shaders::COUNT, "Params")
+        assert_layout(
+            shaders::COUNT,
+            "Params",
+            size_of::<GpuParams>(),
+            &[
+                ("segment_count", offset_of!(GpuParams, segment_count)),
+                ("vertex_base", offset_of!(GpuParams, vertex_base)),
+                ("mode", offset_of!(GpuParams, mode)),
+                ("max_level", offset_of!(GpuParams, max_level)),
+                ("tolerance", offset_of!(GpuParams, tolerance)),
+                ("vertex_total", offset_of!(GpuParams, vertex_total)),
+                ("segment_start", offset_of!(GpuParams, segment_start)),
+                ("vertex_start", offset_of!(GpuParams, vertex_start)),
+            ],
         );
-        assert_eq!(
-            size_of::<GpuRange>() as u32,
-            wgsl_size(shaders::EMIT, "Range")
+        assert_layout(
+            shaders::EMIT,
+            "Range",
+            size_of::<GpuRange>(),
+            &[
+                ("first", offset_of!(GpuRange, first)),
+                ("count", offset_of!(GpuRange, count)),
+                ("level", offset_of!(GpuRange, level)),
+                ("_pad", offset_of!(GpuRange, _pad)),
+            ],
         );
-        assert_eq!(
-            size_of::<GpuStatus>() as u32,
-            wgsl_size(shaders::COUNT, "Status")
+        assert_layout(
+            shaders::COUNT,
+            "Status",
+            size_of::<GpuStatus>(),
+            &[
+                ("total", offset_of!(GpuStatus, total)),
+                ("first_exceeding", offset_of!(GpuStatus, first_exceeding)),
+                ("first_too_fine", offset_of!(GpuStatus, first_too_fine)),
+                ("max_count", offset_of!(GpuStatus, max_count)),
+            ],
         );
-        assert_eq!(
-            size_of::<ScanParams>() as u32,
-            wgsl_size(shaders::SCAN, "ScanParams")
+        assert_layout(
+            shaders::SCAN,
+            "ScanParams",
+            size_of::<ScanParams>(),
+            &[
+                ("n", offset_of!(ScanParams, n)),
+                ("_pad0", offset_of!(ScanParams, _pad0)),
+                ("_pad1", offset_of!(ScanParams, _pad1)),
+                ("_pad2", offset_of!(ScanParams, _pad2)),
+            ],
         );
-        // The origin is a vec3 followed by a u32 in its padding: offsets 0 and 12.
-        assert_eq!(std::mem::offset_of!(GpuSegment, first_point), 12);
-        assert_eq!(std::mem::offset_of!(GpuSegment, info), 16);
     }
 
     #[test]
-    fn packing_is_relative_to_the_first_point() {
+    fn packing_is_relative_to_the_box_centre() {
         use crate::{Bezier, Hermite};
+        use glam::DVec3;
         let b = Bezier::from_2d(&[[1e5, 1e5], [1e5 + 0.5, 1e5 + 0.25]]).unwrap();
-        let h = Hermite::new(DVec3::splat(3.0), DVec3::splat(4.0), DVec3::X, DVec3::Y);
+        let h = Hermite::new(
+            DVec3::splat(3.0),
+            DVec3::splat(4.0),
+            DVec3::X * 3.0,
+            DVec3::Y * 3.0,
+        );
         let mut p = Packed::default();
         pack(&[b.into(), h.into()], 0, &mut p).unwrap();
-        assert_eq!(p.segments[0].origin, [1e5, 1e5, 0.0]);
-        assert_eq!(p.points[1], [0.5, 0.25, 0.0, 0.0]);
-        assert_eq!(p.segments[1].info, 3 | HERMITE_KIND);
+        assert_eq!(p.segments[0].origin, [1e5 + 0.25, 1e5 + 0.125, 0.0]);
+        assert_eq!(p.segments[0].start, [1e5, 1e5, 0.0]);
+        assert_eq!(p.segments[0].end, [1e5 + 0.5, 1e5 + 0.25, 0.0]);
+        assert_eq!(p.points[1], [0.25, 0.125, 0.0, 0.0]);
+        // Hermite as its cubic Bézier form (3,3,3), (4,3,3), (4,3,4)... relative.
+        assert_eq!(p.segments[1].info, 3);
         assert_eq!(p.segments[1].first_point, 2);
-        // Tangents are vectors: not shifted by the origin.
-        assert_eq!(p.points[4], [1.0, 0.0, 0.0, 0.0]);
-        assert_eq!(p.points[3], [1.0, 1.0, 1.0, 0.0]);
+        assert_eq!(p.segments[1].start, [3.0, 3.0, 3.0]);
+        assert_eq!(p.segments[1].end, [4.0, 4.0, 4.0]);
+        assert_eq!(p.points.len(), 6);
         let huge = Bezier::from_2d(&[[0.0, 0.0], [1e300, 0.0]]).unwrap();
         assert!(matches!(
             pack(&[huge.into()], 7, &mut p),
@@ -301,6 +378,7 @@ mod tests {
     #[test]
     fn parallel_packing_matches_and_reports_the_first_error() {
         use crate::Bezier;
+        use glam::DVec3;
         // Mixed degrees, so that the parts' point offsets differ from their segment
         // offsets; enough segments for several threads.
         let mut segments: Vec<Segment> = (0..100_000)
@@ -317,8 +395,9 @@ mod tests {
         let mut next = 0u32;
         for (i, (s, h)) in segments.iter().zip(&p.segments).enumerate() {
             assert_eq!(h.first_point, next, "segment {i}");
-            assert_eq!(h.origin, [i as f32, 0.0, 0.5]);
-            assert_eq!(p.points[(next + 1) as usize], [0.0, 1.0, 0.0, 0.0]);
+            let n = s.degree() as f32;
+            assert_eq!(h.origin, [i as f32, n / 2.0, 0.5]);
+            assert_eq!(p.points[next as usize], [0.0, -n / 2.0, 0.0, 0.0]);
             next += s.degree() as u32 + 1;
         }
         assert_eq!(p.points.len(), next as usize);

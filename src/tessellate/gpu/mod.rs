@@ -3,15 +3,21 @@
 
 mod context;
 pub mod layout;
+pub mod plan;
 
 pub use context::{DEFAULT_TIMEOUT, GpuContext, list_adapters};
 
 use std::sync::Mutex;
+
+use bytemuck::Zeroable;
 use std::time::{Duration, Instant};
 
 use self::layout::{GpuParams, GpuRange, GpuStatus, Packed, ScanParams};
+use self::plan::{SATURATE, SCAN_BLOCK, scan_level_sizes};
 use crate::error::{Error, Result};
-use crate::tessellate::{Segment, SegmentRange, Tessellation, TessellationOptions, level_for};
+use crate::tessellate::budget::{self, CountFailure};
+use crate::tessellate::cpu::{count_error, index_overflow, prepare_and_count};
+use crate::tessellate::{Segment, SegmentRange, Tessellation, TessellationOptions};
 
 /// WGSL sources, each pass with the shared snippet prepended.
 pub mod shaders {
@@ -60,7 +66,9 @@ pub enum EmitMapping {
 pub const DEFAULT_CHUNK_SEGMENTS: usize = 1 << 20;
 
 const WORKGROUP: u32 = 64;
-const SCAN_BLOCK: u64 = 256;
+/// The most vertices one invocation of the looping emit mappings writes (lavapipe
+/// ends an invocation's loops after 65535 iterations, all loops together).
+const LOOP_VERTICES: u32 = 32768;
 const MAX_GROUPS: u32 = 65535;
 
 /// Time spent per phase, summed over chunks (wall clock on the host, each phase
@@ -114,13 +122,15 @@ pub struct GpuTessellation {
 #[derive(Clone)]
 struct Counted {
     segments: wgpu::Buffer,
-    coefficients: wgpu::Buffer,
+    points: wgpu::Buffer,
     counts: wgpu::Buffer,
     levels: wgpu::Buffer,
     offsets: wgpu::Buffer,
     emit_params: wgpu::Buffer,
     params: GpuParams,
     total: u32,
+    /// The largest vertex count of one segment in the chunk.
+    max_count: u32,
 }
 
 /// The GPU tessellator: pipelines built once on a [`GpuContext`], reused for every batch.
@@ -153,7 +163,6 @@ struct Workspace {
     emit_params: wgpu::Buffer,
     segments: wgpu::Buffer,
     points: wgpu::Buffer,
-    coefficients: wgpu::Buffer,
     counts: wgpu::Buffer,
     levels: wgpu::Buffer,
     offsets: wgpu::Buffer,
@@ -294,17 +303,14 @@ impl GpuTessellator {
         self.run(
             segments,
             options,
+            true,
             &mut timings,
             &mut |this, counted, base, timings| {
                 // Host ranges index one Vec with u32.
-                let base32 = u32::try_from(base + counted.total as u64)
+                let end = base + counted.total as u64;
+                let base32 = u32::try_from(end)
                     .map(|_| base as u32)
-                    .map_err(|_| {
-                        Error::LimitExceeded(format!(
-                            "the batch needs more than {} vertices, more than a u32 index addresses",
-                            u32::MAX
-                        ))
-                    })?;
+                    .map_err(|_| index_overflow(end))?;
                 let (vertices, ranges) = this.emit(&counted, base32, false, timings)?;
                 let start = Instant::now();
                 this.read_back(
@@ -346,6 +352,7 @@ impl GpuTessellator {
         self.run(
             segments,
             options,
+            false,
             &mut timings,
             &mut |this, counted, base, timings| {
                 let (vertices, ranges) = this.emit(&counted, 0, true, timings)?;
@@ -410,44 +417,140 @@ impl GpuTessellator {
         &self,
         segments: &[Segment],
         options: &TessellationOptions,
+        index_limit: bool,
         timings: &mut Timings,
         sink: &mut dyn FnMut(&Self, Counted, u64, &mut Timings) -> Result<()>,
     ) -> Result<()> {
         options.validate()?;
-        let tol32 = options.tolerance as f32;
-        if !tol32.is_normal() {
-            return Err(Error::InvalidArgument(format!(
-                "tolerance {} is outside the f32 range the GPU computes in",
-                options.tolerance
-            )));
-        }
         self.ctx.check_health()?;
         let mut workspace = self.workspace.lock().unwrap_or_else(|e| e.into_inner());
         let max_points = (self.ctx.max_binding_bytes() / 16) as usize;
-        let mut start = 0;
-        let mut base = 0u64;
+        let chunks = plan::plan_chunks(
+            segments.len(),
+            |i| layout::packed_points(&segments[i]),
+            self.chunk_segments,
+            max_points,
+        );
         let mut packed = Packed::default();
-        while start < segments.len() {
-            let mut end = start;
-            let mut points = 0;
-            while end < segments.len() && end - start < self.chunk_segments {
-                let n = segments[end].degree() + 1;
-                if points + n > max_points {
-                    break;
-                }
-                points += n;
-                end += 1;
+        let precounted = index_limit && chunks.len() > 1;
+        if precounted {
+            // Read back into one Vec: the whole batch must fit a u32 index, which
+            // is known only once every chunk is counted — before any is emitted.
+            let total = self.count_total(
+                segments,
+                &chunks,
+                options,
+                &mut workspace,
+                &mut packed,
+                timings,
+            )?;
+            if total > u32::MAX as u64 {
+                return Err(index_overflow(total));
             }
+        }
+        let mut base = 0u64;
+        for range in chunks {
             let chunk = Chunk {
                 segments,
-                start,
-                end,
+                start: range.start,
+                end: range.end,
                 options,
+                index_limit: index_limit && !precounted,
             };
             base = self.run_chunk(&chunk, base, &mut workspace, &mut packed, timings, sink)?;
-            start = end;
         }
         Ok(())
+    }
+
+    /// The vertex total of `chunks` of the batch, counted (and split where the scan
+    /// saturates) but not emitted; stops counting once past a u32 index.
+    fn count_total(
+        &self,
+        segments: &[Segment],
+        chunks: &[std::ops::Range<usize>],
+        options: &TessellationOptions,
+        workspace: &mut Option<Workspace>,
+        packed: &mut Packed,
+        timings: &mut Timings,
+    ) -> Result<u64> {
+        let mut total = 0u64;
+        let mut pending: Vec<std::ops::Range<usize>> = chunks.iter().rev().cloned().collect();
+        while let Some(range) = pending.pop() {
+            if total > u32::MAX as u64 {
+                break;
+            }
+            self.pack_checked(segments, range.clone(), options, packed)?;
+            let (counted, failed) = self.count_and_scan(packed, options, workspace, timings)?;
+            if let Some((first, too_fine)) = failed {
+                return Err(self.refusal(
+                    segments,
+                    range.start + first as usize,
+                    too_fine,
+                    options,
+                ));
+            }
+            if counted.total >= SATURATE {
+                if range.len() == 1 {
+                    return Err(self.too_many_vertices(range.start, counted.total as u64));
+                }
+                let mid = range.start + range.len() / 2;
+                pending.push(mid..range.end);
+                pending.push(range.start..mid);
+            } else {
+                total += counted.total as u64;
+            }
+        }
+        Ok(total)
+    }
+
+    /// Packs `range` of the batch; on an invalid segment, the first failing segment
+    /// in batch order, as on the CPU (one before the invalid one may fail the count).
+    fn pack_checked(
+        &self,
+        segments: &[Segment],
+        range: std::ops::Range<usize>,
+        options: &TessellationOptions,
+        packed: &mut Packed,
+    ) -> Result<()> {
+        if let Err(e) = layout::pack(&segments[range.clone()], range.start, packed) {
+            let invalid = match e {
+                Error::Segment { segment, .. } => segment,
+                _ => range.end,
+            };
+            for (i, s) in segments.iter().enumerate().take(invalid).skip(range.start) {
+                prepare_and_count(i, s, options)?;
+            }
+            return Err(e);
+        }
+        Ok(())
+    }
+
+    /// The error for segment `index`, which the GPU's count refused: the CPU mirror
+    /// of the count gives the figures. At a tie (the mirror, in f64, accepts what the
+    /// GPU's f32 refused by a rounding), the GPU's reason stands with the mirror's
+    /// figures.
+    fn refusal(
+        &self,
+        segments: &[Segment],
+        index: usize,
+        too_fine: bool,
+        options: &TessellationOptions,
+    ) -> Error {
+        match prepare_and_count(index, &segments[index], options) {
+            Err(e) => e,
+            Ok((p, level, _)) => {
+                let failure = if too_fine {
+                    CountFailure::TooFine {
+                        finest: budget::bound(&p, options.subdivision).error,
+                    }
+                } else {
+                    CountFailure::Exceeded {
+                        needed: level.max(options.max_level + 1),
+                    }
+                };
+                count_error(index, failure, options)
+            }
+        }
     }
 
     /// Packs and counts `chunk` and hands it to `sink` whole, or in windows of whole
@@ -467,32 +570,46 @@ impl GpuTessellator {
             start,
             end,
             options,
+            index_limit,
         } = *chunk;
         let t0 = Instant::now();
-        layout::pack(&segments[start..end], start, packed)?;
+        self.pack_checked(segments, start..end, options, packed)?;
         timings.upload += t0.elapsed();
-        let (counted, exceeding) = self.count_and_scan(packed, options, workspace, timings)?;
-        if let Some(first) = exceeding {
-            let index = start + first as usize;
-            let needed = level_for(segments[index].max_second_derivative(), options.tolerance)
-                .max(options.max_level + 1);
-            return Err(Error::LevelExceeded {
-                segment: index,
-                needed,
-                max_level: options.max_level,
-            });
+        let (counted, failed) = self.count_and_scan(packed, options, workspace, timings)?;
+        if let Some((first, too_fine)) = failed {
+            return Err(self.refusal(segments, start + first as usize, too_fine, options));
         }
         let total = counted.total as u64;
         let capacity = self.vertex_capacity();
-        if total >= 0x8000_0000 {
-            // The scan saturated, so the offsets are not usable: halve the chunk.
+        if counted.total >= SATURATE {
+            // The scan saturated, so the offsets are not usable: halve the chunk —
+            // after counting the rest of the batch, where it is read back into one
+            // Vec and may not fit a u32 index.
             if end - start == 1 {
                 return Err(self.too_many_vertices(start, total));
             }
+            if index_limit {
+                let rest = self.count_total(
+                    segments,
+                    std::slice::from_ref(&(start..segments.len())),
+                    options,
+                    workspace,
+                    packed,
+                    timings,
+                )?;
+                if base + rest > u32::MAX as u64 {
+                    return Err(index_overflow(base + rest));
+                }
+            }
             let mid = start + (end - start) / 2;
-            let left = Chunk { end: mid, ..*chunk };
+            let left = Chunk {
+                end: mid,
+                index_limit: false,
+                ..*chunk
+            };
             let right = Chunk {
                 start: mid,
+                index_limit: false,
                 ..*chunk
             };
             let base = self.run_chunk(&left, base, workspace, packed, timings, sink)?;
@@ -503,38 +620,25 @@ impl GpuTessellator {
             return Ok(base + total);
         }
         // More vertices than one buffer holds: emit in windows of whole segments,
-        // cut where the scanned offsets cross the capacity (no second count).
+        // cut where the scanned offsets cross the capacity (no second count); a
+        // segment larger than a buffer is an error before anything is emitted.
         let offsets = self.read_offsets(&counted)?;
-        let n = offsets.len();
-        let end_of = |s: usize| if s < n { offsets[s] as u64 } else { total };
+        let windows = plan::plan_windows(&offsets, total, capacity)
+            .map_err(|(s, vertices)| self.too_many_vertices(start + s, vertices))?;
         let mut base = base;
-        let mut s0 = 0;
-        while s0 < n {
-            let first = offsets[s0] as u64;
-            let limit = first + capacity;
-            let within = offsets[s0 + 1..].partition_point(|&o| o as u64 <= limit);
-            let s1 = if s0 + 1 + within == n && total <= limit {
-                n
-            } else {
-                s0 + within
-            };
-            if s1 == s0 {
-                return Err(self.too_many_vertices(start + s0, end_of(s0 + 1) - first));
-            }
-            let window_total = end_of(s1) - first;
+        for w in windows {
             let window = Counted {
                 params: GpuParams {
-                    segment_count: (s1 - s0) as u32,
-                    segment_start: s0 as u32,
-                    vertex_start: first as u32,
+                    segment_count: w.segments.len() as u32,
+                    segment_start: w.segments.start as u32,
+                    vertex_start: w.first_vertex as u32,
                     ..counted.params
                 },
-                total: window_total as u32,
+                total: w.vertices as u32,
                 ..counted.clone()
             };
             sink(self, window, base, timings)?;
-            base += window_total;
-            s0 = s1;
+            base += w.vertices;
         }
         Ok(base)
     }
@@ -544,6 +648,98 @@ impl GpuTessellator {
             "segment {segment} needs {vertices} vertices, more than one GPU buffer holds ({})",
             self.vertex_capacity()
         ))
+    }
+
+    /// Runs the scan passes alone on `counts` (synthetic vertex counts, for tests:
+    /// the saturation paths need totals no real batch reaches cheaply) and reads back
+    /// the exclusive offsets and the total, to compare with [`plan::scan_mirror`].
+    #[doc(hidden)]
+    pub fn scan_counts(&self, counts: &[u32]) -> Result<(Vec<u32>, u32)> {
+        let n = counts.len() as u64;
+        let sizes = scan_level_sizes(n);
+        let scans = sizes.len() - 1;
+        let (staging, submission) = self.ctx.scoped(|| {
+            let queue = self.ctx.queue();
+            let values: Vec<wgpu::Buffer> = sizes
+                .iter()
+                .map(|size| {
+                    self.storage(
+                        "scan values",
+                        size * 4,
+                        wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC,
+                    )
+                })
+                .collect();
+            queue.write_buffer(&values[0], 0, bytemuck::cast_slice(counts));
+            let uniforms: Vec<wgpu::Buffer> = sizes[..scans]
+                .iter()
+                .map(|&size| {
+                    let u = self.uniform("scan params", std::mem::size_of::<ScanParams>() as u64);
+                    let p = ScanParams {
+                        n: size as u32,
+                        ..ScanParams::zeroed()
+                    };
+                    queue.write_buffer(&u, 0, bytemuck::bytes_of(&p));
+                    u
+                })
+                .collect();
+            let mut encoder = self
+                .ctx
+                .device()
+                .create_command_encoder(&Default::default());
+            self.encode_scan(
+                &mut encoder,
+                &sizes,
+                &uniforms.iter().collect::<Vec<_>>(),
+                &values.iter().collect::<Vec<_>>(),
+            );
+            let bytes = (n * 4).max(4);
+            let staging = self.ctx.device().create_buffer(&wgpu::BufferDescriptor {
+                label: Some("scan staging"),
+                size: (bytes + 4).next_multiple_of(16),
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            if n > 0 {
+                encoder.copy_buffer_to_buffer(&values[0], 0, &staging, 0, n * 4);
+            }
+            encoder.copy_buffer_to_buffer(&values[scans], 0, &staging, bytes, 4);
+            (staging, queue.submit([encoder.finish()]))
+        })?;
+        let bytes = (n * 4).max(4);
+        self.ctx.read_mapped(&staging, bytes + 4, submission, |b| {
+            let words: &[u32] = bytemuck::cast_slice(b);
+            (words[..n as usize].to_vec(), words[words.len() - 1])
+        })
+    }
+
+    /// Encodes the scan of `values[0]` (sizes from [`scan_level_sizes`]; one
+    /// uniform per level but the top, one values buffer per level): block scans up
+    /// the levels, block offsets added back down.
+    fn encode_scan(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        sizes: &[u64],
+        uniforms: &[&wgpu::Buffer],
+        values: &[&wgpu::Buffer],
+    ) {
+        let scans = sizes.len() - 1;
+        let mut pass = encoder.begin_compute_pass(&Default::default());
+        pass.set_pipeline(&self.scan_blocks);
+        for k in 0..scans {
+            let group = self.bind(&self.scan_blocks, &[uniforms[k], values[k], values[k + 1]]);
+            pass.set_bind_group(0, &group, &[]);
+            pass.dispatch_workgroups(sizes[k].div_ceil(SCAN_BLOCK) as u32, 1, 1);
+        }
+        pass.set_pipeline(&self.add_block_offsets);
+        for k in (0..scans.saturating_sub(1)).rev() {
+            let group = self.bind(
+                &self.add_block_offsets,
+                &[uniforms[k], values[k], values[k + 1]],
+            );
+            pass.set_bind_group(0, &group, &[]);
+            pass.dispatch_workgroups(sizes[k].div_ceil(SCAN_BLOCK) as u32, 1, 1);
+        }
     }
 
     /// The scanned offsets of a counted chunk, read back.
@@ -682,7 +878,6 @@ impl GpuTessellator {
             emit_params: self.uniform("emit params", std::mem::size_of::<GpuParams>() as u64),
             segments: self.storage("segments", segments * segment_bytes, usage),
             points: self.storage("points", points * 16, usage),
-            coefficients: self.storage("coefficients", points * 16, wgpu::BufferUsages::empty()),
             counts: self.storage("counts", segments * 4, wgpu::BufferUsages::COPY_SRC),
             levels: self.storage("levels", segments * 4, wgpu::BufferUsages::empty()),
             offsets: self.storage(
@@ -706,15 +901,16 @@ impl GpuTessellator {
         }
     }
 
-    /// Count and scan one packed chunk; returns the buffers and the total, or the
-    /// index (within the chunk) of the first segment over `max_level`.
+    /// Count and scan one packed chunk; returns the buffers and the total, and the
+    /// index (within the chunk) of the first segment the count refused, with
+    /// whether it was for a tolerance too fine for f32 (else: over `max_level`).
     fn count_and_scan(
         &self,
         packed: &Packed,
         options: &TessellationOptions,
         workspace: &mut Option<Workspace>,
         timings: &mut Timings,
-    ) -> Result<(Counted, Option<u32>)> {
+    ) -> Result<(Counted, Option<(u32, bool)>)> {
         let device = self.ctx.device();
         let queue = self.ctx.queue();
         let n = packed.segments.len() as u64;
@@ -737,7 +933,8 @@ impl GpuTessellator {
             let status = GpuStatus {
                 total: 0,
                 first_exceeding: u32::MAX,
-                _pad: [0; 2],
+                first_too_fine: u32::MAX,
+                max_count: 0,
             };
             queue.write_buffer(&ws.status, 0, bytemuck::bytes_of(&status));
 
@@ -752,7 +949,7 @@ impl GpuTessellator {
             for (k, u) in uniforms.iter().enumerate().take(scans) {
                 let p = ScanParams {
                     n: sizes[k] as u32,
-                    _pad: [0; 3],
+                    ..ScanParams::zeroed()
                 };
                 queue.write_buffer(u, 0, bytemuck::bytes_of(&p));
             }
@@ -765,7 +962,6 @@ impl GpuTessellator {
                         &ws.params,
                         &ws.segments,
                         &ws.points,
-                        &ws.coefficients,
                         &ws.counts,
                         &ws.levels,
                         &ws.status,
@@ -777,25 +973,7 @@ impl GpuTessellator {
                 dispatch_linear(&mut pass, n);
             }
             encoder.copy_buffer_to_buffer(&ws.counts, 0, &ws.offsets, 0, n.max(1) * 4);
-            {
-                let mut pass = encoder.begin_compute_pass(&Default::default());
-                pass.set_pipeline(&self.scan_blocks);
-                for k in 0..scans {
-                    let group =
-                        self.bind(&self.scan_blocks, &[uniforms[k], values[k], values[k + 1]]);
-                    pass.set_bind_group(0, &group, &[]);
-                    pass.dispatch_workgroups(sizes[k].div_ceil(SCAN_BLOCK) as u32, 1, 1);
-                }
-                pass.set_pipeline(&self.add_block_offsets);
-                for k in (0..scans.saturating_sub(1)).rev() {
-                    let group = self.bind(
-                        &self.add_block_offsets,
-                        &[uniforms[k], values[k], values[k + 1]],
-                    );
-                    pass.set_bind_group(0, &group, &[]);
-                    pass.dispatch_workgroups(sizes[k].div_ceil(SCAN_BLOCK) as u32, 1, 1);
-                }
-            }
+            self.encode_scan(&mut encoder, &sizes, &uniforms, &values);
             // The top level's single block sum is the total.
             encoder.copy_buffer_to_buffer(values[scans], 0, &ws.status, 0, 4);
             encoder.copy_buffer_to_buffer(&ws.status, 0, &ws.status_staging, 0, 16);
@@ -803,13 +981,14 @@ impl GpuTessellator {
             (
                 Counted {
                     segments: ws.segments.clone(),
-                    coefficients: ws.coefficients.clone(),
+                    points: ws.points.clone(),
                     counts: ws.counts.clone(),
                     levels: ws.levels.clone(),
                     offsets: ws.offsets.clone(),
                     emit_params: ws.emit_params.clone(),
                     params,
                     total: 0,
+                    max_count: 0,
                 },
                 ws.status_staging.clone(),
                 submission,
@@ -819,13 +998,15 @@ impl GpuTessellator {
             self.ctx
                 .read_mapped(&staging, 16, submission, bytemuck::pod_read_unaligned)?;
         timings.count_scan += t0.elapsed();
-        let exceeding = (status.first_exceeding != u32::MAX).then_some(status.first_exceeding);
+        let first = status.first_exceeding.min(status.first_too_fine);
+        let failed = (first != u32::MAX).then_some((first, status.first_too_fine == first));
         Ok((
             Counted {
                 total: status.total,
+                max_count: status.max_count,
                 ..counted
             },
-            exceeding,
+            failed,
         ))
     }
 
@@ -887,7 +1068,14 @@ impl GpuTessellator {
                     ),
                 )
             };
-            let (pipeline, invocations) = match self.mapping {
+            // lavapipe ends an invocation's loops after 65535 iterations in all: a
+            // chunk with a segment longer than LOOP_VERTICES is emitted per vertex.
+            let mapping = if counted.max_count > LOOP_VERTICES {
+                EmitMapping::PerVertex
+            } else {
+                self.mapping
+            };
+            let (pipeline, invocations) = match mapping {
                 EmitMapping::PerSegment => (&self.emit_per_segment, n),
                 EmitMapping::Grouped => (&self.emit_grouped, n * 8),
                 EmitMapping::PerVertex => (&self.emit_per_vertex, counted.total as u64),
@@ -897,7 +1085,7 @@ impl GpuTessellator {
                 &[
                     &counted.emit_params,
                     &counted.segments,
-                    &counted.coefficients,
+                    &counted.points,
                     &counted.counts,
                     &counted.levels,
                     &counted.offsets,
@@ -928,6 +1116,7 @@ impl GpuTessellator {
         self.run(
             segments,
             options,
+            false,
             &mut timings,
             &mut |this, counted, _, _| {
                 let t0 = Instant::now();
@@ -1038,19 +1227,9 @@ struct Chunk<'a> {
     start: usize,
     end: usize,
     options: &'a TessellationOptions,
-}
-
-/// The sizes of the scan levels for `n` values: `n`, then the block sums of each
-/// level, down to the single total (always at least two levels).
-fn scan_level_sizes(n: u64) -> Vec<u64> {
-    let mut sizes = vec![n];
-    loop {
-        let next = sizes[sizes.len() - 1].div_ceil(SCAN_BLOCK).max(1);
-        sizes.push(next);
-        if next == 1 {
-            return sizes;
-        }
-    }
+    /// Whether the output is read back into one Vec (a u32 index) and the batch's
+    /// total is not yet known to fit.
+    index_limit: bool,
 }
 
 /// Dispatches `invocations` 64-wide invocations over a 2D grid within the

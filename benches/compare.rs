@@ -284,6 +284,7 @@ fn main() {
                     .with_subdivision(subdivision);
                 let (cpu, d) = measure(|| tessellate_cpu(segments, &options).expect("cpu"));
                 let vertices = cpu.vertices.len();
+                let cpu_ranges = cpu.segments.clone();
                 push(
                     "casteljau-cpu",
                     mode,
@@ -302,8 +303,30 @@ fn main() {
                     emit.push(timings.emit);
                     t
                 });
-                assert_eq!(out.vertices.len(), vertices, "{name}: GPU and CPU counts");
+                // The counts agree but where a segment's ratio lies within the f32
+                // rounding of the GPU's count of a boundary (a tie: one level or one
+                // piece apart; tests/common asserts the band).
+                let ties = out
+                    .segments
+                    .iter()
+                    .zip(&cpu_ranges)
+                    .filter(|(g, c)| {
+                        assert!(
+                            g.level.abs_diff(c.level) <= 1
+                                && g.count.abs_diff(c.count) <= g.count.max(c.count) / 2 + 1,
+                            "{name}: GPU and CPU counts far apart: {g:?} vs {c:?}"
+                        );
+                        g.count != c.count
+                    })
+                    .count();
+                assert!(ties * 10_000 <= segments.len(), "{name}: {ties} ties");
+                if ties > 0 {
+                    eprintln!(
+                        "{name} at {tolerance}, {mode}: {ties} segments one step apart (ties at a boundary)"
+                    );
+                }
                 let gpu_error = casteljau_error(segments, &out);
+                let vertices = out.vertices.len();
                 drop(out);
                 push("casteljau-gpu", mode, vertices, d, Some(gpu_error));
                 let (_, d) = measure(|| gpu.tessellate_resident(segments, &options).expect("gpu"));

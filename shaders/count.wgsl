@@ -156,11 +156,11 @@ fn count(
         q1 = q;
     }
     let m2 = f32(n * (n - 1u)) * (d * MARGIN + 16.0 * U * r);
-    var a = f32(2u * n + 2u);
+    var a = f32(2u * n + 3u);
     if params.mode == 1u {
         a += f32(n);
     }
-    let error = scale(a * U * r * MARGIN, e) + norm(segment.origin * U) * MARGIN + SLACK;
+    let error = scale(a * U * r * MARGIN, e) + 2.0 * norm(segment.origin * U) * MARGIN + SLACK;
     if !(params.tolerance > error) {
         atomicMin(&status.first_too_fine, index);
         levels[index] = 0u;

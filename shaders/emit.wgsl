@@ -59,14 +59,6 @@ fn load_curve(segment: Segment) -> Curve {
 // Q(t) − origin by de Casteljau, s = 1 − t (exact on the grid).
 fn de_casteljau(c: Curve, t: f32) -> vec3<f32> {
     let s = 1.0 - t;
-    if c.n == 3u {
-        let a = s * c.p[0] + t * c.p[1];
-        let b = s * c.p[1] + t * c.p[2];
-        let d = s * c.p[2] + t * c.p[3];
-        let ab = s * a + t * b;
-        let bd = s * b + t * d;
-        return s * ab + t * bd;
-    }
     if c.n == 2u {
         let a = s * c.p[0] + t * c.p[1];
         let b = s * c.p[1] + t * c.p[2];
@@ -106,6 +98,17 @@ fn de_casteljau_row(q: array<vec3<f32>, 8>, s: f32, t: f32) -> array<vec3<f32>, 
     );
 }
 
+// A cubic's point at t (absolute), the triangle inline: what every mapping uses.
+fn cubic_point(origin: vec3<f32>, p0: vec3<f32>, p1: vec3<f32>, p2: vec3<f32>, p3: vec3<f32>, t: f32) -> vec3<f32> {
+    let s = 1.0 - t;
+    let a = s * p0 + t * p1;
+    let m = s * p1 + t * p2;
+    let d = s * p2 + t * p3;
+    let am = s * a + t * m;
+    let md = s * m + t * d;
+    return origin + (s * am + t * md);
+}
+
 // Vertex k of `pieces`, `fixed` its parameter in units of 2^-24.
 fn vertex(segment: Segment, c: Curve, k: u32, pieces: u32, fixed: u32) -> vec4<f32> {
     if k == 0u {
@@ -115,6 +118,9 @@ fn vertex(segment: Segment, c: Curve, k: u32, pieces: u32, fixed: u32) -> vec4<f
         return vec4<f32>(segment.end, 1.0);
     }
     let t = f32(fixed) * GRID;
+    if c.n == 3u {
+        return vec4<f32>(cubic_point(c.origin, c.p[0], c.p[1], c.p[2], c.p[3], t), t);
+    }
     return vec4<f32>(c.origin + de_casteljau(c, t), t);
 }
 
@@ -157,15 +163,37 @@ fn emit_per_segment(
     let count = counts[index];
     let first = offsets[index] - params.vertex_start;
     write_range(local, index, first, count);
-    let c = load_curve(segment);
     let pieces = count - 1u;
+    vertices[first] = vec4<f32>(segment.start, 0.0);
+    vertices[first + pieces] = vec4<f32>(segment.end, 1.0);
     let step_q = GRID_ONE / pieces;
     let step_r = GRID_ONE % pieces;
-    var q = 0u;
-    var r = 0u;
-    for (var k = 0u; k < count; k += 1u) {
-        let fixed = q + select(0u, 1u, 2u * r >= pieces);
-        vertices[first + k] = vertex(segment, c, k, pieces, fixed);
+    var q = step_q;
+    var r = step_r;
+    let n = segment.info & 0xffu;
+    if n == 3u {
+        // Cubics, the common case: the points in registers, the triangle inline.
+        let b = segment.first_point;
+        let p0 = points[b].xyz;
+        let p1 = points[b + 1u].xyz;
+        let p2 = points[b + 2u].xyz;
+        let p3 = points[b + 3u].xyz;
+        for (var k = 1u; k < pieces; k += 1u) {
+            let t = f32(q + select(0u, 1u, 2u * r >= pieces)) * GRID;
+            vertices[first + k] = vec4<f32>(cubic_point(segment.origin, p0, p1, p2, p3, t), t);
+            q += step_q;
+            r += step_r;
+            if r >= pieces {
+                r -= pieces;
+                q += 1u;
+            }
+        }
+        return;
+    }
+    let c = load_curve(segment);
+    for (var k = 1u; k < pieces; k += 1u) {
+        let t = f32(q + select(0u, 1u, 2u * r >= pieces)) * GRID;
+        vertices[first + k] = vec4<f32>(c.origin + de_casteljau(c, t), t);
         q += step_q;
         r += step_r;
         if r >= pieces {

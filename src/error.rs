@@ -132,6 +132,38 @@ pub enum Error {
     Gpu(String),
 }
 
+impl Error {
+    /// The same error with every segment index it names moved by `offset` (for a
+    /// batch tessellated in slices: the index within the whole input).
+    pub fn with_segment_offset(self, offset: usize) -> Error {
+        match self {
+            Error::Segment { segment, source } => Error::Segment {
+                segment: segment + offset,
+                source,
+            },
+            Error::LevelExceeded {
+                segment,
+                needed,
+                max_level,
+            } => Error::LevelExceeded {
+                segment: segment + offset,
+                needed,
+                max_level,
+            },
+            Error::ToleranceTooFine {
+                segment,
+                tolerance,
+                finest,
+            } => Error::ToleranceTooFine {
+                segment: segment + offset,
+                tolerance,
+                finest,
+            },
+            other => other,
+        }
+    }
+}
+
 /// Result with [`Error`].
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 

@@ -589,3 +589,43 @@ fn analyze_reports_joints() {
     assert!(text.contains("path 2 joint 4→5: C1"), "{text}");
     assert!(!text.contains("joint 2→3"), "joints only within a path");
 }
+
+#[test]
+fn a_tolerance_f32_cannot_keep_is_exit_2_naming_the_file_and_segment() {
+    // 2^18 + 1 lines, then a cubic at 1e7 where f32's spacing is 1: at 0.25 no
+    // output can keep the tolerance. The binary tessellates in slices of 2^18
+    // segments; the index is the input's.
+    let mut json = String::from("{\"segments\": [");
+    for i in 0..(1 << 18) + 1 {
+        json.push_str(&format!("{{\"bezier\": [[{i}, 0], [{i}, 1]]}},"));
+    }
+    json.push_str(
+        "{\"bezier\": [[1e7, 1e7], [10000030, 10000100], [10000070, 9999950], [10000100, 1e7]]}]}",
+    );
+    let input = scratch("far.json");
+    std::fs::write(&input, json).unwrap();
+    let output = scratch("far-out.json");
+    for backend in ["cpu", "gpu"] {
+        let out = run(&[
+            "tessellate",
+            input.to_str().unwrap(),
+            "--backend",
+            backend,
+            "--tolerance",
+            "0.25",
+            "-o",
+            output.to_str().unwrap(),
+        ]);
+        if out.status.code() == Some(3) && !in_ci() {
+            continue;
+        }
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{backend}: {stderr}");
+        assert!(stderr.contains("far.json"), "{stderr}");
+        assert!(stderr.contains("segment 262145"), "{stderr}");
+        assert!(stderr.contains("cannot be kept in f32"), "{stderr}");
+        assert!(!output.exists(), "nothing written");
+    }
+    // At 2 it can.
+    tessellate_to(input.to_str().unwrap(), &output, &["--tolerance", "2"]);
+}

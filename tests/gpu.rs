@@ -338,9 +338,10 @@ fn single_segment_and_empty_batch() {
 fn far_from_the_origin() {
     let Some(gpu) = gpu() else { return };
     // Cubics of extent ~10 around (1e5, 1e5). The output is absolute f32, so each
-    // coordinate carries the rounding of p = fl(origin + local), at most half an ulp of p
-    // (0.0039 near 1e5); what evaluation adds beyond that stays within 1e-6 of the
-    // extent, because it runs relative to the segment's first point.
+    // coordinate carries the rounding of p = fl(origin + local), at most half an ulp
+    // of p (0.0039 near 1e5; the budget counts it twice, 0.017: 0.01 cannot be
+    // kept there, 0.05 can); what evaluation adds beyond that stays within 1e-6 of
+    // the extent, because it runs relative to the centre of the segment's box.
     let mut rng = Rng(17);
     let segments: Vec<Segment> = (0..500)
         .map(|_| {
@@ -350,8 +351,13 @@ fn far_from_the_origin() {
             Segment::Bezier(Bezier::new(pts).unwrap())
         })
         .collect();
-    let opts = options(0.01, Subdivision::Pow2);
+    assert!(matches!(
+        gpu.tessellate(&segments, &options(0.01, Subdivision::Pow2)),
+        Err(Error::ToleranceTooFine { segment: 0, .. })
+    ));
+    let opts = options(0.05, Subdivision::Pow2);
     let g = gpu.tessellate(&segments, &opts).unwrap();
+    assert_within_tolerance(&segments, &g, 0.05);
     let half_ulp = |x: f32| (x.abs().next_up() - x.abs()) as f64 / 2.0;
     let mut worst = 0.0f64;
     for (i, s) in segments.iter().enumerate() {
@@ -362,12 +368,13 @@ fn far_from_the_origin() {
         for v in g.segment_vertices(i) {
             let want = s.eval(v[3] as f64);
             for (got, want) in v[..3].iter().zip(want.to_array()) {
-                let excess = ((*got as f64 - want).abs() - half_ulp(*got)).max(0.0);
+                // two roundings at the absolute magnitude (DESIGN.md §5)
+                let excess = ((*got as f64 - want).abs() - 2.0 * half_ulp(*got)).max(0.0);
                 worst = worst.max(excess / extent);
             }
         }
     }
-    eprintln!("far from origin: worst error beyond the output rounding = {worst:e} × extent");
+    eprintln!("far from origin: worst error beyond the absolute roundings = {worst:e} × extent");
     assert!(worst <= 1e-6, "{worst}");
 }
 
@@ -593,13 +600,14 @@ fn the_reported_inputs_keep_the_tolerance_or_fail_typed() {
                 finest,
                 casteljau::finest_tolerance(&at_1e7, Subdivision::Pow2).unwrap()
             );
-            // at least the output rounding there: half an ulp of 1e7 per coordinate
-            assert!(finest > 0.5 && finest < 1.0, "{finest}");
+            // at least the output rounding there (half an ulp of 1e7 per
+            // coordinate), budgeted twice (DESIGN.md §5): 2u·|o| ≈ 1.7
+            assert!(finest > 1.0 && finest < 2.0, "{finest}");
             report.push(format!("cubic at 1e7, 0.25: refused, finest {finest:.3}"));
         }
         other => panic!("{other:?}"),
     }
-    assert!(both(std::slice::from_ref(&at_1e7), &pow2(1.0)).is_ok());
+    assert!(both(std::slice::from_ref(&at_1e7), &pow2(2.0)).is_ok());
     // Near the top of the f32 range, and at 1e18: finite, the same levels, no false
     // error.
     for (scale, tolerance) in [(1.0, 1e38), (1e18 / 3e38, 1e17)] {

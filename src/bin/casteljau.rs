@@ -69,7 +69,7 @@ struct TessellateArgs {
     /// Output file, or `-` for stdout
     #[arg(short, long, default_value = "-")]
     output: String,
-    /// Largest distance between curve and polyline, in input units (finite, > 0)
+    /// Largest distance between the curve and every chord of the output as written (f32), in input units (1.2e-38 to 3.4e38); a tolerance f32 coordinates cannot resolve for a segment is an error (exit 2)
     #[arg(long, default_value_t = 0.25, allow_negative_numbers = true)]
     tolerance: f64,
     /// Pieces per segment
@@ -241,11 +241,15 @@ fn run(
     gpu: Option<&GpuTessellator>,
     quiet: bool,
 ) -> Result<Run, Failure> {
-    let map_err = |e: casteljau::Error| match e {
-        casteljau::Error::Segment { .. }
-        | casteljau::Error::LevelExceeded { .. }
-        | casteljau::Error::InvalidArgument(_) => bad_input(e.to_string()),
-        other_error => other(other_error.to_string()),
+    // Segment indices in errors count from the start of the input, not the slice.
+    let map_err = |base: usize| {
+        move |e: casteljau::Error| match e.with_segment_offset(base) {
+            e @ (casteljau::Error::Segment { .. }
+            | casteljau::Error::LevelExceeded { .. }
+            | casteljau::Error::ToleranceTooFine { .. }
+            | casteljau::Error::InvalidArgument(_)) => bad_input(e.to_string()),
+            other_error => other(other_error.to_string()),
+        }
     };
     // Large inputs go through in slices so that a progress bar can move; it is
     // shown only on a terminal, only after a second, and never with --quiet.
@@ -261,10 +265,11 @@ fn run(
         ("emit", Duration::ZERO),
         ("readback", Duration::ZERO),
     ];
-    for slice in scene.segments.chunks(SLICE) {
+    for (k, slice) in scene.segments.chunks(SLICE).enumerate() {
+        let base = k * SLICE;
         let part = match gpu {
             Some(g) => {
-                let (t, timings) = g.tessellate_timed(slice, options).map_err(map_err)?;
+                let (t, timings) = g.tessellate_timed(slice, options).map_err(map_err(base))?;
                 for (slot, d) in phases.iter_mut().zip([
                     timings.upload,
                     timings.count_scan,
@@ -275,7 +280,7 @@ fn run(
                 }
                 t
             }
-            None => tessellate_cpu(slice, options).map_err(map_err)?,
+            None => tessellate_cpu(slice, options).map_err(map_err(base))?,
         };
         if tess.segments.is_empty() {
             // The first (for most inputs the only) slice is the result as it is.

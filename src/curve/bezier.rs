@@ -345,7 +345,16 @@ fn differences(points: &[DVec3]) -> Vec<DVec3> {
 }
 
 fn de_casteljau_point(points: &[DVec3], t: f64) -> DVec3 {
-    let mut work = points.to_vec();
+    // The triangle on the stack for the degrees the tessellators take.
+    let mut small = [DVec3::ZERO; 8];
+    let mut large = Vec::new();
+    let work: &mut [DVec3] = if points.len() <= small.len() {
+        small[..points.len()].copy_from_slice(points);
+        &mut small[..points.len()]
+    } else {
+        large.extend_from_slice(points);
+        &mut large
+    };
     for r in 1..work.len() {
         for i in 0..work.len() - r {
             work[i] = work[i].lerp(work[i + 1], t);

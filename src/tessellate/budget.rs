@@ -133,36 +133,39 @@ pub struct Bound {
 ///
 /// * `max|Q''| ≤ n(n−1)·(D + 16u·R)` (the 16u·R covers the f32 rounding of the
 ///   relative points and of the second differences on the GPU);
-/// * every written vertex is within `(2n + 2)·u·R + u·|origin|` of the curve at its
-///   written parameter: de Casteljau in f32 with `t` and `1 − t` exact (γ_{2n}·R),
-///   the rounding of the relative points (u·R), the rounding of the absolute
-///   result (u·(|origin| + R)); exact mode adds `n·u·R` for the parameter's
-///   rounding to the 2^-24 grid (|Q'| ≤ 2nR, |δt| ≤ 2^-25).
+/// * every written vertex is within `(2n + 3)·u·R + 2u·|origin|` of the curve at
+///   its written parameter: de Casteljau in f32 with `t` and `1 − t` exact
+///   (γ_{2n}·R), the rounding of the relative points (u·R), and two roundings at
+///   the absolute result's magnitude (2u·(|origin| + R)): one for `origin + q`,
+///   one more because a shader compiler may fold the origin into the last de
+///   Casteljau step (lavapipe evaluates `o + (s·a + t·b)` as `fma(s, a, o + t·b)`);
+///   exact mode adds `n·u·R` for the parameter's rounding to the 2^-24 grid
+///   (|Q'| ≤ 2nR, |δt| ≤ 2^-25).
 pub fn bound(p: &Prepared, subdivision: Subdivision) -> Bound {
     let n = p.degree;
-    let pts: Vec<DVec3> = p.points[..=n]
-        .iter()
-        .map(|q| DVec3::from_array(q.map(f64::from)))
-        .collect();
+    let pts = p.points.map(|q| DVec3::from_array(q.map(f64::from)));
+    let pts = &pts[..=n];
     let m = pts.iter().fold(0.0f64, |m, q| m.max(q.abs().max_element()));
     let exponent = if m > 0.0 { frexp_exponent(m) } else { 0 };
     let scale = 2f64.powi(-exponent);
-    let q: Vec<DVec3> = pts.iter().map(|v| *v * scale).collect();
-    let r = q.iter().fold(0.0f64, |r, v| r.max(v.length()));
-    let d = q
-        .windows(3)
-        .fold(0.0f64, |d, w| d.max((w[0] - 2.0 * w[1] + w[2]).length()));
+    let mut r = 0.0f64;
+    let mut d = 0.0f64;
+    for (i, v) in pts.iter().enumerate() {
+        r = r.max((*v * scale).length());
+        if i >= 2 {
+            d = d.max(((pts[i - 2] - 2.0 * pts[i - 1] + *v) * scale).length());
+        }
+    }
     let u = UNIT_ROUNDOFF;
     let second_derivative = (n * n.saturating_sub(1)) as f64 * (d * MARGIN + 16.0 * u * r);
-    let a = (2 * n
-        + 2
-        + if subdivision == Subdivision::Exact {
-            n
-        } else {
-            0
-        }) as f64;
+    let parameter = if subdivision == Subdivision::Exact {
+        n
+    } else {
+        0
+    };
+    let a = (2 * n + 3 + parameter) as f64;
     let origin = DVec3::from_array(p.origin.map(f64::from)).length();
-    let error = a * u * r * MARGIN * 2f64.powi(exponent) + u * origin * MARGIN + SLACK;
+    let error = a * u * r * MARGIN * 2f64.powi(exponent) + 2.0 * u * origin * MARGIN + SLACK;
     Bound {
         exponent,
         second_derivative,
@@ -298,10 +301,23 @@ pub(crate) fn emit_cpu(segment: &Segment, count: u32, out: &mut Vec<[f32; 4]>) {
     let (start, end) = end_points(segment);
     let [x, y, z] = start.as_vec3().to_array();
     out.push([x, y, z, 0.0]);
-    for k in 1..pieces {
-        let t = parameter(k, pieces);
+    // k·2^24 / pieces stepped in integers (quotient and remainder), as the GPU's
+    // emit does; the same values as `parameter`.
+    let one = 1u64 << PARAMETER_BITS;
+    let n = pieces as u64;
+    let (step_q, step_r) = (one / n, one % n);
+    let (mut q, mut r) = (step_q, step_r);
+    for _ in 1..pieces {
+        let fixed = q + u64::from(2 * r >= n);
+        let t = fixed as f32 / one as f32;
         let v = segment.eval(t as f64);
         out.push([v.x as f32, v.y as f32, v.z as f32, t]);
+        q += step_q;
+        r += step_r;
+        if r >= n {
+            r -= n;
+            q += 1;
+        }
     }
     let [x, y, z] = end.as_vec3().to_array();
     out.push([x, y, z, 1.0]);
@@ -397,7 +413,7 @@ mod tests {
         let p = prepare(&far.into()).unwrap();
         let opts = TessellationOptions::new(0.25).unwrap();
         match count(&p, &opts) {
-            Err(CountFailure::TooFine { finest }) => assert!(finest > 0.6 && finest < 1.0),
+            Err(CountFailure::TooFine { finest }) => assert!(finest > 1.0 && finest < 2.0),
             other => panic!("{other:?}"),
         }
         let near = Bezier::from_2d(&[[0.0, 0.0], [50.0, 1e6], [100.0, 0.0]]).unwrap();

@@ -43,12 +43,14 @@ pub fn relative_extent(segment: &Segment) -> f64 {
 
 /// The GPU's bound on `|v − Q(t)|` for a vertex written at `x ≈ Q(t)`: de Casteljau
 /// in f32 with exact `t`, `1 − t` on origin-relative points — γ_{2n}·R — plus the
-/// rounding of those points (u·R) and of the absolute result (u·|x| ≤ u·(|o| + R));
-/// 1e-3 relative covers γ's second order, 2^-120 flushed subnormals.
+/// rounding of those points (u·R) and two roundings at the absolute result's
+/// magnitude (2u·|x|: `o + q`, and the shader compiler may fold `o` into the last
+/// step, `fma(s, a, o + t·b)`); 1e-3 relative covers γ's second order, 2^-120
+/// flushed subnormals.
 pub fn gpu_vertex_bound(segment: &Segment, x: DVec3) -> f64 {
     let n = bezier_points(segment).len() as f64 - 1.0;
     let r = relative_extent(segment);
-    ((2.0 * n + 1.0) * r + x.length() + r) * EPS32 * (1.0 + 1e-3) + budget::SLACK
+    ((2.0 * n + 1.0) * r + 2.0 * x.length()) * EPS32 * (1.0 + 1e-3) + budget::SLACK
 }
 
 /// Half an ulp of an f32 coordinate: the one rounding the CPU's vertices carry.

@@ -104,6 +104,19 @@ pub enum Error {
         /// The segment's f32 error bound; any tolerance above it is kept.
         finest: f64,
     },
+    /// A batch needs more vertices than `max_vertices` allows.
+    #[error(
+        "the batch needs {vertices} vertices, more than max_vertices ({max_vertices}); the largest segments (index: vertices): {}",
+        largest.iter().map(|(s, c)| format!("{s}: {c}")).collect::<Vec<_>>().join(", ")
+    )]
+    VertexBudget {
+        /// The vertices counted (the whole batch, or as much as was counted).
+        vertices: u64,
+        /// The budget.
+        max_vertices: u64,
+        /// The largest segments, (index, vertex count), largest first (at most 3).
+        largest: Vec<(usize, u32)>,
+    },
     /// A size beyond what the device or the output format can hold.
     #[error("limit exceeded: {0}")]
     LimitExceeded(String),
@@ -158,6 +171,15 @@ impl Error {
                 segment: segment + offset,
                 tolerance,
                 finest,
+            },
+            Error::VertexBudget {
+                vertices,
+                max_vertices,
+                largest,
+            } => Error::VertexBudget {
+                vertices,
+                max_vertices,
+                largest: largest.into_iter().map(|(s, c)| (s + offset, c)).collect(),
             },
             other => other,
         }

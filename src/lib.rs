@@ -30,8 +30,8 @@ pub use crate::error::{Error, Result};
 pub mod tessellate;
 
 pub use crate::tessellate::{
-    DEFAULT_MAX_LEVEL, Segment, SegmentRange, Subdivision, Tessellation, TessellationOptions,
-    finest_tolerance, level_for, parameter, pieces_for, tessellate_cpu,
+    DEFAULT_MAX_LEVEL, DEFAULT_MAX_VERTICES, Segment, SegmentRange, Subdivision, Tessellation,
+    TessellationOptions, finest_tolerance, level_for, parameter, pieces_for, tessellate_cpu,
 };
 
 /// The README's example runs as a doctest, so the README cannot drift from the code.

@@ -629,3 +629,411 @@ fn a_tolerance_f32_cannot_keep_is_exit_2_naming_the_file_and_segment() {
     // At 2 it can.
     tessellate_to(input.to_str().unwrap(), &output, &["--tolerance", "2"]);
 }
+
+// ---------------------------------------------------------------- reliability
+
+const SMALL: &str = r#"{ "segments": [ { "bezier": [[0, 0], [1, 2], [3, 3], [4, 0]] } ] }"#;
+
+/// Runs `sh -c script` with `$B` the binary and `$IN` a small JSON input.
+fn sh(script: &str) -> Output {
+    let input = scratch("small.json");
+    std::fs::write(&input, SMALL).unwrap();
+    Command::new("sh")
+        .arg("-c")
+        .arg(script)
+        .env("B", env!("CARGO_BIN_EXE_casteljau"))
+        .env("IN", &input)
+        .env("WGPU_BACKEND", "vulkan")
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn outputs_are_written_where_they_point_and_keep_their_mode() {
+    use std::os::unix::fs::{FileTypeExt, PermissionsExt};
+    let dir = scratch("out");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let d = dir.to_str().unwrap();
+    // A new file gets 0666 less the umask.
+    let out = sh(&format!(
+        "umask 027; $B tessellate $IN --backend cpu -o {d}/new.json"
+    ));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let mode = |p: &str| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+    assert_eq!(mode(&format!("{d}/new.json")), 0o640);
+    // An existing file keeps its mode.
+    std::fs::set_permissions(
+        format!("{d}/new.json"),
+        std::fs::Permissions::from_mode(0o604),
+    )
+    .unwrap();
+    assert!(
+        sh(&format!("$B tessellate $IN --backend cpu -o {d}/new.json"))
+            .status
+            .success()
+    );
+    assert_eq!(mode(&format!("{d}/new.json")), 0o604);
+    // A symlink is followed: its target replaced, the link kept.
+    std::os::unix::fs::symlink("new.json", format!("{d}/link.json")).unwrap();
+    std::fs::write(format!("{d}/new.json"), "old").unwrap();
+    assert!(
+        sh(&format!("$B tessellate $IN --backend cpu -o {d}/link.json"))
+            .status
+            .success()
+    );
+    assert!(
+        std::fs::symlink_metadata(format!("{d}/link.json"))
+            .unwrap()
+            .file_type()
+            .is_symlink()
+    );
+    assert!(
+        std::fs::read_to_string(format!("{d}/new.json"))
+            .unwrap()
+            .starts_with('{')
+    );
+    // Devices are written, not replaced.
+    let out = sh("$B tessellate $IN --backend cpu -o /dev/null");
+    assert!(out.status.success());
+    assert!(
+        std::fs::metadata("/dev/null")
+            .unwrap()
+            .file_type()
+            .is_char_device()
+    );
+    // A FIFO is written as it is.
+    let out = sh(&format!(
+        "mkfifo {d}/fifo && (cat {d}/fifo > {d}/from-fifo &) && $B tessellate $IN --backend cpu -o {d}/fifo && sleep 0.2 && cat {d}/from-fifo"
+    ));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).starts_with("{\"tolerance\""));
+    // Bad paths are exit 2 with a message; write errors exit 1; nothing left behind.
+    for (target, code, says) in [
+        (format!("{d}/missing/x.json"), 2, "does not exist"),
+        (format!("{d}/nodir/"), 2, "no such directory"),
+        (d.to_string(), 2, "is a directory"),
+        ("/dev/full".to_string(), 1, "No space left"),
+    ] {
+        let out = sh(&format!("$B tessellate $IN --backend cpu -o {target}"));
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(code), "{target}: {stderr}");
+        assert!(stderr.contains(says), "{target}: {stderr}");
+    }
+    // stdout closed, or a reader that goes away: failures, not silent losses.
+    let out = sh("$B tessellate $IN --backend cpu -o - >&-");
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stderr).contains("stdout is closed"));
+    let mut big = String::from("{\"segments\": [");
+    for i in 0..20_000 {
+        big.push_str(&format!(
+            "{{\"bezier\": [[{i}, 0], [{i}, 50], [{}, 50], [{}, 0]]}},",
+            i + 1,
+            i + 1
+        ));
+    }
+    big.push_str("{\"bezier\": [[0, 0], [1, 1]]}]}");
+    let big_path = scratch("pipe.json");
+    std::fs::write(&big_path, big).unwrap();
+    let mut child = bin()
+        .args([
+            "tessellate",
+            big_path.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "-o",
+            "-",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("Broken pipe"));
+    let debris: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().ends_with("casteljau-tmp"))
+        .collect();
+    assert!(debris.is_empty(), "{debris:?}");
+}
+
+#[test]
+fn a_signal_leaves_no_temporary_file() {
+    // A large output, interrupted while it is written: exit 128 + signal, the
+    // temporary file removed, the target never created.
+    let mut json = String::from("{\"segments\": [");
+    for i in 0..20_000 {
+        let x = (i % 100) as f64;
+        json.push_str(&format!(
+            "{{\"bezier\": [[{x}, 0], [{x}, 50], [{}, 50], [{}, 0]]}},",
+            x + 1.0,
+            x + 1.0
+        ));
+    }
+    json.push_str("{\"bezier\": [[0, 0], [1, 1]]}]}");
+    let input = scratch("signal.json");
+    std::fs::write(&input, json).unwrap();
+    for (signal, code) in [("TERM", 143), ("INT", 130)] {
+        let dir = scratch(&format!("signal-{signal}"));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let target = dir.join("out.json");
+        let mut child = bin()
+            .args([
+                "tessellate",
+                input.to_str().unwrap(),
+                "--backend",
+                "cpu",
+                "--tolerance",
+                "0.0005",
+                "-o",
+                target.to_str().unwrap(),
+            ])
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        // Wait for the temporary file, then signal.
+        let start = std::time::Instant::now();
+        let temp = loop {
+            let found = std::fs::read_dir(&dir)
+                .unwrap()
+                .filter_map(|e| e.ok())
+                .find(|e| e.file_name().to_string_lossy().ends_with("casteljau-tmp"));
+            if let Some(f) = found {
+                break f.path();
+            }
+            assert!(start.elapsed().as_secs() < 60, "no temporary file appeared");
+            assert!(
+                child.try_wait().unwrap().is_none(),
+                "finished before the signal"
+            );
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        };
+        Command::new("kill")
+            .args([&format!("-{signal}"), &child.id().to_string()])
+            .status()
+            .unwrap();
+        let status = child.wait().unwrap();
+        assert_eq!(status.code(), Some(code), "SIG{signal}");
+        assert!(
+            !temp.exists(),
+            "SIG{signal}: {} left behind",
+            temp.display()
+        );
+        assert!(!target.exists());
+    }
+}
+
+#[test]
+fn the_vertex_budget_is_checked_before_any_output_is_allocated() {
+    // 5,000 copies of a cubic at a tolerance just above its f32 limit, where it
+    // needs level 16 (65,537 vertices each, 3.3e8 in all, 5 GB of output): refused
+    // at once, in bounded memory (the address space capped at 1 GiB), exit 2,
+    // naming the total and the largest segments.
+    let s: casteljau::Segment =
+        casteljau::Bezier::from_2d(&[[0.0, 0.0], [0.0, 100.0], [100.0, 100.0], [100.0, 0.0]])
+            .unwrap()
+            .into();
+    let finest = casteljau::finest_tolerance(&s, Subdivision::Pow2).unwrap();
+    let tol = format!("{:e}", finest + 5e-8);
+    let opts = TessellationOptions::new(finest + 5e-8).unwrap();
+    let p = casteljau::tessellate::budget::prepare(&s).unwrap();
+    assert_eq!(
+        casteljau::tessellate::budget::count(&p, &opts).map(|c| c.0),
+        Ok(16)
+    );
+    let mut json = String::from("{\"segments\": [");
+    for _ in 0..5000 {
+        json.push_str("{\"bezier\": [[0, 0], [0, 100], [100, 100], [100, 0]]},");
+    }
+    json.pop();
+    json.push_str("]}");
+    let input = scratch("budget.json");
+    std::fs::write(&input, json).unwrap();
+    let out = Command::new("sh")
+        .arg("-c")
+        .arg(format!(
+            "ulimit -v 1048576; exec $B tessellate {} --backend cpu --tolerance {tol} -o /dev/null",
+            input.display()
+        ))
+        .env("B", env!("CARGO_BIN_EXE_casteljau"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("budget.json") && stderr.contains("more than max_vertices (268435456)"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("the batch needs 327685000 vertices"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("largest segments (index: vertices): 0: 65537, 1: 65537, 2: 65537"),
+        "{stderr}"
+    );
+    // On the GPU, the same error.
+    let out = run(&[
+        "tessellate",
+        input.to_str().unwrap(),
+        "--backend",
+        "gpu",
+        "--tolerance",
+        &tol,
+        "-o",
+        "/dev/null",
+    ]);
+    if out.status.code() != Some(3) || in_ci() {
+        let gpu_stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{gpu_stderr}");
+        assert_eq!(gpu_stderr, stderr);
+    }
+    // --max-vertices lowers it.
+    let out = run(&[
+        "tessellate",
+        input.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--max-vertices",
+        "10",
+        "-o",
+        "/dev/null",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("more than max_vertices (10)"));
+}
+
+#[test]
+fn inputs_are_read_as_tessellate_and_analyze_agree() {
+    // A UTF-8 byte order mark is skipped.
+    let out = sh(
+        "printf '\\357\\273\\277' > $IN.bom.json; cat $IN >> $IN.bom.json; $B tessellate $IN.bom.json --backend cpu -o /dev/null",
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // gzip-compressed SVG as .svgz and on stdin.
+    let tiger = data("tiger.svg");
+    let out = sh(&format!(
+        "gzip -c {tiger} > $IN.svgz && $B tessellate $IN.svgz --backend cpu -o /dev/null && $B tessellate - --backend cpu -o /dev/null < $IN.svgz"
+    ));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // An unknown WGPU_BACKEND is a bad environment value.
+    let out = sh("WGPU_BACKEND=bogus $B tessellate $IN -o /dev/null");
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("WGPU_BACKEND=bogus"));
+    // analyze refuses what tessellate refuses.
+    let huge = scratch("huge.json");
+    std::fs::write(&huge, r#"{ "segments": [ { "bezier": [[0, 0], [1e308, 1e308], [2, 0]] }, { "bezier": [[2, 0], [3, 1]] } ] }"#).unwrap();
+    for args in [
+        vec!["analyze", huge.to_str().unwrap()],
+        vec![
+            "tessellate",
+            huge.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "-o",
+            "/dev/null",
+        ],
+    ] {
+        let out = run(&args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains("segment 0"),
+            "{args:?}"
+        );
+    }
+}
+
+#[test]
+fn backend_auto_falls_back_to_the_cpu_when_the_gpu_refuses() {
+    // One cubic at level 23 (8,388,609 vertices): one more than a lavapipe buffer
+    // holds (128 MiB of vec4). The GPU refuses, --backend auto says so in one line
+    // and the CPU does it; --backend gpu keeps the error.
+    let s: casteljau::Segment =
+        casteljau::Bezier::from_2d(&[[0.0, 0.0], [0.0, 100.0], [100.0, 100.0], [100.0, 0.0]])
+            .unwrap()
+            .into();
+    let finest = casteljau::finest_tolerance(&s, Subdivision::Pow2).unwrap();
+    let tolerance = (1..4000)
+        .map(|k| finest * (1.0 + k as f64 * 2e-9))
+        .find(|&t| {
+            let o = TessellationOptions::new(t)
+                .unwrap()
+                .with_max_level(24)
+                .unwrap();
+            let p = casteljau::tessellate::budget::prepare(&s).unwrap();
+            casteljau::tessellate::budget::count(&p, &o).map(|c| c.0) == Ok(23)
+        })
+        .expect("a tolerance at level 23");
+    let input = scratch("fallback.json");
+    std::fs::write(
+        &input,
+        r#"{ "segments": [ { "bezier": [[0, 0], [0, 100], [100, 100], [100, 0]] } ] }"#,
+    )
+    .unwrap();
+    let tol = format!("{tolerance:e}");
+    let args = |backend: &'static str| {
+        vec![
+            "tessellate".to_string(),
+            input.to_str().unwrap().to_string(),
+            "--backend".into(),
+            backend.into(),
+            "--max-level".into(),
+            "24".into(),
+            "--tolerance".into(),
+            tol.clone(),
+            "--format".into(),
+            "bin".into(),
+            "-o".into(),
+            "/dev/null".into(),
+        ]
+    };
+    let gpu = bin().args(args("gpu")).output().unwrap();
+    if gpu.status.code() == Some(3) && !in_ci() {
+        return;
+    }
+    if gpu.status.success() {
+        // An adapter whose buffers hold it: nothing to fall back from.
+        eprintln!("the GPU's buffers hold 8,388,609 vertices; no fallback to test");
+        return;
+    }
+    assert_eq!(
+        gpu.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&gpu.stderr)
+    );
+    assert!(String::from_utf8_lossy(&gpu.stderr).contains("fallback.json"));
+    let auto = bin().args(args("auto")).output().unwrap();
+    let stderr = String::from_utf8_lossy(&auto.stderr);
+    assert!(auto.status.success(), "{stderr}");
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    assert!(
+        stderr.contains("using the CPU") && stderr.contains("fallback.json"),
+        "{stderr}"
+    );
+}

@@ -649,7 +649,9 @@ fn a_batch_past_the_u32_index_is_the_same_error_on_both() {
                 && (r - 4f64.powi(15)).abs() > 10.0 * band
                 && (r - 4f64.powi(16)).abs() > 10.0 * band
         })
-        .expect("a tolerance at level 16");
+        .expect("a tolerance at level 16")
+        // past the u32 index, not (first) the default vertex budget
+        .with_max_vertices(u64::MAX);
     let batch = vec![q; 65_536];
     let cpu = tessellate_cpu(&batch, &opts).unwrap_err();
     assert_eq!(gpu.tessellate(&batch, &opts).unwrap_err(), cpu);
@@ -776,5 +778,43 @@ fn the_gpu_scan_matches_its_u32_mirror() {
             assert_eq!(total as u64, exact);
             assert_eq!(offsets, want, "{} counts", counts.len());
         }
+    }
+}
+
+#[test]
+fn the_vertex_budget_is_the_same_error_on_both_backends() {
+    let Some(gpu) = gpu() else { return };
+    let segments = random_batch(91, 3000);
+    let opts = options(0.01, Subdivision::Pow2);
+    let total = tessellate_cpu(&segments, &opts).unwrap().vertices.len() as u64;
+    // At the total it fits; one below, it does not, before anything is emitted —
+    // in one chunk, and in many (counted all before the first is emitted).
+    let chunked = GpuTessellator::new(gpu.context().clone())
+        .unwrap()
+        .with_chunk_segments(500);
+    for t in [gpu, &chunked] {
+        assert_eq!(
+            t.tessellate(&segments, &opts.with_max_vertices(total))
+                .unwrap()
+                .vertices
+                .len() as u64,
+            total
+        );
+        let tight = opts.with_max_vertices(total - 1);
+        let cpu = tessellate_cpu(&segments, &tight).unwrap_err();
+        match &cpu {
+            Error::VertexBudget {
+                vertices,
+                max_vertices,
+                largest,
+            } => {
+                assert_eq!((*vertices, *max_vertices), (total, total - 1));
+                assert_eq!(largest.len(), 3);
+                assert!(largest[0].1 >= largest[1].1 && largest[1].1 >= largest[2].1);
+            }
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(t.tessellate(&segments, &tight).unwrap_err(), cpu);
+        assert_eq!(t.tessellate_resident(&segments, &tight).unwrap_err(), cpu);
     }
 }

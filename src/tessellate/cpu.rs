@@ -50,6 +50,38 @@ pub(crate) fn index_overflow(vertices: u64) -> Error {
     ))
 }
 
+/// The three largest of `counts` (index, vertices), largest first, lowest index
+/// first among equals.
+pub(crate) fn largest(counts: impl Iterator<Item = (usize, u32)>) -> Vec<(usize, u32)> {
+    let mut top: Vec<(usize, u32)> = Vec::with_capacity(4);
+    for (i, c) in counts {
+        if top.len() < 3 || c > top[top.len() - 1].1 {
+            let at = top.partition_point(|&(_, t)| t >= c);
+            top.insert(at, (i, c));
+            top.truncate(3);
+        }
+    }
+    top
+}
+
+/// The error for a batch over its vertex budget; the largest segments from the
+/// count pass's mirror (on the error path only).
+pub(crate) fn over_budget(
+    segments: &[Segment],
+    options: &TessellationOptions,
+    vertices: u64,
+) -> Error {
+    Error::VertexBudget {
+        vertices,
+        max_vertices: options.max_vertices,
+        largest: largest(segments.iter().enumerate().filter_map(|(i, s)| {
+            prepare_and_count(i, s, options)
+                .ok()
+                .map(|(_, _, c)| (i, c))
+        })),
+    }
+}
+
 /// Scan pass: exclusive prefix sum of the counts; returns the total.
 pub(crate) fn scan(ranges: &mut [SegmentRange]) -> u64 {
     let mut total = 0u64;
@@ -75,6 +107,13 @@ pub fn tessellate_cpu(segments: &[Segment], options: &TessellationOptions) -> Re
         });
     }
     let total = scan(&mut ranges);
+    if total > options.max_vertices {
+        return Err(Error::VertexBudget {
+            vertices: total,
+            max_vertices: options.max_vertices,
+            largest: largest(ranges.iter().map(|r| r.count).enumerate()),
+        });
+    }
     if total > u32::MAX as u64 {
         return Err(index_overflow(total));
     }

@@ -19,6 +19,9 @@ pub const MAX_DEGREE: usize = 7;
 /// Default `max_level`: 2^16 pieces per segment, 65,537 vertices (1 MiB of output).
 pub const DEFAULT_MAX_LEVEL: u32 = 16;
 
+/// Default `max_vertices`: 2^28 vertices (4 GiB of vec4 output) per call.
+pub const DEFAULT_MAX_VERTICES: u64 = 1 << 28;
+
 /// The highest `max_level` accepted (2^24 pieces per segment).
 pub const LEVEL_LIMIT: u32 = 24;
 
@@ -69,6 +72,10 @@ pub struct TessellationOptions {
     /// Highest level (pow2) or `2^max_level` pieces (exact); a segment needing more
     /// is an [`Error::LevelExceeded`], never under-sampled.
     pub max_level: u32,
+    /// The most vertices one call may produce ([`DEFAULT_MAX_VERTICES`]): checked
+    /// after counting and before any output is allocated, on both backends; more is
+    /// an [`Error::VertexBudget`] naming the total and the largest segments.
+    pub max_vertices: u64,
 }
 
 impl TessellationOptions {
@@ -90,6 +97,7 @@ impl TessellationOptions {
             tolerance,
             subdivision: Subdivision::Pow2,
             max_level: DEFAULT_MAX_LEVEL,
+            max_vertices: DEFAULT_MAX_VERTICES,
         })
     }
 
@@ -108,6 +116,12 @@ impl TessellationOptions {
         }
         self.max_level = max_level;
         Ok(self)
+    }
+
+    /// The same options with another vertex budget.
+    pub fn with_max_vertices(mut self, max_vertices: u64) -> Self {
+        self.max_vertices = max_vertices;
+        self
     }
 
     pub(crate) fn validate(&self) -> Result<()> {

@@ -16,7 +16,7 @@ use self::layout::{GpuParams, GpuRange, GpuStatus, Packed, ScanParams};
 use self::plan::{SATURATE, SCAN_BLOCK, scan_level_sizes};
 use crate::error::{Error, Result};
 use crate::tessellate::budget::{self, CountFailure};
-use crate::tessellate::cpu::{count_error, index_overflow, prepare_and_count};
+use crate::tessellate::cpu::{count_error, index_overflow, over_budget, prepare_and_count};
 use crate::tessellate::{Segment, SegmentRange, Tessellation, TessellationOptions};
 
 /// WGSL sources, each pass with the shared snippet prepended.
@@ -432,10 +432,11 @@ impl GpuTessellator {
             max_points,
         );
         let mut packed = Packed::default();
-        let precounted = index_limit && chunks.len() > 1;
+        // The batch's total (against the vertex budget, and a u32 index where it is
+        // read back into one Vec) is known only once every chunk is counted: with
+        // several chunks, count them all before any is emitted.
+        let precounted = chunks.len() > 1;
         if precounted {
-            // Read back into one Vec: the whole batch must fit a u32 index, which
-            // is known only once every chunk is counted — before any is emitted.
             let total = self.count_total(
                 segments,
                 &chunks,
@@ -444,9 +445,7 @@ impl GpuTessellator {
                 &mut packed,
                 timings,
             )?;
-            if total > u32::MAX as u64 {
-                return Err(index_overflow(total));
-            }
+            check_total(segments, options, total, index_limit)?;
         }
         let mut base = 0u64;
         for range in chunks {
@@ -455,7 +454,8 @@ impl GpuTessellator {
                 start: range.start,
                 end: range.end,
                 options,
-                index_limit: index_limit && !precounted,
+                index_limit,
+                unchecked: !precounted,
             };
             base = self.run_chunk(&chunk, base, &mut workspace, &mut packed, timings, sink)?;
         }
@@ -463,7 +463,7 @@ impl GpuTessellator {
     }
 
     /// The vertex total of `chunks` of the batch, counted (and split where the scan
-    /// saturates) but not emitted; stops counting once past a u32 index.
+    /// saturates) but not emitted.
     fn count_total(
         &self,
         segments: &[Segment],
@@ -476,9 +476,6 @@ impl GpuTessellator {
         let mut total = 0u64;
         let mut pending: Vec<std::ops::Range<usize>> = chunks.iter().rev().cloned().collect();
         while let Some(range) = pending.pop() {
-            if total > u32::MAX as u64 {
-                break;
-            }
             self.pack_checked(segments, range.clone(), options, packed)?;
             let (counted, failed) = self.count_and_scan(packed, options, workspace, timings)?;
             if let Some((first, too_fine)) = failed {
@@ -571,6 +568,7 @@ impl GpuTessellator {
             end,
             options,
             index_limit,
+            unchecked,
         } = *chunk;
         let t0 = Instant::now();
         self.pack_checked(segments, start..end, options, packed)?;
@@ -588,7 +586,7 @@ impl GpuTessellator {
             if end - start == 1 {
                 return Err(self.too_many_vertices(start, total));
             }
-            if index_limit {
+            if unchecked {
                 let rest = self.count_total(
                     segments,
                     std::slice::from_ref(&(start..segments.len())),
@@ -597,23 +595,24 @@ impl GpuTessellator {
                     packed,
                     timings,
                 )?;
-                if base + rest > u32::MAX as u64 {
-                    return Err(index_overflow(base + rest));
-                }
+                check_total(segments, options, base + rest, index_limit)?;
             }
             let mid = start + (end - start) / 2;
             let left = Chunk {
                 end: mid,
-                index_limit: false,
+                unchecked: false,
                 ..*chunk
             };
             let right = Chunk {
                 start: mid,
-                index_limit: false,
+                unchecked: false,
                 ..*chunk
             };
             let base = self.run_chunk(&left, base, workspace, packed, timings, sink)?;
             return self.run_chunk(&right, base, workspace, packed, timings, sink);
+        }
+        if unchecked {
+            check_total(segments, options, base + total, index_limit)?;
         }
         if total <= capacity {
             sink(self, counted, base, timings)?;
@@ -1227,9 +1226,28 @@ struct Chunk<'a> {
     start: usize,
     end: usize,
     options: &'a TessellationOptions,
-    /// Whether the output is read back into one Vec (a u32 index) and the batch's
-    /// total is not yet known to fit.
+    /// Whether the output is read back into one Vec (a u32 index).
     index_limit: bool,
+    /// Whether the batch's total is still to be checked (a single chunk: after its
+    /// count).
+    unchecked: bool,
+}
+
+/// The batch's total against the vertex budget, and against a u32 index where the
+/// output is read back into one Vec — the same errors as the CPU's, in its order.
+fn check_total(
+    segments: &[Segment],
+    options: &TessellationOptions,
+    total: u64,
+    index_limit: bool,
+) -> Result<()> {
+    if total > options.max_vertices {
+        return Err(over_budget(segments, options, total));
+    }
+    if index_limit && total > u32::MAX as u64 {
+        return Err(index_overflow(total));
+    }
+    Ok(())
 }
 
 /// Dispatches `invocations` 64-wide invocations over a 2D grid within the

@@ -7,6 +7,8 @@ use std::time::{Duration, Instant};
 
 use clap::{Parser, Subcommand, ValueEnum};
 
+mod output;
+
 use casteljau::curve::continuity::classify_joint;
 use casteljau::io::{self, Format, OutputInfo, Scene};
 use casteljau::tessellate::gpu::{GpuTessellator, list_adapters};
@@ -18,7 +20,15 @@ Examples:
   casteljau tessellate curves.json --tolerance 0.01 --subdivision exact --format json
   cat curves.json | casteljau tessellate - --backend cpu --join -o out.svg
 
-Exit codes: 0 success, 1 other failure, 2 bad input or flags, 3 `--backend gpu` without a working adapter.";
+Exit codes: 0 success; 1 an internal failure or a failed write (disk full, broken
+pipe, closed stdout); 2 bad input, flags, environment (an unknown WGPU_BACKEND) or
+output path, a tolerance f32 output cannot keep, or more vertices than
+--max-vertices; 3 `--backend gpu` without a working adapter.
+
+Outputs: a regular file (or a new one) is written to a temporary file beside it and
+renamed into place (an existing file keeps its mode, a new one gets 0666 less the
+umask; a symlink's target is replaced); stdout, devices and FIFOs are written
+directly. SIGINT/SIGTERM remove the temporary file.";
 
 #[derive(Parser)]
 #[command(
@@ -78,6 +88,9 @@ struct TessellateArgs {
     /// Highest subdivision level (pow2: 2^L pieces; exact: at most 2^L); a segment needing more is an error
     #[arg(long, default_value_t = casteljau::DEFAULT_MAX_LEVEL)]
     max_level: u32,
+    /// The most vertices the output may have (2^28 = 4 GiB of vec4): checked after counting, before any output is allocated; more is an error (exit 2) naming the total and the largest segments
+    #[arg(long, default_value_t = casteljau::DEFAULT_MAX_VERTICES)]
+    max_vertices: u64,
     /// Where to tessellate
     #[arg(long, value_enum, default_value_t = Backend::Auto)]
     backend: Backend,
@@ -146,6 +159,8 @@ fn other(message: impl Into<String>) -> Failure {
 }
 
 fn main() -> ExitCode {
+    output::capture_stdout();
+    output::remove_temporary_files_on_signals();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => {
@@ -181,19 +196,25 @@ fn read_input(input: &str) -> Result<Scene, Failure> {
         let bytes = std::fs::read(input).map_err(|e| bad_input(format!("{input}: {e}")))?;
         (input.to_string(), bytes)
     };
+    // A UTF-8 byte order mark is skipped; gzip (SVGZ) is recognised by its magic.
+    let bytes = bytes
+        .strip_prefix(b"\xEF\xBB\xBF")
+        .map(<[u8]>::to_vec)
+        .unwrap_or(bytes);
+    let gzip = bytes.starts_with(&[0x1f, 0x8b]);
     let is_svg = if input == "-" {
-        bytes.iter().find(|b| !b.is_ascii_whitespace()) == Some(&b'<')
+        gzip || bytes.iter().find(|b| !b.is_ascii_whitespace()) == Some(&b'<')
     } else {
         match Path::new(input)
             .extension()
             .and_then(|e| e.to_str())
             .map(str::to_ascii_lowercase)
         {
-            Some(e) if e == "svg" => true,
+            Some(e) if e == "svg" || e == "svgz" => true,
             Some(e) if e == "json" => false,
             _ => {
                 return Err(bad_input(format!(
-                    "{name}: unknown input type (expected .svg or .json)"
+                    "{name}: unknown input type (expected .svg, .svgz or .json)"
                 )));
             }
         }
@@ -205,7 +226,34 @@ fn read_input(input: &str) -> Result<Scene, Failure> {
             .map_err(|e| bad_input(format!("{name}: not UTF-8: {e}")))?;
         io::read_json(text)
     };
-    scene.map_err(|e| bad_input(format!("{name}: {e}")))
+    let scene = scene.map_err(|e| bad_input(format!("{name}: {e}")))?;
+    // Every segment as the tessellators take it (degree, finite, within range):
+    // `analyze` and `tessellate` accept the same inputs.
+    for (i, s) in scene.segments.iter().enumerate() {
+        casteljau::tessellate::budget::prepare(s)
+            .map_err(|e| bad_input(format!("{name}: segment {i}: {e}")))?;
+    }
+    Ok(scene)
+}
+
+/// `WGPU_BACKEND`, when set, must name backends wgpu knows (it would ignore the
+/// rest silently).
+fn check_wgpu_backend() -> Result<(), Failure> {
+    let Ok(value) = std::env::var("WGPU_BACKEND") else {
+        return Ok(());
+    };
+    const KNOWN: [&str; 11] = [
+        "vulkan", "vk", "dx12", "d3d12", "metal", "mtl", "opengl", "gles", "gl", "webgpu", "noop",
+    ];
+    for name in value.split(',') {
+        let n = name.trim().to_ascii_lowercase();
+        if !KNOWN.contains(&n.as_str()) {
+            return Err(bad_input(format!(
+                "WGPU_BACKEND={value}: unknown backend {name:?} (known: vulkan, metal, dx12, gl, webgpu)"
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// A tessellation and what made it.
@@ -217,6 +265,9 @@ struct Run {
 }
 
 fn open_gpu(backend: Backend, quiet: bool) -> Result<Option<GpuTessellator>, Failure> {
+    if backend != Backend::Cpu {
+        check_wgpu_backend()?;
+    }
     match backend {
         Backend::Cpu => Ok(None),
         Backend::Gpu => GpuTessellator::from_env().map(Some).map_err(|e| Failure {
@@ -235,22 +286,53 @@ fn open_gpu(backend: Backend, quiet: bool) -> Result<Option<GpuTessellator>, Fai
     }
 }
 
+/// Tessellates the scene on the GPU (or the CPU when `gpu` is `None`). With
+/// `fallback` (`--backend auto`), a GPU refusal the CPU can serve — a segment
+/// larger than a GPU buffer, a lost device, out of memory, a timeout — is said in
+/// one line on stderr and the whole scene is tessellated on the CPU instead.
 fn run(
     scene: &Scene,
     options: &TessellationOptions,
     gpu: Option<&GpuTessellator>,
+    fallback: bool,
+    name: &str,
     quiet: bool,
 ) -> Result<Run, Failure> {
-    // Segment indices in errors count from the start of the input, not the slice.
-    let map_err = |base: usize| {
-        move |e: casteljau::Error| match e.with_segment_offset(base) {
-            e @ (casteljau::Error::Segment { .. }
-            | casteljau::Error::LevelExceeded { .. }
-            | casteljau::Error::ToleranceTooFine { .. }
-            | casteljau::Error::InvalidArgument(_)) => bad_input(e.to_string()),
-            other_error => other(other_error.to_string()),
+    use casteljau::Error as E;
+    let result = match run_with(scene, options, gpu, quiet) {
+        Err(
+            e @ (E::LimitExceeded(_)
+            | E::DeviceLost(_)
+            | E::GpuOutOfMemory(_)
+            | E::Timeout { .. }
+            | E::Gpu(_)
+            | E::GpuValidation(_)),
+        ) if fallback && gpu.is_some() => {
+            if !quiet {
+                eprintln!("casteljau: {name}: the GPU refused ({e}); using the CPU");
+            }
+            run_with(scene, options, None, quiet)
         }
+        other_result => other_result,
     };
+    result.map_err(|e| match e {
+        E::Segment { .. }
+        | E::LevelExceeded { .. }
+        | E::ToleranceTooFine { .. }
+        | E::VertexBudget { .. }
+        | E::InvalidArgument(_) => bad_input(format!("{name}: {e}")),
+        other_error => other(format!("{name}: {other_error}")),
+    })
+}
+
+/// [`run`] on one backend, in slices; errors name input-wide segment indices and
+/// count the vertices of the slices before.
+fn run_with(
+    scene: &Scene,
+    options: &TessellationOptions,
+    gpu: Option<&GpuTessellator>,
+    quiet: bool,
+) -> Result<Run, casteljau::Error> {
     // Large inputs go through in slices so that a progress bar can move; it is
     // shown only on a terminal, only after a second, and never with --quiet.
     const SLICE: usize = 1 << 18;
@@ -267,9 +349,22 @@ fn run(
     ];
     for (k, slice) in scene.segments.chunks(SLICE).enumerate() {
         let base = k * SLICE;
+        let used = tess.vertices.len() as u64;
+        // The budget is the whole run's: each slice gets what the ones before left.
+        let slice_options = options.with_max_vertices(options.max_vertices.saturating_sub(used));
+        let offset = |e: casteljau::Error| match e.with_segment_offset(base) {
+            casteljau::Error::VertexBudget {
+                vertices, largest, ..
+            } => casteljau::Error::VertexBudget {
+                vertices: vertices + used,
+                max_vertices: options.max_vertices,
+                largest,
+            },
+            e => e,
+        };
         let part = match gpu {
             Some(g) => {
-                let (t, timings) = g.tessellate_timed(slice, options).map_err(map_err(base))?;
+                let (t, timings) = g.tessellate_timed(slice, &slice_options).map_err(offset)?;
                 for (slot, d) in phases.iter_mut().zip([
                     timings.upload,
                     timings.count_scan,
@@ -280,16 +375,20 @@ fn run(
                 }
                 t
             }
-            None => tessellate_cpu(slice, options).map_err(map_err(base))?,
+            None => tessellate_cpu(slice, &slice_options).map_err(offset)?,
         };
         if tess.segments.is_empty() {
             // The first (for most inputs the only) slice is the result as it is.
             tess = part;
         } else {
-            let too_many =
-                || other("the output has more than 2^32 vertices, more than a u32 index addresses");
-            let base = u32::try_from(tess.vertices.len()).map_err(|_| too_many())?;
-            u32::try_from(tess.vertices.len() + part.vertices.len()).map_err(|_| too_many())?;
+            let total = used + part.vertices.len() as u64;
+            if total > u32::MAX as u64 {
+                return Err(casteljau::Error::LimitExceeded(format!(
+                    "the input needs at least {total} vertices, more than a u32 index addresses ({})",
+                    u32::MAX
+                )));
+            }
+            let base = used as u32;
             tess.vertices.extend_from_slice(&part.vertices);
             tess.segments
                 .extend(part.segments.iter().map(|r| casteljau::SegmentRange {
@@ -321,9 +420,10 @@ fn options_from(args: &TessellateArgs) -> Result<TessellationOptions, Failure> {
             Mode::Pow2 => Subdivision::Pow2,
             Mode::Exact => Subdivision::Exact,
         });
-    options
+    Ok(options
         .with_max_level(args.max_level)
-        .map_err(|e| bad_input(format!("--max-level: {e}")))
+        .map_err(|e| bad_input(format!("--max-level: {e}")))?
+        .with_max_vertices(args.max_vertices))
 }
 
 fn output_format(args: &TessellateArgs) -> Format {
@@ -366,37 +466,15 @@ fn write_output(
     }
 }
 
-/// Writes to `path` whole or not at all: a temporary file beside it, renamed into
-/// place once complete. `-` is stdout.
+/// Writes to `path` (see [`output::write_to`]): whole or not at all.
 fn write_atomically(
     path: &str,
     write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
 ) -> Result<(), Failure> {
-    if path == "-" {
-        let stdout = std::io::stdout();
-        let mut lock = std::io::BufWriter::new(stdout.lock());
-        return write(&mut lock)
-            .and_then(|_| lock.flush())
-            .map_err(|e| other(format!("stdout: {e}")));
-    }
-    let target = Path::new(path);
-    let dir = match target.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    let fail = |e: std::io::Error| other(format!("{path}: {e}"));
-    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(|e| {
-        other(format!(
-            "{path}: cannot create a file in {}: {e}",
-            dir.display()
-        ))
-    })?;
-    {
-        let mut w = std::io::BufWriter::new(tmp.as_file_mut());
-        write(&mut w).and_then(|_| w.flush()).map_err(fail)?;
-    }
-    tmp.persist(target).map_err(|e| fail(e.error))?;
-    Ok(())
+    output::write_to(path, write).map_err(|f| Failure {
+        code: f.code,
+        message: f.message,
+    })
 }
 
 fn tessellate(args: &TessellateArgs, quiet: bool) -> Result<(), Failure> {
@@ -410,11 +488,14 @@ fn tessellate(args: &TessellateArgs, quiet: bool) -> Result<(), Failure> {
     } else {
         args.input.as_str()
     };
-    // A segment the tessellator rejects is bad input: name the file as well.
-    let run = run(&scene, &options, gpu.as_ref(), quiet).map_err(|f| match f.code {
-        2 => bad_input(format!("{name}: {}", f.message)),
-        _ => f,
-    })?;
+    let run = run(
+        &scene,
+        &options,
+        gpu.as_ref(),
+        args.backend == Backend::Auto,
+        name,
+        quiet,
+    )?;
     let t_write = Instant::now();
     let format = output_format(args);
     write_atomically(&args.output, |w| {
@@ -538,7 +619,14 @@ fn demo(out: &Path, backend: Backend, quiet: bool) -> Result<(), Failure> {
     let scene = demo_scene();
     let options = TessellationOptions::new(0.05).map_err(|e| other(e.to_string()))?;
     let gpu = open_gpu(backend, quiet)?;
-    let run = run(&scene, &options, gpu.as_ref(), quiet)?;
+    let run = run(
+        &scene,
+        &options,
+        gpu.as_ref(),
+        backend == Backend::Auto,
+        "the demo scene",
+        quiet,
+    )?;
     let compute = start.elapsed();
     std::fs::create_dir_all(out).map_err(|e| other(format!("{}: {e}", out.display())))?;
     let mut written = Vec::new();
@@ -588,6 +676,7 @@ fn demo(out: &Path, backend: Backend, quiet: bool) -> Result<(), Failure> {
 }
 
 fn info() -> Result<(), Failure> {
+    check_wgpu_backend()?;
     let adapters = list_adapters();
     println!("adapters found ({}):", adapters.len());
     for a in &adapters {

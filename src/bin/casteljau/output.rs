@@ -1,0 +1,197 @@
+//! Writing an output: whole or not at all where it is a regular file (a temporary
+//! file beside it, renamed into place, with the mode an existing file had or the
+//! umask's for a new one), directly where it is stdout, a character device or a
+//! FIFO; symlinks followed. A temporary file is removed on SIGINT and SIGTERM.
+
+use std::fs::{self, File, OpenOptions};
+use std::io::{self, BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicU32, Ordering};
+
+/// A duplicate of fd 1 taken before anything else is opened (`None`: stdout was
+/// closed). Rust's own stdout takes a closed stdout (EBADF) for success, and once
+/// fd 1 is free the next file opened takes its number.
+static STDOUT: std::sync::OnceLock<Option<std::os::fd::OwnedFd>> = std::sync::OnceLock::new();
+
+/// Takes the duplicate of stdout; call first thing in `main`.
+pub fn capture_stdout() {
+    use std::os::fd::AsFd;
+    let fd = if stdout_was_closed() {
+        None
+    } else {
+        io::stdout().as_fd().try_clone_to_owned().ok()
+    };
+    let _ = STDOUT.set(fd);
+}
+
+/// Whether fd 1 was closed when the process started. Rust's runtime then opens
+/// `/dev/null` read-write in its place (a shell's `> /dev/null` opens it
+/// write-only), which Linux shows in `/proc/self/fdinfo/1`.
+fn stdout_was_closed() -> bool {
+    let is_null = fs::read_link("/proc/self/fd/1").is_ok_and(|p| p == Path::new("/dev/null"));
+    let read_write = fs::read_to_string("/proc/self/fdinfo/1").is_ok_and(|info| {
+        info.lines()
+            .find_map(|l| l.strip_prefix("flags:"))
+            .and_then(|f| u32::from_str_radix(f.trim(), 8).ok())
+            .is_some_and(|flags| flags & 0o3 == 0o2)
+    });
+    is_null && read_write
+}
+
+/// The temporary file being written, for the signal handler to remove.
+static PENDING: Mutex<Option<PathBuf>> = Mutex::new(None);
+
+/// A failed write: the exit code (2 for a bad output path, 1 for a failure while
+/// writing) and the message.
+pub struct WriteFailure {
+    pub code: u8,
+    pub message: String,
+}
+
+fn bad_path(message: String) -> WriteFailure {
+    WriteFailure { code: 2, message }
+}
+
+fn failed(message: String) -> WriteFailure {
+    WriteFailure { code: 1, message }
+}
+
+/// Removes the pending temporary file and exits 128 + signal on SIGINT or SIGTERM.
+pub fn remove_temporary_files_on_signals() {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM]) else {
+        return;
+    };
+    std::thread::spawn(move || {
+        if let Some(signal) = signals.forever().next() {
+            if let Some(path) = PENDING.lock().unwrap_or_else(|e| e.into_inner()).take() {
+                let _ = fs::remove_file(path);
+            }
+            std::process::exit(128 + signal);
+        }
+    });
+}
+
+/// Follows symlinks (relative ones from their own directory) to the path that is
+/// really written; a dangling link gives its target.
+fn resolve(path: &Path) -> Result<PathBuf, WriteFailure> {
+    let mut current = path.to_path_buf();
+    for _ in 0..40 {
+        match fs::symlink_metadata(&current) {
+            Ok(m) if m.file_type().is_symlink() => {
+                let link = fs::read_link(&current)
+                    .map_err(|e| bad_path(format!("{}: {e}", path.display())))?;
+                current = match current.parent() {
+                    Some(dir) if link.is_relative() => dir.join(link),
+                    _ => link,
+                };
+            }
+            _ => return Ok(current),
+        }
+    }
+    Err(bad_path(format!(
+        "{}: too many levels of symbolic links",
+        path.display()
+    )))
+}
+
+/// Writes `write`'s output to `path` (`-` is stdout).
+pub fn write_to(
+    path: &str,
+    write: impl FnOnce(&mut dyn Write) -> io::Result<()>,
+) -> Result<(), WriteFailure> {
+    if path == "-" {
+        let fd = STDOUT
+            .get()
+            .and_then(|fd| fd.as_ref())
+            .ok_or_else(|| failed("stdout is closed: the output would be lost".into()))?
+            .try_clone()
+            .map_err(|e| failed(format!("stdout: {e}")))?;
+        let mut w = BufWriter::new(File::from(fd));
+        return write(&mut w)
+            .and_then(|_| w.flush())
+            .map_err(|e| failed(format!("stdout: {e}")));
+    }
+    let target = resolve(Path::new(path))?;
+    match fs::metadata(&target) {
+        Ok(m) if m.is_dir() => Err(bad_path(format!("{path}: is a directory"))),
+        Ok(m) if m.is_file() => atomically(path, &target, Some(m.permissions()), write),
+        Ok(_) => {
+            // A character device, FIFO or socket: written as it is.
+            let file = OpenOptions::new()
+                .write(true)
+                .open(&target)
+                .map_err(|e| bad_path(format!("{path}: {e}")))?;
+            let mut w = BufWriter::new(file);
+            write(&mut w)
+                .and_then(|_| w.flush())
+                .map_err(|e| failed(format!("{path}: {e}")))
+        }
+        Err(e) if e.kind() == io::ErrorKind::NotFound => {
+            if path.ends_with('/') {
+                return Err(bad_path(format!("{path}: no such directory")));
+            }
+            atomically(path, &target, None, write)
+        }
+        Err(e) => Err(bad_path(format!("{path}: {e}"))),
+    }
+}
+
+/// Writes a temporary file beside `target` and renames it into place: created with
+/// mode 0666 less the umask, given `permissions` (an existing file's) before the
+/// rename; removed on any failure, and by the signal handler.
+fn atomically(
+    path: &str,
+    target: &Path,
+    permissions: Option<fs::Permissions>,
+    write: impl FnOnce(&mut dyn Write) -> io::Result<()>,
+) -> Result<(), WriteFailure> {
+    static COUNTER: AtomicU32 = AtomicU32::new(0);
+    let dir = match target.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    if !dir.is_dir() {
+        return Err(bad_path(format!(
+            "{path}: the directory {} does not exist",
+            dir.display()
+        )));
+    }
+    let name = target
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "output".into());
+    let temp = dir.join(format!(
+        ".{name}.{}-{}.casteljau-tmp",
+        std::process::id(),
+        COUNTER.fetch_add(1, Ordering::Relaxed)
+    ));
+    let file = File::options()
+        .write(true)
+        .create_new(true)
+        .open(&temp)
+        .map_err(|e| {
+            bad_path(format!(
+                "{path}: cannot create a file in {}: {e}",
+                dir.display()
+            ))
+        })?;
+    *PENDING.lock().unwrap_or_else(|e| e.into_inner()) = Some(temp.clone());
+    let result = (|| {
+        let mut w = BufWriter::new(file);
+        write(&mut w)?;
+        w.flush()?;
+        let file = w.into_inner().map_err(|e| e.into_error())?;
+        if let Some(p) = permissions {
+            file.set_permissions(p)?;
+        }
+        drop(file);
+        fs::rename(&temp, target)
+    })();
+    if result.is_err() {
+        let _ = fs::remove_file(&temp);
+    }
+    *PENDING.lock().unwrap_or_else(|e| e.into_inner()) = None;
+    result.map_err(|e| failed(format!("{path}: {e}")))
+}

@@ -266,9 +266,9 @@ pub fn exact_pieces(ratio: f64) -> Option<u64> {
     Some(n)
 }
 
-/// The smallest tolerance the f32 output can honour for `segment` in `subdivision`
-/// mode: any tolerance above this one is kept (given enough levels), this one and
-/// any below are a [`Error::ToleranceTooFine`].
+/// The bound on the f32 error of `segment`'s written vertices in `subdivision` mode
+/// ([`bound`]): a tolerance is kept (given enough levels) when its f32 value, rounded
+/// down, exceeds this; otherwise it is an [`Error::ToleranceTooFine`].
 pub fn finest_tolerance(segment: &Segment, subdivision: Subdivision) -> Result<f64> {
     Ok(bound(&prepare(segment)?, subdivision).error)
 }

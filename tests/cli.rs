@@ -1037,3 +1037,61 @@ fn backend_auto_falls_back_to_the_cpu_when_the_gpu_refuses() {
         "{stderr}"
     );
 }
+
+#[test]
+fn what_the_svg_reader_drops_is_accounted_for() {
+    // usvg drops or cuts short elements with NaN, infinite or out-of-f32 data
+    // (also under an overflowing transform) without a word: counted on stderr,
+    // an error with --strict; the real drawings report nothing.
+    let svg = scratch("dropped.svg");
+    std::fs::write(
+        &svg,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 100 100">
+  <path d="M 0 0 C 10 10 20 20 30 0"/>
+  <path d="M 0 0 L NaN 10"/>
+  <path d="M 0 0 L 1e39 10"/>
+  <g transform="scale(1e30)"><path d="M 0 0 C 1e10 1 2 2 3 0"/></g>
+  <rect x="0" y="0" width="Infinity" height="3"/>
+</svg>"#,
+    )
+    .unwrap();
+    let path = svg.to_str().unwrap();
+    let out = run(&["tessellate", path, "--backend", "cpu", "-o", "/dev/null"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("dropped.svg: the SVG reader drops or cuts short 4 element(s)"),
+        "{stderr}"
+    );
+    let out = run(&[
+        "tessellate",
+        path,
+        "--backend",
+        "cpu",
+        "--strict",
+        "-o",
+        "/dev/null",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    for drawing in ["tiger.svg", "nehab_waves.svg", "nehab_spiral.svg"] {
+        let out = run(&[
+            "tessellate",
+            &data(drawing),
+            "--backend",
+            "cpu",
+            "--strict",
+            "-o",
+            "/dev/null",
+        ]);
+        assert!(
+            out.status.success(),
+            "{drawing}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(
+            out.stderr.is_empty(),
+            "{drawing}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}

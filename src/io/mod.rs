@@ -20,6 +20,10 @@ pub struct Scene {
     pub paths: Vec<u32>,
     /// The input's viewBox `[x, y, width, height]` when it has one (SVG).
     pub view_box: Option<[f64; 4]>,
+    /// What the SVG reader (usvg) drops or cuts short without a word: one line per
+    /// element with non-finite coordinates, coordinates beyond f32 once its
+    /// transforms are applied, or path data that stops parsing part way.
+    pub unread: Vec<String>,
 }
 
 /// A bad input file: what is wrong and where (JSON line and column, segment index,

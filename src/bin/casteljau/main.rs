@@ -91,6 +91,9 @@ struct TessellateArgs {
     /// The most vertices the output may have (2^28 = 4 GiB of vec4): checked after counting, before any output is allocated; more is an error (exit 2) naming the total and the largest segments
     #[arg(long, default_value_t = casteljau::DEFAULT_MAX_VERTICES)]
     max_vertices: u64,
+    /// Fail (exit 2) when the SVG reader drops or cuts short any element (non-finite coordinates, coordinates beyond f32 after the transforms, path data that stops parsing); without it they are counted on stderr
+    #[arg(long)]
+    strict: bool,
     /// Where to tessellate
     #[arg(long, value_enum, default_value_t = Backend::Auto)]
     backend: Backend,
@@ -185,7 +188,7 @@ fn main() -> ExitCode {
     }
 }
 
-fn read_input(input: &str) -> Result<Scene, Failure> {
+fn read_input(input: &str, strict: bool, quiet: bool) -> Result<Scene, Failure> {
     let (name, bytes) = if input == "-" {
         let mut bytes = Vec::new();
         std::io::stdin()
@@ -227,6 +230,21 @@ fn read_input(input: &str) -> Result<Scene, Failure> {
         io::read_json(text)
     };
     let scene = scene.map_err(|e| bad_input(format!("{name}: {e}")))?;
+    // What the SVG reader leaves out is accounted for: an error with --strict, a
+    // count on stderr without.
+    if !scene.unread.is_empty() {
+        let what = format!(
+            "{name}: the SVG reader drops or cuts short {} element(s) (first: {})",
+            scene.unread.len(),
+            scene.unread[0]
+        );
+        if strict {
+            return Err(bad_input(format!("{what}; --strict")));
+        }
+        if !quiet {
+            eprintln!("casteljau: {what}");
+        }
+    }
     // Every segment as the tessellators take it (degree, finite, within range):
     // `analyze` and `tessellate` accept the same inputs.
     for (i, s) in scene.segments.iter().enumerate() {
@@ -480,7 +498,7 @@ fn write_atomically(
 fn tessellate(args: &TessellateArgs, quiet: bool) -> Result<(), Failure> {
     let options = options_from(args)?;
     let t_read = Instant::now();
-    let scene = read_input(&args.input)?;
+    let scene = read_input(&args.input, args.strict, quiet)?;
     let read_time = t_read.elapsed();
     let gpu = open_gpu(args.backend, quiet)?;
     let name = if args.input == "-" {
@@ -729,7 +747,7 @@ fn analyze(input: &str, relative: f64) -> Result<(), Failure> {
             "--relative must be finite and ≥ 0, got {relative}"
         )));
     }
-    let scene = read_input(input)?;
+    let scene = read_input(input, false, false)?;
     let mut out = std::io::BufWriter::new(std::io::stdout().lock());
     let mut counts = std::collections::BTreeMap::new();
     for i in 1..scene.segments.len() {

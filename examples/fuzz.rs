@@ -26,6 +26,29 @@ use glam::DVec3;
 /// Cases that got through to a checked tessellation.
 static CHECKED: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
 
+/// The input being run and the executions so far, for the watchdog.
+static CURRENT: std::sync::Mutex<Vec<u8>> = std::sync::Mutex::new(Vec::new());
+static DONE: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+/// A case that runs for 30 s is a failure (a hang): its input is written out.
+fn watchdog(target: &'static str) {
+    std::thread::spawn(move || {
+        let mut last = u64::MAX;
+        loop {
+            std::thread::sleep(Duration::from_secs(30));
+            let now = DONE.load(std::sync::atomic::Ordering::Relaxed);
+            if now == last {
+                let path = format!("{}/target/fuzz-hang.{target}", env!("CARGO_MANIFEST_DIR"));
+                let input = CURRENT.lock().unwrap_or_else(|e| e.into_inner()).clone();
+                let _ = std::fs::write(&path, input);
+                eprintln!("fuzz {target}: a case ran for 30 s; input written to {path}");
+                std::process::exit(1);
+            }
+            last = now;
+        }
+    });
+}
+
 /// SplitMix64.
 struct Rng(u64);
 
@@ -256,14 +279,18 @@ fn run(target: &str, seconds: u64, gpu: Option<&GpuTessellator>) -> Result<u64, 
     let (json_seeds, svg_seeds) = seeds();
     let mut rng = Rng(0x5eed ^ seconds ^ target.len() as u64);
     let deadline = Instant::now() + Duration::from_secs(seconds);
+    // FUZZ_TRACE=path: every SVG input is written there before it runs.
+    let current = std::env::var("FUZZ_TRACE").ok();
     let mut runs = 0u64;
     while Instant::now() < deadline {
         for _ in 0..64 {
             runs += 1;
+            DONE.store(runs, std::sync::atomic::Ordering::Relaxed);
             let result: Result<(), (Vec<u8>, String)> = match target {
                 "json" => {
                     let k = rng.below(json_seeds.len());
                     let input = mutate(&mut rng, &json_seeds[k]);
+                    *CURRENT.lock().unwrap_or_else(|e| e.into_inner()) = input.clone();
                     let text = String::from_utf8_lossy(&input).into_owned();
                     catch_unwind(|| {
                         if let Ok(scene) = read_json(&text) {
@@ -284,6 +311,11 @@ fn run(target: &str, seconds: u64, gpu: Option<&GpuTessellator>) -> Result<u64, 
                     let k = rng.below(svg_seeds.len());
                     let input = mutate(&mut rng, &svg_seeds[k]);
                     let apply = rng.next() % 2 == 0;
+                    if let Some(path) = &current {
+                        // A case that never returns is found from here.
+                        let _ = std::fs::write(path, &input);
+                    }
+                    *CURRENT.lock().unwrap_or_else(|e| e.into_inner()) = input.clone();
                     catch_unwind(|| {
                         if let Ok(scene) = read_svg(&input, apply) {
                             let o = TessellationOptions::new(1.0)
@@ -355,9 +387,15 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let target = args.get(1).map(String::as_str).unwrap_or("all");
     let seconds: u64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(10);
-    let targets: Vec<&str> = match target {
+    let targets: Vec<&'static str> = match target {
         "all" => vec!["json", "svg", "tessellate"],
-        t => vec![t],
+        "json" => vec!["json"],
+        "svg" => vec!["svg"],
+        "tessellate" => vec!["tessellate"],
+        t => {
+            eprintln!("fuzz: unknown target {t:?} (json, svg, tessellate, all)");
+            std::process::exit(2);
+        }
     };
     // Quiet panics: each is caught and reported once.
     std::panic::set_hook(Box::new(|_| {}));
@@ -367,6 +405,7 @@ fn main() {
         None
     };
     for t in targets {
+        watchdog(t);
         match run(t, seconds, gpu.as_ref()) {
             Ok(runs) => println!(
                 "fuzz {t}: {runs} executions in {seconds} s ({} tessellated and checked), no failure",

@@ -213,9 +213,10 @@ impl Segment {
         }
     }
 
-    /// The bound on `max|Q''|` over `[0, 1]` both tessellators use: exact from the
+    /// The bound on `max|Q''|` over `[0, 1]` of the curve in f64: exact from the
     /// power coefficients up to degree 3 and for Hermite, the second-difference
-    /// bound `n(n−1)·max|Pi − 2P(i+1) + P(i+2)|` above.
+    /// bound `n(n−1)·max|Pi − 2P(i+1) + P(i+2)|` above. (The tessellators count
+    /// from [`budget::bound`], the same bound on their f32 form with its margins.)
     pub fn max_second_derivative(&self) -> f64 {
         match self {
             Segment::Bezier(b) => b.max_second_derivative(),

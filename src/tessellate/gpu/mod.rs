@@ -75,8 +75,8 @@ const MAX_GROUPS: u32 = 65535;
 /// waited for).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Timings {
-    /// Packing the segments for the GPU (f64 to f32, relative to each segment's
-    /// first point), on the host.
+    /// Packing the segments for the GPU (f64 to f32, relative to the centre of each
+    /// segment's control-point box), on the host.
     pub upload: Duration,
     /// Writing the packed segments to the GPU, the count and scan passes, and the
     /// read-back of the totals.

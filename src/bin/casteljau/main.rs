@@ -245,12 +245,6 @@ fn read_input(input: &str, strict: bool, quiet: bool) -> Result<Scene, Failure> 
             eprintln!("casteljau: {what}");
         }
     }
-    // Every segment as the tessellators take it (degree, finite, within range):
-    // `analyze` and `tessellate` accept the same inputs.
-    for (i, s) in scene.segments.iter().enumerate() {
-        casteljau::tessellate::budget::prepare(s)
-            .map_err(|e| bad_input(format!("{name}: segment {i}: {e}")))?;
-    }
     Ok(scene)
 }
 
@@ -748,6 +742,13 @@ fn analyze(input: &str, relative: f64) -> Result<(), Failure> {
         )));
     }
     let scene = read_input(input, false, false)?;
+    // Every segment as the tessellators take it (degree, finite, within range), so
+    // that `analyze` accepts what `tessellate` accepts (`tessellate` gets this
+    // check, with the same message, from the tessellator itself).
+    for (i, s) in scene.segments.iter().enumerate() {
+        casteljau::tessellate::budget::prepare(s)
+            .map_err(|e| bad_input(format!("{input}: segment {i}: {e}")))?;
+    }
     let mut out = std::io::BufWriter::new(std::io::stdout().lock());
     let mut counts = std::collections::BTreeMap::new();
     for i in 1..scene.segments.len() {

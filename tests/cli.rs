@@ -1095,3 +1095,187 @@ fn what_the_svg_reader_drops_is_accounted_for() {
         );
     }
 }
+
+/// `paths` chains of `per_path` cubics each, every one starting where the one
+/// before ended (so `--join` makes one polyline per path), as JSON.
+fn chained_json(paths: usize, per_path: usize) -> String {
+    let mut json = String::with_capacity(paths * per_path * 100);
+    json.push_str("{\"segments\":[");
+    for p in 0..paths {
+        let (x0, y0) = ((p % 40) as f64 * 100.0, (p / 40) as f64 * 100.0);
+        for k in 0..per_path {
+            let x = x0 + (k % 50) as f64;
+            let y = y0 + (k / 50) as f64 * 2.0;
+            let (x1, y1) = if k % 50 == 49 {
+                (x0, y + 2.0)
+            } else {
+                (x + 1.0, y)
+            };
+            if p + k > 0 {
+                json.push(',');
+            }
+            json.push_str(&format!(
+                "\n{{\"bezier\":[[{x},{y}],[{},{}],[{},{}],[{x1},{y1}]],\"path\":{p}}}",
+                x + 0.3,
+                y + 1.5 + (k % 7) as f64 * 0.25,
+                x + 0.7,
+                y - 0.5
+            ));
+        }
+    }
+    json.push_str("]}\n");
+    json
+}
+
+/// The binary format's header counts, vertices and ranges.
+fn parse_bin(bytes: &[u8]) -> (Vec<[f32; 4]>, Vec<[u32; 3]>) {
+    let u32_at = |o: usize| u32::from_le_bytes(bytes[o..o + 4].try_into().unwrap());
+    assert_eq!(&bytes[..8], b"CSTLJAU\0");
+    let (p, v) = (u32_at(16) as usize, u32_at(20) as usize);
+    assert_eq!(
+        bytes.len(),
+        32 + 16 * v + 12 * p,
+        "the counts cover the file"
+    );
+    let f32_at = |o: usize| f32::from_le_bytes(bytes[o..o + 4].try_into().unwrap());
+    let vertices = (0..v)
+        .map(|i| std::array::from_fn(|c| f32_at(32 + 16 * i + 4 * c)))
+        .collect();
+    let ranges = (0..p)
+        .map(|i| std::array::from_fn(|c| u32_at(32 + 16 * v + 12 * i + 4 * c)))
+        .collect();
+    (vertices, ranges)
+}
+
+/// The peak resident memory `--stats` reports, in MB.
+fn peak_mb(stderr: &[u8]) -> f64 {
+    let text = String::from_utf8_lossy(stderr);
+    text.lines()
+        .find_map(|l| l.strip_prefix("peak memory: "))
+        .and_then(|v| v.strip_suffix(" MB"))
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no peak memory in {text}"))
+}
+
+#[test]
+fn large_inputs_stream_in_bounded_memory_and_join_across_slices() {
+    // Two inputs of 3 and 12 slices (65,536 segments each): the reader, the
+    // tessellation and the writer hold a few slices, so the larger input's peak
+    // memory is that of the smaller within half the extra input bytes (22 MB).
+    // The allowance is the noise of how many slices happen to be in flight (one
+    // being read, one queued, one tessellated and written: 10–20 MB from run to
+    // run); the whole-input path held about 6 bytes per input byte (270 MB more).
+    let small = scratch("stream-small.json");
+    let large = scratch("stream-large.json");
+    std::fs::write(&small, chained_json(200, 1000)).unwrap();
+    std::fs::write(&large, chained_json(800, 1000)).unwrap();
+    let extra_mb = (std::fs::metadata(&large).unwrap().len()
+        - std::fs::metadata(&small).unwrap().len()) as f64
+        / 1048576.0;
+    let mut peaks = Vec::new();
+    for input in [&small, &large] {
+        let out = run(&[
+            "tessellate",
+            input.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--format",
+            "bin",
+            "--stats",
+            "-o",
+            "/dev/null",
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        peaks.push(peak_mb(&out.stderr));
+    }
+    eprintln!("peak memory {peaks:?} MB, {extra_mb:.0} MB more input");
+    assert!(
+        peaks[1] - peaks[0] < 0.5 * extra_mb,
+        "peak memory {peaks:?} MB grows with the input ({extra_mb:.0} MB more)"
+    );
+
+    // Joined across slice boundaries: one polyline per path, each the segments'
+    // vertices with the joints' duplicates dropped; written to a pipe (spooled,
+    // the header comes last) the same bytes as to a file.
+    let input = large.to_str().unwrap();
+    let separate = scratch("stream-separate.bin");
+    let joined = scratch("stream-joined.bin");
+    tessellate_to(input, &separate, &[]);
+    tessellate_to(input, &joined, &["--join"]);
+    let (sv, sr) = parse_bin(&std::fs::read(&separate).unwrap());
+    let (jv, jr) = parse_bin(&std::fs::read(&joined).unwrap());
+    assert_eq!(sr.len(), 800_000);
+    assert_eq!(jr.len(), 800);
+    let mut expected = Vec::new();
+    for (k, r) in sr.iter().enumerate() {
+        let vs = &sv[r[0] as usize..(r[0] + r[1]) as usize];
+        expected.extend_from_slice(if k % 1000 == 0 { vs } else { &vs[1..] });
+    }
+    assert!(expected == jv, "joined vertices differ from the segments'");
+    for (p, r) in jr.iter().enumerate() {
+        let count: u32 = sr[p * 1000..(p + 1) * 1000].iter().map(|r| r[1] - 1).sum();
+        assert_eq!(r[1], count + 1, "path {p}");
+    }
+    let piped = bin()
+        .args([
+            "tessellate",
+            input,
+            "--backend",
+            "cpu",
+            "--join",
+            "--format",
+            "bin",
+        ])
+        .output()
+        .unwrap();
+    assert!(piped.status.success());
+    assert!(
+        piped.stdout == std::fs::read(&joined).unwrap(),
+        "piped bin differs"
+    );
+}
+
+#[test]
+fn svg_without_a_view_box_is_the_same_piped_and_to_a_file() {
+    // JSON input has no view box: the SVG header (the vertices' bounds) is written
+    // last, seeking back in a file and through a spool file on a pipe.
+    let input = scratch("bounds.json");
+    std::fs::write(&input, chained_json(3, 40)).unwrap();
+    let file = scratch("bounds.svg");
+    tessellate_to(input.to_str().unwrap(), &file, &[]);
+    let piped = bin()
+        .args([
+            "tessellate",
+            input.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--format",
+            "svg",
+        ])
+        .output()
+        .unwrap();
+    assert!(piped.status.success());
+    let text = std::fs::read_to_string(&file).unwrap();
+    assert!(piped.stdout == text.as_bytes());
+    assert!(text.starts_with("<svg xmlns"), "{}", &text[..80]);
+    // The bounds: x in [0, 240] (end points, exact), the larger side; a 2 % margin.
+    let view_box: Vec<f64> = text
+        .split("viewBox=\"")
+        .nth(1)
+        .unwrap()
+        .split('"')
+        .next()
+        .unwrap()
+        .split(' ')
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert!(
+        (view_box[0] + 4.8).abs() < 1e-9 && (view_box[0] + view_box[2] - 244.8).abs() < 1e-9,
+        "{view_box:?}"
+    );
+    assert_eq!(text.matches("<polyline").count(), 120);
+}

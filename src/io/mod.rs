@@ -4,10 +4,8 @@
 mod read;
 mod write;
 
-pub use read::{read_json, read_svg};
-pub use write::{
-    Format, OutputInfo, Polyline, polylines, write_bin, write_json, write_obj, write_svg,
-};
+pub use read::{read_json, read_json_slices, read_svg};
+pub use write::{BIN_MAGIC, Format, Header, Trailer, Writer, write};
 
 use crate::tessellate::Segment;
 

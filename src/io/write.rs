@@ -1,7 +1,7 @@
 //! Writing tessellations: JSON (the machine-readable contract), OBJ, SVG and a
 //! little-endian binary a renderer can mmap.
 
-use std::io::{self, Write};
+use std::io::{self, Seek, Write};
 
 use super::Scene;
 use crate::tessellate::{Segment, Subdivision, Tessellation, TessellationOptions};
@@ -9,13 +9,24 @@ use crate::tessellate::{Segment, Subdivision, Tessellation, TessellationOptions}
 /// Output formats.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Format {
-    /// JSON, see [`write_json`].
+    /// JSON, see [`Writer`].
     Json,
     /// Wavefront OBJ polylines.
     Obj,
     /// SVG polylines.
     Svg,
-    /// Little-endian binary, see [`write_bin`].
+    /// Little-endian binary:
+    ///
+    /// | offset | type | what |
+    /// |---|---|---|
+    /// | 0 | `[u8; 8]` | magic `CSTLJAU\0` ([`BIN_MAGIC`]) |
+    /// | 8 | u32 | format version, 1 |
+    /// | 12 | u32 | flags: bit 0 set in exact mode |
+    /// | 16 | u32 | polyline count P |
+    /// | 20 | u32 | vertex count V |
+    /// | 24 | f64 | tolerance |
+    /// | 32 | `[f32; 4]` × V | vertices x, y, z, t |
+    /// | 32 + 16V | `[u32; 3]` × P | first vertex, vertex count, level (`0xFFFFFFFF` when none) |
     Bin,
 }
 
@@ -32,48 +43,473 @@ impl Format {
     }
 }
 
-/// What produced a tessellation, for the JSON header.
+/// What the output says before its first vertex: the options, whether segments
+/// are joined into polylines, and the SVG view box.
 #[derive(Debug, Clone)]
-pub struct OutputInfo<'a> {
-    /// The options used.
+pub struct Header<'a> {
+    /// The options the tessellation used.
     pub options: &'a TessellationOptions,
-    /// `"gpu"` or `"cpu"`.
+    /// Merge consecutive segments of one path whose input end and start points
+    /// coincide into one polyline (each joint's duplicate vertex dropped).
+    pub join: bool,
+    /// SVG output: the view box `[x, y, w, h]`; `None` takes the vertices'
+    /// bounding box with a 2 % margin.
+    pub view_box: Option<[f64; 4]>,
+}
+
+/// What produced the tessellation, written at the end of a JSON output.
+#[derive(Debug, Clone, Copy)]
+pub struct Trailer<'a> {
+    /// `"gpu"`, `"cpu"`, or `"gpu+cpu"` when part of the input fell back to the CPU.
     pub backend: &'a str,
-    /// The adapter's name on the GPU.
+    /// The adapter's name when a GPU took part.
     pub adapter: Option<&'a str>,
 }
 
-/// One output polyline: a segment, or with `join` a run of segments of one path
-/// that meet end to start (each joint's duplicate vertex dropped).
-#[derive(Debug, Clone, PartialEq)]
-pub struct Polyline {
-    /// The path of its segments.
-    pub path: u32,
-    /// Index of its first segment in the input.
-    pub index: usize,
-    /// Number of segments in it.
-    pub segment_count: usize,
+/// The polyline being written.
+#[derive(Debug, Clone, Copy)]
+struct Open {
+    path: u32,
+    segment_count: usize,
     /// The level when all its segments share one (pow2), else `None`.
-    pub level: Option<u32>,
-    /// Vertex index ranges in the tessellation, in order.
-    pub pieces: Vec<std::ops::Range<usize>>,
+    level: Option<u32>,
+    first: u64,
+    /// The input end point of its last segment, for `join`.
+    end: glam::DVec3,
 }
 
-impl Polyline {
-    /// Number of vertices.
-    pub fn vertex_count(&self) -> usize {
-        self.pieces.iter().map(|r| r.len()).sum()
+/// Writes a tessellation in one of the [`Format`]s slice by slice, as it is made:
+/// memory holds one slice and, for OBJ and binary, 4 or 12 bytes per polyline.
+///
+/// JSON: `{ "tolerance", "subdivision", "segments": [ { "path", "index",
+/// "vertices": [[x, y, z, t], …], "level" } ], "backend", "adapter",
+/// "vertex_count" }` — the fields known only at the end come after the
+/// segments. `level` is null in exact mode (and for a joined run of mixed levels);
+/// a joined run also has `"segment_count"`. OBJ: every vertex as `v x y z`, then
+/// one `l` polyline (1-based indices) per polyline. SVG: the polylines (x, y; z
+/// dropped) in the header's view box. Binary: see [`Format::Bin`].
+///
+/// The binary format and SVG without a view box write their header last, so they
+/// seek back once in [`finish`](Writer::finish); [`Writer::needs_seek`] says when.
+/// For the other cases `W`'s `Seek` is never called.
+pub struct Writer<W: Write + Seek> {
+    w: W,
+    format: Format,
+    join: bool,
+    pow2: bool,
+    open: Option<Open>,
+    /// Segments written so far (the next one's input index).
+    segments: usize,
+    polylines: u64,
+    vertices: u64,
+    /// Per closed polyline: first vertex, vertex count, level (binary; OBJ uses
+    /// the counts), the latest in memory, the rest in `spill`.
+    ranges: Vec<[u32; 3]>,
+    spill: Option<std::fs::File>,
+    /// Bounding box of x and y so far (SVG without a view box).
+    bounds: [f64; 4],
+    /// Where the SVG header goes when it is written last.
+    svg_header: Option<u64>,
+    view_box: Option<[f64; 4]>,
+}
+
+/// Ranges kept in memory before they go to the spill file (768 KiB).
+const SPILL_RANGES: usize = 1 << 16;
+
+/// Bytes reserved for an SVG header written last (the longest takes about 330).
+const SVG_HEADER_RESERVED: usize = 512;
+
+impl<W: Write + Seek> Writer<W> {
+    /// Whether writing `format` seeks back (binary, and SVG without a view box).
+    pub fn needs_seek(format: Format, header: &Header) -> bool {
+        match format {
+            Format::Bin => true,
+            Format::Svg => header.view_box.is_none(),
+            Format::Json | Format::Obj => false,
+        }
     }
 
-    /// The vertices in order.
-    pub fn vertices<'a>(
-        &'a self,
-        tess: &'a Tessellation,
-    ) -> impl Iterator<Item = &'a [f32; 4]> + 'a {
-        self.pieces
-            .iter()
-            .flat_map(move |r| tess.vertices[r.clone()].iter())
+    /// Starts the output: writes what comes before the first polyline.
+    pub fn new(mut w: W, format: Format, header: &Header) -> io::Result<Self> {
+        let mut svg_header = None;
+        match format {
+            Format::Json => write!(
+                w,
+                "{{\"tolerance\":{},\"subdivision\":\"{}\",\"segments\":[",
+                header.options.tolerance,
+                subdivision_name(header.options)
+            )?,
+            Format::Obj => w.write_all(b"# casteljau tessellation\n")?,
+            Format::Svg => match header.view_box {
+                Some(view_box) => write_svg_header(&mut w, view_box)?,
+                None => {
+                    svg_header = Some(w.stream_position()?);
+                    w.write_all(&[b' '; SVG_HEADER_RESERVED])?;
+                }
+            },
+            Format::Bin => {
+                w.write_all(&BIN_MAGIC)?;
+                w.write_all(&1u32.to_le_bytes())?;
+                let flags = u32::from(header.options.subdivision == Subdivision::Exact);
+                w.write_all(&flags.to_le_bytes())?;
+                // Polyline and vertex counts: written in `finish`.
+                w.write_all(&[0; 8])?;
+                w.write_all(&header.options.tolerance.to_le_bytes())?;
+            }
+        }
+        Ok(Writer {
+            w,
+            format,
+            join: header.join,
+            pow2: header.options.subdivision == Subdivision::Pow2,
+            open: None,
+            segments: 0,
+            polylines: 0,
+            vertices: 0,
+            ranges: Vec::new(),
+            spill: None,
+            bounds: [
+                f64::INFINITY,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                f64::NEG_INFINITY,
+            ],
+            svg_header,
+            view_box: header.view_box,
+        })
     }
+
+    /// Writes the next slice: `segments` (with their `paths`; missing ones are path
+    /// 0) and their tessellation. Segment indices in the output count from the
+    /// first slice; a joined polyline may run on into the next slice.
+    pub fn write_slice(
+        &mut self,
+        segments: &[Segment],
+        paths: &[u32],
+        tess: &Tessellation,
+    ) -> io::Result<()> {
+        if tess.segments.len() != segments.len() {
+            return Err(io::Error::other(format!(
+                "a slice of {} segments with {} tessellated",
+                segments.len(),
+                tess.segments.len()
+            )));
+        }
+        let mut number = Number(ryu::Buffer::new());
+        for (i, (segment, r)) in segments.iter().zip(&tess.segments).enumerate() {
+            let path = paths.get(i).copied().unwrap_or(0);
+            let level = self.pow2.then_some(r.level);
+            let vertices = &tess.vertices[r.first as usize..(r.first + r.count) as usize];
+            let joined = match &mut self.open {
+                Some(open)
+                    if self.join && open.path == path && open.end == start_point(segment) =>
+                {
+                    open.segment_count += 1;
+                    if open.level != level {
+                        open.level = None;
+                    }
+                    open.end = end_point(segment);
+                    true
+                }
+                _ => false,
+            };
+            let skip = if joined {
+                1
+            } else {
+                self.close()?;
+                self.begin(path, self.segments, level, end_point(segment))?;
+                0
+            };
+            self.segments += 1;
+            for v in vertices.iter().skip(skip) {
+                self.vertex(v, &mut number)?;
+            }
+        }
+        Ok(())
+    }
+
+    fn begin(
+        &mut self,
+        path: u32,
+        index: usize,
+        level: Option<u32>,
+        end: glam::DVec3,
+    ) -> io::Result<()> {
+        match self.format {
+            Format::Json => {
+                if self.polylines > 0 {
+                    self.w.write_all(b",")?;
+                }
+                write!(
+                    self.w,
+                    "\n{{\"path\":{path},\"index\":{index},\"vertices\":["
+                )?;
+            }
+            Format::Svg => self.w.write_all(b"<polyline points=\"")?,
+            Format::Obj | Format::Bin => {}
+        }
+        self.open = Some(Open {
+            path,
+            segment_count: 1,
+            level,
+            first: self.vertices,
+            end,
+        });
+        self.polylines += 1;
+        Ok(())
+    }
+
+    fn vertex(&mut self, v: &[f32; 4], number: &mut Number) -> io::Result<()> {
+        let first = self.open.is_some_and(|o| o.first == self.vertices);
+        self.vertices += 1;
+        let w = &mut self.w;
+        match self.format {
+            Format::Json => {
+                w.write_all(if first { b"[" } else { b",[" })?;
+                for (k, c) in v.iter().enumerate() {
+                    if k > 0 {
+                        w.write_all(b",")?;
+                    }
+                    w.write_all(number.format(*c).as_bytes())?;
+                }
+                w.write_all(b"]")
+            }
+            Format::Obj => {
+                w.write_all(b"v")?;
+                for c in &v[..3] {
+                    w.write_all(b" ")?;
+                    w.write_all(number.format(*c).as_bytes())?;
+                }
+                w.write_all(b"\n")
+            }
+            Format::Svg => {
+                if !first {
+                    w.write_all(b" ")?;
+                }
+                w.write_all(number.format(v[0]).as_bytes())?;
+                w.write_all(b",")?;
+                w.write_all(number.format(v[1]).as_bytes())?;
+                let b = &mut self.bounds;
+                b[0] = b[0].min(v[0] as f64);
+                b[1] = b[1].min(v[1] as f64);
+                b[2] = b[2].max(v[0] as f64);
+                b[3] = b[3].max(v[1] as f64);
+                Ok(())
+            }
+            Format::Bin => w.write_all(bytemuck::bytes_of(&v.map(f32::to_le_bytes))),
+        }
+    }
+
+    /// Ends the open polyline, if any.
+    fn close(&mut self) -> io::Result<()> {
+        let Some(open) = self.open.take() else {
+            return Ok(());
+        };
+        match self.format {
+            Format::Json => {
+                self.w.write_all(b"],\"level\":")?;
+                match open.level {
+                    Some(l) => write!(self.w, "{l}")?,
+                    None => self.w.write_all(b"null")?,
+                }
+                if open.segment_count > 1 {
+                    write!(self.w, ",\"segment_count\":{}", open.segment_count)?;
+                }
+                self.w.write_all(b"}")?;
+            }
+            Format::Svg => self.w.write_all(b"\"/>\n")?,
+            Format::Obj | Format::Bin => {
+                let too_big =
+                    || io::Error::other("more vertices than the binary format's u32 counts");
+                let first = u32::try_from(open.first).map_err(|_| too_big())?;
+                let count = u32::try_from(self.vertices - open.first).map_err(|_| too_big())?;
+                u32::try_from(self.vertices).map_err(|_| too_big())?;
+                self.ranges
+                    .push([first, count, open.level.unwrap_or(u32::MAX)]);
+                if self.ranges.len() >= SPILL_RANGES {
+                    self.spill_ranges()?;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Moves the ranges in memory to the end of the spill file (an unlinked file
+    /// in the temporary directory, created on first use).
+    fn spill_ranges(&mut self) -> io::Result<()> {
+        let spill = match &mut self.spill {
+            Some(f) => f,
+            None => {
+                static SPILLS: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+                let dir = std::env::temp_dir();
+                let path = dir.join(format!(
+                    ".casteljau-ranges-{}-{}",
+                    std::process::id(),
+                    SPILLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+                ));
+                let file = std::fs::File::options()
+                    .read(true)
+                    .write(true)
+                    .create_new(true)
+                    .open(&path)
+                    .map_err(|e| {
+                        io::Error::new(e.kind(), format!("a spill file in {}: {e}", dir.display()))
+                    })?;
+                // Unlinked at once: nothing is left behind.
+                let _ = std::fs::remove_file(&path);
+                self.spill.insert(file)
+            }
+        };
+        spill.write_all(bytemuck::cast_slice(&self.ranges))?;
+        self.ranges.clear();
+        Ok(())
+    }
+
+    /// Every range in order, spilled ones first, `SPILL_RANGES` at a time.
+    fn for_each_range(
+        &mut self,
+        mut each: impl FnMut(&mut W, &[[u32; 3]]) -> io::Result<()>,
+    ) -> io::Result<()> {
+        if let Some(spill) = &mut self.spill {
+            use std::io::Read;
+            spill.seek(io::SeekFrom::Start(0))?;
+            let mut chunk = vec![[0u32; 3]; SPILL_RANGES];
+            loop {
+                let bytes: &mut [u8] = bytemuck::cast_slice_mut(&mut chunk);
+                let mut filled = 0;
+                while filled < bytes.len() {
+                    match spill.read(&mut bytes[filled..])? {
+                        0 => break,
+                        n => filled += n,
+                    }
+                }
+                if filled == 0 {
+                    break;
+                }
+                each(&mut self.w, &chunk[..filled / 12])?;
+            }
+        }
+        each(&mut self.w, &self.ranges)
+    }
+
+    /// Ends the output (the JSON trailer, OBJ's polylines, the binary's ranges and
+    /// counts, SVG's closing tags and a header written last) and hands back the
+    /// writer, positioned at the end.
+    pub fn finish(mut self, trailer: &Trailer) -> io::Result<W> {
+        self.close()?;
+        match self.format {
+            Format::Json => write!(
+                self.w,
+                "\n],\"backend\":{},\"adapter\":{},\"vertex_count\":{}}}\n",
+                serde_json::to_string(trailer.backend)?,
+                match trailer.adapter {
+                    Some(a) => serde_json::to_string(a)?,
+                    None => "null".into(),
+                },
+                self.vertices
+            )?,
+            Format::Obj => {
+                let mut next = 1u64;
+                self.for_each_range(|w, ranges| {
+                    for [_, count, _] in ranges {
+                        w.write_all(b"l")?;
+                        for k in 0..u64::from(*count) {
+                            write!(w, " {}", next + k)?;
+                        }
+                        w.write_all(b"\n")?;
+                        next += u64::from(*count);
+                    }
+                    Ok(())
+                })?;
+            }
+            Format::Svg => {
+                let w = &mut self.w;
+                w.write_all(b"</g>\n</svg>\n")?;
+                if let Some(at) = self.svg_header {
+                    let end = w.stream_position()?;
+                    let b = self.bounds;
+                    let view_box = self.view_box.unwrap_or_else(|| {
+                        if b[0] > b[2] {
+                            return [0.0, 0.0, 1.0, 1.0];
+                        }
+                        let m = 0.02 * (b[2] - b[0]).max(b[3] - b[1]).max(1e-9);
+                        [
+                            b[0] - m,
+                            b[1] - m,
+                            b[2] - b[0] + 2.0 * m,
+                            b[3] - b[1] + 2.0 * m,
+                        ]
+                    });
+                    let mut text = Vec::new();
+                    write_svg_header(&mut text, view_box)?;
+                    if text.len() > SVG_HEADER_RESERVED {
+                        return Err(io::Error::other("the SVG header outgrew its space"));
+                    }
+                    w.seek(io::SeekFrom::Start(at))?;
+                    w.write_all(&text)?;
+                    w.seek(io::SeekFrom::Start(end))?;
+                }
+            }
+            Format::Bin => {
+                self.for_each_range(|w, ranges| {
+                    for range in ranges {
+                        w.write_all(bytemuck::bytes_of(&range.map(u32::to_le_bytes)))?;
+                    }
+                    Ok(())
+                })?;
+                let polylines = u32::try_from(self.polylines).map_err(|_| {
+                    io::Error::other("more polylines than the binary format's u32 counts")
+                })?;
+                let w = &mut self.w;
+                let end = w.stream_position()?;
+                w.seek(io::SeekFrom::Start(16))?;
+                w.write_all(&polylines.to_le_bytes())?;
+                w.write_all(&(self.vertices as u32).to_le_bytes())?;
+                w.seek(io::SeekFrom::Start(end))?;
+            }
+        }
+        self.w.flush()?;
+        Ok(self.w)
+    }
+}
+
+/// Shortest round-trip decimal text of an f32 (ryu), without a trailing `.0`.
+struct Number(ryu::Buffer);
+
+impl Number {
+    fn format(&mut self, x: f32) -> &str {
+        let text = self.0.format(x);
+        text.strip_suffix(".0").unwrap_or(text)
+    }
+}
+
+/// The SVG root and group start tags for `view_box`, the stroke width a
+/// thousandth of its larger side.
+fn write_svg_header(w: &mut dyn Write, [x, y, width, height]: [f64; 4]) -> io::Result<()> {
+    let stroke = (width.max(height) / 1000.0).max(1e-9);
+    writeln!(
+        w,
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" viewBox=\"{x} {y} {width} {height}\" width=\"{width}\" height=\"{height}\">"
+    )?;
+    writeln!(
+        w,
+        "<g fill=\"none\" stroke=\"black\" stroke-width=\"{stroke}\" stroke-linejoin=\"round\">"
+    )
+}
+
+/// Writes a whole tessellation of `scene` (one slice) to `w`: [`Writer`] in one
+/// call.
+pub fn write<W: Write + Seek>(
+    w: W,
+    format: Format,
+    header: &Header,
+    scene: &Scene,
+    tess: &Tessellation,
+    trailer: &Trailer,
+) -> io::Result<W> {
+    let mut writer = Writer::new(w, format, header)?;
+    writer.write_slice(&scene.segments, &scene.paths, tess)?;
+    writer.finish(trailer)
 }
 
 fn start_point(s: &Segment) -> glam::DVec3 {
@@ -90,44 +526,6 @@ fn end_point(s: &Segment) -> glam::DVec3 {
     }
 }
 
-/// The polylines of a tessellation: one per segment, or with `join` one per run of
-/// consecutive segments of the same path whose input end and start points coincide.
-pub fn polylines(
-    scene: &Scene,
-    tess: &Tessellation,
-    options: &TessellationOptions,
-    join: bool,
-) -> Vec<Polyline> {
-    let pow2 = options.subdivision == Subdivision::Pow2;
-    let mut out: Vec<Polyline> = Vec::new();
-    for (i, r) in tess.segments.iter().enumerate() {
-        let range = r.first as usize..(r.first + r.count) as usize;
-        let path = scene.paths.get(i).copied().unwrap_or(0);
-        let level = pow2.then_some(r.level);
-        if join && i > 0 {
-            if let Some(last) = out.last_mut() {
-                let prev = &scene.segments[i - 1];
-                if last.path == path && end_point(prev) == start_point(&scene.segments[i]) {
-                    last.pieces.push(range.start + 1..range.end);
-                    last.segment_count += 1;
-                    if last.level != level {
-                        last.level = None;
-                    }
-                    continue;
-                }
-            }
-        }
-        out.push(Polyline {
-            path,
-            index: i,
-            segment_count: 1,
-            level,
-            pieces: vec![range],
-        });
-    }
-    out
-}
-
 fn subdivision_name(options: &TessellationOptions) -> &'static str {
     match options.subdivision {
         Subdivision::Pow2 => "pow2",
@@ -135,171 +533,5 @@ fn subdivision_name(options: &TessellationOptions) -> &'static str {
     }
 }
 
-/// JSON: `{ "tolerance", "subdivision", "backend", "adapter", "vertex_count",
-/// "segments": [ { "path", "index", "level", "vertices": [[x, y, z, t], …] } ] }`.
-/// `level` is null in exact mode (and for a joined run of mixed levels); a joined
-/// run also has `"segment_count"`.
-pub fn write_json(
-    w: &mut dyn Write,
-    tess: &Tessellation,
-    lines: &[Polyline],
-    info: &OutputInfo,
-) -> io::Result<()> {
-    let vertex_count: usize = lines.iter().map(|l| l.vertex_count()).sum();
-    write!(
-        w,
-        "{{\"tolerance\":{},\"subdivision\":\"{}\",\"backend\":{},\"adapter\":{},\"vertex_count\":{},\"segments\":[",
-        info.options.tolerance,
-        subdivision_name(info.options),
-        serde_json::to_string(info.backend)?,
-        info.adapter
-            .map_or("null".into(), |a| serde_json::to_string(a)
-                .unwrap_or_default()),
-        vertex_count
-    )?;
-    for (k, line) in lines.iter().enumerate() {
-        if k > 0 {
-            w.write_all(b",")?;
-        }
-        write!(
-            w,
-            "\n{{\"path\":{},\"index\":{},\"level\":",
-            line.path, line.index
-        )?;
-        match line.level {
-            Some(l) => write!(w, "{l}")?,
-            None => w.write_all(b"null")?,
-        }
-        if line.segment_count > 1 {
-            write!(w, ",\"segment_count\":{}", line.segment_count)?;
-        }
-        w.write_all(b",\"vertices\":[")?;
-        for (j, v) in line.vertices(tess).enumerate() {
-            if j > 0 {
-                w.write_all(b",")?;
-            }
-            write!(w, "[{},{},{},{}]", v[0], v[1], v[2], v[3])?;
-        }
-        w.write_all(b"]}")?;
-    }
-    w.write_all(b"\n]}\n")
-}
-
-/// OBJ: every vertex as `v x y z`, then one `l` polyline (1-based indices) per line.
-pub fn write_obj(w: &mut dyn Write, tess: &Tessellation, lines: &[Polyline]) -> io::Result<()> {
-    writeln!(w, "# casteljau tessellation: {} polylines", lines.len())?;
-    for line in lines {
-        for v in line.vertices(tess) {
-            writeln!(w, "v {} {} {}", v[0], v[1], v[2])?;
-        }
-    }
-    let mut next = 1usize;
-    for line in lines {
-        w.write_all(b"l")?;
-        for k in 0..line.vertex_count() {
-            write!(w, " {}", next + k)?;
-        }
-        w.write_all(b"\n")?;
-        next += line.vertex_count();
-    }
-    Ok(())
-}
-
-/// SVG: the polylines (x, y; z dropped) in `view_box` (`[x, y, w, h]`), or in
-/// the vertices' bounding box with a 2 % margin when there is none.
-pub fn write_svg(
-    w: &mut dyn Write,
-    tess: &Tessellation,
-    lines: &[Polyline],
-    view_box: Option<[f64; 4]>,
-) -> io::Result<()> {
-    let [x, y, width, height] = view_box.unwrap_or_else(|| {
-        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-        for v in &tess.vertices {
-            for k in 0..2 {
-                lo[k] = lo[k].min(v[k] as f64);
-                hi[k] = hi[k].max(v[k] as f64);
-            }
-        }
-        if lo[0] > hi[0] {
-            return [0.0, 0.0, 1.0, 1.0];
-        }
-        let m = 0.02 * (hi[0] - lo[0]).max(hi[1] - lo[1]).max(1e-9);
-        [
-            lo[0] - m,
-            lo[1] - m,
-            hi[0] - lo[0] + 2.0 * m,
-            hi[1] - lo[1] + 2.0 * m,
-        ]
-    });
-    let stroke = (width.max(height) / 1000.0).max(1e-9);
-    writeln!(
-        w,
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" viewBox=\"{x} {y} {width} {height}\" width=\"{width}\" height=\"{height}\">"
-    )?;
-    writeln!(
-        w,
-        "<g fill=\"none\" stroke=\"black\" stroke-width=\"{stroke}\" stroke-linejoin=\"round\">"
-    )?;
-    for line in lines {
-        w.write_all(b"<polyline points=\"")?;
-        for (j, v) in line.vertices(tess).enumerate() {
-            if j > 0 {
-                w.write_all(b" ")?;
-            }
-            write!(w, "{},{}", v[0], v[1])?;
-        }
-        w.write_all(b"\"/>\n")?;
-    }
-    w.write_all(b"</g>\n</svg>\n")
-}
-
 /// Magic bytes at the start of a binary file.
 pub const BIN_MAGIC: [u8; 8] = *b"CSTLJAU\0";
-
-/// Binary, little-endian:
-///
-/// | offset | type | what |
-/// |---|---|---|
-/// | 0 | `[u8; 8]` | magic `CSTLJAU\0` |
-/// | 8 | u32 | format version, 1 |
-/// | 12 | u32 | flags: bit 0 set in exact mode |
-/// | 16 | u32 | polyline count P |
-/// | 20 | u32 | vertex count V |
-/// | 24 | f64 | tolerance |
-/// | 32 | `[f32; 4]` × V | vertices x, y, z, t |
-/// | 32 + 16V | `[u32; 3]` × P | first vertex, vertex count, level (`0xFFFFFFFF` when none) |
-pub fn write_bin(
-    w: &mut dyn Write,
-    tess: &Tessellation,
-    lines: &[Polyline],
-    options: &TessellationOptions,
-) -> io::Result<()> {
-    let vertex_count: usize = lines.iter().map(|l| l.vertex_count()).sum();
-    let too_big = |what| io::Error::other(format!("{what} does not fit the binary format's u32"));
-    let v32 = u32::try_from(vertex_count).map_err(|_| too_big("vertex count"))?;
-    let p32 = u32::try_from(lines.len()).map_err(|_| too_big("polyline count"))?;
-    w.write_all(&BIN_MAGIC)?;
-    w.write_all(&1u32.to_le_bytes())?;
-    let flags = u32::from(options.subdivision == Subdivision::Exact);
-    w.write_all(&flags.to_le_bytes())?;
-    w.write_all(&p32.to_le_bytes())?;
-    w.write_all(&v32.to_le_bytes())?;
-    w.write_all(&options.tolerance.to_le_bytes())?;
-    for line in lines {
-        for v in line.vertices(tess) {
-            for c in v {
-                w.write_all(&c.to_le_bytes())?;
-            }
-        }
-    }
-    let mut first = 0u32;
-    for line in lines {
-        let count = line.vertex_count() as u32;
-        for x in [first, count, line.level.unwrap_or(u32::MAX)] {
-            w.write_all(&x.to_le_bytes())?;
-        }
-        first += count;
-    }
-    Ok(())
-}

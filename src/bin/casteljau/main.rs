@@ -10,7 +10,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 mod output;
 
 use casteljau::curve::continuity::classify_joint;
-use casteljau::io::{self, Format, OutputInfo, Scene};
+use casteljau::io::{self, Format, Scene};
 use casteljau::tessellate::gpu::{GpuTessellator, list_adapters};
 use casteljau::{Segment, Subdivision, Tessellation, TessellationOptions, tessellate_cpu};
 
@@ -103,7 +103,7 @@ struct TessellateArgs {
     /// Merge segments of one path that meet end to start into one polyline (dropping the duplicate vertex)
     #[arg(long)]
     join: bool,
-    /// Print counts, a histogram of levels and the time per phase on stderr
+    /// Print counts (segments, paths as runs of consecutive segments of one path, vertices), a histogram of levels, the time per phase and the peak memory on stderr
     #[arg(long)]
     stats: bool,
 }
@@ -188,25 +188,84 @@ fn main() -> ExitCode {
     }
 }
 
-fn read_input(input: &str, strict: bool, quiet: bool) -> Result<Scene, Failure> {
-    let (name, bytes) = if input == "-" {
-        let mut bytes = Vec::new();
-        std::io::stdin()
-            .read_to_end(&mut bytes)
-            .map_err(|e| bad_input(format!("stdin: {e}")))?;
-        ("stdin".to_string(), bytes)
+/// Segments a tessellation reads per slice: memory holds a few slices, whatever the
+/// size of the input.
+const SLICE: usize = 1 << 16;
+
+/// An opened input: an SVG scene (usvg reads the whole document), or a JSON
+/// reader whose segments are read a slice at a time.
+enum Input {
+    Scene(Scene),
+    Json(Box<dyn Read + Send>),
+}
+
+/// Counts the bytes read through it, for the progress bar.
+struct Counted<R> {
+    inner: R,
+    count: std::sync::Arc<std::sync::atomic::AtomicU64>,
+}
+
+impl<R: Read> Read for Counted<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        self.count
+            .fetch_add(n as u64, std::sync::atomic::Ordering::Relaxed);
+        Ok(n)
+    }
+}
+
+/// Opens `input` (`-` for stdin): its display name, the input, and its size in
+/// bytes when it is a file. A UTF-8 byte order mark is skipped; gzip (SVGZ) is
+/// recognised by its magic on stdin; SVG is read whole here, JSON later.
+fn open_input(
+    input: &str,
+    strict: bool,
+    quiet: bool,
+    consumed: std::sync::Arc<std::sync::atomic::AtomicU64>,
+) -> Result<(String, Input, Option<u64>), Failure> {
+    let (name, raw, size): (String, Box<dyn Read + Send>, Option<u64>) = if input == "-" {
+        ("stdin".into(), Box::new(std::io::stdin()), None)
     } else {
-        let bytes = std::fs::read(input).map_err(|e| bad_input(format!("{input}: {e}")))?;
-        (input.to_string(), bytes)
+        let file = std::fs::File::open(input).map_err(|e| bad_input(format!("{input}: {e}")))?;
+        let meta = file
+            .metadata()
+            .map_err(|e| bad_input(format!("{input}: {e}")))?;
+        if meta.is_dir() {
+            return Err(bad_input(format!("{input}: is a directory")));
+        }
+        (
+            input.into(),
+            Box::new(file),
+            meta.is_file().then_some(meta.len()),
+        )
     };
-    // A UTF-8 byte order mark is skipped; gzip (SVGZ) is recognised by its magic.
-    let bytes = bytes
-        .strip_prefix(b"\xEF\xBB\xBF")
-        .map(<[u8]>::to_vec)
-        .unwrap_or(bytes);
-    let gzip = bytes.starts_with(&[0x1f, 0x8b]);
+    let fail = |e: std::io::Error| bad_input(format!("{name}: {e}"));
+    let mut raw = std::io::BufReader::with_capacity(
+        1 << 20,
+        Counted {
+            inner: raw,
+            count: consumed,
+        },
+    );
+    // The first bytes, up to the first that is not white space (a BOM dropped).
+    let mut head = Vec::new();
+    let mut byte = [0u8; 1];
+    loop {
+        if raw.read(&mut byte).map_err(fail)? == 0 {
+            break;
+        }
+        head.push(byte[0]);
+        if head == b"\xEF\xBB\xBF" {
+            head.clear();
+            continue;
+        }
+        if !byte[0].is_ascii_whitespace() && !b"\xEF\xBB\xBF".starts_with(&head) {
+            break;
+        }
+    }
+    let first = head.iter().find(|b| !b.is_ascii_whitespace()).copied();
     let is_svg = if input == "-" {
-        gzip || bytes.iter().find(|b| !b.is_ascii_whitespace()) == Some(&b'<')
+        first == Some(b'<') || first == Some(0x1f)
     } else {
         match Path::new(input)
             .extension()
@@ -222,14 +281,13 @@ fn read_input(input: &str, strict: bool, quiet: bool) -> Result<Scene, Failure> 
             }
         }
     };
-    let scene = if is_svg {
-        io::read_svg(&bytes, true)
-    } else {
-        let text = std::str::from_utf8(&bytes)
-            .map_err(|e| bad_input(format!("{name}: not UTF-8: {e}")))?;
-        io::read_json(text)
-    };
-    let scene = scene.map_err(|e| bad_input(format!("{name}: {e}")))?;
+    let mut reader = std::io::Cursor::new(head).chain(raw);
+    if !is_svg {
+        return Ok((name, Input::Json(Box::new(reader)), size));
+    }
+    let mut bytes = Vec::new();
+    reader.read_to_end(&mut bytes).map_err(fail)?;
+    let scene = io::read_svg(&bytes, true).map_err(|e| bad_input(format!("{name}: {e}")))?;
     // What the SVG reader leaves out is accounted for: an error with --strict, a
     // count on stderr without.
     if !scene.unread.is_empty() {
@@ -245,7 +303,25 @@ fn read_input(input: &str, strict: bool, quiet: bool) -> Result<Scene, Failure> 
             eprintln!("casteljau: {what}");
         }
     }
-    Ok(scene)
+    Ok((name, Input::Scene(scene), size))
+}
+
+/// A whole input in memory (`analyze`).
+fn read_input(input: &str, strict: bool, quiet: bool) -> Result<Scene, Failure> {
+    let (name, opened, _) = open_input(input, strict, quiet, Default::default())?;
+    match opened {
+        Input::Scene(scene) => Ok(scene),
+        Input::Json(reader) => {
+            let mut scene = Scene::default();
+            io::read_json_slices(reader, SLICE, |part| {
+                scene.segments.extend(part.segments);
+                scene.paths.extend(part.paths);
+                Ok(())
+            })
+            .map_err(|e| bad_input(format!("{name}: {e}")))?;
+            Ok(scene)
+        }
+    }
 }
 
 /// `WGPU_BACKEND`, when set, must name backends wgpu knows (it would ignore the
@@ -266,14 +342,6 @@ fn check_wgpu_backend() -> Result<(), Failure> {
         }
     }
     Ok(())
-}
-
-/// A tessellation and what made it.
-struct Run {
-    tess: Tessellation,
-    backend: &'static str,
-    adapter: Option<String>,
-    phases: Vec<(&'static str, Duration)>,
 }
 
 fn open_gpu(backend: Backend, quiet: bool) -> Result<Option<GpuTessellator>, Failure> {
@@ -298,86 +366,134 @@ fn open_gpu(backend: Backend, quiet: bool) -> Result<Option<GpuTessellator>, Fai
     }
 }
 
-/// Tessellates the scene on the GPU (or the CPU when `gpu` is `None`). With
-/// `fallback` (`--backend auto`), a GPU refusal the CPU can serve — a segment
-/// larger than a GPU buffer, a lost device, out of memory, a timeout — is said in
-/// one line on stderr and the whole scene is tessellated on the CPU instead.
-fn run(
-    scene: &Scene,
-    options: &TessellationOptions,
-    gpu: Option<&GpuTessellator>,
+/// Tessellates an input slice by slice, on the GPU (or the CPU when there is
+/// none), keeping the run's vertex budget, input-wide segment indices in errors,
+/// and what `--stats` prints.
+struct Runner<'a> {
+    options: &'a TessellationOptions,
+    gpu: Option<&'a GpuTessellator>,
+    /// `--backend auto`: a GPU refusal the CPU can serve — a segment larger than a
+    /// GPU buffer, a lost device, out of memory, a timeout — is said in one line
+    /// on stderr, and that slice and the rest go to the CPU.
     fallback: bool,
-    name: &str,
+    name: &'a str,
     quiet: bool,
-) -> Result<Run, Failure> {
-    use casteljau::Error as E;
-    let result = match run_with(scene, options, gpu, quiet) {
-        Err(
-            e @ (E::LimitExceeded(_)
-            | E::DeviceLost(_)
-            | E::GpuOutOfMemory(_)
-            | E::Timeout { .. }
-            | E::Gpu(_)
-            | E::GpuValidation(_)),
-        ) if fallback && gpu.is_some() => {
-            if !quiet {
-                eprintln!("casteljau: {name}: the GPU refused ({e}); using the CPU");
-            }
-            run_with(scene, options, None, quiet)
-        }
-        other_result => other_result,
-    };
-    result.map_err(|e| match e {
-        E::Segment { .. }
-        | E::LevelExceeded { .. }
-        | E::ToleranceTooFine { .. }
-        | E::VertexBudget { .. }
-        | E::InvalidArgument(_) => bad_input(format!("{name}: {e}")),
-        other_error => other(format!("{name}: {other_error}")),
-    })
+    /// Segments and vertices of the slices before.
+    segments: usize,
+    vertices: u64,
+    ran_gpu: bool,
+    ran_cpu: bool,
+    adapter: Option<String>,
+    levels: std::collections::BTreeMap<u32, usize>,
+    /// Runs of consecutive segments of one path, and the last segment's path.
+    paths: usize,
+    last_path: Option<u32>,
+    phases: Vec<(&'static str, Duration)>,
 }
 
-/// [`run`] on one backend, in slices; errors name input-wide segment indices and
-/// count the vertices of the slices before.
-fn run_with(
-    scene: &Scene,
-    options: &TessellationOptions,
-    gpu: Option<&GpuTessellator>,
-    quiet: bool,
-) -> Result<Run, casteljau::Error> {
-    // Large inputs go through in slices so that a progress bar can move; it is
-    // shown only on a terminal, only after a second, and never with --quiet.
-    const SLICE: usize = 1 << 18;
-    let bar = indicatif::ProgressBar::hidden();
-    bar.set_length(scene.segments.len() as u64);
-    let show_bar = !quiet && std::io::stderr().is_terminal();
-    let start = Instant::now();
-    let mut tess = Tessellation::default();
-    let mut phases = vec![
-        ("upload", Duration::ZERO),
-        ("count+scan", Duration::ZERO),
-        ("emit", Duration::ZERO),
-        ("readback", Duration::ZERO),
-    ];
-    for (k, slice) in scene.segments.chunks(SLICE).enumerate() {
-        let base = k * SLICE;
-        let used = tess.vertices.len() as u64;
+impl<'a> Runner<'a> {
+    fn new(
+        options: &'a TessellationOptions,
+        gpu: Option<&'a GpuTessellator>,
+        fallback: bool,
+        name: &'a str,
+        quiet: bool,
+    ) -> Self {
+        Runner {
+            options,
+            gpu,
+            fallback,
+            name,
+            quiet,
+            segments: 0,
+            vertices: 0,
+            ran_gpu: false,
+            ran_cpu: false,
+            adapter: gpu.and_then(|g| g.context().adapter_info().map(|i| i.name.clone())),
+            levels: Default::default(),
+            paths: 0,
+            last_path: None,
+            phases: [
+                "upload",
+                "count+scan",
+                "emit",
+                "readback",
+                "cpu tessellation",
+            ]
+            .map(|p| (p, Duration::ZERO))
+            .to_vec(),
+        }
+    }
+
+    /// The next slice: `segments` with their `paths`.
+    fn tessellate(&mut self, segments: &[Segment], paths: &[u32]) -> Result<Tessellation, Failure> {
+        use casteljau::Error as E;
+        let result = match self.run_with(segments, self.gpu) {
+            Err(
+                e @ (E::LimitExceeded(_)
+                | E::DeviceLost(_)
+                | E::GpuOutOfMemory(_)
+                | E::Timeout { .. }
+                | E::Gpu(_)
+                | E::GpuValidation(_)),
+            ) if self.fallback && self.gpu.is_some() => {
+                if !self.quiet {
+                    eprintln!(
+                        "casteljau: {}: the GPU refused ({e}); using the CPU for the rest",
+                        self.name
+                    );
+                }
+                self.gpu = None;
+                self.run_with(segments, None)
+            }
+            other_result => other_result,
+        };
+        let tess = result.map_err(|e| match e {
+            E::Segment { .. }
+            | E::LevelExceeded { .. }
+            | E::ToleranceTooFine { .. }
+            | E::VertexBudget { .. }
+            | E::InvalidArgument(_) => bad_input(format!("{}: {e}", self.name)),
+            other_error => other(format!("{}: {other_error}", self.name)),
+        })?;
+        self.segments += segments.len();
+        self.vertices += tess.vertices.len() as u64;
+        for r in &tess.segments {
+            *self.levels.entry(r.level).or_insert(0) += 1;
+        }
+        for &p in paths {
+            if self.last_path != Some(p) {
+                self.paths += 1;
+                self.last_path = Some(p);
+            }
+        }
+        Ok(tess)
+    }
+
+    /// One slice on one backend; errors name input-wide segment indices and count
+    /// the vertices of the slices before.
+    fn run_with(
+        &mut self,
+        segments: &[Segment],
+        gpu: Option<&GpuTessellator>,
+    ) -> Result<Tessellation, casteljau::Error> {
+        let (base, used, max) = (self.segments, self.vertices, self.options.max_vertices);
         // The budget is the whole run's: each slice gets what the ones before left.
-        let slice_options = options.with_max_vertices(options.max_vertices.saturating_sub(used));
+        let options = self.options.with_max_vertices(max.saturating_sub(used));
         let offset = |e: casteljau::Error| match e.with_segment_offset(base) {
             casteljau::Error::VertexBudget {
                 vertices, largest, ..
             } => casteljau::Error::VertexBudget {
                 vertices: vertices + used,
-                max_vertices: options.max_vertices,
+                max_vertices: max,
                 largest,
             },
             e => e,
         };
-        let part = match gpu {
+        match gpu {
             Some(g) => {
-                let (t, timings) = g.tessellate_timed(slice, &slice_options).map_err(offset)?;
-                for (slot, d) in phases.iter_mut().zip([
+                let (t, timings) = g.tessellate_timed(segments, &options).map_err(offset)?;
+                for (slot, d) in self.phases.iter_mut().zip([
                     timings.upload,
                     timings.count_scan,
                     timings.emit,
@@ -385,44 +501,37 @@ fn run_with(
                 ]) {
                     slot.1 += d;
                 }
-                t
+                self.ran_gpu = true;
+                Ok(t)
             }
-            None => tessellate_cpu(slice, &slice_options).map_err(offset)?,
-        };
-        if tess.segments.is_empty() {
-            // The first (for most inputs the only) slice is the result as it is.
-            tess = part;
-        } else {
-            let total = used + part.vertices.len() as u64;
-            if total > u32::MAX as u64 {
-                return Err(casteljau::Error::LimitExceeded(format!(
-                    "the input needs at least {total} vertices, more than a u32 index addresses ({})",
-                    u32::MAX
-                )));
+            None => {
+                let start = Instant::now();
+                let t = tessellate_cpu(segments, &options).map_err(offset)?;
+                self.phases[4].1 += start.elapsed();
+                self.ran_cpu = true;
+                Ok(t)
             }
-            let base = used as u32;
-            tess.vertices.extend_from_slice(&part.vertices);
-            tess.segments
-                .extend(part.segments.iter().map(|r| casteljau::SegmentRange {
-                    first: r.first + base,
-                    ..*r
-                }));
         }
-        if show_bar && start.elapsed() > Duration::from_secs(1) && bar.is_hidden() {
-            bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
+    }
+
+    /// What the JSON trailer names: `"gpu"`, `"cpu"`, or `"gpu+cpu"` after a
+    /// fallback part way.
+    fn backend(&self) -> &'static str {
+        match (self.ran_gpu, self.ran_cpu) {
+            (true, true) => "gpu+cpu",
+            (true, false) => "gpu",
+            (false, true) => "cpu",
+            (false, false) if self.gpu.is_some() => "gpu",
+            (false, false) => "cpu",
         }
-        bar.inc(slice.len() as u64);
     }
-    bar.finish_and_clear();
-    if gpu.is_none() {
-        phases = vec![("cpu tessellation", start.elapsed())];
+
+    /// The adapter's name when the GPU took part (or would have, for an empty
+    /// input).
+    fn adapter(&self) -> Option<&str> {
+        let used = self.ran_gpu || (!self.ran_cpu && self.gpu.is_some());
+        self.adapter.as_deref().filter(|_| used)
     }
-    Ok(Run {
-        tess,
-        backend: if gpu.is_some() { "gpu" } else { "cpu" },
-        adapter: gpu.and_then(|g| g.context().adapter_info().map(|i| i.name.clone())),
-        phases,
-    })
 }
 
 fn options_from(args: &TessellateArgs) -> Result<TessellationOptions, Failure> {
@@ -452,118 +561,155 @@ fn output_format(args: &TessellateArgs) -> Format {
     }
 }
 
-fn write_output(
-    w: &mut dyn Write,
-    format: Format,
-    scene: &Scene,
-    run: &Run,
-    options: &TessellationOptions,
-    join: bool,
-) -> std::io::Result<()> {
-    let lines = io::polylines(scene, &run.tess, options, join);
-    match format {
-        Format::Json => io::write_json(
-            w,
-            &run.tess,
-            &lines,
-            &OutputInfo {
-                options,
-                backend: run.backend,
-                adapter: run.adapter.as_deref(),
-            },
-        ),
-        Format::Obj => io::write_obj(w, &run.tess, &lines),
-        Format::Svg => io::write_svg(w, &run.tess, &lines, scene.view_box),
-        Format::Bin => io::write_bin(w, &run.tess, &lines, options),
-    }
-}
-
-/// Writes to `path` (see [`output::write_to`]): whole or not at all.
-fn write_atomically(
-    path: &str,
-    write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
-) -> Result<(), Failure> {
-    output::write_to(path, write).map_err(|f| Failure {
-        code: f.code,
-        message: f.message,
-    })
-}
-
 fn tessellate(args: &TessellateArgs, quiet: bool) -> Result<(), Failure> {
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicU64, Ordering};
     let options = options_from(args)?;
     let t_read = Instant::now();
-    let scene = read_input(&args.input, args.strict, quiet)?;
-    let read_time = t_read.elapsed();
+    let consumed = Arc::new(AtomicU64::new(0));
+    let (name, input, size) = open_input(&args.input, args.strict, quiet, consumed.clone())?;
+    let mut read_time = t_read.elapsed();
     let gpu = open_gpu(args.backend, quiet)?;
-    let name = if args.input == "-" {
-        "stdin"
-    } else {
-        args.input.as_str()
-    };
-    let run = run(
-        &scene,
+    let mut run = Runner::new(
         &options,
         gpu.as_ref(),
         args.backend == Backend::Auto,
-        name,
+        &name,
         quiet,
-    )?;
-    let t_write = Instant::now();
+    );
     let format = output_format(args);
-    write_atomically(&args.output, |w| {
-        write_output(w, format, &scene, &run, &options, args.join)
+    let view_box = match &input {
+        Input::Scene(scene) => scene.view_box,
+        Input::Json(_) => None,
+    };
+    let header = io::Header {
+        options: &options,
+        join: args.join,
+        view_box,
+    };
+    // A progress bar, on a terminal only, after a second, never with --quiet:
+    // segments for SVG, bytes read for a JSON file.
+    let bar = indicatif::ProgressBar::hidden();
+    let show_bar = !quiet && std::io::stderr().is_terminal();
+    let started = Instant::now();
+    let progress = |position: u64| {
+        if show_bar && started.elapsed() > Duration::from_secs(1) && bar.is_hidden() {
+            bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
+        }
+        bar.set_position(position);
+    };
+    let mut write_time = Duration::ZERO;
+    let seek = io::Writer::<output::Out>::needs_seek(format, &header);
+    output::write_to(&args.output, seek, |w| {
+        let t = Instant::now();
+        let mut writer = io::Writer::new(w, format, &header)?;
+        write_time += t.elapsed();
+        match input {
+            Input::Scene(scene) => {
+                bar.set_length(scene.segments.len() as u64);
+                for (segments, paths) in scene.segments.chunks(SLICE).zip(scene.paths.chunks(SLICE))
+                {
+                    let tess = run.tessellate(segments, paths)?;
+                    let t = Instant::now();
+                    writer.write_slice(segments, paths, &tess)?;
+                    write_time += t.elapsed();
+                    progress(run.segments as u64);
+                }
+            }
+            Input::Json(reader) => {
+                if let Some(size) = size {
+                    bar.set_length(size);
+                }
+                // The reader runs on its own thread, a slice ahead of the
+                // tessellation and the writing.
+                let (tx, rx) = std::sync::mpsc::sync_channel::<Scene>(1);
+                let reading = std::thread::spawn(move || {
+                    let start = Instant::now();
+                    let mut waited = Duration::ZERO;
+                    let result = io::read_json_slices(reader, SLICE, |part| {
+                        let t = Instant::now();
+                        let sent = tx.send(part);
+                        waited += t.elapsed();
+                        sent.map_err(|_| casteljau::io::InputError("stopped".into()))
+                    });
+                    (result, start.elapsed().saturating_sub(waited))
+                });
+                for part in rx {
+                    let tess = run.tessellate(&part.segments, &part.paths)?;
+                    let t = Instant::now();
+                    writer.write_slice(&part.segments, &part.paths, &tess)?;
+                    write_time += t.elapsed();
+                    progress(consumed.load(Ordering::Relaxed));
+                }
+                let (result, time) = reading
+                    .join()
+                    .map_err(|_| other(format!("{name}: the JSON reader panicked")))?;
+                read_time += time;
+                result.map_err(|e| bad_input(format!("{name}: {e}")))?;
+            }
+        }
+        bar.finish_and_clear();
+        let t = Instant::now();
+        writer.finish(&io::Trailer {
+            backend: run.backend(),
+            adapter: run.adapter(),
+        })?;
+        write_time += t.elapsed();
+        Ok(())
     })?;
     if args.stats && !quiet {
-        print_stats(&scene, &run, &options, read_time, t_write.elapsed());
+        print_stats(&run, read_time, write_time);
     }
     Ok(())
 }
 
-fn print_stats(
-    scene: &Scene,
-    run: &Run,
-    options: &TessellationOptions,
-    read: Duration,
-    write: Duration,
-) {
-    let mut histogram = std::collections::BTreeMap::new();
-    for r in &run.tess.segments {
-        *histogram.entry(r.level).or_insert(0usize) += 1;
-    }
-    let paths = scene
-        .paths
-        .iter()
-        .collect::<std::collections::BTreeSet<_>>()
-        .len();
+fn print_stats(run: &Runner, read: Duration, write: Duration) {
     eprintln!(
         "segments: {}  paths: {}  vertices: {}  backend: {}{}",
-        scene.segments.len(),
-        paths,
-        run.tess.vertices.len(),
-        run.backend,
-        run.adapter
-            .as_deref()
-            .map(|a| format!(" ({a})"))
-            .unwrap_or_default()
+        run.segments,
+        run.paths,
+        run.vertices,
+        run.backend(),
+        run.adapter().map(|a| format!(" ({a})")).unwrap_or_default()
     );
-    let label = if options.subdivision == Subdivision::Pow2 {
+    let label = if run.options.subdivision == Subdivision::Pow2 {
         "levels"
     } else {
         "levels (2^L ≥ pieces)"
     };
-    let hist: Vec<String> = histogram
+    let hist: Vec<String> = run
+        .levels
         .iter()
         .map(|(l, n)| format!("L{l}: {n}"))
         .collect();
     eprintln!("{label}: {}", hist.join("  "));
     let mut phases = vec![("read", read)];
-    phases.extend(run.phases.iter().copied());
+    phases.extend(run.phases.iter().copied().filter(|(n, d)| {
+        // The GPU's phases when it ran, the CPU's when it did.
+        if *n == "cpu tessellation" {
+            run.ran_cpu
+        } else {
+            run.ran_gpu || (!run.ran_cpu && !d.is_zero())
+        }
+    }));
     phases.push(("write", write));
     let text: Vec<String> = phases
         .iter()
         .map(|(n, d)| format!("{n} {:.2} ms", d.as_secs_f64() * 1e3))
         .collect();
     eprintln!("time: {}", text.join("  "));
+    // The peak resident memory so far, where Linux reports it.
+    let peak = std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find_map(|l| l.strip_prefix("VmHWM:"))
+                .and_then(|v| v.trim().strip_suffix("kB"))
+                .and_then(|v| v.trim().parse::<u64>().ok())
+        });
+    if let Some(kb) = peak {
+        eprintln!("peak memory: {:.1} MB", kb as f64 / 1024.0);
+    }
 }
 
 /// The built-in scene: rings of Bézier curves of degrees 1–7 around the origin and
@@ -631,16 +777,26 @@ fn demo(out: &Path, backend: Backend, quiet: bool) -> Result<(), Failure> {
     let scene = demo_scene();
     let options = TessellationOptions::new(0.05).map_err(|e| other(e.to_string()))?;
     let gpu = open_gpu(backend, quiet)?;
-    let run = run(
-        &scene,
+    let mut run = Runner::new(
         &options,
         gpu.as_ref(),
         backend == Backend::Auto,
         "the demo scene",
         quiet,
-    )?;
+    );
+    let tess = run.tessellate(&scene.segments, &scene.paths)?;
     let compute = start.elapsed();
     std::fs::create_dir_all(out).map_err(|e| other(format!("{}: {e}", out.display())))?;
+    let header = io::Header {
+        options: &options,
+        join: true,
+        view_box: None,
+    };
+    let adapter = run.adapter().map(str::to_owned);
+    let trailer = io::Trailer {
+        backend: run.backend(),
+        adapter: adapter.as_deref(),
+    };
     let mut written = Vec::new();
     for (name, format) in [
         ("demo.json", Format::Json),
@@ -650,8 +806,10 @@ fn demo(out: &Path, backend: Backend, quiet: bool) -> Result<(), Failure> {
     ] {
         let path = out.join(name);
         let path_str = path.to_string_lossy().to_string();
-        write_atomically(&path_str, |w| {
-            write_output(w, format, &scene, &run, &options, true)
+        let seek = io::Writer::<output::Out>::needs_seek(format, &header);
+        output::write_to(&path_str, seek, |w| {
+            io::write(w, format, &header, &scene, &tess, &trailer)?;
+            Ok(())
         })?;
         let size = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
         written.push((path_str, size));
@@ -670,11 +828,11 @@ fn demo(out: &Path, backend: Backend, quiet: bool) -> Result<(), Failure> {
                 .iter()
                 .filter(|s| matches!(s, Segment::Hermite(_)))
                 .count(),
-            run.tess.vertices.len(),
+            tess.vertices.len(),
             options.tolerance,
-            run.backend,
-            run.adapter
-                .as_deref()
+            trailer.backend,
+            trailer
+                .adapter
                 .map(|a| format!(" ({a})"))
                 .unwrap_or_default(),
             compute.as_secs_f64() * 1e3

@@ -42,12 +42,7 @@ fn stdout_was_closed() -> bool {
 /// The temporary file being written, for the signal handler to remove.
 static PENDING: Mutex<Option<PathBuf>> = Mutex::new(None);
 
-/// A failed write: the exit code (2 for a bad output path, 1 for a failure while
-/// writing) and the message.
-pub struct WriteFailure {
-    pub code: u8,
-    pub message: String,
-}
+use super::Failure as WriteFailure;
 
 fn bad_path(message: String) -> WriteFailure {
     WriteFailure { code: 2, message }
@@ -55,6 +50,75 @@ fn bad_path(message: String) -> WriteFailure {
 
 fn failed(message: String) -> WriteFailure {
     WriteFailure { code: 1, message }
+}
+
+/// Why writing stopped: a write error (named with the output path by
+/// [`write_to`]), or a failure of what produces the output, passed on as it is.
+pub enum Stop {
+    Io(io::Error),
+    Failed(WriteFailure),
+}
+
+impl From<io::Error> for Stop {
+    fn from(e: io::Error) -> Self {
+        Stop::Io(e)
+    }
+}
+
+impl From<WriteFailure> for Stop {
+    fn from(f: WriteFailure) -> Self {
+        Stop::Failed(f)
+    }
+}
+
+/// The output being written: a buffered file, seekable where the caller asked
+/// for it.
+pub type Out = BufWriter<File>;
+
+/// Writes to `target` (stdout, a device or a FIFO) as it is; with `seek`, into an
+/// unlinked spool file in the temporary directory first, copied over at the end
+/// (only regular files seek back reliably).
+fn direct(
+    file: File,
+    name: &str,
+    seek: bool,
+    write: impl FnOnce(&mut Out) -> Result<(), Stop>,
+) -> Result<(), WriteFailure> {
+    let named = |s: Stop| match s {
+        Stop::Io(e) => failed(format!("{name}: {e}")),
+        Stop::Failed(f) => f,
+    };
+    if !seek {
+        let mut w = BufWriter::with_capacity(1 << 16, file);
+        write(&mut w).map_err(named)?;
+        return w.flush().map_err(|e| failed(format!("{name}: {e}")));
+    }
+    static SPOOLS: AtomicU32 = AtomicU32::new(0);
+    let dir = std::env::temp_dir();
+    let spool_path = dir.join(format!(
+        ".casteljau-spool-{}-{}",
+        std::process::id(),
+        SPOOLS.fetch_add(1, Ordering::Relaxed)
+    ));
+    let spool = File::options()
+        .read(true)
+        .write(true)
+        .create_new(true)
+        .open(&spool_path)
+        .map_err(|e| failed(format!("{name}: a spool file in {}: {e}", dir.display())))?;
+    // Unlinked at once: nothing is left behind, whatever ends the process.
+    let _ = fs::remove_file(&spool_path);
+    let mut w = BufWriter::with_capacity(1 << 16, spool);
+    write(&mut w).map_err(named)?;
+    let copy = || -> io::Result<()> {
+        use std::io::Seek;
+        let mut spool = w.into_inner().map_err(|e| e.into_error())?;
+        spool.seek(io::SeekFrom::Start(0))?;
+        let mut out = BufWriter::with_capacity(1 << 16, file);
+        io::copy(&mut spool, &mut out)?;
+        out.flush()
+    };
+    copy().map_err(|e| failed(format!("{name}: {e}")))
 }
 
 /// Removes the pending temporary file and exits 128 + signal on SIGINT or SIGTERM.
@@ -96,10 +160,12 @@ fn resolve(path: &Path) -> Result<PathBuf, WriteFailure> {
     )))
 }
 
-/// Writes `write`'s output to `path` (`-` is stdout).
+/// Writes `write`'s output to `path` (`-` is stdout); `seek`: the writer seeks
+/// back in what it wrote.
 pub fn write_to(
     path: &str,
-    write: impl FnOnce(&mut dyn Write) -> io::Result<()>,
+    seek: bool,
+    write: impl FnOnce(&mut Out) -> Result<(), Stop>,
 ) -> Result<(), WriteFailure> {
     if path == "-" {
         let fd = STDOUT
@@ -108,10 +174,7 @@ pub fn write_to(
             .ok_or_else(|| failed("stdout is closed: the output would be lost".into()))?
             .try_clone()
             .map_err(|e| failed(format!("stdout: {e}")))?;
-        let mut w = BufWriter::new(File::from(fd));
-        return write(&mut w)
-            .and_then(|_| w.flush())
-            .map_err(|e| failed(format!("stdout: {e}")));
+        return direct(File::from(fd), "stdout", seek, write);
     }
     let target = resolve(Path::new(path))?;
     match fs::metadata(&target) {
@@ -123,10 +186,7 @@ pub fn write_to(
                 .write(true)
                 .open(&target)
                 .map_err(|e| bad_path(format!("{path}: {e}")))?;
-            let mut w = BufWriter::new(file);
-            write(&mut w)
-                .and_then(|_| w.flush())
-                .map_err(|e| failed(format!("{path}: {e}")))
+            direct(file, path, seek, write)
         }
         Err(e) if e.kind() == io::ErrorKind::NotFound => {
             if path.ends_with('/') {
@@ -145,7 +205,7 @@ fn atomically(
     path: &str,
     target: &Path,
     permissions: Option<fs::Permissions>,
-    write: impl FnOnce(&mut dyn Write) -> io::Result<()>,
+    write: impl FnOnce(&mut Out) -> Result<(), Stop>,
 ) -> Result<(), WriteFailure> {
     static COUNTER: AtomicU32 = AtomicU32::new(0);
     let dir = match target.parent() {
@@ -178,8 +238,8 @@ fn atomically(
             ))
         })?;
     *PENDING.lock().unwrap_or_else(|e| e.into_inner()) = Some(temp.clone());
-    let result = (|| {
-        let mut w = BufWriter::new(file);
+    let result = (|| -> Result<(), Stop> {
+        let mut w = BufWriter::with_capacity(1 << 16, file);
         write(&mut w)?;
         w.flush()?;
         let file = w.into_inner().map_err(|e| e.into_error())?;
@@ -187,11 +247,15 @@ fn atomically(
             file.set_permissions(p)?;
         }
         drop(file);
-        fs::rename(&temp, target)
+        fs::rename(&temp, target)?;
+        Ok(())
     })();
     if result.is_err() {
         let _ = fs::remove_file(&temp);
     }
     *PENDING.lock().unwrap_or_else(|e| e.into_inner()) = None;
-    result.map_err(|e| failed(format!("{path}: {e}")))
+    result.map_err(|e| match e {
+        Stop::Io(e) => failed(format!("{path}: {e}")),
+        Stop::Failed(f) => f,
+    })
 }

@@ -11,7 +11,8 @@ use std::time::{Duration, Instant};
 use casteljau::io::read_svg;
 use casteljau::tessellate::gpu::GpuTessellator;
 use casteljau::{
-    Bezier, Curve, Hermite, Segment, Subdivision, Tessellation, TessellationOptions, tessellate_cpu,
+    Bezier, Curve, Hermite, Segment, Subdivision, Tessellation, TessellationOptions,
+    tessellate_cpu_into,
 };
 use glam::DVec3;
 use lyon_geom::{CubicBezierSegment, point};
@@ -282,7 +283,11 @@ fn main() {
                 let options = TessellationOptions::new(tolerance)
                     .expect("tolerance")
                     .with_subdivision(subdivision);
-                let (cpu, d) = measure(|| tessellate_cpu(segments, &options).expect("cpu"));
+                // Into reused buffers, as lyon_geom's and kurbo's rows push into
+                // reused Vecs: the first call allocates, the median is of the rest.
+                let mut cpu = Tessellation::default();
+                let (_, d) =
+                    measure(|| tessellate_cpu_into(segments, &options, &mut cpu).expect("cpu"));
                 let vertices = cpu.vertices.len();
                 let cpu_ranges = cpu.segments.clone();
                 push(

@@ -820,3 +820,63 @@ fn bridge_by_hand() {
             >= Continuity::C1
     );
 }
+
+// ------------------------------------------------- the CPU tessellator's threads
+
+#[test]
+fn cpu_threads_and_reused_buffers_change_nothing() {
+    use casteljau::{Segment, Subdivision, TessellationOptions, tessellate_cpu_into};
+    // 40,000 segments (split across the cores when there are several) of every
+    // degree 1–7 and Hermite: the batch's result is each segment's own, alone.
+    let mut seed = 0x9e3779b97f4a7c15u64;
+    let mut next = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64 * 64.0 - 32.0
+    };
+    let segments: Vec<Segment> = (0..40_000)
+        .map(|i| {
+            let mut p = || DVec3::new(next() + 500.0, next(), next());
+            if i % 8 == 7 {
+                Hermite::new(p(), p(), p(), p()).into()
+            } else {
+                Bezier::new((0..=i % 8 + 1).map(|_| p()).collect())
+                    .unwrap()
+                    .into()
+            }
+        })
+        .collect();
+    let mut reused = casteljau::Tessellation::default();
+    for (tolerance, mode) in [(0.05, Subdivision::Exact), (0.5, Subdivision::Pow2)] {
+        let options = TessellationOptions::new(tolerance)
+            .unwrap()
+            .with_subdivision(mode);
+        tessellate_cpu_into(&segments, &options, &mut reused).unwrap();
+        assert_eq!(
+            reused,
+            casteljau::tessellate_cpu(&segments, &options).unwrap()
+        );
+        for (i, s) in segments.iter().enumerate().step_by(97) {
+            let alone = casteljau::tessellate_cpu(std::slice::from_ref(s), &options).unwrap();
+            assert_eq!(
+                reused.segment_vertices(i),
+                &alone.vertices[..],
+                "segment {i}"
+            );
+            assert_eq!(reused.segments[i].level, alone.segments[0].level);
+        }
+    }
+    // The first failing segment in batch order is the error, whichever thread
+    // counted it.
+    let mut bad = segments.clone();
+    bad[39_000] = Bezier::from_2d(&[[0.0, 0.0], [1e30, 0.0], [0.0, 1.0]])
+        .unwrap()
+        .into();
+    bad[25_000] = bad[39_000].clone();
+    let options = TessellationOptions::new(1e-3).unwrap();
+    match casteljau::tessellate_cpu(&bad, &options) {
+        Err(Error::ToleranceTooFine { segment, .. }) => assert_eq!(segment, 25_000),
+        other => panic!("{other:?}"),
+    }
+}

@@ -10,7 +10,6 @@
 use glam::DVec3;
 
 use super::{MAX_DEGREE, Segment, Subdivision, TessellationOptions};
-use crate::curve::Curve;
 use crate::error::{Error, Result};
 
 /// Unit roundoff of f32, `u = 2^-24`: a rounding to nearest changes a value `x` by
@@ -67,8 +66,7 @@ pub fn prepare(segment: &Segment) -> Result<Prepared> {
             p.len()
         }
         Segment::Hermite(h) => {
-            let b = h.to_bezier();
-            geometry[..4].copy_from_slice(b.control_points());
+            geometry[..4].copy_from_slice(&h.to_cubic_bezier());
             4
         }
     };
@@ -294,24 +292,87 @@ fn end_points(segment: &Segment) -> (DVec3, DVec3) {
     }
 }
 
-/// Emit for one segment on the CPU: the f64 curve at the written parameters,
-/// rounded to f32 once; the end points rounded to f32.
-pub(crate) fn emit_cpu(segment: &Segment, count: u32, out: &mut Vec<[f32; 4]>) {
-    let pieces = count - 1;
+/// A segment ready for evaluation in f64 at many parameters: the cubic power form
+/// `((a·t + b)·t + c)·t + d` (the matrix form `G·M·T`: a Hermite segment's own
+/// basis, a Bézier of degree ≤ 3 its Bernstein basis), or de Casteljau's
+/// recurrence for degrees 4–7 (whose power coefficients grow as `2^n`).
+#[derive(Debug, Clone, Copy)]
+enum Evaluator {
+    Power([DVec3; 4]),
+    DeCasteljau([DVec3; MAX_DEGREE + 1], usize),
+}
+
+impl Evaluator {
+    fn new(segment: &Segment) -> Self {
+        match segment {
+            Segment::Hermite(h) => Evaluator::Power(h.power_form().coefficients),
+            Segment::Bezier(b) => {
+                let p = b.control_points();
+                match *p {
+                    [p0, p1] => Evaluator::Power([DVec3::ZERO, DVec3::ZERO, p1 - p0, p0]),
+                    [p0, p1, p2] => {
+                        Evaluator::Power([DVec3::ZERO, p0 - 2.0 * p1 + p2, 2.0 * (p1 - p0), p0])
+                    }
+                    [p0, p1, p2, p3] => Evaluator::Power([
+                        3.0 * (p1 - p2) + p3 - p0,
+                        3.0 * (p0 - 2.0 * p1 + p2),
+                        3.0 * (p1 - p0),
+                        p0,
+                    ]),
+                    _ => {
+                        let mut points = [DVec3::ZERO; MAX_DEGREE + 1];
+                        let n = p.len().min(MAX_DEGREE + 1);
+                        points[..n].copy_from_slice(&p[..n]);
+                        Evaluator::DeCasteljau(points, n)
+                    }
+                }
+            }
+        }
+    }
+
+    #[inline]
+    fn eval(&self, t: f64) -> DVec3 {
+        match self {
+            Evaluator::Power([a, b, c, d]) => ((*a * t + *b) * t + *c) * t + *d,
+            Evaluator::DeCasteljau(points, n) => {
+                let mut w = *points;
+                for r in 1..*n {
+                    for i in 0..*n - r {
+                        w[i] = w[i].lerp(w[i + 1], t);
+                    }
+                }
+                w[0]
+            }
+        }
+    }
+}
+
+/// Emit for one segment on the CPU into `out` (its `count` vertices): the f64
+/// curve at the written parameters, rounded to f32 once; the end points rounded to
+/// f32.
+pub(crate) fn emit_cpu(segment: &Segment, out: &mut [[f32; 4]]) {
+    let pieces = out.len() as u64 - 1;
     let (start, end) = end_points(segment);
     let [x, y, z] = start.as_vec3().to_array();
-    out.push([x, y, z, 0.0]);
+    out[0] = [x, y, z, 0.0];
+    let [x, y, z] = end.as_vec3().to_array();
+    out[pieces as usize] = [x, y, z, 1.0];
+    if pieces < 2 {
+        return;
+    }
+    let curve = Evaluator::new(segment);
     // k·2^24 / pieces stepped in integers (quotient and remainder), as the GPU's
     // emit does; the same values as `parameter`.
     let one = 1u64 << PARAMETER_BITS;
-    let n = pieces as u64;
+    let n = pieces;
     let (step_q, step_r) = (one / n, one % n);
     let (mut q, mut r) = (step_q, step_r);
-    for _ in 1..pieces {
+    let scale = 1.0 / one as f32;
+    for v in &mut out[1..pieces as usize] {
         let fixed = q + u64::from(2 * r >= n);
-        let t = fixed as f32 / one as f32;
-        let v = segment.eval(t as f64);
-        out.push([v.x as f32, v.y as f32, v.z as f32, t]);
+        let t = fixed as f32 * scale;
+        let p = curve.eval(t as f64);
+        *v = [p.x as f32, p.y as f32, p.z as f32, t];
         q += step_q;
         r += step_r;
         if r >= n {
@@ -319,13 +380,12 @@ pub(crate) fn emit_cpu(segment: &Segment, count: u32, out: &mut Vec<[f32; 4]>) {
             q += 1;
         }
     }
-    let [x, y, z] = end.as_vec3().to_array();
-    out.push([x, y, z, 1.0]);
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::curve::Curve;
     use crate::{Bezier, Hermite};
 
     #[test]
@@ -440,8 +500,8 @@ mod tests {
         let s: Segment = Bezier::from_2d(&[[0.1, 0.2], [1.0, 5.0], [7.3, 0.7]])
             .unwrap()
             .into();
-        let mut out = Vec::new();
-        emit_cpu(&s, 5, &mut out);
+        let mut out = vec![[f32::NAN; 4]; 5];
+        emit_cpu(&s, &mut out);
         assert_eq!(out[0], [0.1, 0.2, 0.0, 0.0]);
         assert_eq!(out[4], [7.3, 0.7, 0.0, 1.0]);
         assert_eq!(out[2][3], 0.5);

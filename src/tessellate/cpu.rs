@@ -94,35 +94,113 @@ pub(crate) fn scan(ranges: &mut [SegmentRange]) -> u64 {
 
 /// Tessellates a batch on the CPU in f64: every segment sampled uniformly at its own
 /// level (pow2) or piece count (exact), vertices in input order. The first segment
-/// (in batch order) that is invalid or cannot be counted is the error.
+/// (in batch order) that is invalid or cannot be counted is the error. Large
+/// batches are split across the machine's cores (see [`tessellate_cpu_into`]).
 pub fn tessellate_cpu(segments: &[Segment], options: &TessellationOptions) -> Result<Tessellation> {
-    options.validate()?;
-    let mut ranges = Vec::with_capacity(segments.len());
-    for (i, s) in segments.iter().enumerate() {
-        let (_, level, count) = prepare_and_count(i, s, options)?;
-        ranges.push(SegmentRange {
-            first: 0,
-            count,
-            level,
-        });
+    let mut out = Tessellation::default();
+    tessellate_cpu_into(segments, options, &mut out)?;
+    Ok(out)
+}
+
+/// Segments per thread below which a batch is not split further.
+const SEGMENTS_PER_THREAD: usize = 1 << 13;
+
+/// The threads for a batch of `segments`: one per available core, each with at
+/// least [`SEGMENTS_PER_THREAD`] segments.
+fn thread_count(segments: usize) -> usize {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    cores.min(segments / SEGMENTS_PER_THREAD).max(1)
+}
+
+/// Runs `work` on each item, on scoped threads when there is more than one,
+/// results in item order; a panic in a thread is resumed here.
+fn run_parallel<I: Send, R: Send>(items: Vec<I>, work: impl Fn(I) -> R + Sync) -> Vec<R> {
+    if items.len() <= 1 {
+        return items.into_iter().map(&work).collect();
     }
-    let total = scan(&mut ranges);
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = items
+            .into_iter()
+            .map(|item| scope.spawn(|| work(item)))
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
+            .collect()
+    })
+}
+
+/// [`tessellate_cpu`] into `out`, reusing its buffers (a renderer that
+/// re-tessellates every frame allocates, and faults in, its memory once). On an
+/// error `out` holds no result (its contents are unspecified).
+///
+/// The count (prepare and count every segment) and the emit run on one thread per
+/// core for batches of more than 2 × 8,192 segments, each on a contiguous part of
+/// the batch; the scan between them is serial. The results do not depend on the
+/// number of threads.
+pub fn tessellate_cpu_into(
+    segments: &[Segment],
+    options: &TessellationOptions,
+    out: &mut Tessellation,
+) -> Result<()> {
+    options.validate()?;
+    let threads = thread_count(segments.len());
+    let part = segments.len().div_ceil(threads).max(1);
+    out.segments.clear();
+    out.segments.resize(segments.len(), SegmentRange::default());
+    // Count: each part's first failure; the first part's that has one is the
+    // batch's first.
+    let parts: Vec<_> = segments
+        .chunks(part)
+        .zip(out.segments.chunks_mut(part))
+        .enumerate()
+        .collect();
+    let counted = run_parallel(parts, |(k, (segments, ranges))| {
+        for (i, (s, r)) in segments.iter().zip(ranges.iter_mut()).enumerate() {
+            let (_, level, count) = prepare_and_count(k * part + i, s, options)?;
+            *r = SegmentRange {
+                first: 0,
+                count,
+                level,
+            };
+        }
+        Ok(())
+    });
+    counted.into_iter().collect::<Result<()>>()?;
+    let total = scan(&mut out.segments);
     if total > options.max_vertices {
         return Err(Error::VertexBudget {
             vertices: total,
             max_vertices: options.max_vertices,
-            largest: largest(ranges.iter().map(|r| r.count).enumerate()),
+            largest: largest(out.segments.iter().map(|r| r.count).enumerate()),
         });
     }
     if total > u32::MAX as u64 {
         return Err(index_overflow(total));
     }
-    let mut vertices = Vec::with_capacity(total as usize);
-    for (s, r) in segments.iter().zip(&ranges) {
-        budget::emit_cpu(s, r.count, &mut vertices);
+    // Emit: every part into its own run of the vertices (only a grown buffer is
+    // filled first).
+    let total = total as usize;
+    if out.vertices.len() < total {
+        out.vertices.resize(total, [0.0; 4]);
+    } else {
+        out.vertices.truncate(total);
     }
-    Ok(Tessellation {
-        vertices,
-        segments: ranges,
-    })
+    let mut rest = &mut out.vertices[..];
+    let mut parts = Vec::with_capacity(threads);
+    for (segments, ranges) in segments.chunks(part).zip(out.segments.chunks(part)) {
+        let n: usize = ranges.iter().map(|r| r.count as usize).sum();
+        let (mine, tail) = rest.split_at_mut(n);
+        rest = tail;
+        parts.push((segments, ranges, mine));
+    }
+    run_parallel(parts, |(segments, ranges, vertices)| {
+        let mut at = 0;
+        for (s, r) in segments.iter().zip(ranges) {
+            let n = r.count as usize;
+            budget::emit_cpu(s, &mut vertices[at..at + n]);
+            at += n;
+        }
+    });
+    Ok(())
 }

@@ -6,7 +6,7 @@ mod cpu;
 pub mod gpu;
 
 pub use budget::{finest_tolerance, parameter};
-pub use cpu::tessellate_cpu;
+pub use cpu::{tessellate_cpu, tessellate_cpu_into};
 
 use glam::DVec3;
 

@@ -3,7 +3,7 @@
 //! only writes the vertex bytes, CPU memset/memcpy of the same bytes), on the same
 //! segments and tolerances, in one process and one run.
 //!
-//! `cargo bench --bench compare` prints a markdown table and writes
+//! `cargo bench --features svg --bench compare` prints a markdown table and writes
 //! `target/bench/compare.json`. `COMPARE_QUICK=1` runs the small workloads only.
 
 use std::time::{Duration, Instant};

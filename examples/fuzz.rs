@@ -9,8 +9,8 @@
 //! chord within the tolerance (sampled, exact curve in f64).
 //!
 //! ```sh
-//! cargo run --release --example fuzz -- json 600     # target, seconds
-//! cargo run --release --example fuzz -- all 20       # every target, 20 s each
+//! cargo run --release --features cli --example fuzz -- json 600     # target, seconds
+//! cargo run --release --features cli --example fuzz -- all 20       # every target, 20 s each
 //! ```
 //! A failing input is written to `target/fuzz-failure.<target>` and the process
 //! exits 1.

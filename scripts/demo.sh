@@ -4,4 +4,4 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/ensure-lavapipe.sh
-cargo run --release -- demo "$@"
+cargo run --release --features cli -- demo "$@"

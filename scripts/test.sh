@@ -4,4 +4,4 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/ensure-lavapipe.sh
-cargo test --release "$@"
+cargo test --release --features cli "$@"

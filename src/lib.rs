@@ -39,4 +39,5 @@ pub use crate::tessellate::{
 #[doc = include_str!("../README.md")]
 #[cfg(doctest)]
 pub struct ReadmeDoctests;
+#[cfg(feature = "io")]
 pub mod io;

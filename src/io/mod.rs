@@ -1,10 +1,15 @@
 //! Readers (SVG, JSON) and writers (JSON, OBJ, SVG, binary) for the `casteljau`
-//! binary and for anyone who wants its file formats.
+//! binary and for anyone who wants its file formats: the `io` feature (serde,
+//! serde_json, ryu), and `svg` for [`read_svg`] (usvg).
 
 mod read;
+#[cfg(feature = "svg")]
+mod svg;
 mod write;
 
-pub use read::{read_json, read_json_slices, read_svg};
+pub use read::{read_json, read_json_slices};
+#[cfg(feature = "svg")]
+pub use svg::read_svg;
 pub use write::{BIN_MAGIC, Format, Header, Trailer, Writer, write};
 
 use crate::tessellate::Segment;

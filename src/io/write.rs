@@ -79,7 +79,9 @@ struct Open {
 }
 
 /// Writes a tessellation in one of the [`Format`]s slice by slice, as it is made:
-/// memory holds one slice and, for OBJ and binary, 4 or 12 bytes per polyline.
+/// memory holds the caller's slice and, for OBJ and binary, the ranges of the last
+/// 65,536 polylines (768 KiB); earlier ones go to an unlinked spill file in the
+/// temporary directory until [`finish`](Writer::finish) writes them.
 ///
 /// JSON: `{ "tolerance", "subdivision", "segments": [ { "path", "index",
 /// "vertices": [[x, y, z, t], …], "level" } ], "backend", "adapter",
@@ -110,6 +112,8 @@ pub struct Writer<W: Write + Seek> {
     bounds: [f64; 4],
     /// Where the SVG header goes when it is written last.
     svg_header: Option<u64>,
+    /// Where the binary output starts in `w`.
+    bin_start: u64,
     view_box: Option<[f64; 4]>,
 }
 
@@ -132,6 +136,7 @@ impl<W: Write + Seek> Writer<W> {
     /// Starts the output: writes what comes before the first polyline.
     pub fn new(mut w: W, format: Format, header: &Header) -> io::Result<Self> {
         let mut svg_header = None;
+        let mut bin_start = 0;
         match format {
             Format::Json => write!(
                 w,
@@ -148,6 +153,7 @@ impl<W: Write + Seek> Writer<W> {
                 }
             },
             Format::Bin => {
+                bin_start = w.stream_position()?;
                 w.write_all(&BIN_MAGIC)?;
                 w.write_all(&1u32.to_le_bytes())?;
                 let flags = u32::from(header.options.subdivision == Subdivision::Exact);
@@ -175,6 +181,7 @@ impl<W: Write + Seek> Writer<W> {
                 f64::NEG_INFINITY,
             ],
             svg_header,
+            bin_start,
             view_box: header.view_box,
         })
     }
@@ -462,7 +469,7 @@ impl<W: Write + Seek> Writer<W> {
                 })?;
                 let w = &mut self.w;
                 let end = w.stream_position()?;
-                w.seek(io::SeekFrom::Start(16))?;
+                w.seek(io::SeekFrom::Start(self.bin_start + 16))?;
                 w.write_all(&polylines.to_le_bytes())?;
                 w.write_all(&(self.vertices as u32).to_le_bytes())?;
                 w.seek(io::SeekFrom::Start(end))?;
@@ -535,3 +542,47 @@ fn subdivision_name(options: &TessellationOptions) -> &'static str {
 
 /// Magic bytes at the start of a binary file.
 pub const BIN_MAGIC: [u8; 8] = *b"CSTLJAU\0";
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Bezier, tessellate_cpu};
+
+    #[test]
+    fn binary_counts_are_written_where_the_output_starts() {
+        let segments: Vec<Segment> = vec![
+            Bezier::from_2d(&[[0.0, 0.0], [1.0, 2.0], [3.0, 0.0]])
+                .unwrap()
+                .into(),
+            Bezier::from_2d(&[[3.0, 0.0], [4.0, 4.0]]).unwrap().into(),
+        ];
+        let options = TessellationOptions::new(0.01).unwrap();
+        let tess = tessellate_cpu(&segments, &options).unwrap();
+        let mut out = io::Cursor::new(b"abc".to_vec());
+        out.set_position(3);
+        let header = Header {
+            options: &options,
+            join: true,
+            view_box: None,
+        };
+        let scene = Scene {
+            segments,
+            paths: vec![0, 0],
+            ..Scene::default()
+        };
+        let trailer = Trailer {
+            backend: "cpu",
+            adapter: None,
+        };
+        let bytes = write(out, Format::Bin, &header, &scene, &tess, &trailer)
+            .unwrap()
+            .into_inner();
+        let at = |o: usize| u32::from_le_bytes(bytes[3 + o..3 + o + 4].try_into().unwrap());
+        assert_eq!(&bytes[..3], b"abc");
+        assert_eq!(&bytes[3..11], &BIN_MAGIC);
+        // Joined: one polyline, the joint's duplicate vertex dropped.
+        let vertices = tess.vertices.len() as u32 - 1;
+        assert_eq!((at(16), at(20)), (1, vertices));
+        assert_eq!(bytes.len(), 3 + 32 + 16 * vertices as usize + 12);
+    }
+}

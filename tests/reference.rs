@@ -868,15 +868,16 @@ fn cpu_threads_and_reused_buffers_change_nothing() {
         }
     }
     // The first failing segment in batch order is the error, whichever thread
-    // counted it.
+    // counted it: 5,000 and 39,000 lie in different parts for 2 to 4 threads
+    // (parts of 20,000 or 10,000 segments).
     let mut bad = segments.clone();
     bad[39_000] = Bezier::from_2d(&[[0.0, 0.0], [1e30, 0.0], [0.0, 1.0]])
         .unwrap()
         .into();
-    bad[25_000] = bad[39_000].clone();
+    bad[5_000] = bad[39_000].clone();
     let options = TessellationOptions::new(1e-3).unwrap();
     match casteljau::tessellate_cpu(&bad, &options) {
-        Err(Error::ToleranceTooFine { segment, .. }) => assert_eq!(segment, 25_000),
+        Err(Error::ToleranceTooFine { segment, .. }) => assert_eq!(segment, 5_000),
         other => panic!("{other:?}"),
     }
 }

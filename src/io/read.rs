@@ -60,11 +60,11 @@ fn read_json_with<'de, R: serde_json::de::Read<'de>>(
 ) -> Result<(), InputError> {
     use serde::de::DeserializeSeed;
     let mut stop = None;
-    let result = SceneSeed {
+    let result = SceneSeed(SegmentsSeed {
         slice,
         each: &mut each,
         stop: &mut stop,
-    }
+    })
     .deserialize(&mut *de)
     .and_then(|()| de.end());
     match (stop, result) {
@@ -79,12 +79,8 @@ fn read_json_with<'de, R: serde_json::de::Read<'de>>(
     }
 }
 
-/// The top-level object: its one field, `segments`, read by [`SegmentsSeed`].
-struct SceneSeed<'a, F> {
-    slice: usize,
-    each: &'a mut F,
-    stop: &'a mut Option<InputError>,
-}
+/// The top-level object: its one field, `segments`, read by the [`SegmentsSeed`].
+struct SceneSeed<'a, F>(SegmentsSeed<'a, F>);
 
 impl<'de, F: FnMut(Scene) -> Result<(), InputError>> serde::de::DeserializeSeed<'de>
     for SceneSeed<'_, F>
@@ -104,22 +100,17 @@ impl<'de, F: FnMut(Scene) -> Result<(), InputError>> serde::de::Visitor<'de> for
 
     fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<(), A::Error> {
         use serde::de::Error;
-        let mut seen = false;
+        let mut segments = Some(self.0);
         while let Some(key) = map.next_key::<std::borrow::Cow<'de, str>>()? {
             if key != "segments" {
                 return Err(A::Error::unknown_field(&key, &["segments"]));
             }
-            if seen {
+            let Some(seed) = segments.take() else {
                 return Err(A::Error::duplicate_field("segments"));
-            }
-            seen = true;
-            map.next_value_seed(SegmentsSeed {
-                slice: self.slice,
-                each: &mut *self.each,
-                stop: &mut *self.stop,
-            })?;
+            };
+            map.next_value_seed(seed)?;
         }
-        if !seen {
+        if segments.is_some() {
             return Err(A::Error::missing_field("segments"));
         }
         Ok(())

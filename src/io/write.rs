@@ -209,13 +209,13 @@ impl<W: Write + Seek> Writer<W> {
             let vertices = &tess.vertices[r.first as usize..(r.first + r.count) as usize];
             let joined = match &mut self.open {
                 Some(open)
-                    if self.join && open.path == path && open.end == start_point(segment) =>
+                    if self.join && open.path == path && open.end == segment.end_points().0 =>
                 {
                     open.segment_count += 1;
                     if open.level != level {
                         open.level = None;
                     }
-                    open.end = end_point(segment);
+                    open.end = segment.end_points().1;
                     true
                 }
                 _ => false,
@@ -224,7 +224,7 @@ impl<W: Write + Seek> Writer<W> {
                 1
             } else {
                 self.close()?;
-                self.begin(path, self.segments, level, end_point(segment))?;
+                self.begin(path, self.segments, level, segment.end_points().1)?;
                 0
             };
             self.segments += 1;
@@ -326,11 +326,21 @@ impl<W: Write + Seek> Writer<W> {
             }
             Format::Svg => self.w.write_all(b"\"/>\n")?,
             Format::Obj | Format::Bin => {
-                let too_big =
-                    || io::Error::other("more vertices than the binary format's u32 counts");
-                let first = u32::try_from(open.first).map_err(|_| too_big())?;
-                let count = u32::try_from(self.vertices - open.first).map_err(|_| too_big())?;
-                u32::try_from(self.vertices).map_err(|_| too_big())?;
+                let fits = |x: u64| {
+                    u32::try_from(x).map_err(|_| {
+                        io::Error::other(format!("{x} vertices do not fit a u32 count"))
+                    })
+                };
+                let count = fits(self.vertices - open.first)?;
+                // OBJ keeps the counts only; the binary format's u32 fields hold
+                // every vertex index.
+                let first = match self.format {
+                    Format::Bin => {
+                        fits(self.vertices)?;
+                        fits(open.first)?
+                    }
+                    _ => 0,
+                };
                 self.ranges
                     .push([first, count, open.level.unwrap_or(u32::MAX)]);
                 if self.ranges.len() >= SPILL_RANGES {
@@ -517,20 +527,6 @@ pub fn write<W: Write + Seek>(
     let mut writer = Writer::new(w, format, header)?;
     writer.write_slice(&scene.segments, &scene.paths, tess)?;
     writer.finish(trailer)
-}
-
-fn start_point(s: &Segment) -> glam::DVec3 {
-    match s {
-        Segment::Bezier(b) => b.control_points()[0],
-        Segment::Hermite(h) => h.p0,
-    }
-}
-
-fn end_point(s: &Segment) -> glam::DVec3 {
-    match s {
-        Segment::Bezier(b) => *b.control_points().last().unwrap_or(&glam::DVec3::ZERO),
-        Segment::Hermite(h) => h.p1,
-    }
 }
 
 fn subdivision_name(options: &TessellationOptions) -> &'static str {

@@ -10,6 +10,7 @@
 use glam::DVec3;
 
 use super::{MAX_DEGREE, Segment, Subdivision, TessellationOptions};
+use crate::curve::basis::{BEZIER_BASIS, PowerCubic};
 use crate::error::{Error, Result};
 
 /// Unit roundoff of f32, `u = 2^-24`: a rounding to nearest changes a value `x` by
@@ -281,68 +282,33 @@ pub fn parameter(k: u32, pieces: u32) -> f32 {
     fixed as f32 / (1u32 << PARAMETER_BITS) as f32
 }
 
-/// The end points of a segment rounded to f32 (as [`prepare`] keeps them).
-fn end_points(segment: &Segment) -> (DVec3, DVec3) {
-    match segment {
-        Segment::Bezier(b) => {
-            let p = b.control_points();
-            (p[0], p[p.len() - 1])
-        }
-        Segment::Hermite(h) => (h.p0, h.p1),
-    }
+/// A segment ready for evaluation in f64 at many parameters: a Hermite segment or
+/// a cubic Bézier in its power form `G·M` (computed once, evaluated by Horner's
+/// rule), other Bézier degrees by de Casteljau's recurrence (whose power
+/// coefficients would grow as `2^n`).
+enum Evaluator<'a> {
+    Power(PowerCubic),
+    DeCasteljau(&'a crate::curve::Bezier),
 }
 
-/// A segment ready for evaluation in f64 at many parameters: the cubic power form
-/// `((a·t + b)·t + c)·t + d` (the matrix form `G·M·T`: a Hermite segment's own
-/// basis, a Bézier of degree ≤ 3 its Bernstein basis), or de Casteljau's
-/// recurrence for degrees 4–7 (whose power coefficients grow as `2^n`).
-#[derive(Debug, Clone, Copy)]
-enum Evaluator {
-    Power([DVec3; 4]),
-    DeCasteljau([DVec3; MAX_DEGREE + 1], usize),
-}
-
-impl Evaluator {
-    fn new(segment: &Segment) -> Self {
+impl<'a> Evaluator<'a> {
+    fn new(segment: &'a Segment) -> Self {
         match segment {
-            Segment::Hermite(h) => Evaluator::Power(h.power_form().coefficients),
-            Segment::Bezier(b) => {
-                let p = b.control_points();
-                match *p {
-                    [p0, p1] => Evaluator::Power([DVec3::ZERO, DVec3::ZERO, p1 - p0, p0]),
-                    [p0, p1, p2] => {
-                        Evaluator::Power([DVec3::ZERO, p0 - 2.0 * p1 + p2, 2.0 * (p1 - p0), p0])
-                    }
-                    [p0, p1, p2, p3] => Evaluator::Power([
-                        3.0 * (p1 - p2) + p3 - p0,
-                        3.0 * (p0 - 2.0 * p1 + p2),
-                        3.0 * (p1 - p0),
-                        p0,
-                    ]),
-                    _ => {
-                        let mut points = [DVec3::ZERO; MAX_DEGREE + 1];
-                        let n = p.len().min(MAX_DEGREE + 1);
-                        points[..n].copy_from_slice(&p[..n]);
-                        Evaluator::DeCasteljau(points, n)
-                    }
+            Segment::Hermite(h) => Evaluator::Power(h.power_form()),
+            Segment::Bezier(b) => match *b.control_points() {
+                [p0, p1, p2, p3] => {
+                    Evaluator::Power(PowerCubic::from_geometry([p0, p1, p2, p3], BEZIER_BASIS))
                 }
-            }
+                _ => Evaluator::DeCasteljau(b),
+            },
         }
     }
 
     #[inline]
     fn eval(&self, t: f64) -> DVec3 {
         match self {
-            Evaluator::Power([a, b, c, d]) => ((*a * t + *b) * t + *c) * t + *d,
-            Evaluator::DeCasteljau(points, n) => {
-                let mut w = *points;
-                for r in 1..*n {
-                    for i in 0..*n - r {
-                        w[i] = w[i].lerp(w[i + 1], t);
-                    }
-                }
-                w[0]
-            }
+            Evaluator::Power(p) => p.eval(t),
+            Evaluator::DeCasteljau(b) => b.eval_de_casteljau(t),
         }
     }
 }
@@ -352,7 +318,7 @@ impl Evaluator {
 /// f32.
 pub(crate) fn emit_cpu(segment: &Segment, out: &mut [[f32; 4]]) {
     let pieces = out.len() as u64 - 1;
-    let (start, end) = end_points(segment);
+    let (start, end) = segment.end_points();
     let [x, y, z] = start.as_vec3().to_array();
     out[0] = [x, y, z, 0.0];
     let [x, y, z] = end.as_vec3().to_array();

@@ -205,6 +205,17 @@ impl Segment {
         }
     }
 
+    /// The first and last points, `Q(0)` and `Q(1)`, as given.
+    pub fn end_points(&self) -> (DVec3, DVec3) {
+        match self {
+            Segment::Bezier(b) => {
+                let p = b.control_points();
+                (p[0], p[p.len() - 1])
+            }
+            Segment::Hermite(h) => (h.p0, h.p1),
+        }
+    }
+
     /// The point at t.
     pub fn eval(&self, t: f64) -> DVec3 {
         match self {

@@ -684,12 +684,12 @@ fn print_stats(run: &Runner, read: Duration, write: Duration) {
         .collect();
     eprintln!("{label}: {}", hist.join("  "));
     let mut phases = vec![("read", read)];
-    phases.extend(run.phases.iter().copied().filter(|(n, d)| {
-        // The GPU's phases when it ran, the CPU's when it did.
+    // The GPU's phases when it ran, the CPU's when it did.
+    phases.extend(run.phases.iter().copied().filter(|(n, _)| {
         if *n == "cpu tessellation" {
             run.ran_cpu
         } else {
-            run.ran_gpu || (!run.ran_cpu && !d.is_zero())
+            run.ran_gpu
         }
     }));
     phases.push(("write", write));

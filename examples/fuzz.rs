@@ -18,7 +18,7 @@
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::time::{Duration, Instant};
 
-use casteljau::io::{read_json, read_svg};
+use casteljau::io::{Scene, read_json, read_json_slices, read_svg};
 use casteljau::tessellate::gpu::GpuTessellator;
 use casteljau::{Bezier, Hermite, Segment, Subdivision, TessellationOptions, tessellate_cpu};
 use glam::DVec3;
@@ -292,7 +292,32 @@ fn run(target: &str, seconds: u64, gpu: Option<&GpuTessellator>) -> Result<u64, 
                     let input = mutate(&mut rng, &json_seeds[k]);
                     *CURRENT.lock().unwrap_or_else(|e| e.into_inner()) = input.clone();
                     let text = String::from_utf8_lossy(&input).into_owned();
+                    let slice = 1 + rng.below(64);
                     catch_unwind(|| {
+                        // The streaming reader (what the binary uses) reads what
+                        // the whole-text reader does, a slice at a time.
+                        if std::str::from_utf8(&input).is_ok() {
+                            let mut streamed = Scene::default();
+                            let mut oversized = false;
+                            let result = read_json_slices(&input[..], slice, |part| {
+                                oversized |= part.segments.len() > slice;
+                                streamed.segments.extend(part.segments);
+                                streamed.paths.extend(part.paths);
+                                Ok(())
+                            });
+                            match (read_json(&text), result) {
+                                (Ok(whole), Ok(())) if whole == streamed && !oversized => {}
+                                (Err(_), Err(_)) => {}
+                                (whole, streaming) => {
+                                    return Err(format!(
+                                        "read_json: {:?}, read_json_slices (slices of {slice}): {:?}{}",
+                                        whole.map(|s| s.segments.len()),
+                                        streaming.map(|()| streamed.segments.len()),
+                                        if oversized { ", a slice too long" } else { "" }
+                                    ));
+                                }
+                            }
+                        }
                         if let Ok(scene) = read_json(&text) {
                             let o = TessellationOptions::new(0.5)
                                 .expect("0.5")

@@ -30,6 +30,17 @@ struct Params {
     // (subtracted from the chunk's offsets: the window's buffer starts there)
     segment_start: u32,
     vertex_start: u32,
+    // emit: the vertices the output buffer holds; a segment that would end past
+    // it writes nothing (the host learns the total and emits again, larger)
+    vertex_capacity: u32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
+}
+
+// Whether `count` vertices from `first` fit the output buffer.
+fn fits(first: u32, count: u32) -> bool {
+    return count <= params.vertex_capacity && first <= params.vertex_capacity - count;
 }
 
 // Where one segment's vertices are: first vertex, vertex count, level.

@@ -1,4 +1,5 @@
-// Emit pass: vertices (x, y, z, t) by de Casteljau's algorithm in f32 on the
+// Emit pass: vertices (x, y, z, t), stored by `store` in the output layout
+// (shaders/store_vec4.wgsl, store_vec3.wgsl or store_vec2.wgsl, prepended) by de Casteljau's algorithm in f32 on the
 // control points relative to the segment's origin, plus each segment's range
 // (DESIGN.md §6.4). The parameters are k/N rounded to the nearest multiple of
 // 2^-24 in integer arithmetic (src/tessellate/budget.rs `parameter` mirrors it),
@@ -14,7 +15,6 @@
 @group(0) @binding(3) var<storage, read> counts: array<u32>;
 @group(0) @binding(4) var<storage, read> levels: array<u32>;
 @group(0) @binding(5) var<storage, read> offsets: array<u32>;
-@group(0) @binding(6) var<storage, read_write> vertices: array<vec4<f32>>;
 @group(0) @binding(7) var<storage, read_write> ranges: array<Range>;
 
 const GRID_ONE: u32 = 16777216u;
@@ -163,9 +163,12 @@ fn emit_per_segment(
     let count = counts[index];
     let first = offsets[index] - params.vertex_start;
     write_range(local, index, first, count);
+    if !fits(first, count) {
+        return;
+    }
     let pieces = count - 1u;
-    vertices[first] = vec4<f32>(segment.start, 0.0);
-    vertices[first + pieces] = vec4<f32>(segment.end, 1.0);
+    store(first, vec4<f32>(segment.start, 0.0));
+    store(first + pieces, vec4<f32>(segment.end, 1.0));
     let step_q = GRID_ONE / pieces;
     let step_r = GRID_ONE % pieces;
     var q = step_q;
@@ -180,7 +183,7 @@ fn emit_per_segment(
         let p3 = points[b + 3u].xyz;
         for (var k = 1u; k < pieces; k += 1u) {
             let t = f32(q + select(0u, 1u, 2u * r >= pieces)) * GRID;
-            vertices[first + k] = vec4<f32>(cubic_point(segment.origin, p0, p1, p2, p3, t), t);
+            store(first + k, vec4<f32>(cubic_point(segment.origin, p0, p1, p2, p3, t), t));
             q += step_q;
             r += step_r;
             if r >= pieces {
@@ -193,7 +196,7 @@ fn emit_per_segment(
     let c = load_curve(segment);
     for (var k = 1u; k < pieces; k += 1u) {
         let t = f32(q + select(0u, 1u, 2u * r >= pieces)) * GRID;
-        vertices[first + k] = vec4<f32>(c.origin + de_casteljau(c, t), t);
+        store(first + k, vec4<f32>(c.origin + de_casteljau(c, t), t));
         q += step_q;
         r += step_r;
         if r >= pieces {
@@ -224,10 +227,13 @@ fn emit_grouped(
     if lane == 0u {
         write_range(local, index, first, count);
     }
+    if !fits(first, count) {
+        return;
+    }
     let c = load_curve(segment);
     let pieces = count - 1u;
     for (var k = lane; k < count; k += GROUP) {
-        vertices[first + k] = vertex(segment, c, k, pieces, fixed_parameter(k, pieces));
+        store(first + k, vertex(segment, c, k, pieces, fixed_parameter(k, pieces)));
     }
 }
 
@@ -264,7 +270,10 @@ fn emit_per_vertex(
     if k == 0u {
         write_range(index - params.segment_start, index, first, count);
     }
+    if !fits(first, count) {
+        return;
+    }
     let c = load_curve(segment);
     let pieces = count - 1u;
-    vertices[v] = vertex(segment, c, k, pieces, fixed_parameter(k, pieces));
+    store(v, vertex(segment, c, k, pieces, fixed_parameter(k, pieces)));
 }

@@ -182,11 +182,13 @@ fn resident_output_reads_back_the_same() {
             .contains(wgpu::BufferUsages::VERTEX)
     );
     assert_eq!(gpu.read_resident(&resident).unwrap(), direct);
-    // Handed back, the buffers are written again by the next resident call (a
-    // tessellator of its own: its pool is not shared with the other tests).
+    // Dropped, the buffers go back to the tessellator that made them and are
+    // written again by its next resident call (a tessellator of its own: its pool
+    // is not shared with the other tests).
     let own = GpuTessellator::new(gpu.context().clone()).unwrap();
-    let buffer = resident.chunks[0].vertices.clone();
-    own.recycle(resident);
+    let first = own.tessellate_resident(&segments, &opts).unwrap();
+    let buffer = first.chunks[0].vertices.clone();
+    drop(first);
     let again = own.tessellate_resident(&segments, &opts).unwrap();
     assert_eq!(again.chunks[0].vertices, buffer);
     assert_eq!(own.read_resident(&again).unwrap(), direct);
@@ -817,4 +819,260 @@ fn the_vertex_budget_is_the_same_error_on_both_backends() {
         assert_eq!(t.tessellate(&segments, &tight).unwrap_err(), cpu);
         assert_eq!(t.tessellate_resident(&segments, &tight).unwrap_err(), cpu);
     }
+}
+
+// ---------------------------------------------------------------- resident input
+
+#[test]
+fn an_uploaded_batch_retessellates_as_the_host_path_does() {
+    let Some(gpu) = gpu() else { return };
+    // A tessellator of its own: the test reads how its pool behaves.
+    let own = GpuTessellator::new(gpu.context().clone()).unwrap();
+    let mut segments = random_batch(21, 4000);
+    let opts = options(0.25, Subdivision::Pow2);
+    segments.retain(|s| casteljau::finest_tolerance(s, Subdivision::Exact).unwrap() < 0.009);
+    let batch = own.upload(&segments).unwrap();
+    assert_eq!(batch.len(), segments.len());
+    let mut out = casteljau::Tessellation::default();
+    // Coarse, fine, coarse again, each mode: the held output is too small at first
+    // (and again after each step finer), then large enough.
+    let mut fused = 0;
+    let mut separate = 0;
+    for (tolerance, mode) in [
+        (1.0, Subdivision::Pow2),
+        (0.25, Subdivision::Exact),
+        (0.01, Subdivision::Pow2),
+        (0.5, Subdivision::Exact),
+        (0.01, Subdivision::Exact),
+    ] {
+        let o = TessellationOptions {
+            tolerance,
+            ..opts.with_subdivision(mode)
+        };
+        let host = own.tessellate(&segments, &o).unwrap();
+        let timings = own.tessellate_batch_into(&batch, &o, &mut out).unwrap();
+        assert_eq!(out, host, "{tolerance} {mode:?}");
+        fused += timings.fused;
+        separate += timings.separate;
+        // Resident, dropped each time: the next call writes into its buffers.
+        for _ in 0..2 {
+            let (resident, t) = own.tessellate_batch_timed(&batch, &o).unwrap();
+            assert_eq!(
+                own.read_resident(&resident).unwrap(),
+                host,
+                "{tolerance} {mode:?}"
+            );
+            fused += t.fused;
+            separate += t.separate;
+        }
+        assert_eq!(
+            tessellate_cpu(&segments, &o).unwrap().segments,
+            host.segments
+        );
+    }
+    // Every coarser-or-equal step after the first emits in the count's submission;
+    // the first call and every step finer needs its own emit.
+    assert!(fused >= 8, "fused {fused}, separate {separate}");
+    assert!(separate >= 3, "fused {fused}, separate {separate}");
+}
+
+#[test]
+fn an_uploaded_batch_refuses_as_the_host_path_does() {
+    let Some(gpu) = gpu() else { return };
+    let segments = random_batch(22, 500);
+    let batch = gpu.upload(&segments).unwrap();
+    // Too fine for some segments; over the level; over the vertex budget.
+    let fine = options(1e-3, Subdivision::Exact);
+    let low = options(0.01, Subdivision::Pow2).with_max_level(3).unwrap();
+    let budget = options(0.01, Subdivision::Pow2).with_max_vertices(1000);
+    let mut out = casteljau::Tessellation::default();
+    for o in [fine, low, budget] {
+        let host = gpu.tessellate(&segments, &o).unwrap_err();
+        assert_eq!(
+            gpu.tessellate_batch_into(&batch, &o, &mut out).unwrap_err(),
+            host
+        );
+        assert_eq!(gpu.tessellate_batch(&batch, &o).unwrap_err(), host);
+        assert!(out.vertices.is_empty() && out.segments.is_empty());
+    }
+    // An invalid segment is refused at upload, by index.
+    let mut bad = segments.clone();
+    bad[321] = Bezier::from_2d(&[[0.0, 0.0], [1e300, 0.0]]).unwrap().into();
+    assert!(matches!(
+        gpu.upload(&bad),
+        Err(Error::Segment { segment: 321, .. })
+    ));
+}
+
+#[test]
+fn every_layout_stores_the_same_positions() {
+    use casteljau::tessellate::gpu::VertexLayout;
+    let Some(gpu) = gpu() else { return };
+    let segments = random_batch(23, 3000);
+    let opts = options(0.25, Subdivision::Exact);
+    let (segments, _) = honourable(segments, &opts);
+    let reference = gpu.tessellate(&segments, &opts).unwrap();
+    let vec3 = GpuTessellator::new(gpu.context().clone())
+        .unwrap()
+        .with_layout(VertexLayout::Vec3);
+    let vec2 = GpuTessellator::new(gpu.context().clone())
+        .unwrap()
+        .with_layout(VertexLayout::Vec2);
+    let mut v3: Vec<[f32; 3]> = Vec::new();
+    let mut v2: Vec<[f32; 2]> = Vec::new();
+    let mut ranges = Vec::new();
+    vec3.tessellate_vertices_into(&segments, &opts, &mut v3, &mut ranges)
+        .unwrap();
+    assert_eq!(ranges, reference.segments);
+    let xyz: Vec<[f32; 3]> = reference
+        .vertices
+        .iter()
+        .map(|v| [v[0], v[1], v[2]])
+        .collect();
+    assert_eq!(v3, xyz);
+    vec2.tessellate_vertices_into(&segments, &opts, &mut v2, &mut ranges)
+        .unwrap();
+    let xy: Vec<[f32; 2]> = reference.vertices.iter().map(|v| [v[0], v[1]]).collect();
+    assert_eq!(v2, xy);
+    assert_eq!(ranges, reference.segments);
+    // Resident, uploaded, read back in the layout; twice (the second into the
+    // first's buffers).
+    let batch = vec2.upload(&segments).unwrap();
+    for _ in 0..2 {
+        let resident = vec2.tessellate_batch(&batch, &opts).unwrap();
+        assert_eq!(resident.layout, VertexLayout::Vec2);
+        let mut back: Vec<[f32; 2]> = Vec::new();
+        vec2.read_into(&resident, &mut back, &mut ranges).unwrap();
+        assert_eq!(back, xy);
+        assert_eq!(ranges, reference.segments);
+        // A vec4 Tessellation cannot hold it; a vertex type of the wrong size is refused.
+        assert!(matches!(
+            vec2.read_resident(&resident),
+            Err(Error::InvalidArgument(_))
+        ));
+        let mut wrong: Vec<[f32; 4]> = Vec::new();
+        assert!(matches!(
+            vec2.read_into(&resident, &mut wrong, &mut ranges),
+            Err(Error::InvalidArgument(_))
+        ));
+    }
+}
+
+#[test]
+fn f32_input_packs_as_the_f64_segments_do() {
+    use casteljau::tessellate::gpu::BezierF32;
+    let Some(gpu) = gpu() else { return };
+    let mut rng = Rng(24);
+    let mut flat = Vec::new();
+    for _ in 0..2000 {
+        let (x, y) = (rng.range(-1e3, 1e3) as f32, rng.range(-1e3, 1e3) as f32);
+        for _ in 0..4 {
+            flat.push([
+                x + rng.range(-16.0, 16.0) as f32,
+                y + rng.range(-16.0, 16.0) as f32,
+            ]);
+        }
+    }
+    let cubics = BezierF32::new_2d(&flat, 3).unwrap();
+    assert_eq!(cubics.len(), 2000);
+    let segments: Vec<Segment> = flat
+        .chunks(4)
+        .map(|c| {
+            let p: Vec<[f64; 2]> = c.iter().map(|q| [q[0] as f64, q[1] as f64]).collect();
+            Bezier::from_2d(&p).unwrap().into()
+        })
+        .collect();
+    let opts = options(0.25, Subdivision::Exact);
+    let host = gpu.tessellate(&segments, &opts).unwrap();
+    let batch = gpu.upload_f32(cubics).unwrap();
+    let mut out = casteljau::Tessellation::default();
+    gpu.tessellate_batch_into(&batch, &opts, &mut out).unwrap();
+    assert_eq!(out, host);
+    // 3D quadratics.
+    let flat3: Vec<[f32; 3]> = (0..300)
+        .map(|i| [i as f32, (i * i % 17) as f32, (i % 5) as f32])
+        .collect();
+    let quads = BezierF32::new_3d(&flat3, 2).unwrap();
+    let segments3: Vec<Segment> = flat3
+        .chunks(3)
+        .map(|c| {
+            Bezier::new(
+                c.iter()
+                    .map(|q| DVec3::new(q[0] as f64, q[1] as f64, q[2] as f64))
+                    .collect(),
+            )
+            .unwrap()
+            .into()
+        })
+        .collect();
+    gpu.tessellate_batch_into(&gpu.upload_f32(quads).unwrap(), &opts, &mut out)
+        .unwrap();
+    assert_eq!(out, gpu.tessellate(&segments3, &opts).unwrap());
+    // Bad input is named.
+    assert!(BezierF32::new(&[0.0; 7], 2, 3).is_err());
+    assert!(BezierF32::new(&[0.0; 8], 4, 1).is_err());
+    assert!(BezierF32::new(&[0.0; 16], 2, 8).is_err());
+    let mut nan = flat.clone();
+    nan[4 * 7 + 2][1] = f32::NAN;
+    assert!(matches!(
+        gpu.upload_f32(BezierF32::new_2d(&nan, 3).unwrap()),
+        Err(Error::Segment { segment: 7, .. })
+    ));
+}
+
+#[test]
+fn a_batch_in_the_callers_buffers() {
+    use casteljau::tessellate::gpu::GpuBatch;
+    use casteljau::tessellate::gpu::layout::{Packed, pack};
+    use wgpu::util::DeviceExt;
+    let Some(gpu) = gpu() else { return };
+    let segments = random_batch(25, 2000);
+    let opts = options(0.5, Subdivision::Pow2);
+    let (segments, _) = honourable(segments, &opts);
+    let mut packed = Packed::default();
+    pack(&segments, 0, &mut packed).unwrap();
+    let device = gpu.context().device();
+    let buffer = |contents: &[u8], usage| {
+        device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("caller's"),
+            contents,
+            usage,
+        })
+    };
+    let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC;
+    let batch = GpuBatch::from_buffers(
+        buffer(bytemuck::cast_slice(&packed.segments), usage),
+        buffer(bytemuck::cast_slice(&packed.points), usage),
+        segments.len(),
+    )
+    .unwrap();
+    let mut out = casteljau::Tessellation::default();
+    gpu.tessellate_batch_into(&batch, &opts, &mut out).unwrap();
+    assert_eq!(out, gpu.tessellate(&segments, &opts).unwrap());
+    // Refusals read the caller's segment back for their figures.
+    let fine = options(1e-9, Subdivision::Pow2);
+    assert_eq!(
+        gpu.tessellate_batch_into(&batch, &fine, &mut out)
+            .unwrap_err(),
+        gpu.tessellate(&segments, &fine).unwrap_err()
+    );
+    // Unusable buffers are named.
+    let storage_only = buffer(
+        bytemuck::cast_slice(&packed.points),
+        wgpu::BufferUsages::STORAGE,
+    );
+    let err = GpuBatch::from_buffers(
+        buffer(bytemuck::cast_slice(&packed.segments), usage),
+        storage_only,
+        segments.len(),
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("points buffer"), "{err}");
+    let short = GpuBatch::from_buffers(
+        buffer(bytemuck::cast_slice(&packed.segments[..10]), usage),
+        buffer(bytemuck::cast_slice(&packed.points), usage),
+        segments.len(),
+    )
+    .unwrap_err();
+    assert!(short.to_string().contains("segments buffer"), "{short}");
 }

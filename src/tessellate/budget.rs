@@ -59,30 +59,32 @@ pub struct Prepared {
 /// [`MAX_COORDINATE`]) and puts it in the form the tessellators count from.
 pub fn prepare(segment: &Segment) -> Result<Prepared> {
     segment.validate()?;
-    let mut geometry = [DVec3::ZERO; MAX_DEGREE + 1];
-    let n = match segment {
-        Segment::Bezier(b) => {
-            let p = b.control_points();
-            geometry[..p.len()].copy_from_slice(p);
-            p.len()
-        }
-        Segment::Hermite(h) => {
-            geometry[..4].copy_from_slice(&h.to_cubic_bezier());
-            4
-        }
-    };
+    match segment {
+        Segment::Bezier(b) => prepare_points(b.control_points(), |i| format!("control point {i}")),
+        Segment::Hermite(h) => prepare_points(&h.to_cubic_bezier(), |i| {
+            format!(
+                "Bézier control point {i} of the Hermite segment (p0, p0 + t0/3, p1 − t1/3, p1)"
+            )
+        }),
+    }
+}
+
+/// [`prepare`] for the finite control points of a Bézier segment of degree
+/// 1..=[`MAX_DEGREE`]; `what(i)` names point `i` in the error for one outside
+/// [`MAX_COORDINATE`].
+pub(crate) fn prepare_points(
+    geometry: &[DVec3],
+    what: impl Fn(usize) -> String,
+) -> Result<Prepared> {
+    let n = geometry.len();
+    debug_assert!((2..=MAX_DEGREE + 1).contains(&n));
     let mut lo = DVec3::splat(f64::INFINITY);
     let mut hi = DVec3::splat(f64::NEG_INFINITY);
-    for (i, g) in geometry[..n].iter().enumerate() {
+    for (i, g) in geometry.iter().enumerate() {
         if g.abs().max_element() > MAX_COORDINATE {
-            let what = match segment {
-                Segment::Bezier(_) => format!("control point {i}"),
-                Segment::Hermite(_) => format!(
-                    "Bézier control point {i} of the Hermite segment (p0, p0 + t0/3, p1 − t1/3, p1)"
-                ),
-            };
             return Err(Error::InvalidArgument(format!(
-                "{what} is outside the f32 range of the output (|coordinate| ≤ {MAX_COORDINATE:e})"
+                "{} is outside the f32 range of the output (|coordinate| ≤ {MAX_COORDINATE:e})",
+                what(i)
             )));
         }
         lo = lo.min(*g);
@@ -91,7 +93,7 @@ pub fn prepare(segment: &Segment) -> Result<Prepared> {
     let origin = (lo * 0.5 + hi * 0.5).as_vec3();
     let origin64 = origin.as_dvec3();
     let mut points = [[0.0f32; 3]; MAX_DEGREE + 1];
-    for (p, g) in points.iter_mut().zip(&geometry[..n]) {
+    for (p, g) in points.iter_mut().zip(geometry) {
         *p = (*g - origin64).as_vec3().to_array();
     }
     Ok(Prepared {

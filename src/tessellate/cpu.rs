@@ -64,24 +64,6 @@ pub(crate) fn largest(counts: impl Iterator<Item = (usize, u32)>) -> Vec<(usize,
     top
 }
 
-/// The error for a batch over its vertex budget; the largest segments from the
-/// count pass's mirror (on the error path only).
-pub(crate) fn over_budget(
-    segments: &[Segment],
-    options: &TessellationOptions,
-    vertices: u64,
-) -> Error {
-    Error::VertexBudget {
-        vertices,
-        max_vertices: options.max_vertices,
-        largest: largest(segments.iter().enumerate().filter_map(|(i, s)| {
-            prepare_and_count(i, s, options)
-                .ok()
-                .map(|(_, _, c)| (i, c))
-        })),
-    }
-}
-
 /// Scan pass: exclusive prefix sum of the counts; returns the total.
 pub(crate) fn scan(ranges: &mut [SegmentRange]) -> u64 {
     let mut total = 0u64;

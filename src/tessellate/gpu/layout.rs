@@ -48,6 +48,58 @@ pub struct GpuParams {
     pub segment_start: u32,
     /// Emit: the window's first vertex within the chunk.
     pub vertex_start: u32,
+    /// Emit: the vertices the output buffer holds (a segment ending past it
+    /// writes nothing).
+    pub vertex_capacity: u32,
+    /// Padding to 48 bytes.
+    pub _pad: [u32; 3],
+}
+
+/// How the emit pass stores each vertex in a vertex buffer.
+///
+/// The buffer is a tightly packed array of `f32`: `[x, y, z, t]` (16 bytes),
+/// `[x, y, z]` (12 bytes) or `[x, y]` (8 bytes) per vertex. `t` is the vertex's
+/// parameter on its segment; 2D input has `z = 0`. Renderers rarely want `t`:
+/// [`VertexLayout::Vec2`] halves the bytes written and drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum VertexLayout {
+    /// `[x, y, z, t]`, 16 bytes (the default; what [`Tessellation`] holds).
+    ///
+    /// [`Tessellation`]: crate::Tessellation
+    #[default]
+    Vec4,
+    /// `[x, y, z]`, 12 bytes.
+    Vec3,
+    /// `[x, y]`, 8 bytes.
+    Vec2,
+}
+
+impl VertexLayout {
+    /// Every layout.
+    pub const ALL: [VertexLayout; 3] = [VertexLayout::Vec4, VertexLayout::Vec3, VertexLayout::Vec2];
+
+    /// Bytes per vertex.
+    pub fn stride(self) -> u64 {
+        4 * self.components() as u64
+    }
+
+    /// `f32` components per vertex.
+    pub fn components(self) -> usize {
+        match self {
+            VertexLayout::Vec4 => 4,
+            VertexLayout::Vec3 => 3,
+            VertexLayout::Vec2 => 2,
+        }
+    }
+
+    /// Its name: `"vec4"`, `"vec3"` or `"vec2"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            VertexLayout::Vec4 => "vec4",
+            VertexLayout::Vec3 => "vec3",
+            VertexLayout::Vec2 => "vec2",
+        }
+    }
 }
 
 /// WGSL `Range`: first vertex, count, level, padding.
@@ -102,68 +154,332 @@ pub struct Packed {
     pub points: Vec<[f32; 4]>,
 }
 
+/// Bézier segments of one degree with `f32` control points, as renderers hold
+/// them: `points` is `[x0, y0, x1, y1, …]` (2D) or `[x0, y0, z0, …]` (3D),
+/// `degree + 1` points per segment, segment after segment. A slice of `#[repr(C)]`
+/// Pod structs casts to it with `bytemuck::cast_slice`.
+///
+/// No `f64` [`Segment`] is built: each segment is prepared from its points
+/// (converted to `f64` exactly) as [`budget::prepare`] prepares a [`Segment`], so
+/// both give the same packed form, counts and vertices.
+///
+/// [`budget::prepare`]: crate::tessellate::budget::prepare
+#[derive(Debug, Clone, Copy)]
+pub struct BezierF32<'a> {
+    /// The control points' coordinates.
+    pub points: &'a [f32],
+    /// 2 or 3.
+    pub dimension: usize,
+    /// 1 (lines) to 7.
+    pub degree: usize,
+}
+
+impl<'a> BezierF32<'a> {
+    /// 2D segments of `degree` (1..=7) from `[x, y]` points.
+    pub fn new_2d(points: &'a [[f32; 2]], degree: usize) -> Result<Self> {
+        Self::new(bytemuck::cast_slice(points), 2, degree)
+    }
+
+    /// 3D segments of `degree` (1..=7) from `[x, y, z]` points.
+    pub fn new_3d(points: &'a [[f32; 3]], degree: usize) -> Result<Self> {
+        Self::new(bytemuck::cast_slice(points), 3, degree)
+    }
+
+    /// Segments of `degree` (1..=7) in `dimension` (2 or 3) from flat coordinates,
+    /// whose length must be a whole number of segments.
+    pub fn new(points: &'a [f32], dimension: usize, degree: usize) -> Result<Self> {
+        if !(2..=3).contains(&dimension) {
+            return Err(Error::InvalidArgument(format!(
+                "dimension must be 2 or 3, got {dimension}"
+            )));
+        }
+        if !(1..=MAX_DEGREE).contains(&degree) {
+            return Err(Error::InvalidArgument(format!(
+                "degree must be 1 to {MAX_DEGREE}, got {degree}"
+            )));
+        }
+        let per = dimension * (degree + 1);
+        if points.len() % per != 0 {
+            return Err(Error::InvalidArgument(format!(
+                "{} coordinates are not a whole number of segments of {per} \
+                 (degree {degree}, dimension {dimension})",
+                points.len()
+            )));
+        }
+        Ok(BezierF32 {
+            points,
+            dimension,
+            degree,
+        })
+    }
+
+    /// Number of segments.
+    pub fn len(&self) -> usize {
+        self.points.len() / (self.dimension * (self.degree + 1))
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    fn segment(&self, i: usize) -> &'a [f32] {
+        let per = self.dimension * (self.degree + 1);
+        &self.points[i * per..(i + 1) * per]
+    }
+}
+
+/// What can be packed: a batch of segments, by index.
+pub(crate) trait PackSource: Sync {
+    fn len(&self) -> usize;
+    /// Control points segment `i` takes in the points array.
+    fn points_of(&self, i: usize) -> usize;
+    /// Segment `i` prepared; errors are the segment's own (not yet indexed).
+    fn prepare(&self, i: usize) -> Result<budget::Prepared>;
+    /// Segment `i` as an f64 [`Segment`] (for the CPU mirror in errors).
+    fn segment(&self, i: usize) -> Result<Segment>;
+}
+
+impl PackSource for &[Segment] {
+    fn len(&self) -> usize {
+        <[Segment]>::len(self)
+    }
+    fn points_of(&self, i: usize) -> usize {
+        packed_points(&self[i])
+    }
+    fn prepare(&self, i: usize) -> Result<budget::Prepared> {
+        budget::prepare(&self[i])
+    }
+    fn segment(&self, i: usize) -> Result<Segment> {
+        Ok(self[i].clone())
+    }
+}
+
+impl PackSource for BezierF32<'_> {
+    fn len(&self) -> usize {
+        BezierF32::len(self)
+    }
+    fn points_of(&self, _: usize) -> usize {
+        self.degree + 1
+    }
+    fn prepare(&self, i: usize) -> Result<budget::Prepared> {
+        let mut geometry = [glam::DVec3::ZERO; MAX_DEGREE + 1];
+        for (k, (g, c)) in geometry
+            .iter_mut()
+            .zip(self.segment(i).chunks_exact(self.dimension))
+            .enumerate()
+        {
+            if c.iter().any(|x| !x.is_finite()) {
+                return Err(Error::InvalidArgument(format!(
+                    "control point {k} is not finite: {c:?}"
+                )));
+            }
+            *g = glam::DVec3::new(
+                c[0] as f64,
+                c[1] as f64,
+                c.get(2).map_or(0.0, |&z| z as f64),
+            );
+        }
+        budget::prepare_points(&geometry[..=self.degree], |k| format!("control point {k}"))
+    }
+    fn segment(&self, i: usize) -> Result<Segment> {
+        let pts = self
+            .segment(i)
+            .chunks_exact(self.dimension)
+            .map(|c| {
+                glam::DVec3::new(
+                    c[0] as f64,
+                    c[1] as f64,
+                    c.get(2).map_or(0.0, |&z| z as f64),
+                )
+            })
+            .collect();
+        Ok(crate::Bezier::new(pts)?.into())
+    }
+}
+
 /// Packs `segments` in their prepared form ([`budget::prepare`]: degree ≤ 7,
 /// finite, within f32 range; Hermite as cubic Bézier); `index_base` is the index
 /// of `segments[0]` in the caller's batch, for errors. On an invalid segment the
-/// error is the first one in batch order.
+/// error is the first one in batch order. Large batches are packed on all cores.
 ///
 /// [`budget::prepare`]: crate::tessellate::budget::prepare
-/// Large batches are packed on all cores (the GPU waits for them anyway).
 pub fn pack(segments: &[Segment], index_base: usize, out: &mut Packed) -> Result<()> {
-    // Where each part's geometry starts: parts are cut by segment count, and the
-    // points are counted up front so that every part writes its own slices.
-    let threads = if segments.len() >= 1 << 16 {
-        std::thread::available_parallelism().map_or(1, |n| n.get().min(8))
-    } else {
-        1
-    };
-    let part = segments.len().div_ceil(threads).max(1);
-    let mut point_starts = vec![0usize];
-    for chunk in segments.chunks(part) {
-        let points: usize = chunk.iter().map(packed_points).sum();
-        point_starts.push(point_starts[point_starts.len() - 1] + points);
-    }
+    let points = point_count(&segments, 0..segments.len());
     out.segments.clear();
     out.points.clear();
     out.segments.resize(segments.len(), GpuSegment::zeroed());
-    out.points
-        .resize(point_starts[point_starts.len() - 1], [0.0; 4]);
-    let mut segment_slices = out.segments.chunks_mut(part);
-    let mut rest = out.points.as_mut_slice();
-    let mut jobs = Vec::new();
-    for (k, chunk) in segments.chunks(part).enumerate() {
-        let (points, tail) = rest.split_at_mut(point_starts[k + 1] - point_starts[k]);
-        rest = tail;
-        let headers = segment_slices.next().unwrap_or_default();
-        jobs.push((
-            chunk,
-            index_base + k * part,
-            point_starts[k],
-            headers,
-            points,
-        ));
+    out.points.resize(points, [0.0; 4]);
+    pack_into(
+        &segments,
+        0..segments.len(),
+        index_base,
+        bytemuck::cast_slice_mut::<GpuSegment, u8>(&mut out.segments).into(),
+        bytemuck::cast_slice_mut::<[f32; 4], u8>(&mut out.points).into(),
+    )
+}
+
+/// Control points `range` of the batch takes in the points array.
+pub(crate) fn point_count<S: PackSource + ?Sized>(
+    segments: &S,
+    range: std::ops::Range<usize>,
+) -> usize {
+    range.map(|i| segments.points_of(i)).sum()
+}
+
+/// Segments packed at a time into a small buffer, then copied into the mapped
+/// memory (written, never read).
+const PACK_BLOCK: usize = 1024;
+
+/// Packs `range` of `segments` into `headers` (one [`GpuSegment`] each) and
+/// `points` (their control points, `point_count` of them, the first at index 0),
+/// on all cores for large ranges. `index_base + i` names segment `range.start + i`
+/// in errors; on invalid segments the error is the first in batch order.
+pub(crate) fn pack_into<S: PackSource + ?Sized>(
+    segments: &S,
+    range: std::ops::Range<usize>,
+    index_base: usize,
+    mut headers: wgpu::WriteOnly<'_, [u8]>,
+    mut points: wgpu::WriteOnly<'_, [u8]>,
+) -> Result<()> {
+    let n = range.len();
+    let threads = if n >= 1 << 16 {
+        std::thread::available_parallelism().map_or(1, |t| t.get().min(8))
+    } else {
+        1
+    };
+    let base = range.start;
+    let name = |i: usize| index_base + (i - base);
+    if threads == 1 {
+        let mut block = Block::default();
+        let mut start = range.start;
+        let mut next = 0usize;
+        while start < range.end {
+            let end = (start + PACK_BLOCK).min(range.end);
+            block.fill(segments, start..end, next, &name)?;
+            block.write(start - base, next, &mut headers, &mut points);
+            next += block.points.len();
+            start = end;
+        }
+        return Ok(());
     }
-    if jobs.len() == 1 {
-        let (chunk, base, first, headers, points) = jobs.pop().unwrap_or_default();
-        return pack_into(chunk, base, first, headers, points);
+    // Worker threads prepare blocks (each knows where its points start); this
+    // thread copies them into the (write-only, not shareable) mapped memory.
+    let part = n.div_ceil(threads).max(1);
+    let mut parts = Vec::new();
+    let mut first_point = 0usize;
+    let mut start = range.start;
+    while start < range.end {
+        let end = (start + part).min(range.end);
+        parts.push((start..end, first_point));
+        first_point += point_count(segments, start..end);
+        start = end;
     }
-    let results: Vec<Result<()>> = std::thread::scope(|scope| {
-        let handles: Vec<_> = jobs
-            .into_iter()
-            .map(|(chunk, base, first, headers, points)| {
-                scope.spawn(move || pack_into(chunk, base, first, headers, points))
-            })
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| {
-                h.join()
-                    .unwrap_or_else(|_| Err(Error::InvalidArgument("packing failed".into())))
-            })
-            .collect()
-    });
-    // The first error in batch order.
-    results.into_iter().collect()
+    let (send, receive) =
+        std::sync::mpsc::sync_channel::<(usize, usize, Result<Block>)>(2 * threads);
+    std::thread::scope(|scope| {
+        for (r, first) in parts {
+            let send = send.clone();
+            let name = &name;
+            scope.spawn(move || {
+                let mut next = first;
+                let mut start = r.start;
+                while start < r.end {
+                    let end = (start + PACK_BLOCK).min(r.end);
+                    let mut block = Block::default();
+                    let result = block.fill(segments, start..end, next, name).map(|()| block);
+                    let failed = result.is_err();
+                    let points = result.as_ref().map_or(0, |b| b.points.len());
+                    if send.send((start, next, result)).is_err() || failed {
+                        return;
+                    }
+                    next += points;
+                    start = end;
+                }
+            });
+        }
+        drop(send);
+        // The first error in batch order.
+        let mut first: Option<(usize, Error)> = None;
+        for (start, next, block) in receive {
+            match block {
+                Ok(block) => {
+                    if first.is_none() {
+                        block.write(start - base, next, &mut headers, &mut points);
+                    }
+                }
+                Err(e) => {
+                    if first.as_ref().is_none_or(|(at, _)| start < *at) {
+                        first = Some((start, e));
+                    }
+                }
+            }
+        }
+        match first {
+            Some((_, e)) => Err(e),
+            None => Ok(()),
+        }
+    })
+}
+
+/// Up to [`PACK_BLOCK`] packed segments and their points.
+#[derive(Default)]
+struct Block {
+    headers: Vec<GpuSegment>,
+    points: Vec<[f32; 4]>,
+}
+
+impl Block {
+    /// Packs `range`, whose first point goes at `first_point`; `name(i)` is
+    /// segment `i`'s index in errors.
+    fn fill<S: PackSource + ?Sized>(
+        &mut self,
+        segments: &S,
+        range: std::ops::Range<usize>,
+        first_point: usize,
+        name: &dyn Fn(usize) -> usize,
+    ) -> Result<()> {
+        self.headers.clear();
+        self.points.clear();
+        let mut next = first_point;
+        for i in range {
+            let p = segments.prepare(i).map_err(|e| Error::Segment {
+                segment: name(i),
+                source: Box::new(e),
+            })?;
+            let k = p.degree + 1;
+            self.points
+                .extend(p.points[..k].iter().map(|q| [q[0], q[1], q[2], 0.0f32]));
+            self.headers.push(GpuSegment {
+                origin: p.origin,
+                first_point: next as u32,
+                start: p.start,
+                info: p.degree as u32,
+                end: p.end,
+                _pad: 0,
+            });
+            next += k;
+        }
+        Ok(())
+    }
+
+    /// Copies the block into the mapped memory: its first segment is `segment`
+    /// and its first point `point` of the packed range.
+    fn write(
+        &self,
+        segment: usize,
+        point: usize,
+        headers: &mut wgpu::WriteOnly<'_, [u8]>,
+        points: &mut wgpu::WriteOnly<'_, [u8]>,
+    ) {
+        let h = bytemuck::cast_slice::<GpuSegment, u8>(&self.headers);
+        let q = bytemuck::cast_slice::<[f32; 4], u8>(&self.points);
+        let at = segment * std::mem::size_of::<GpuSegment>();
+        headers.slice(at..at + h.len()).copy_from_slice(h);
+        points
+            .slice(point * 16..point * 16 + q.len())
+            .copy_from_slice(q);
+    }
 }
 
 /// How many control points a segment takes in the points array.
@@ -172,38 +488,6 @@ pub fn packed_points(segment: &Segment) -> usize {
         Segment::Bezier(b) => b.degree().min(MAX_DEGREE) + 1,
         Segment::Hermite(_) => 4,
     }
-}
-
-/// Packs `segments` into `headers` (one each) and `points` (their control points,
-/// the first at index `first_point` of the whole points array).
-fn pack_into(
-    segments: &[Segment],
-    index_base: usize,
-    first_point: usize,
-    headers: &mut [GpuSegment],
-    points: &mut [[f32; 4]],
-) -> Result<()> {
-    let mut next = 0usize;
-    for (i, (s, header)) in segments.iter().zip(headers.iter_mut()).enumerate() {
-        let p = budget::prepare(s).map_err(|e| Error::Segment {
-            segment: index_base + i,
-            source: Box::new(e),
-        })?;
-        let n = p.degree + 1;
-        for (slot, q) in points[next..next + n].iter_mut().zip(&p.points) {
-            *slot = [q[0], q[1], q[2], 0.0];
-        }
-        *header = GpuSegment {
-            origin: p.origin,
-            first_point: (first_point + next) as u32,
-            start: p.start,
-            info: p.degree as u32,
-            end: p.end,
-            _pad: 0,
-        };
-        next += n;
-    }
-    Ok(())
 }
 
 /// The uniform parameters of one chunk.
@@ -220,6 +504,8 @@ pub fn params(options: &TessellationOptions, segment_count: u32, vertex_base: u3
         vertex_total: 0,
         segment_start: 0,
         vertex_start: 0,
+        vertex_capacity: 0,
+        _pad: [0; 3],
     }
 }
 
@@ -235,7 +521,8 @@ mod tests {
 
     #[test]
     fn every_shader_parses_and_validates() {
-        for (name, source) in shaders::ALL {
+        for (name, source) in shaders::all() {
+            let source = source.as_str();
             let m = module(source);
             naga::valid::Validator::new(
                 naga::valid::ValidationFlags::all(),
@@ -308,10 +595,14 @@ mod tests {
                 ("vertex_total", offset_of!(GpuParams, vertex_total)),
                 ("segment_start", offset_of!(GpuParams, segment_start)),
                 ("vertex_start", offset_of!(GpuParams, vertex_start)),
+                ("vertex_capacity", offset_of!(GpuParams, vertex_capacity)),
+                ("_pad0", offset_of!(GpuParams, _pad)),
+                ("_pad1", offset_of!(GpuParams, _pad) + 4),
+                ("_pad2", offset_of!(GpuParams, _pad) + 8),
             ],
         );
         assert_layout(
-            shaders::EMIT,
+            &shaders::emit(VertexLayout::Vec4),
             "Range",
             size_of::<GpuRange>(),
             &[

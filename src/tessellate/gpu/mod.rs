@@ -1,26 +1,45 @@
 //! The GPU tessellator: count, scan and emit passes in WGSL compute shaders
 //! (`shaders/`), batches chunked to the device's binding and dispatch limits.
+//!
+//! Per chunk, one submission counts, scans and emits: the output goes into a
+//! buffer already held (the previous call's, pooled), each segment writing only if
+//! it fits; the host reads back the 16-byte status, and only when the total did
+//! not fit (or the count refused a segment) does it emit again into a larger
+//! buffer — vello's bump allocation with retry. Input uploaded once
+//! ([`GpuTessellator::upload`], or the caller's own buffers:
+//! [`GpuBatch::from_buffers`]) is re-tessellated at any tolerance with nothing but
+//! uniform writes on the host.
+//!
+//! The code: this file is the public API and the chunk logic; `passes` the
+//! pipelines, buffers, pools and read-back; `plan` the arithmetic of chunks,
+//! windows and the scan (unit-tested without a device); `layout` the GPU structs
+//! and the packing.
 
 mod context;
 pub mod layout;
+mod passes;
 pub mod plan;
 
 pub use context::{DEFAULT_TIMEOUT, GpuContext, list_adapters};
+pub use layout::{BezierF32, VertexLayout};
 
-use std::sync::Mutex;
-
-use bytemuck::Zeroable;
+use std::ops::Range;
+use std::sync::{Arc, Mutex, Weak};
 use std::time::{Duration, Instant};
 
-use self::layout::{GpuParams, GpuRange, GpuStatus, Packed, ScanParams};
-use self::plan::{SATURATE, SCAN_BLOCK, scan_level_sizes};
+use self::layout::{GpuParams, GpuRange, GpuSegment, GpuStatus, PackSource, ScanParams};
+use self::passes::{Kernel, Kernels, Pool, Workspace, append_pod, bad_buffer, build_pipeline};
+use self::plan::{SATURATE, scan_level_sizes};
 use crate::error::{Error, Result};
 use crate::tessellate::budget::{self, CountFailure};
-use crate::tessellate::cpu::{count_error, index_overflow, over_budget, prepare_and_count};
+use crate::tessellate::cpu::{count_error, index_overflow, largest, prepare_and_count};
 use crate::tessellate::{Segment, SegmentRange, Tessellation, TessellationOptions};
+use bytemuck::Zeroable;
 
 /// WGSL sources, each pass with the shared snippet prepended.
 pub mod shaders {
+    use super::VertexLayout;
+
     /// Types shared by every pass.
     pub const COMMON: &str = include_str!("../../../shaders/common.wgsl");
     /// Count pass.
@@ -30,27 +49,45 @@ pub mod shaders {
     );
     /// Scan pass.
     pub const SCAN: &str = include_str!("../../../shaders/scan.wgsl");
-    /// Emit pass.
-    pub const EMIT: &str = concat!(
-        include_str!("../../../shaders/common.wgsl"),
-        include_str!("../../../shaders/emit.wgsl")
-    );
-    /// The write-only ceiling kernel (benches).
-    pub const FILL: &str = concat!(
-        include_str!("../../../shaders/common.wgsl"),
-        include_str!("../../../shaders/fill.wgsl")
-    );
+    const EMIT: &str = include_str!("../../../shaders/emit.wgsl");
+    const FILL: &str = include_str!("../../../shaders/fill.wgsl");
+
+    /// The `store` function and vertex binding of `layout`, at `binding`.
+    fn store(layout: VertexLayout, binding: u32) -> String {
+        let source = match layout {
+            VertexLayout::Vec4 => include_str!("../../../shaders/store_vec4.wgsl"),
+            VertexLayout::Vec3 => include_str!("../../../shaders/store_vec3.wgsl"),
+            VertexLayout::Vec2 => include_str!("../../../shaders/store_vec2.wgsl"),
+        };
+        source.replace("VERTICES", &binding.to_string())
+    }
+
+    /// Emit pass storing vertices in `layout` (binding 6).
+    pub fn emit(layout: VertexLayout) -> String {
+        format!("{COMMON}{}{EMIT}", store(layout, 6))
+    }
+
+    /// The store-only ceiling kernel in `layout` (benches; binding 3).
+    pub fn fill(layout: VertexLayout) -> String {
+        format!("{COMMON}{}{FILL}", store(layout, 3))
+    }
+
     /// Every shader with its name.
-    pub const ALL: [(&str, &str); 4] = [
-        ("count", COUNT),
-        ("scan", SCAN),
-        ("emit", EMIT),
-        ("fill", FILL),
-    ];
+    pub fn all() -> Vec<(String, String)> {
+        let mut all = vec![
+            ("count".to_string(), COUNT.to_string()),
+            ("scan".to_string(), SCAN.to_string()),
+        ];
+        for layout in VertexLayout::ALL {
+            all.push((format!("emit {}", layout.name()), emit(layout)));
+            all.push((format!("fill {}", layout.name()), fill(layout)));
+        }
+        all
+    }
 }
 
 /// How the emit pass maps invocations to vertices.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub enum EmitMapping {
     /// One invocation per segment, looping over its vertices (the default: the
     /// fastest measured on lavapipe).
@@ -76,21 +113,29 @@ const MAX_GROUPS: u32 = 65535;
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Timings {
     /// Packing the segments for the GPU (f64 to f32, relative to the centre of each
-    /// segment's control-point box), on the host.
+    /// segment's control-point box) straight into the upload's staging memory, on
+    /// the host; zero for an uploaded [`GpuBatch`].
     pub upload: Duration,
-    /// Writing the packed segments to the GPU, the count and scan passes, and the
-    /// read-back of the totals.
+    /// The one submission of count, scan and (when the output buffer held is large
+    /// enough) emit, and the read-back of the 16-byte status.
     pub count_scan: Duration,
-    /// Emit pass.
+    /// Emit passes run on their own: when the held output was too small, or for
+    /// windows of a chunk larger than one buffer.
     pub emit: Duration,
     /// Copying results to the host.
     pub readback: Duration,
+    /// Chunks whose emit ran in the count's submission.
+    pub fused: u32,
+    /// Chunks (or windows) emitted in a submission of their own.
+    pub separate: u32,
 }
 
 /// One chunk of a GPU-resident tessellation.
 #[derive(Debug)]
 pub struct GpuChunk {
-    /// `vec4<f32>` vertices `(x, y, z, t)`; usages `VERTEX | STORAGE | COPY_SRC`.
+    /// The vertices in the tessellation's [`VertexLayout`] (`vec4<f32>` `(x, y, z,
+    /// t)` by default); usages `VERTEX | STORAGE | COPY_SRC`. The buffer may be
+    /// larger than `vertex_count` vertices (pooled).
     pub vertices: wgpu::Buffer,
     /// One `GpuRange` (first, count, level, pad: 4 × u32) per segment of the chunk;
     /// `first` counts from the start of this chunk's vertex buffer. Usages
@@ -107,6 +152,11 @@ pub struct GpuChunk {
 }
 
 /// A tessellation left on the GPU: the buffers a renderer draws from, no readback.
+///
+/// Dropping it hands its buffers back to the tessellator that made it (at most 8
+/// chunks are kept), so the next resident call writes into them instead of
+/// allocating: a renderer re-tessellating every frame allocates nothing after the
+/// first frames.
 #[derive(Debug, Default)]
 pub struct GpuTessellation {
     /// The chunks, in batch order (one for any batch within the device's limits).
@@ -115,6 +165,146 @@ pub struct GpuTessellation {
     pub vertex_count: u64,
     /// Total segments.
     pub segment_count: usize,
+    /// How the vertex buffers store each vertex.
+    pub layout: VertexLayout,
+    pool: Weak<Mutex<Pool>>,
+}
+
+impl Drop for GpuTessellation {
+    fn drop(&mut self) {
+        if let Some(pool) = self.pool.upgrade() {
+            let mut pool = pool.lock().unwrap_or_else(|e| e.into_inner());
+            for chunk in self.chunks.drain(..) {
+                pool.keep(chunk.vertices, chunk.ranges);
+            }
+        }
+    }
+}
+
+/// Segments uploaded to the GPU once ([`GpuTessellator::upload`],
+/// [`GpuTessellator::upload_f32`]) or given in the caller's own buffers
+/// ([`GpuBatch::from_buffers`]), tessellated any number of times at any tolerance
+/// and subdivision mode ([`GpuTessellator::tessellate_batch`]) with no host work
+/// beyond uniform writes. Use it with the tessellator (device) that made it.
+#[derive(Debug)]
+pub struct GpuBatch {
+    chunks: Vec<BatchChunk>,
+    segment_count: usize,
+}
+
+#[derive(Debug)]
+struct BatchChunk {
+    /// [`GpuSegment`] headers.
+    segments: wgpu::Buffer,
+    /// Control points, `[f32; 4]` each.
+    points: wgpu::Buffer,
+    /// The chunk's segments in the batch.
+    range: Range<usize>,
+}
+
+impl GpuBatch {
+    /// A batch of `segment_count` segments in the caller's own buffers, in the
+    /// packed layout (what [`layout::pack`] writes, and the shaders read):
+    ///
+    /// * `segments`: one [`GpuSegment`] (48 bytes) per segment: `origin`, an `f32`
+    ///   point the segment's control points are relative to; `first_point`, the
+    ///   index of its first control point in `points`; `start` and `end`, its
+    ///   first and last control point in absolute `f32` (the first and last vertex
+    ///   written); `info`, the degree (1..=7); then 4 bytes of padding.
+    /// * `points`: `[x, y, z, w]` `f32` per control point, relative to the
+    ///   segment's `origin` (`w` unused), `degree + 1` consecutive points from
+    ///   `first_point`.
+    ///
+    /// The curve tessellated is `origin + relative points`, evaluated exactly; the
+    /// error bound covers the f32 evaluation, so the guarantee holds for any
+    /// finite values laid out so, with `start`/`end` the rounding of `origin +
+    /// points[first]` and `origin + points[first + degree]` (any origin works; the
+    /// centre of the control points' box keeps the most precision). A renderer
+    /// that animates geometry on the GPU writes these buffers from its own compute
+    /// pass and never touches the host.
+    ///
+    /// Both buffers need usages `STORAGE | COPY_SRC` (the copy is used only to
+    /// read a refused segment back for its error) and must fit one storage
+    /// binding of the device.
+    pub fn from_buffers(
+        segments: wgpu::Buffer,
+        points: wgpu::Buffer,
+        segment_count: usize,
+    ) -> Result<GpuBatch> {
+        let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC;
+        for (what, b) in [("segments buffer", &segments), ("points buffer", &points)] {
+            if !b.usage().contains(usage) {
+                return Err(bad_buffer(
+                    what,
+                    format!("usages {:?} lack STORAGE | COPY_SRC", b.usage()),
+                ));
+            }
+        }
+        let need = segment_count as u64 * std::mem::size_of::<GpuSegment>() as u64;
+        if segments.size() < need {
+            return Err(bad_buffer(
+                "segments buffer",
+                format!(
+                    "{} bytes hold fewer than {segment_count} segments of 48 bytes",
+                    segments.size()
+                ),
+            ));
+        }
+        if u32::try_from(segment_count).is_err() {
+            return Err(bad_buffer(
+                "segments buffer",
+                format!("{segment_count} segments is more than one chunk indexes (u32)"),
+            ));
+        }
+        Ok(GpuBatch {
+            chunks: vec![BatchChunk {
+                segments,
+                points,
+                range: 0..segment_count,
+            }],
+            segment_count,
+        })
+    }
+
+    /// Number of segments.
+    pub fn len(&self) -> usize {
+        self.segment_count
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.segment_count == 0
+    }
+
+    /// The buffers of each chunk (segments, points) and the chunk's segments in the
+    /// batch: one chunk unless the batch exceeded one binding or the tessellator's
+    /// chunk size at upload.
+    pub fn chunks(&self) -> impl Iterator<Item = (&wgpu::Buffer, &wgpu::Buffer, Range<usize>)> {
+        self.chunks
+            .iter()
+            .map(|c| (&c.segments, &c.points, c.range.clone()))
+    }
+}
+
+/// The GPU tessellator: pipelines built once on a [`GpuContext`], reused for every batch.
+#[derive(Debug)]
+pub struct GpuTessellator {
+    ctx: GpuContext,
+    count: wgpu::ComputePipeline,
+    scan_blocks: wgpu::ComputePipeline,
+    add_block_offsets: wgpu::ComputePipeline,
+    /// Emit and fill kernels, built on first use.
+    kernels: Kernels,
+    mapping: EmitMapping,
+    layout: VertexLayout,
+    chunk_segments: usize,
+    chunk_vertices: u64,
+    /// Count/scan buffers reused from chunk to chunk and call to call; held for a
+    /// whole call, so concurrent calls on one tessellator take turns.
+    workspace: Mutex<Option<Workspace>>,
+    /// Output and staging buffers, reused likewise; resident outputs come back here
+    /// when dropped.
+    pool: Arc<Mutex<Pool>>,
 }
 
 /// The buffers of one counted chunk, or of a window of one (`params.segment_start`,
@@ -133,60 +323,51 @@ struct Counted {
     max_count: u32,
 }
 
-/// The GPU tessellator: pipelines built once on a [`GpuContext`], reused for every batch.
-#[derive(Debug)]
-pub struct GpuTessellator {
-    ctx: GpuContext,
-    count: wgpu::ComputePipeline,
-    scan_blocks: wgpu::ComputePipeline,
-    add_block_offsets: wgpu::ComputePipeline,
-    emit_per_segment: wgpu::ComputePipeline,
-    emit_grouped: wgpu::ComputePipeline,
-    emit_per_vertex: wgpu::ComputePipeline,
-    fill: wgpu::ComputePipeline,
-    mapping: EmitMapping,
-    chunk_segments: usize,
-    chunk_vertices: u64,
-    /// Count/scan buffers reused from chunk to chunk and call to call; held for a
-    /// whole call, so concurrent calls on one tessellator take turns.
-    workspace: Mutex<Option<Workspace>>,
-    /// Output and staging buffers of the read-back path, reused likewise.
-    pool: Mutex<Pool>,
-}
-
-/// The count and scan buffers for up to `segments` segments and `points` points.
-#[derive(Debug)]
-struct Workspace {
-    segment_capacity: u64,
-    point_capacity: u64,
-    params: wgpu::Buffer,
-    emit_params: wgpu::Buffer,
+/// A chunk's input on the GPU.
+struct Input {
     segments: wgpu::Buffer,
     points: wgpu::Buffer,
-    counts: wgpu::Buffer,
-    levels: wgpu::Buffer,
-    offsets: wgpu::Buffer,
-    status: wgpu::Buffer,
-    status_staging: wgpu::Buffer,
-    /// Per scan level above the first: its uniform and its block sums.
-    scan_levels: Vec<(wgpu::Buffer, wgpu::Buffer)>,
-    /// The uniform of the first scan level.
-    scan_params: wgpu::Buffer,
+    n: u32,
 }
 
-/// The read-back path's output and staging buffers, kept from call to call and
-/// regrown when too small.
-#[derive(Debug, Default)]
-struct Pool {
-    vertices: Option<wgpu::Buffer>,
-    ranges: Option<wgpu::Buffer>,
-    staging: Option<wgpu::Buffer>,
-    /// Resident chunks handed back by [`GpuTessellator::recycle`]: (vertices, ranges).
-    recycled: Vec<(wgpu::Buffer, wgpu::Buffer)>,
+/// Output buffers: (vertices, ranges), and whether they came from the recycled
+/// pool (to go back there unused).
+struct Output {
+    vertices: wgpu::Buffer,
+    ranges: wgpu::Buffer,
+    recycled: bool,
 }
 
-/// How many recycled resident chunks are kept at most.
-const RECYCLED_CHUNKS: usize = 8;
+/// Where a call's segments are.
+#[derive(Clone, Copy)]
+enum Source<'a> {
+    /// On the host: packed and uploaded chunk by chunk.
+    Host(&'a dyn PackSource),
+    /// Uploaded.
+    Batch(&'a GpuBatch),
+}
+
+/// One call: its source, options and output.
+#[derive(Clone, Copy)]
+struct Call<'a> {
+    source: Source<'a>,
+    options: &'a TessellationOptions,
+    /// Whether the output is read back into one Vec (a u32 index).
+    index_limit: bool,
+    /// Whether the output stays on the GPU (fresh or recycled buffers) rather than
+    /// the read-back pool.
+    resident: bool,
+    layout: VertexLayout,
+}
+
+/// The index (within the chunk) of the first segment the count refused, and
+/// whether for a tolerance too fine for f32 (else: over `max_level`).
+type Refused = (u32, bool);
+
+/// Receives each counted chunk (or window), with its output if the count's
+/// submission already emitted it, and the index of its first vertex.
+type Sink<'s> =
+    dyn FnMut(&GpuTessellator, Counted, u64, Option<Output>, &mut Timings) -> Result<()> + 's;
 
 impl GpuTessellator {
     /// Opens a device from the environment ([`GpuContext::from_env`]) and builds the pipelines.
@@ -194,64 +375,33 @@ impl GpuTessellator {
         Self::new(GpuContext::from_env()?)
     }
 
-    /// Builds the pipelines on `ctx` (use [`GpuContext::from_device`] for your own device).
+    /// Builds the count and scan pipelines on `ctx` (use [`GpuContext::from_device`]
+    /// for your own device); emit pipelines are built on first use.
     pub fn new(ctx: GpuContext) -> Result<Self> {
         let device = ctx.device().clone();
-        let pipelines = ctx.scoped(|| {
-            let module = |label: &str, source: &str| {
-                device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                    label: Some(label),
-                    source: wgpu::ShaderSource::Wgsl(source.into()),
-                })
-            };
-            let pipeline = |module: &wgpu::ShaderModule, entry: &str| {
-                device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                    label: Some(entry),
-                    layout: None,
-                    module,
-                    entry_point: Some(entry),
-                    compilation_options: Default::default(),
-                    cache: None,
-                })
-            };
-            let count = module("count", shaders::COUNT);
-            let scan = module("scan", shaders::SCAN);
-            let emit = module("emit", shaders::EMIT);
-            let fill = module("fill", shaders::FILL);
+        let [count, scan_blocks, add_block_offsets] = ctx.scoped(|| {
             [
-                pipeline(&count, "count"),
-                pipeline(&scan, "scan_blocks"),
-                pipeline(&scan, "add_block_offsets"),
-                pipeline(&emit, "emit_per_segment"),
-                pipeline(&emit, "emit_grouped"),
-                pipeline(&emit, "emit_per_vertex"),
-                pipeline(&fill, "fill"),
+                build_pipeline(&device, "count", shaders::COUNT, "count"),
+                build_pipeline(&device, "scan", shaders::SCAN, "scan_blocks"),
+                build_pipeline(&device, "scan", shaders::SCAN, "add_block_offsets"),
             ]
         })?;
-        let [
-            count,
-            scan_blocks,
-            add_block_offsets,
-            emit_per_segment,
-            emit_grouped,
-            emit_per_vertex,
-            fill,
-        ] = pipelines;
-        Ok(GpuTessellator {
+        let tessellator = GpuTessellator {
             ctx,
             count,
             scan_blocks,
             add_block_offsets,
-            emit_per_segment,
-            emit_grouped,
-            emit_per_vertex,
-            fill,
+            kernels: Default::default(),
             mapping: EmitMapping::default(),
+            layout: VertexLayout::default(),
             chunk_segments: DEFAULT_CHUNK_SEGMENTS,
             chunk_vertices: u64::MAX,
             workspace: Mutex::new(None),
-            pool: Mutex::new(Pool::default()),
-        })
+            pool: Arc::new(Mutex::new(Pool::default())),
+        };
+        // The default emit kernels, so that a broken driver fails here.
+        tessellator.kernel(Kernel::Emit(VertexLayout::Vec4, EmitMapping::PerSegment))?;
+        Ok(tessellator)
     }
 
     /// The context (device, queue, adapter).
@@ -263,6 +413,20 @@ impl GpuTessellator {
     pub fn with_mapping(mut self, mapping: EmitMapping) -> Self {
         self.mapping = mapping;
         self
+    }
+
+    /// The same tessellator writing resident output ([`GpuTessellation`]) in
+    /// `layout`. Read-back calls that return a [`Tessellation`] always use
+    /// [`VertexLayout::Vec4`] (its vertices are `[x, y, z, t]`);
+    /// [`GpuTessellator::tessellate_vertices_into`] reads back in this layout.
+    pub fn with_layout(mut self, layout: VertexLayout) -> Self {
+        self.layout = layout;
+        self
+    }
+
+    /// The layout of resident output.
+    pub fn layout(&self) -> VertexLayout {
+        self.layout
     }
 
     /// The same tessellator with at most `segments` segments per chunk (≥ 1);
@@ -286,7 +450,21 @@ impl GpuTessellator {
         segments: &[Segment],
         options: &TessellationOptions,
     ) -> Result<Tessellation> {
-        self.tessellate_timed(segments, options).map(|(t, _)| t)
+        let mut out = Tessellation::default();
+        self.tessellate_into(segments, options, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`GpuTessellator::tessellate`] into `out`, whose vectors are cleared and
+    /// reused (no page faults of fresh memory when it is reused call after call).
+    /// On an error `out` is left empty.
+    pub fn tessellate_into(
+        &self,
+        segments: &[Segment],
+        options: &TessellationOptions,
+        out: &mut Tessellation,
+    ) -> Result<Timings> {
+        self.read_call(Source::Host(&segments), options, out)
     }
 
     /// [`GpuTessellator::tessellate`], also returning the time per phase.
@@ -295,39 +473,33 @@ impl GpuTessellator {
         segments: &[Segment],
         options: &TessellationOptions,
     ) -> Result<(Tessellation, Timings)> {
-        let mut out = Tessellation {
-            vertices: Vec::new(),
-            segments: Vec::with_capacity(segments.len()),
-        };
-        let mut timings = Timings::default();
-        self.run(
-            segments,
-            options,
-            true,
-            &mut timings,
-            &mut |this, counted, base, timings| {
-                // Host ranges index one Vec with u32.
-                let end = base + counted.total as u64;
-                let base32 = u32::try_from(end)
-                    .map(|_| base as u32)
-                    .map_err(|_| index_overflow(end))?;
-                let (vertices, ranges) = this.emit(&counted, base32, false, timings)?;
-                let start = Instant::now();
-                this.read_back(
-                    &vertices,
-                    &ranges,
-                    counted.total,
-                    counted.params.segment_count,
-                    &mut out,
-                )?;
-                timings.readback += start.elapsed();
-                Ok(())
-            },
-        )?;
+        let mut out = Tessellation::default();
+        let timings = self.tessellate_into(segments, options, &mut out)?;
         Ok((out, timings))
     }
 
-    /// Tessellates a batch and leaves the result on the GPU.
+    /// Tessellates a batch and reads the vertices back in the tessellator's
+    /// [`VertexLayout`] into `vertices` (`V` is `[f32; 4]`, `[f32; 3]` or `[f32;
+    /// 2]`, or any Pod of that size) and one range per segment into `ranges`; both
+    /// are cleared and reused.
+    pub fn tessellate_vertices_into<V: bytemuck::Pod>(
+        &self,
+        segments: &[Segment],
+        options: &TessellationOptions,
+        vertices: &mut Vec<V>,
+        ranges: &mut Vec<SegmentRange>,
+    ) -> Result<Timings> {
+        self.read_layout(
+            Source::Host(&segments),
+            options,
+            self.layout,
+            vertices,
+            ranges,
+        )
+    }
+
+    /// Tessellates a batch and leaves the result on the GPU, in the tessellator's
+    /// [`VertexLayout`].
     pub fn tessellate_resident(
         &self,
         segments: &[Segment],
@@ -343,23 +515,285 @@ impl GpuTessellator {
         segments: &[Segment],
         options: &TessellationOptions,
     ) -> Result<(GpuTessellation, Timings)> {
+        self.resident_call(Source::Host(&segments), options)
+    }
+
+    /// Packs `segments` and uploads them once, for any number of
+    /// [`GpuTessellator::tessellate_batch`] calls. Packed on all cores straight
+    /// into mapped GPU memory (no intermediate copy of the batch). The first invalid
+    /// segment in batch order is the error.
+    pub fn upload(&self, segments: &[Segment]) -> Result<GpuBatch> {
+        self.upload_source(&segments)
+    }
+
+    /// [`GpuTessellator::upload`] from `f32` control points, with no `f64`
+    /// [`Segment`] built: the form renderers hold their geometry in.
+    pub fn upload_f32(&self, segments: BezierF32<'_>) -> Result<GpuBatch> {
+        self.upload_source(&segments)
+    }
+
+    fn upload_source(&self, source: &dyn PackSource) -> Result<GpuBatch> {
+        self.ctx.check_health()?;
+        let max_points = (self.ctx.max_binding_bytes() / 16) as usize;
+        let max_segments = self.chunk_segments.min(
+            (self.ctx.max_binding_bytes() / std::mem::size_of::<GpuSegment>() as u64) as usize,
+        );
+        let ranges = plan::plan_chunks(
+            source.len(),
+            |i| source.points_of(i),
+            max_segments,
+            max_points,
+        );
+        let mut chunks = Vec::with_capacity(ranges.len());
+        for range in ranges {
+            let points = layout::point_count(source, range.clone()) as u64;
+            let (segments, points_buffer) = self.ctx.scoped(|| {
+                let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC;
+                let create = |label, size: u64| {
+                    self.ctx.device().create_buffer(&wgpu::BufferDescriptor {
+                        label: Some(label),
+                        size: size.max(16),
+                        usage,
+                        mapped_at_creation: true,
+                    })
+                };
+                (
+                    create(
+                        "segments",
+                        range.len() as u64 * std::mem::size_of::<GpuSegment>() as u64,
+                    ),
+                    create("points", points * 16),
+                )
+            })?;
+            let packed = {
+                let mut h = segments
+                    .get_mapped_range_mut(..)
+                    .map_err(|e| Error::Gpu(format!("mapped range: {e}")))?;
+                let mut p = points_buffer
+                    .get_mapped_range_mut(..)
+                    .map_err(|e| Error::Gpu(format!("mapped range: {e}")))?;
+                let h_bytes = range.len() * std::mem::size_of::<GpuSegment>();
+                let p_bytes = points as usize * 16;
+                layout::pack_into(
+                    source,
+                    range.clone(),
+                    range.start,
+                    h.slice(..h_bytes),
+                    p.slice(..p_bytes),
+                )
+            };
+            segments.unmap();
+            points_buffer.unmap();
+            packed?;
+            chunks.push(BatchChunk {
+                segments,
+                points: points_buffer,
+                range,
+            });
+        }
+        Ok(GpuBatch {
+            chunks,
+            segment_count: source.len(),
+        })
+    }
+
+    /// Tessellates an uploaded batch and leaves the result on the GPU, in the
+    /// tessellator's [`VertexLayout`]: per chunk, uniform writes, one submission and
+    /// a 16-byte status read (a second submission only when the output buffers held
+    /// were too small).
+    pub fn tessellate_batch(
+        &self,
+        batch: &GpuBatch,
+        options: &TessellationOptions,
+    ) -> Result<GpuTessellation> {
+        self.tessellate_batch_timed(batch, options).map(|(t, _)| t)
+    }
+
+    /// [`GpuTessellator::tessellate_batch`], also returning the time per phase.
+    pub fn tessellate_batch_timed(
+        &self,
+        batch: &GpuBatch,
+        options: &TessellationOptions,
+    ) -> Result<(GpuTessellation, Timings)> {
+        self.resident_call(Source::Batch(batch), options)
+    }
+
+    /// Tessellates an uploaded batch and reads it back into `out` (cleared and
+    /// reused; vertices `[x, y, z, t]`).
+    pub fn tessellate_batch_into(
+        &self,
+        batch: &GpuBatch,
+        options: &TessellationOptions,
+        out: &mut Tessellation,
+    ) -> Result<Timings> {
+        self.read_call(Source::Batch(batch), options, out)
+    }
+
+    /// Hands a resident tessellation's buffers back for reuse — what dropping it
+    /// does (kept for callers that say so explicitly).
+    pub fn recycle(&self, done: GpuTessellation) {
+        drop(done);
+    }
+
+    /// Drops the pooled output and staging buffers (they are otherwise kept for the
+    /// next calls).
+    pub fn release_pooled(&self) {
+        *self.pool.lock().unwrap_or_else(|e| e.into_inner()) = Pool::default();
+    }
+
+    /// Copies a resident tessellation back to the host (ranges made global). Its
+    /// layout must be [`VertexLayout::Vec4`]; [`GpuTessellator::read_into`] reads any.
+    pub fn read_resident(&self, resident: &GpuTessellation) -> Result<Tessellation> {
+        if resident.layout != VertexLayout::Vec4 {
+            return Err(Error::InvalidArgument(format!(
+                "a Tessellation holds vec4 vertices; this one is {} (use read_into)",
+                resident.layout.name()
+            )));
+        }
+        let mut out = Tessellation::default();
+        self.read_into(resident, &mut out.vertices, &mut out.segments)?;
+        Ok(out)
+    }
+
+    /// Copies a resident tessellation back into `vertices` (`V` the size of its
+    /// layout's vertex) and `ranges` (made global), both cleared and reused.
+    pub fn read_into<V: bytemuck::Pod>(
+        &self,
+        resident: &GpuTessellation,
+        vertices: &mut Vec<V>,
+        ranges: &mut Vec<SegmentRange>,
+    ) -> Result<()> {
+        check_vertex_type::<V>(resident.layout)?;
+        vertices.clear();
+        ranges.clear();
+        if u32::try_from(resident.vertex_count).is_err() {
+            return Err(index_overflow(resident.vertex_count));
+        }
+        for chunk in &resident.chunks {
+            let base = chunk.first_vertex as u32;
+            self.read_back(
+                (&chunk.vertices, &chunk.ranges),
+                chunk.vertex_count,
+                chunk.segment_count as u32,
+                resident.layout,
+                &mut |b| append_pod(vertices, b),
+                &mut |r| ranges.extend(r.iter().map(|g| range_of(g, base))),
+            )?;
+        }
+        Ok(())
+    }
+
+    /// Largest number of vertices of `layout` one chunk's vertex buffer may hold.
+    fn vertex_capacity(&self, layout: VertexLayout) -> u64 {
+        (self.ctx.max_binding_bytes() / layout.stride())
+            .min(self.chunk_vertices)
+            .min(u32::MAX as u64)
+    }
+
+    /// A read-back call into a [`Tessellation`].
+    fn read_call(
+        &self,
+        source: Source<'_>,
+        options: &TessellationOptions,
+        out: &mut Tessellation,
+    ) -> Result<Timings> {
+        self.read_layout(
+            source,
+            options,
+            VertexLayout::Vec4,
+            &mut out.vertices,
+            &mut out.segments,
+        )
+    }
+
+    fn read_layout<V: bytemuck::Pod>(
+        &self,
+        source: Source<'_>,
+        options: &TessellationOptions,
+        layout: VertexLayout,
+        vertices: &mut Vec<V>,
+        ranges: &mut Vec<SegmentRange>,
+    ) -> Result<Timings> {
+        check_vertex_type::<V>(layout)?;
+        vertices.clear();
+        ranges.clear();
+        let call = Call {
+            source,
+            options,
+            index_limit: true,
+            resident: false,
+            layout,
+        };
+        let mut timings = Timings::default();
+        let result = self.run(
+            &call,
+            &mut timings,
+            &mut |this, counted, base, emitted, timings| {
+                // Host ranges index one Vec with u32 (checked with the total).
+                let base32 = base as u32;
+                let output = match emitted {
+                    Some(o) => o,
+                    None => this.emit(&counted, base32, &call, timings)?,
+                };
+                let start = Instant::now();
+                this.read_back(
+                    (&output.vertices, &output.ranges),
+                    counted.total,
+                    counted.params.segment_count,
+                    layout,
+                    &mut |b| append_pod(vertices, b),
+                    &mut |r| ranges.extend(r.iter().map(|g| range_of(g, 0))),
+                )?;
+                timings.readback += start.elapsed();
+                Ok(())
+            },
+        );
+        if let Err(e) = result {
+            vertices.clear();
+            ranges.clear();
+            return Err(e);
+        }
+        Ok(timings)
+    }
+
+    /// A resident call.
+    fn resident_call(
+        &self,
+        source: Source<'_>,
+        options: &TessellationOptions,
+    ) -> Result<(GpuTessellation, Timings)> {
+        let len = match source {
+            Source::Host(s) => s.len(),
+            Source::Batch(b) => b.len(),
+        };
         let mut out = GpuTessellation {
-            segment_count: segments.len(),
-            ..Default::default()
+            chunks: Vec::new(),
+            vertex_count: 0,
+            segment_count: len,
+            layout: self.layout,
+            pool: Arc::downgrade(&self.pool),
+        };
+        let call = Call {
+            source,
+            options,
+            index_limit: false,
+            resident: true,
+            layout: self.layout,
         };
         let mut timings = Timings::default();
         let mut first_segment = 0usize;
         self.run(
-            segments,
-            options,
-            false,
+            &call,
             &mut timings,
-            &mut |this, counted, base, timings| {
-                let (vertices, ranges) = this.emit(&counted, 0, true, timings)?;
+            &mut |this, counted, base, emitted, timings| {
+                let output = match emitted {
+                    Some(o) => o,
+                    None => this.emit(&counted, 0, &call, timings)?,
+                };
                 let n = counted.params.segment_count as usize;
                 out.chunks.push(GpuChunk {
-                    vertices,
-                    ranges,
+                    vertices: output.vertices,
+                    ranges: output.ranges,
                     first_segment,
                     segment_count: n,
                     first_vertex: base,
@@ -373,124 +807,133 @@ impl GpuTessellator {
         Ok((out, timings))
     }
 
-    /// Hands a resident tessellation's buffers back for reuse: the next resident
-    /// calls write into them (when large enough) instead of allocating, which saves
-    /// the allocation and the zero-fill wgpu gives every new buffer — for a renderer
-    /// that re-tessellates every frame. At most 8 chunks are kept; the rest are
-    /// dropped.
-    pub fn recycle(&self, done: GpuTessellation) {
-        let mut pool = self.pool.lock().unwrap_or_else(|e| e.into_inner());
-        for chunk in done.chunks {
-            if pool.recycled.len() < RECYCLED_CHUNKS {
-                pool.recycled.push((chunk.vertices, chunk.ranges));
-            }
-        }
-    }
-
-    /// Copies a resident tessellation back to the host (ranges made global).
-    pub fn read_resident(&self, resident: &GpuTessellation) -> Result<Tessellation> {
-        let mut out = Tessellation::default();
-        for chunk in &resident.chunks {
-            let start = out.segments.len();
-            self.read_back(
-                &chunk.vertices,
-                &chunk.ranges,
-                chunk.vertex_count,
-                chunk.segment_count as u32,
-                &mut out,
-            )?;
-            for r in &mut out.segments[start..] {
-                r.first += chunk.first_vertex as u32;
-            }
-        }
-        Ok(out)
-    }
-
-    /// Largest number of vertices one chunk's vertex buffer may hold.
-    fn vertex_capacity(&self) -> u64 {
-        (self.ctx.max_binding_bytes() / 16).min(self.chunk_vertices)
-    }
-
-    /// Splits the batch into chunks, counts each, and hands it to `sink` with the
-    /// index of its first vertex in the whole output.
-    fn run(
-        &self,
-        segments: &[Segment],
-        options: &TessellationOptions,
-        index_limit: bool,
-        timings: &mut Timings,
-        sink: &mut dyn FnMut(&Self, Counted, u64, &mut Timings) -> Result<()>,
-    ) -> Result<()> {
-        options.validate()?;
+    /// Splits the call's batch into chunks, counts each, and hands it to `sink`
+    /// with the index of its first vertex in the whole output.
+    fn run(&self, call: &Call<'_>, timings: &mut Timings, sink: &mut Sink<'_>) -> Result<()> {
+        call.options.validate()?;
         self.ctx.check_health()?;
         let mut workspace = self.workspace.lock().unwrap_or_else(|e| e.into_inner());
-        let max_points = (self.ctx.max_binding_bytes() / 16) as usize;
-        let chunks = plan::plan_chunks(
-            segments.len(),
-            |i| layout::packed_points(&segments[i]),
-            self.chunk_segments,
-            max_points,
-        );
-        let mut packed = Packed::default();
+        let chunks = match call.source {
+            Source::Host(s) => {
+                let max_points = (self.ctx.max_binding_bytes() / 16) as usize;
+                plan::plan_chunks(s.len(), |i| s.points_of(i), self.chunk_segments, max_points)
+            }
+            Source::Batch(b) => b.chunks.iter().map(|c| c.range.clone()).collect(),
+        };
         // The batch's total (against the vertex budget, and a u32 index where it is
         // read back into one Vec) is known only once every chunk is counted: with
         // several chunks, count them all before any is emitted.
         let precounted = chunks.len() > 1;
         if precounted {
-            let total = self.count_total(
-                segments,
-                &chunks,
-                options,
-                &mut workspace,
-                &mut packed,
-                timings,
-            )?;
-            check_total(segments, options, total, index_limit)?;
+            let total = self.count_total(call, &chunks, &mut workspace, timings)?;
+            self.check_total(call, total, &mut workspace)?;
         }
         let mut base = 0u64;
         for range in chunks {
-            let chunk = Chunk {
-                segments,
-                start: range.start,
-                end: range.end,
-                options,
-                index_limit,
-                unchecked: !precounted,
-            };
-            base = self.run_chunk(&chunk, base, &mut workspace, &mut packed, timings, sink)?;
+            base = self.run_chunk(
+                call,
+                range,
+                !precounted,
+                base,
+                &mut workspace,
+                timings,
+                sink,
+            )?;
         }
         Ok(())
+    }
+
+    /// The chunk `range` of the call's batch on the GPU: packed and written to the
+    /// workspace's input buffers (host), or the uploaded chunk's buffers.
+    fn load(
+        &self,
+        call: &Call<'_>,
+        range: Range<usize>,
+        workspace: &mut Option<Workspace>,
+        timings: &mut Timings,
+    ) -> Result<Input> {
+        let n = range.len() as u64;
+        let fits = workspace.as_ref().is_some_and(|w| w.segment_capacity >= n);
+        if !fits {
+            let input = workspace.take().and_then(|w| w.input);
+            let mut ws = self.new_workspace(n);
+            ws.input = input;
+            *workspace = Some(ws);
+        }
+        let Some(ws) = workspace.as_mut() else {
+            unreachable!("workspace was just created");
+        };
+        match call.source {
+            Source::Batch(b) => {
+                let chunk = b.chunks.iter().find(|c| c.range == range).ok_or_else(|| {
+                    Error::LimitExceeded("no uploaded chunk for this range".into())
+                })?;
+                Ok(Input {
+                    segments: chunk.segments.clone(),
+                    points: chunk.points.clone(),
+                    n: n as u32,
+                })
+            }
+            Source::Host(s) => {
+                let t0 = Instant::now();
+                let points = layout::point_count(s, range.clone()) as u64;
+                let (segments, points_buffer) = self.host_input(ws, n, points);
+                let queue = self.ctx.queue();
+                let h_bytes = n * std::mem::size_of::<GpuSegment>() as u64;
+                let packed = self.ctx.scoped(|| {
+                    let (Some(hs), Some(ps)) = (
+                        wgpu::BufferSize::new(h_bytes),
+                        wgpu::BufferSize::new(points * 16),
+                    ) else {
+                        return Ok(());
+                    };
+                    match (
+                        queue.write_buffer_with(&segments, 0, hs),
+                        queue.write_buffer_with(&points_buffer, 0, ps),
+                    ) {
+                        (Some(mut h), Some(mut p)) => layout::pack_into(
+                            s,
+                            range.clone(),
+                            range.start,
+                            h.slice(..),
+                            p.slice(..),
+                        ),
+                        _ => Err(Error::Gpu("no staging memory for the upload".into())),
+                    }
+                })?;
+                if let Err(e) = packed {
+                    return Err(first_error(s, e, call.options, range));
+                }
+                timings.upload += t0.elapsed();
+                Ok(Input {
+                    segments,
+                    points: points_buffer,
+                    n: n as u32,
+                })
+            }
+        }
     }
 
     /// The vertex total of `chunks` of the batch, counted (and split where the scan
     /// saturates) but not emitted.
     fn count_total(
         &self,
-        segments: &[Segment],
-        chunks: &[std::ops::Range<usize>],
-        options: &TessellationOptions,
+        call: &Call<'_>,
+        chunks: &[Range<usize>],
         workspace: &mut Option<Workspace>,
-        packed: &mut Packed,
         timings: &mut Timings,
     ) -> Result<u64> {
         let mut total = 0u64;
-        let mut pending: Vec<std::ops::Range<usize>> = chunks.iter().rev().cloned().collect();
+        let mut pending: Vec<Range<usize>> = chunks.iter().rev().cloned().collect();
         while let Some(range) = pending.pop() {
-            self.pack_checked(segments, range.clone(), options, packed)?;
-            let (counted, failed) = self.count_and_scan(packed, options, workspace, timings)?;
+            let input = self.load(call, range.clone(), workspace, timings)?;
+            let (counted, failed, _) =
+                self.count_and_scan(&input, call, workspace, None, 0, timings)?;
             if let Some((first, too_fine)) = failed {
-                return Err(self.refusal(
-                    segments,
-                    range.start + first as usize,
-                    too_fine,
-                    options,
-                ));
+                return Err(self.refusal(call, range.start + first as usize, too_fine));
             }
             if counted.total >= SATURATE {
-                if range.len() == 1 {
-                    return Err(self.too_many_vertices(range.start, counted.total as u64));
-                }
-                let mid = range.start + range.len() / 2;
+                let mid = self.split(call, &range, counted.total)?;
                 pending.push(mid..range.end);
                 pending.push(range.start..mid);
             } else {
@@ -500,47 +943,57 @@ impl GpuTessellator {
         Ok(total)
     }
 
-    /// Packs `range` of the batch; on an invalid segment, the first failing segment
-    /// in batch order, as on the CPU (one before the invalid one may fail the count).
-    fn pack_checked(
-        &self,
-        segments: &[Segment],
-        range: std::ops::Range<usize>,
-        options: &TessellationOptions,
-        packed: &mut Packed,
-    ) -> Result<()> {
-        if let Err(e) = layout::pack(&segments[range.clone()], range.start, packed) {
-            let invalid = match e {
-                Error::Segment { segment, .. } => segment,
-                _ => range.end,
-            };
-            for (i, s) in segments.iter().enumerate().take(invalid).skip(range.start) {
-                prepare_and_count(i, s, options)?;
+    /// Where to halve `range`, whose scan saturated: a host chunk is halved; one
+    /// segment, or an uploaded chunk, is an error (over the vertex budget when the
+    /// budget is below the saturation).
+    fn split(&self, call: &Call<'_>, range: &Range<usize>, total: u32) -> Result<usize> {
+        if call.options.max_vertices < SATURATE as u64 {
+            // The budget decides first, with the figures of the host path.
+            if let Source::Host(s) = call.source {
+                return Err(over_budget(s, call.options, SATURATE as u64));
             }
-            return Err(e);
+            return Err(Error::VertexBudget {
+                vertices: SATURATE as u64,
+                max_vertices: call.options.max_vertices,
+                largest: Vec::new(),
+            });
         }
-        Ok(())
+        match call.source {
+            Source::Host(_) if range.len() > 1 => Ok(range.start + range.len() / 2),
+            Source::Host(_) => Err(self.too_many_vertices(range.start, total as u64, call.layout)),
+            Source::Batch(_) => Err(Error::LimitExceeded(format!(
+                "the uploaded chunk of segments {}..{} needs at least {} vertices, more than \
+                 one pass counts: upload it in smaller batches",
+                range.start, range.end, SATURATE
+            ))),
+        }
     }
 
     /// The error for segment `index`, which the GPU's count refused: the CPU mirror
-    /// of the count gives the figures. At a tie (the mirror, in f64, accepts what the
-    /// GPU's f32 refused by a rounding), the GPU's reason stands with the mirror's
-    /// figures.
-    fn refusal(
-        &self,
-        segments: &[Segment],
-        index: usize,
-        too_fine: bool,
-        options: &TessellationOptions,
-    ) -> Error {
-        match prepare_and_count(index, &segments[index], options) {
+    /// of the count gives the figures (for uploaded input, from the segment as
+    /// packed, read back). At a tie (the mirror, in f64, accepts what the GPU's f32
+    /// refused by a rounding), the GPU's reason stands with the mirror's figures.
+    fn refusal(&self, call: &Call<'_>, index: usize, too_fine: bool) -> Error {
+        let options = call.options;
+        let prepared = match call.source {
+            Source::Host(s) => s
+                .segment(index)
+                .and_then(|seg| prepare_and_count(index, &seg, options).map(|(p, _, _)| p)),
+            Source::Batch(b) => self.read_prepared(b, index).and_then(|p| {
+                budget::count(&p, options)
+                    .map(|_| p)
+                    .map_err(|f| count_error(index, f, options))
+            }),
+        };
+        match prepared {
             Err(e) => e,
-            Ok((p, level, _)) => {
+            Ok(p) => {
                 let failure = if too_fine {
                     CountFailure::TooFine {
                         finest: budget::bound(&p, options.subdivision).error,
                     }
                 } else {
+                    let level = budget::count(&p, options).map_or(0, |(l, _)| l);
                     CountFailure::Exceeded {
                         needed: level.max(options.max_level + 1),
                     }
@@ -550,80 +1003,198 @@ impl GpuTessellator {
         }
     }
 
-    /// Packs and counts `chunk` and hands it to `sink` whole, or in windows of whole
-    /// segments when its vertices do not fit one buffer (halving it only if the scan
+    /// Segment `index` of an uploaded batch as packed, read back.
+    fn read_prepared(&self, batch: &GpuBatch, index: usize) -> Result<budget::Prepared> {
+        let chunk = batch
+            .chunks
+            .iter()
+            .find(|c| c.range.contains(&index))
+            .ok_or_else(|| Error::InvalidArgument(format!("no segment {index} in the batch")))?;
+        let size = std::mem::size_of::<GpuSegment>() as u64;
+        let local = (index - chunk.range.start) as u64;
+        let header: GpuSegment =
+            bytemuck::pod_read_unaligned(&self.read_buffer(&chunk.segments, local * size, size)?);
+        let degree = (header.info & 0xff) as usize;
+        if !(1..=crate::tessellate::MAX_DEGREE).contains(&degree) {
+            return Err(Error::Segment {
+                segment: index,
+                source: Box::new(Error::InvalidArgument(format!("packed degree {degree}"))),
+            });
+        }
+        let bytes = self.read_buffer(
+            &chunk.points,
+            header.first_point as u64 * 16,
+            (degree as u64 + 1) * 16,
+        )?;
+        let mut points = [[0.0f32; 3]; crate::tessellate::MAX_DEGREE + 1];
+        for (p, q) in points.iter_mut().zip(bytes.chunks_exact(16)) {
+            let q: [f32; 4] = bytemuck::pod_read_unaligned(q);
+            *p = [q[0], q[1], q[2]];
+        }
+        Ok(budget::Prepared {
+            degree,
+            origin: header.origin,
+            start: header.start,
+            end: header.end,
+            points,
+        })
+    }
+
+    /// The batch's total against the vertex budget, and against a u32 index where
+    /// the output is read back into one Vec — the same errors as the CPU's, in its
+    /// order.
+    fn check_total(
+        &self,
+        call: &Call<'_>,
+        total: u64,
+        workspace: &mut Option<Workspace>,
+    ) -> Result<()> {
+        if total > call.options.max_vertices {
+            return Err(match call.source {
+                Source::Host(s) => over_budget(s, call.options, total),
+                Source::Batch(b) => self.batch_over_budget(call, b, total, workspace),
+            });
+        }
+        if call.index_limit && total > u32::MAX as u64 {
+            return Err(index_overflow(total));
+        }
+        Ok(())
+    }
+
+    /// The vertex-budget error of an uploaded batch, its largest segments counted
+    /// again on the GPU and read back (an error path only).
+    fn batch_over_budget(
+        &self,
+        call: &Call<'_>,
+        batch: &GpuBatch,
+        total: u64,
+        workspace: &mut Option<Workspace>,
+    ) -> Error {
+        let mut all = Vec::new();
+        let mut timings = Timings::default();
+        for chunk in &batch.chunks {
+            let counts = self
+                .load(call, chunk.range.clone(), workspace, &mut timings)
+                .and_then(|input| {
+                    let (counted, _, _) =
+                        self.count_and_scan(&input, call, workspace, None, 0, &mut timings)?;
+                    self.read_buffer(&counted.counts, 0, input.n as u64 * 4)
+                });
+            if let Ok(bytes) = counts {
+                let counts: Vec<u32> = bytemuck::pod_collect_to_vec(&bytes);
+                all.extend(largest(
+                    counts
+                        .into_iter()
+                        .enumerate()
+                        .map(|(i, c)| (chunk.range.start + i, c)),
+                ));
+            }
+        }
+        Error::VertexBudget {
+            vertices: total,
+            max_vertices: call.options.max_vertices,
+            largest: largest(all.into_iter()),
+        }
+    }
+
+    /// Counts chunk `range` and hands it to `sink` whole (emitted in the count's
+    /// submission when the held output fits it), or in windows of whole segments
+    /// when its vertices do not fit one buffer (halving it only if the scan
     /// saturated); returns the vertex index after it.
+    #[allow(clippy::too_many_arguments)]
     fn run_chunk(
         &self,
-        chunk: &Chunk,
+        call: &Call<'_>,
+        range: Range<usize>,
+        unchecked: bool,
         base: u64,
         workspace: &mut Option<Workspace>,
-        packed: &mut Packed,
         timings: &mut Timings,
-        sink: &mut dyn FnMut(&Self, Counted, u64, &mut Timings) -> Result<()>,
+        sink: &mut Sink<'_>,
     ) -> Result<u64> {
-        let Chunk {
-            segments,
-            start,
-            end,
-            options,
-            index_limit,
-            unchecked,
-        } = *chunk;
-        let t0 = Instant::now();
-        self.pack_checked(segments, start..end, options, packed)?;
-        timings.upload += t0.elapsed();
-        let (counted, failed) = self.count_and_scan(packed, options, workspace, timings)?;
+        let input = self.load(call, range.clone(), workspace, timings)?;
+        // Speculate only where the sink's vertex base is what the emit would use.
+        let vertex_base = if call.resident { 0 } else { base };
+        let target = match u32::try_from(vertex_base) {
+            Ok(_) => self.held_output(call, input.n),
+            Err(_) => None,
+        };
+        let (counted, failed, emitted) = self.count_and_scan(
+            &input,
+            call,
+            workspace,
+            target.as_ref(),
+            vertex_base as u32,
+            timings,
+        )?;
+        let target = match (target, emitted) {
+            (Some(t), true) => Some(t),
+            (Some(t), false) => {
+                self.give_back(t);
+                None
+            }
+            (None, _) => None,
+        };
         if let Some((first, too_fine)) = failed {
-            return Err(self.refusal(segments, start + first as usize, too_fine, options));
+            return Err(self.refusal(call, range.start + first as usize, too_fine));
         }
         let total = counted.total as u64;
-        let capacity = self.vertex_capacity();
         if counted.total >= SATURATE {
             // The scan saturated, so the offsets are not usable: halve the chunk —
             // after counting the rest of the batch, where it is read back into one
             // Vec and may not fit a u32 index.
-            if end - start == 1 {
-                return Err(self.too_many_vertices(start, total));
-            }
+            let mid = self.split(call, &range, counted.total)?;
             if unchecked {
+                let len = match call.source {
+                    Source::Host(s) => s.len(),
+                    Source::Batch(b) => b.len(),
+                };
                 let rest = self.count_total(
-                    segments,
-                    std::slice::from_ref(&(start..segments.len())),
-                    options,
+                    call,
+                    std::slice::from_ref(&(range.start..len)),
                     workspace,
-                    packed,
                     timings,
                 )?;
-                check_total(segments, options, base + rest, index_limit)?;
+                self.check_total(call, base + rest, workspace)?;
             }
-            let mid = start + (end - start) / 2;
-            let left = Chunk {
-                end: mid,
-                unchecked: false,
-                ..*chunk
-            };
-            let right = Chunk {
-                start: mid,
-                unchecked: false,
-                ..*chunk
-            };
-            let base = self.run_chunk(&left, base, workspace, packed, timings, sink)?;
-            return self.run_chunk(&right, base, workspace, packed, timings, sink);
+            let base = self.run_chunk(
+                call,
+                range.start..mid,
+                false,
+                base,
+                workspace,
+                timings,
+                sink,
+            )?;
+            return self.run_chunk(call, mid..range.end, false, base, workspace, timings, sink);
         }
         if unchecked {
-            check_total(segments, options, base + total, index_limit)?;
+            if let Err(e) = self.check_total(call, base + total, workspace) {
+                if let Some(t) = target {
+                    self.give_back(t);
+                }
+                return Err(e);
+            }
         }
-        if total <= capacity {
-            sink(self, counted, base, timings)?;
+        let capacity = self.vertex_capacity(call.layout);
+        if target.is_some() || total <= capacity {
+            if target.is_some() {
+                timings.fused += 1;
+            }
+            sink(self, counted, base, target, timings)?;
             return Ok(base + total);
         }
         // More vertices than one buffer holds: emit in windows of whole segments,
         // cut where the scanned offsets cross the capacity (no second count); a
         // segment larger than a buffer is an error before anything is emitted.
-        let offsets = self.read_offsets(&counted)?;
-        let windows = plan::plan_windows(&offsets, total, capacity)
-            .map_err(|(s, vertices)| self.too_many_vertices(start + s, vertices))?;
+        let offsets: Vec<u32> = bytemuck::pod_collect_to_vec(&self.read_buffer(
+            &counted.offsets,
+            0,
+            counted.params.segment_count as u64 * 4,
+        )?);
+        let windows = plan::plan_windows(&offsets, total, capacity).map_err(|(s, vertices)| {
+            self.too_many_vertices(range.start + s, vertices, call.layout)
+        })?;
         let mut base = base;
         for w in windows {
             let window = Counted {
@@ -636,299 +1207,88 @@ impl GpuTessellator {
                 total: w.vertices as u32,
                 ..counted.clone()
             };
-            sink(self, window, base, timings)?;
+            sink(self, window, base, None, timings)?;
             base += w.vertices;
         }
         Ok(base)
     }
 
-    fn too_many_vertices(&self, segment: usize, vertices: u64) -> Error {
+    fn too_many_vertices(&self, segment: usize, vertices: u64, layout: VertexLayout) -> Error {
         Error::LimitExceeded(format!(
             "segment {segment} needs {vertices} vertices, more than one GPU buffer holds ({})",
-            self.vertex_capacity()
+            self.vertex_capacity(layout)
         ))
     }
 
-    /// Runs the scan passes alone on `counts` (synthetic vertex counts, for tests:
-    /// the saturation paths need totals no real batch reaches cheaply) and reads back
-    /// the exclusive offsets and the total, to compare with [`plan::scan_mirror`].
-    #[doc(hidden)]
-    pub fn scan_counts(&self, counts: &[u32]) -> Result<(Vec<u32>, u32)> {
-        let n = counts.len() as u64;
-        let sizes = scan_level_sizes(n);
-        let scans = sizes.len() - 1;
-        let (staging, submission) = self.ctx.scoped(|| {
-            let queue = self.ctx.queue();
-            let values: Vec<wgpu::Buffer> = sizes
-                .iter()
-                .map(|size| {
-                    self.storage(
-                        "scan values",
-                        size * 4,
-                        wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC,
-                    )
-                })
-                .collect();
-            queue.write_buffer(&values[0], 0, bytemuck::cast_slice(counts));
-            let uniforms: Vec<wgpu::Buffer> = sizes[..scans]
-                .iter()
-                .map(|&size| {
-                    let u = self.uniform("scan params", std::mem::size_of::<ScanParams>() as u64);
-                    let p = ScanParams {
-                        n: size as u32,
-                        ..ScanParams::zeroed()
-                    };
-                    queue.write_buffer(&u, 0, bytemuck::bytes_of(&p));
-                    u
-                })
-                .collect();
-            let mut encoder = self
-                .ctx
-                .device()
-                .create_command_encoder(&Default::default());
-            self.encode_scan(
-                &mut encoder,
-                &sizes,
-                &uniforms.iter().collect::<Vec<_>>(),
-                &values.iter().collect::<Vec<_>>(),
-            );
-            let bytes = (n * 4).max(4);
-            let staging = self.ctx.device().create_buffer(&wgpu::BufferDescriptor {
-                label: Some("scan staging"),
-                size: (bytes + 4).next_multiple_of(16),
-                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            });
-            if n > 0 {
-                encoder.copy_buffer_to_buffer(&values[0], 0, &staging, 0, n * 4);
-            }
-            encoder.copy_buffer_to_buffer(&values[scans], 0, &staging, bytes, 4);
-            (staging, queue.submit([encoder.finish()]))
-        })?;
-        let bytes = (n * 4).max(4);
-        self.ctx.read_mapped(&staging, bytes + 4, submission, |b| {
-            let words: &[u32] = bytemuck::cast_slice(b);
-            (words[..n as usize].to_vec(), words[words.len() - 1])
+    /// The output buffers held for a chunk of `n` segments, for the emit in the
+    /// count's submission: the read-back pool's (when it has any yet), or the
+    /// largest recycled resident pair.
+    fn held_output(&self, call: &Call<'_>, n: u32) -> Option<Output> {
+        if self.mapping == EmitMapping::PerVertex {
+            // Needs the total before dispatch.
+            return None;
+        }
+        let range_bytes = n as u64 * std::mem::size_of::<GpuRange>() as u64;
+        let mut pool = self.pool.lock().unwrap_or_else(|e| e.into_inner());
+        if call.resident {
+            return pool
+                .take(None, range_bytes)
+                .map(|(vertices, ranges)| Output {
+                    vertices,
+                    ranges,
+                    recycled: true,
+                });
+        }
+        let vertices = pool.vertices.clone()?;
+        let usage = self.readback_usages();
+        let ranges = self.pooled(&mut pool.ranges, "ranges", range_bytes, usage);
+        Some(Output {
+            vertices,
+            ranges,
+            recycled: false,
         })
     }
 
-    /// Encodes the scan of `values[0]` (sizes from [`scan_level_sizes`]; one
-    /// uniform per level but the top, one values buffer per level): block scans up
-    /// the levels, block offsets added back down.
-    fn encode_scan(
-        &self,
-        encoder: &mut wgpu::CommandEncoder,
-        sizes: &[u64],
-        uniforms: &[&wgpu::Buffer],
-        values: &[&wgpu::Buffer],
-    ) {
-        let scans = sizes.len() - 1;
-        let mut pass = encoder.begin_compute_pass(&Default::default());
-        pass.set_pipeline(&self.scan_blocks);
-        for k in 0..scans {
-            let group = self.bind(&self.scan_blocks, &[uniforms[k], values[k], values[k + 1]]);
-            pass.set_bind_group(0, &group, &[]);
-            pass.dispatch_workgroups(sizes[k].div_ceil(SCAN_BLOCK) as u32, 1, 1);
-        }
-        pass.set_pipeline(&self.add_block_offsets);
-        for k in (0..scans.saturating_sub(1)).rev() {
-            let group = self.bind(
-                &self.add_block_offsets,
-                &[uniforms[k], values[k], values[k + 1]],
-            );
-            pass.set_bind_group(0, &group, &[]);
-            pass.dispatch_workgroups(sizes[k].div_ceil(SCAN_BLOCK) as u32, 1, 1);
+    /// Returns unused held output to the pool.
+    fn give_back(&self, output: Output) {
+        if output.recycled {
+            let mut pool = self.pool.lock().unwrap_or_else(|e| e.into_inner());
+            pool.keep(output.vertices, output.ranges);
         }
     }
 
-    /// The scanned offsets of a counted chunk, read back.
-    fn read_offsets(&self, counted: &Counted) -> Result<Vec<u32>> {
-        let n = counted.params.segment_count as u64;
-        let (staging, submission) = self.ctx.scoped(|| {
-            let staging = self.ctx.device().create_buffer(&wgpu::BufferDescriptor {
-                label: Some("offsets staging"),
-                size: (n * 4).max(16),
-                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            });
-            let mut encoder = self
-                .ctx
-                .device()
-                .create_command_encoder(&Default::default());
-            encoder.copy_buffer_to_buffer(&counted.offsets, 0, &staging, 0, n * 4);
-            (staging, self.ctx.queue().submit([encoder.finish()]))
-        })?;
-        self.ctx.read_mapped(&staging, n * 4, submission, |bytes| {
-            bytemuck::cast_slice::<u8, u32>(bytes).to_vec()
-        })
-    }
-
-    fn storage(&self, label: &str, bytes: u64, extra: wgpu::BufferUsages) -> wgpu::Buffer {
-        self.ctx.device().create_buffer(&wgpu::BufferDescriptor {
-            label: Some(label),
-            // Zero-sized bindings are invalid; 16 bytes keeps every array non-empty.
-            size: bytes.max(16),
-            usage: wgpu::BufferUsages::STORAGE | extra,
-            mapped_at_creation: false,
-        })
-    }
-
-    fn uniform(&self, label: &str, bytes: u64) -> wgpu::Buffer {
-        self.ctx.device().create_buffer(&wgpu::BufferDescriptor {
-            label: Some(label),
-            size: bytes,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        })
-    }
-
-    /// The buffer in `slot` if it holds `bytes` and has `usage`, else a new one of at least
-    /// `bytes` (grown by half again, so that slowly growing batches do not
-    /// reallocate every time).
-    fn pooled(
-        &self,
-        slot: &mut Option<wgpu::Buffer>,
-        label: &str,
-        bytes: u64,
-        usage: wgpu::BufferUsages,
-    ) -> wgpu::Buffer {
-        let bytes = bytes.max(16);
-        if let Some(b) = slot
-            .as_ref()
-            .filter(|b| b.size() >= bytes && b.usage().contains(usage))
-        {
-            return b.clone();
-        }
-        let limit = self.ctx.max_binding_bytes().max(bytes);
-        let size = (bytes + bytes / 2).min(limit).next_multiple_of(16);
-        let b = self.ctx.device().create_buffer(&wgpu::BufferDescriptor {
-            label: Some(label),
-            size,
-            usage,
-            mapped_at_creation: false,
-        });
-        *slot = Some(b.clone());
-        b
-    }
-
-    fn bind(&self, pipeline: &wgpu::ComputePipeline, buffers: &[&wgpu::Buffer]) -> wgpu::BindGroup {
-        let entries: Vec<wgpu::BindGroupEntry> = buffers
-            .iter()
-            .enumerate()
-            .map(|(i, b)| wgpu::BindGroupEntry {
-                binding: i as u32,
-                resource: b.as_entire_binding(),
-            })
-            .collect();
-        self.ctx
-            .device()
-            .create_bind_group(&wgpu::BindGroupDescriptor {
-                label: None,
-                layout: &pipeline.get_bind_group_layout(0),
-                entries: &entries,
-            })
-    }
-
-    /// Binds `buffers` to `pipeline` (bindings 0, 1, …), dispatches `invocations`
-    /// 64-wide invocations in one pass and submits it.
-    fn submit_pass(
-        &self,
-        pipeline: &wgpu::ComputePipeline,
-        buffers: &[&wgpu::Buffer],
-        invocations: u64,
-    ) -> wgpu::SubmissionIndex {
-        let group = self.bind(pipeline, buffers);
-        let mut encoder = self
-            .ctx
-            .device()
-            .create_command_encoder(&Default::default());
-        {
-            let mut pass = encoder.begin_compute_pass(&Default::default());
-            pass.set_pipeline(pipeline);
-            pass.set_bind_group(0, &group, &[]);
-            dispatch_linear(&mut pass, invocations);
-        }
-        self.ctx.queue().submit([encoder.finish()])
-    }
-
-    /// A workspace for `segments` segments and `points` points, both grown by half
-    /// again over the request but never past one binding (chunks are cut to fit).
-    fn new_workspace(&self, segments: u64, points: u64) -> Workspace {
-        let max = self.ctx.max_binding_bytes();
-        let segment_bytes = std::mem::size_of::<layout::GpuSegment>() as u64;
-        let segments = (segments + segments / 2)
-            .min(max / segment_bytes)
-            .max(segments);
-        let points = (points + points / 2).min(max / 16).max(points);
-        let usage = wgpu::BufferUsages::COPY_DST;
-        let scan_levels = scan_level_sizes(segments)[1..]
-            .iter()
-            .map(|size| {
-                (
-                    self.uniform("scan params", std::mem::size_of::<ScanParams>() as u64),
-                    self.storage("block sums", size * 4, wgpu::BufferUsages::COPY_SRC),
-                )
-            })
-            .collect();
-        Workspace {
-            segment_capacity: segments,
-            point_capacity: points,
-            params: self.uniform("params", std::mem::size_of::<GpuParams>() as u64),
-            emit_params: self.uniform("emit params", std::mem::size_of::<GpuParams>() as u64),
-            segments: self.storage("segments", segments * segment_bytes, usage),
-            points: self.storage("points", points * 16, usage),
-            counts: self.storage("counts", segments * 4, wgpu::BufferUsages::COPY_SRC),
-            levels: self.storage("levels", segments * 4, wgpu::BufferUsages::empty()),
-            offsets: self.storage(
-                "offsets",
-                segments * 4,
-                usage | wgpu::BufferUsages::COPY_SRC,
-            ),
-            status: self.storage(
-                "status",
-                16,
-                wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
-            ),
-            status_staging: self.ctx.device().create_buffer(&wgpu::BufferDescriptor {
-                label: Some("status staging"),
-                size: 16,
-                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            }),
-            scan_levels,
-            scan_params: self.uniform("scan params", std::mem::size_of::<ScanParams>() as u64),
-        }
-    }
-
-    /// Count and scan one packed chunk; returns the buffers and the total, and the
-    /// index (within the chunk) of the first segment the count refused, with
-    /// whether it was for a tolerance too fine for f32 (else: over `max_level`).
+    /// Count and scan one chunk in one submission — and emit it there too into
+    /// `target` (whose vertex capacity bounds what each segment writes) when
+    /// given. Returns the buffers and the total; the index (within the chunk) of
+    /// the first segment the count refused, with whether it was for a tolerance too
+    /// fine for f32 (else: over `max_level`); and whether `target` now holds the
+    /// whole chunk's output.
     fn count_and_scan(
         &self,
-        packed: &Packed,
-        options: &TessellationOptions,
+        input: &Input,
+        call: &Call<'_>,
         workspace: &mut Option<Workspace>,
+        target: Option<&Output>,
+        vertex_base: u32,
         timings: &mut Timings,
-    ) -> Result<(Counted, Option<(u32, bool)>)> {
+    ) -> Result<(Counted, Option<Refused>, bool)> {
         let device = self.ctx.device();
         let queue = self.ctx.queue();
-        let n = packed.segments.len() as u64;
-        let points = packed.points.len() as u64;
+        let n = input.n as u64;
         let t0 = Instant::now();
-        let (counted, staging, submission) = self.ctx.scoped(|| {
-            let fits = workspace
-                .as_ref()
-                .is_some_and(|w| w.segment_capacity >= n && w.point_capacity >= points);
-            if !fits {
-                *workspace = Some(self.new_workspace(n, points));
-            }
-            let Some(ws) = workspace.as_ref() else {
-                unreachable!("workspace was just created");
-            };
-            let params = layout::params(options, n as u32, 0);
+        let capacity = target.map_or(0, |t| {
+            (t.vertices.size() / call.layout.stride()).min(self.vertex_capacity(call.layout)) as u32
+        });
+        let emit_kernel = match target {
+            Some(_) => Some(self.kernel(Kernel::Emit(call.layout, self.mapping))?),
+            None => None,
+        };
+        let Some(ws) = workspace.as_ref() else {
+            unreachable!("loaded before counting");
+        };
+        let (counted, submission) = self.ctx.scoped(|| {
+            let params = layout::params(call.options, n as u32, 0);
             queue.write_buffer(&ws.params, 0, bytemuck::bytes_of(&params));
-            queue.write_buffer(&ws.segments, 0, bytemuck::cast_slice(&packed.segments));
-            queue.write_buffer(&ws.points, 0, bytemuck::cast_slice(&packed.points));
             let status = GpuStatus {
                 total: 0,
                 first_exceeding: u32::MAX,
@@ -954,33 +1314,56 @@ impl GpuTessellator {
             }
 
             let mut encoder = device.create_command_encoder(&Default::default());
-            {
-                let group = self.bind(
-                    &self.count,
-                    &[
-                        &ws.params,
-                        &ws.segments,
-                        &ws.points,
-                        &ws.counts,
-                        &ws.levels,
-                        &ws.status,
-                    ],
-                );
-                let mut pass = encoder.begin_compute_pass(&Default::default());
-                pass.set_pipeline(&self.count);
-                pass.set_bind_group(0, &group, &[]);
-                dispatch_linear(&mut pass, n);
-            }
+            self.encode_pass(
+                &mut encoder,
+                &self.count,
+                &[
+                    (0, &ws.params),
+                    (1, &input.segments),
+                    (2, &input.points),
+                    (3, &ws.counts),
+                    (4, &ws.levels),
+                    (5, &ws.status),
+                ],
+                n,
+            );
             encoder.copy_buffer_to_buffer(&ws.counts, 0, &ws.offsets, 0, n.max(1) * 4);
             self.encode_scan(&mut encoder, &sizes, &uniforms, &values);
             // The top level's single block sum is the total.
             encoder.copy_buffer_to_buffer(values[scans], 0, &ws.status, 0, 4);
+            if let (Some(t), Some(kernel)) = (target, &emit_kernel) {
+                let emit = GpuParams {
+                    vertex_base,
+                    vertex_capacity: capacity,
+                    ..params
+                };
+                queue.write_buffer(&ws.emit_params, 0, bytemuck::bytes_of(&emit));
+                let invocations = match self.mapping {
+                    EmitMapping::Grouped => n * 8,
+                    _ => n,
+                };
+                self.encode_pass(
+                    &mut encoder,
+                    kernel,
+                    &[
+                        (0, &ws.emit_params),
+                        (1, &input.segments),
+                        (2, &input.points),
+                        (3, &ws.counts),
+                        (4, &ws.levels),
+                        (5, &ws.offsets),
+                        (6, &t.vertices),
+                        (7, &t.ranges),
+                    ],
+                    invocations,
+                );
+            }
             encoder.copy_buffer_to_buffer(&ws.status, 0, &ws.status_staging, 0, 16);
             let submission = queue.submit([encoder.finish()]);
             (
                 Counted {
-                    segments: ws.segments.clone(),
-                    points: ws.points.clone(),
+                    segments: input.segments.clone(),
+                    points: input.points.clone(),
                     counts: ws.counts.clone(),
                     levels: ws.levels.clone(),
                     offsets: ws.offsets.clone(),
@@ -989,16 +1372,25 @@ impl GpuTessellator {
                     total: 0,
                     max_count: 0,
                 },
-                ws.status_staging.clone(),
                 submission,
             )
         })?;
-        let status: GpuStatus =
-            self.ctx
-                .read_mapped(&staging, 16, submission, bytemuck::pod_read_unaligned)?;
+        let status: GpuStatus = self.ctx.read_mapped(
+            &ws.status_staging,
+            16,
+            submission,
+            bytemuck::pod_read_unaligned,
+        )?;
         timings.count_scan += t0.elapsed();
         let first = status.first_exceeding.min(status.first_too_fine);
         let failed = (first != u32::MAX).then_some((first, status.first_too_fine == first));
+        // The emit in the submission wrote everything if nothing was refused, the
+        // offsets are valid, the total fits, and no invocation's loop was cut short.
+        let emitted = target.is_some()
+            && failed.is_none()
+            && status.total < SATURATE
+            && status.total <= capacity
+            && status.max_count <= LOOP_VERTICES;
         Ok((
             Counted {
                 total: status.total,
@@ -1006,256 +1398,214 @@ impl GpuTessellator {
                 ..counted
             },
             failed,
+            emitted,
         ))
     }
 
-    /// Emit pass of a counted chunk. `resident` output goes to new buffers (the
-    /// caller keeps them); otherwise to pooled ones that the read-back copies from.
+    /// Emit pass of a counted chunk (or window) in a submission of its own.
+    /// Resident output goes to recycled buffers large enough or new ones (the
+    /// caller keeps them); read-back output to the pooled ones.
     fn emit(
         &self,
         counted: &Counted,
         vertex_base: u32,
-        resident: bool,
+        call: &Call<'_>,
         timings: &mut Timings,
-    ) -> Result<(wgpu::Buffer, wgpu::Buffer)> {
+    ) -> Result<Output> {
         let n = counted.params.segment_count as u64;
         let t0 = Instant::now();
-        let (vertices, ranges, submission) = self.ctx.scoped(|| {
+        // lavapipe ends an invocation's loops after 65535 iterations in all: a
+        // chunk with a segment longer than LOOP_VERTICES is emitted per vertex.
+        let mapping = if counted.max_count > LOOP_VERTICES {
+            EmitMapping::PerVertex
+        } else {
+            self.mapping
+        };
+        let pipeline = self.kernel(Kernel::Emit(call.layout, mapping))?;
+        let (output, submission) = self.ctx.scoped(|| {
             let params = GpuParams {
                 vertex_base,
                 vertex_total: counted.total,
+                vertex_capacity: counted.total,
                 ..counted.params
             };
             self.ctx
                 .queue()
                 .write_buffer(&counted.emit_params, 0, bytemuck::bytes_of(&params));
-            let vertex_bytes = counted.total as u64 * 16;
+            let vertex_bytes = counted.total as u64 * call.layout.stride();
             let range_bytes = n * std::mem::size_of::<GpuRange>() as u64;
             let vertex_usage = wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_SRC;
-            let (vertices, ranges) = if resident {
-                let mut pool = self.pool.lock().unwrap_or_else(|e| e.into_inner());
-                let fits = pool
-                    .recycled
-                    .iter()
-                    .position(|(v, r)| v.size() >= vertex_bytes && r.size() >= range_bytes);
-                match fits {
-                    Some(k) => pool.recycled.swap_remove(k),
-                    None => (
-                        self.storage("vertices", vertex_bytes, vertex_usage),
-                        self.storage("ranges", range_bytes, wgpu::BufferUsages::COPY_SRC),
-                    ),
+            let mut pool = self.pool.lock().unwrap_or_else(|e| e.into_inner());
+            let output = if call.resident {
+                match pool.take(Some(vertex_bytes), range_bytes) {
+                    Some((vertices, ranges)) => Output {
+                        vertices,
+                        ranges,
+                        recycled: true,
+                    },
+                    None => Output {
+                        vertices: self.storage("vertices", vertex_bytes, vertex_usage),
+                        ranges: self.storage("ranges", range_bytes, wgpu::BufferUsages::COPY_SRC),
+                        recycled: false,
+                    },
                 }
             } else {
-                let mut pool = self.pool.lock().unwrap_or_else(|e| e.into_inner());
-                let mappable = if self.ctx.maps_primary_buffers() {
-                    wgpu::BufferUsages::MAP_READ
-                } else {
-                    wgpu::BufferUsages::empty()
-                };
-                (
-                    self.pooled(
+                let usage = self.readback_usages();
+                Output {
+                    vertices: self.pooled(
                         &mut pool.vertices,
                         "vertices",
                         vertex_bytes,
-                        wgpu::BufferUsages::STORAGE | vertex_usage | mappable,
+                        usage | wgpu::BufferUsages::VERTEX,
                     ),
-                    self.pooled(
-                        &mut pool.ranges,
-                        "ranges",
-                        range_bytes,
-                        wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | mappable,
-                    ),
-                )
+                    ranges: self.pooled(&mut pool.ranges, "ranges", range_bytes, usage),
+                    recycled: false,
+                }
             };
-            // lavapipe ends an invocation's loops after 65535 iterations in all: a
-            // chunk with a segment longer than LOOP_VERTICES is emitted per vertex.
-            let mapping = if counted.max_count > LOOP_VERTICES {
-                EmitMapping::PerVertex
-            } else {
-                self.mapping
-            };
-            let (pipeline, invocations) = match mapping {
-                EmitMapping::PerSegment => (&self.emit_per_segment, n),
-                EmitMapping::Grouped => (&self.emit_grouped, n * 8),
-                EmitMapping::PerVertex => (&self.emit_per_vertex, counted.total as u64),
+            drop(pool);
+            let invocations = match mapping {
+                EmitMapping::PerSegment => n,
+                EmitMapping::Grouped => n * 8,
+                EmitMapping::PerVertex => counted.total as u64,
             };
             let submission = self.submit_pass(
-                pipeline,
+                &pipeline,
                 &[
-                    &counted.emit_params,
-                    &counted.segments,
-                    &counted.points,
-                    &counted.counts,
-                    &counted.levels,
-                    &counted.offsets,
-                    &vertices,
-                    &ranges,
+                    (0, &counted.emit_params),
+                    (1, &counted.segments),
+                    (2, &counted.points),
+                    (3, &counted.counts),
+                    (4, &counted.levels),
+                    (5, &counted.offsets),
+                    (6, &output.vertices),
+                    (7, &output.ranges),
                 ],
                 invocations,
             );
-            (vertices, ranges, submission)
+            (output, submission)
         })?;
         self.ctx.wait(submission, "emitting vertices")?;
         timings.emit += t0.elapsed();
-        Ok((vertices, ranges))
+        timings.separate += 1;
+        Ok(output)
     }
 
-    /// The write-only ceiling for the emit pass: counts the batch as
+    /// The store-only ceiling for the emit pass: counts the batch as
     /// [`GpuTessellator::tessellate`] does, then, per chunk, runs a kernel that only
-    /// writes the same vertex bytes (one invocation per segment, into the pooled
-    /// vertex buffer the emit pass uses). Returns the summed kernel wall time.
-    /// For the benches.
+    /// stores the same vertex bytes in the tessellator's [`VertexLayout`] (one
+    /// invocation per segment, into the pooled vertex buffer the emit pass uses).
+    /// Returns the summed kernel wall time. For the benches.
     pub fn fill_ceiling(
         &self,
         segments: &[Segment],
         options: &TessellationOptions,
     ) -> Result<Duration> {
+        let layout = self.layout;
+        let fill = self.kernel(Kernel::Fill(layout))?;
+        let call = Call {
+            source: Source::Host(&segments),
+            options,
+            index_limit: false,
+            resident: false,
+            layout,
+        };
         let mut timings = Timings::default();
         let mut kernel = Duration::ZERO;
-        self.run(
-            segments,
-            options,
-            false,
-            &mut timings,
-            &mut |this, counted, _, _| {
-                let t0 = Instant::now();
-                let submission = this.ctx.scoped(|| {
-                    this.ctx.queue().write_buffer(
-                        &counted.emit_params,
-                        0,
-                        bytemuck::bytes_of(&counted.params),
-                    );
-                    let mut pool = this.pool.lock().unwrap_or_else(|e| e.into_inner());
-                    let vertices = this.pooled(
-                        &mut pool.vertices,
-                        "vertices",
-                        counted.total as u64 * 16,
-                        wgpu::BufferUsages::STORAGE
-                            | wgpu::BufferUsages::VERTEX
-                            | wgpu::BufferUsages::COPY_SRC,
-                    );
-                    this.submit_pass(
-                        &this.fill,
-                        &[
-                            &counted.emit_params,
-                            &counted.counts,
-                            &counted.offsets,
-                            &vertices,
-                        ],
-                        counted.params.segment_count as u64,
-                    )
-                })?;
-                this.ctx.wait(submission, "filling vertices")?;
-                kernel += t0.elapsed();
-                Ok(())
-            },
-        )?;
+        self.run(&call, &mut timings, &mut |this, counted, _, _, _| {
+            let t0 = Instant::now();
+            let submission = this.ctx.scoped(|| {
+                let params = GpuParams {
+                    vertex_capacity: counted.total,
+                    ..counted.params
+                };
+                this.ctx
+                    .queue()
+                    .write_buffer(&counted.emit_params, 0, bytemuck::bytes_of(&params));
+                let mut pool = this.pool.lock().unwrap_or_else(|e| e.into_inner());
+                let vertices = this.pooled(
+                    &mut pool.vertices,
+                    "vertices",
+                    counted.total as u64 * layout.stride(),
+                    this.readback_usages() | wgpu::BufferUsages::VERTEX,
+                );
+                drop(pool);
+                this.submit_pass(
+                    &fill,
+                    &[
+                        (0, &counted.emit_params),
+                        (1, &counted.counts),
+                        (2, &counted.offsets),
+                        (3, &vertices),
+                    ],
+                    counted.params.segment_count as u64,
+                )
+            })?;
+            this.ctx.wait(submission, "filling vertices")?;
+            kernel += t0.elapsed();
+            Ok(())
+        })?;
         Ok(kernel)
     }
+}
 
-    /// Copies a chunk's vertices and ranges to the host, appending to `out`.
-    fn read_back(
-        &self,
-        vertices: &wgpu::Buffer,
-        ranges: &wgpu::Buffer,
-        vertex_count: u32,
-        segment_count: u32,
-        out: &mut Tessellation,
-    ) -> Result<()> {
-        let device = self.ctx.device();
-        let vertex_bytes = vertex_count as u64 * 16;
-        let range_bytes = segment_count as u64 * std::mem::size_of::<GpuRange>() as u64;
-        let append_vertices = |out: &mut Tessellation, bytes: &[u8]| {
-            out.vertices
-                .extend_from_slice(bytemuck::cast_slice::<u8, [f32; 4]>(bytes));
-        };
-        let append_ranges =
-            |out: &mut Tessellation, bytes: &[u8]| {
-                out.segments
-                    .extend(bytemuck::cast_slice::<u8, GpuRange>(bytes).iter().map(|g| {
-                        SegmentRange {
-                            first: g.first,
-                            count: g.count,
-                            level: g.level,
-                        }
-                    }));
-            };
-        if vertices.usage().contains(wgpu::BufferUsages::MAP_READ)
-            && ranges.usage().contains(wgpu::BufferUsages::MAP_READ)
-        {
-            // Mapped in place: no staging copy.
-            let submission = self.ctx.queue().submit([]);
-            self.ctx
-                .read_mapped(vertices, vertex_bytes, submission.clone(), |b| {
-                    append_vertices(out, b)
-                })?;
-            return self
-                .ctx
-                .read_mapped(ranges, range_bytes, submission, |b| append_ranges(out, b));
-        }
-        let mut pool = self.pool.lock().unwrap_or_else(|e| e.into_inner());
-        let (staging, submission) = self.ctx.scoped(|| {
-            let staging = self.pooled(
-                &mut pool.staging,
-                "readback staging",
-                vertex_bytes + range_bytes,
-                wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            );
-            let mut encoder = device.create_command_encoder(&Default::default());
-            if vertex_bytes > 0 {
-                encoder.copy_buffer_to_buffer(vertices, 0, &staging, 0, vertex_bytes);
-            }
-            if range_bytes > 0 {
-                encoder.copy_buffer_to_buffer(ranges, 0, &staging, vertex_bytes, range_bytes);
-            }
-            (staging, self.ctx.queue().submit([encoder.finish()]))
-        })?;
-        self.ctx
-            .read_mapped(&staging, vertex_bytes + range_bytes, submission, |bytes| {
-                let (v, r) = bytes.split_at(vertex_bytes as usize);
-                append_vertices(out, v);
-                append_ranges(out, r);
-            })
+/// A range read back, `base` added to its first vertex.
+fn range_of(g: &GpuRange, base: u32) -> SegmentRange {
+    SegmentRange {
+        first: g.first + base,
+        count: g.count,
+        level: g.level,
     }
 }
 
-/// One chunk of a batch: `segments[start..end]`.
-#[derive(Clone, Copy)]
-struct Chunk<'a> {
-    segments: &'a [Segment],
-    start: usize,
-    end: usize,
-    options: &'a TessellationOptions,
-    /// Whether the output is read back into one Vec (a u32 index).
-    index_limit: bool,
-    /// Whether the batch's total is still to be checked (a single chunk: after its
-    /// count).
-    unchecked: bool,
-}
-
-/// The batch's total against the vertex budget, and against a u32 index where the
-/// output is read back into one Vec — the same errors as the CPU's, in its order.
-fn check_total(
-    segments: &[Segment],
-    options: &TessellationOptions,
-    total: u64,
-    index_limit: bool,
-) -> Result<()> {
-    if total > options.max_vertices {
-        return Err(over_budget(segments, options, total));
-    }
-    if index_limit && total > u32::MAX as u64 {
-        return Err(index_overflow(total));
+/// `V` must be the size of a `layout` vertex.
+fn check_vertex_type<V>(layout: VertexLayout) -> Result<()> {
+    if std::mem::size_of::<V>() as u64 != layout.stride() {
+        return Err(Error::InvalidArgument(format!(
+            "a {} vertex is {} bytes; the vertex type given is {}",
+            layout.name(),
+            layout.stride(),
+            std::mem::size_of::<V>()
+        )));
     }
     Ok(())
 }
 
-/// Dispatches `invocations` 64-wide invocations over a 2D grid within the
-/// 65535-workgroups-per-dimension limit (shaders recover the index with
-/// `linear_index`).
-fn dispatch_linear(pass: &mut wgpu::ComputePass<'_>, invocations: u64) {
-    let groups = invocations.div_ceil(WORKGROUP as u64).max(1);
-    let x = groups.min(MAX_GROUPS as u64) as u32;
-    let y = groups.div_ceil(x as u64) as u32;
-    pass.dispatch_workgroups(x, y, 1);
+/// The error for packing `range` of a host batch, which failed with `e`: the
+/// first failing segment in batch order, as on the CPU (one before the invalid one
+/// may fail the count).
+fn first_error(
+    segments: &dyn PackSource,
+    e: Error,
+    options: &TessellationOptions,
+    range: Range<usize>,
+) -> Error {
+    let invalid = match e {
+        Error::Segment { segment, .. } => segment,
+        _ => range.end,
+    };
+    for i in range.start..invalid {
+        if let Err(e) = segments
+            .segment(i)
+            .and_then(|s| prepare_and_count(i, &s, options))
+        {
+            return e;
+        }
+    }
+    e
+}
+
+/// The error for a host batch over its vertex budget; the largest segments from
+/// the CPU mirror of the count.
+fn over_budget(segments: &dyn PackSource, options: &TessellationOptions, vertices: u64) -> Error {
+    Error::VertexBudget {
+        vertices,
+        max_vertices: options.max_vertices,
+        largest: largest((0..segments.len()).filter_map(|i| {
+            segments
+                .prepare(i)
+                .ok()
+                .and_then(|p| budget::count(&p, options).ok())
+                .map(|(_, c)| (i, c))
+        })),
+    }
 }

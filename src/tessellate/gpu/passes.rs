@@ -1,0 +1,547 @@
+//! The passes' building blocks: pipelines (the rarely used ones built on demand),
+//! the count/scan workspace, the output pool, buffer helpers, the scan's encoding
+//! and the read-back.
+
+use std::collections::HashMap;
+
+use bytemuck::Zeroable;
+
+use super::layout::{GpuParams, GpuRange, GpuSegment, ScanParams, VertexLayout};
+use super::plan::{SCAN_BLOCK, scan_level_sizes};
+use super::{EmitMapping, GpuTessellator, MAX_GROUPS, WORKGROUP, shaders};
+use crate::error::{Error, Result};
+
+/// A kernel built on first use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub(super) enum Kernel {
+    /// The emit pass storing in a layout with a thread mapping.
+    Emit(VertexLayout, EmitMapping),
+    /// The store-only ceiling in a layout.
+    Fill(VertexLayout),
+}
+
+/// Builds the compute pipeline of `entry` in WGSL `source`.
+pub(super) fn build_pipeline(
+    device: &wgpu::Device,
+    label: &str,
+    source: &str,
+    entry: &str,
+) -> wgpu::ComputePipeline {
+    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some(label),
+        source: wgpu::ShaderSource::Wgsl(source.into()),
+    });
+    device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some(entry),
+        layout: None,
+        module: &module,
+        entry_point: Some(entry),
+        compilation_options: Default::default(),
+        cache: None,
+    })
+}
+
+/// The count and scan buffers for up to `segment_capacity` segments, and the
+/// host path's input buffers (packed segments are written there).
+#[derive(Debug)]
+pub(super) struct Workspace {
+    pub segment_capacity: u64,
+    pub params: wgpu::Buffer,
+    pub emit_params: wgpu::Buffer,
+    pub counts: wgpu::Buffer,
+    pub levels: wgpu::Buffer,
+    pub offsets: wgpu::Buffer,
+    pub status: wgpu::Buffer,
+    pub status_staging: wgpu::Buffer,
+    /// Per scan level above the first: its uniform and its block sums.
+    pub scan_levels: Vec<(wgpu::Buffer, wgpu::Buffer)>,
+    /// The uniform of the first scan level.
+    pub scan_params: wgpu::Buffer,
+    /// Host input: (segments, points, segment capacity, point capacity).
+    pub input: Option<(wgpu::Buffer, wgpu::Buffer, u64, u64)>,
+}
+
+/// Output and staging buffers kept from call to call and regrown when too small.
+#[derive(Debug, Default)]
+pub(super) struct Pool {
+    /// The read-back path's output.
+    pub vertices: Option<wgpu::Buffer>,
+    pub ranges: Option<wgpu::Buffer>,
+    pub staging: Option<wgpu::Buffer>,
+    /// Resident outputs handed back (dropped or recycled): (vertices, ranges).
+    pub recycled: Vec<(wgpu::Buffer, wgpu::Buffer)>,
+}
+
+/// How many resident chunks the pool keeps at most.
+pub(super) const RECYCLED_CHUNKS: usize = 8;
+
+impl Pool {
+    /// Keeps a resident chunk's buffers for reuse (at most [`RECYCLED_CHUNKS`]).
+    pub fn keep(&mut self, vertices: wgpu::Buffer, ranges: wgpu::Buffer) {
+        if self.recycled.len() < RECYCLED_CHUNKS {
+            self.recycled.push((vertices, ranges));
+        }
+    }
+
+    /// Takes the kept pair whose ranges hold `range_bytes` and whose vertices
+    /// hold `vertex_bytes` (`None`: the largest such).
+    pub fn take(
+        &mut self,
+        vertex_bytes: Option<u64>,
+        range_bytes: u64,
+    ) -> Option<(wgpu::Buffer, wgpu::Buffer)> {
+        let k = self
+            .recycled
+            .iter()
+            .enumerate()
+            .filter(|(_, (v, r))| {
+                r.size() >= range_bytes && vertex_bytes.is_none_or(|b| v.size() >= b)
+            })
+            .max_by_key(|(_, (v, _))| v.size())
+            .map(|(k, _)| k)?;
+        Some(self.recycled.swap_remove(k))
+    }
+}
+
+impl GpuTessellator {
+    /// The pipeline of `kernel`, built on first use.
+    pub(super) fn kernel(&self, kernel: Kernel) -> Result<wgpu::ComputePipeline> {
+        let mut kernels = self.kernels.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(p) = kernels.get(&kernel) {
+            return Ok(p.clone());
+        }
+        let device = self.ctx.device();
+        let pipeline = self.ctx.scoped(|| match kernel {
+            Kernel::Emit(layout, mapping) => {
+                let entry = match mapping {
+                    EmitMapping::PerSegment => "emit_per_segment",
+                    EmitMapping::Grouped => "emit_grouped",
+                    EmitMapping::PerVertex => "emit_per_vertex",
+                };
+                build_pipeline(device, "emit", &shaders::emit(layout), entry)
+            }
+            Kernel::Fill(layout) => build_pipeline(device, "fill", &shaders::fill(layout), "fill"),
+        })?;
+        kernels.insert(kernel, pipeline.clone());
+        Ok(pipeline)
+    }
+
+    pub(super) fn storage(
+        &self,
+        label: &str,
+        bytes: u64,
+        extra: wgpu::BufferUsages,
+    ) -> wgpu::Buffer {
+        self.ctx.device().create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            // Zero-sized bindings are invalid; 16 bytes keeps every array non-empty.
+            size: bytes.max(16).next_multiple_of(4),
+            usage: wgpu::BufferUsages::STORAGE | extra,
+            mapped_at_creation: false,
+        })
+    }
+
+    pub(super) fn uniform(&self, label: &str, bytes: u64) -> wgpu::Buffer {
+        self.ctx.device().create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: bytes,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        })
+    }
+
+    /// The buffer in `slot` if it holds `bytes` and has `usage`, else a new one of
+    /// at least `bytes` (grown by half again, so that slowly growing batches do not
+    /// reallocate every time).
+    pub(super) fn pooled(
+        &self,
+        slot: &mut Option<wgpu::Buffer>,
+        label: &str,
+        bytes: u64,
+        usage: wgpu::BufferUsages,
+    ) -> wgpu::Buffer {
+        let bytes = bytes.max(16);
+        if let Some(b) = slot
+            .as_ref()
+            .filter(|b| b.size() >= bytes && b.usage().contains(usage))
+        {
+            return b.clone();
+        }
+        let limit = self.ctx.max_binding_bytes().max(bytes);
+        let size = (bytes + bytes / 2).min(limit).next_multiple_of(16);
+        let b = self.ctx.device().create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size,
+            usage,
+            mapped_at_creation: false,
+        });
+        *slot = Some(b.clone());
+        b
+    }
+
+    /// Usages of a vertex buffer the read-back path copies or maps.
+    pub(super) fn readback_usages(&self) -> wgpu::BufferUsages {
+        let mappable = if self.ctx.maps_primary_buffers() {
+            wgpu::BufferUsages::MAP_READ
+        } else {
+            wgpu::BufferUsages::empty()
+        };
+        wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | mappable
+    }
+
+    pub(super) fn bind(
+        &self,
+        pipeline: &wgpu::ComputePipeline,
+        buffers: &[&wgpu::Buffer],
+    ) -> wgpu::BindGroup {
+        self.bind_at(
+            pipeline,
+            &buffers
+                .iter()
+                .enumerate()
+                .map(|(i, b)| (i as u32, *b))
+                .collect::<Vec<_>>(),
+        )
+    }
+
+    pub(super) fn bind_at(
+        &self,
+        pipeline: &wgpu::ComputePipeline,
+        buffers: &[(u32, &wgpu::Buffer)],
+    ) -> wgpu::BindGroup {
+        let entries: Vec<wgpu::BindGroupEntry> = buffers
+            .iter()
+            .map(|(i, b)| wgpu::BindGroupEntry {
+                binding: *i,
+                resource: b.as_entire_binding(),
+            })
+            .collect();
+        self.ctx
+            .device()
+            .create_bind_group(&wgpu::BindGroupDescriptor {
+                label: None,
+                layout: &pipeline.get_bind_group_layout(0),
+                entries: &entries,
+            })
+    }
+
+    /// Binds `buffers` to `pipeline` (bindings 0, 1, …) and dispatches
+    /// `invocations` 64-wide invocations in a pass of `encoder`.
+    pub(super) fn encode_pass(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        pipeline: &wgpu::ComputePipeline,
+        buffers: &[(u32, &wgpu::Buffer)],
+        invocations: u64,
+    ) {
+        let group = self.bind_at(pipeline, buffers);
+        let mut pass = encoder.begin_compute_pass(&Default::default());
+        pass.set_pipeline(pipeline);
+        pass.set_bind_group(0, &group, &[]);
+        dispatch_linear(&mut pass, invocations);
+    }
+
+    /// [`GpuTessellator::encode_pass`] in an encoder of its own, submitted.
+    pub(super) fn submit_pass(
+        &self,
+        pipeline: &wgpu::ComputePipeline,
+        buffers: &[(u32, &wgpu::Buffer)],
+        invocations: u64,
+    ) -> wgpu::SubmissionIndex {
+        let mut encoder = self
+            .ctx
+            .device()
+            .create_command_encoder(&Default::default());
+        self.encode_pass(&mut encoder, pipeline, buffers, invocations);
+        self.ctx.queue().submit([encoder.finish()])
+    }
+
+    /// A workspace for `segments` segments, grown by half again over the request
+    /// but never past one binding (chunks are cut to fit).
+    pub(super) fn new_workspace(&self, segments: u64) -> Workspace {
+        let max = self.ctx.max_binding_bytes();
+        let segment_bytes = std::mem::size_of::<GpuSegment>() as u64;
+        let segments = (segments + segments / 2)
+            .min(max / segment_bytes)
+            .max(segments);
+        let scan_levels = scan_level_sizes(segments)[1..]
+            .iter()
+            .map(|size| {
+                (
+                    self.uniform("scan params", std::mem::size_of::<ScanParams>() as u64),
+                    self.storage("block sums", size * 4, wgpu::BufferUsages::COPY_SRC),
+                )
+            })
+            .collect();
+        Workspace {
+            segment_capacity: segments,
+            params: self.uniform("params", std::mem::size_of::<GpuParams>() as u64),
+            emit_params: self.uniform("emit params", std::mem::size_of::<GpuParams>() as u64),
+            counts: self.storage("counts", segments * 4, wgpu::BufferUsages::COPY_SRC),
+            levels: self.storage("levels", segments * 4, wgpu::BufferUsages::empty()),
+            offsets: self.storage(
+                "offsets",
+                segments * 4,
+                wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC,
+            ),
+            status: self.storage(
+                "status",
+                16,
+                wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+            ),
+            status_staging: self.ctx.device().create_buffer(&wgpu::BufferDescriptor {
+                label: Some("status staging"),
+                size: 16,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
+            scan_levels,
+            scan_params: self.uniform("scan params", std::mem::size_of::<ScanParams>() as u64),
+            input: None,
+        }
+    }
+
+    /// The host path's input buffers, for `segments` segments and `points` points
+    /// (grown by half again, within one binding).
+    pub(super) fn host_input(
+        &self,
+        ws: &mut Workspace,
+        segments: u64,
+        points: u64,
+    ) -> (wgpu::Buffer, wgpu::Buffer) {
+        if let Some((s, p, sc, pc)) = &ws.input {
+            if *sc >= segments && *pc >= points {
+                return (s.clone(), p.clone());
+            }
+        }
+        let max = self.ctx.max_binding_bytes();
+        let segment_bytes = std::mem::size_of::<GpuSegment>() as u64;
+        let sc = (segments + segments / 2)
+            .min(max / segment_bytes)
+            .max(segments);
+        let pc = (points + points / 2).min(max / 16).max(points);
+        let usage = wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC;
+        let s = self.storage("segments", sc * segment_bytes, usage);
+        let p = self.storage("points", pc * 16, usage);
+        ws.input = Some((s.clone(), p.clone(), sc, pc));
+        (s, p)
+    }
+
+    /// Encodes the scan of `values[0]` (sizes from [`scan_level_sizes`]; one
+    /// uniform per level but the top, one values buffer per level): block scans up
+    /// the levels, block offsets added back down.
+    pub(super) fn encode_scan(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        sizes: &[u64],
+        uniforms: &[&wgpu::Buffer],
+        values: &[&wgpu::Buffer],
+    ) {
+        let scans = sizes.len() - 1;
+        let mut pass = encoder.begin_compute_pass(&Default::default());
+        pass.set_pipeline(&self.scan_blocks);
+        for k in 0..scans {
+            let group = self.bind(&self.scan_blocks, &[uniforms[k], values[k], values[k + 1]]);
+            pass.set_bind_group(0, &group, &[]);
+            pass.dispatch_workgroups(sizes[k].div_ceil(SCAN_BLOCK) as u32, 1, 1);
+        }
+        pass.set_pipeline(&self.add_block_offsets);
+        for k in (0..scans.saturating_sub(1)).rev() {
+            let group = self.bind(
+                &self.add_block_offsets,
+                &[uniforms[k], values[k], values[k + 1]],
+            );
+            pass.set_bind_group(0, &group, &[]);
+            pass.dispatch_workgroups(sizes[k].div_ceil(SCAN_BLOCK) as u32, 1, 1);
+        }
+    }
+
+    /// Runs the scan passes alone on `counts` (synthetic vertex counts, for tests:
+    /// the saturation paths need totals no real batch reaches cheaply) and reads back
+    /// the exclusive offsets and the total, to compare with [`super::plan::scan_mirror`].
+    #[doc(hidden)]
+    pub fn scan_counts(&self, counts: &[u32]) -> Result<(Vec<u32>, u32)> {
+        let n = counts.len() as u64;
+        let sizes = scan_level_sizes(n);
+        let scans = sizes.len() - 1;
+        let (staging, submission) = self.ctx.scoped(|| {
+            let queue = self.ctx.queue();
+            let values: Vec<wgpu::Buffer> = sizes
+                .iter()
+                .map(|size| {
+                    self.storage(
+                        "scan values",
+                        size * 4,
+                        wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC,
+                    )
+                })
+                .collect();
+            queue.write_buffer(&values[0], 0, bytemuck::cast_slice(counts));
+            let uniforms: Vec<wgpu::Buffer> = sizes[..scans]
+                .iter()
+                .map(|&size| {
+                    let u = self.uniform("scan params", std::mem::size_of::<ScanParams>() as u64);
+                    let p = ScanParams {
+                        n: size as u32,
+                        ..ScanParams::zeroed()
+                    };
+                    queue.write_buffer(&u, 0, bytemuck::bytes_of(&p));
+                    u
+                })
+                .collect();
+            let mut encoder = self
+                .ctx
+                .device()
+                .create_command_encoder(&Default::default());
+            self.encode_scan(
+                &mut encoder,
+                &sizes,
+                &uniforms.iter().collect::<Vec<_>>(),
+                &values.iter().collect::<Vec<_>>(),
+            );
+            let bytes = (n * 4).max(4);
+            let staging = self.ctx.device().create_buffer(&wgpu::BufferDescriptor {
+                label: Some("scan staging"),
+                size: (bytes + 4).next_multiple_of(16),
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            if n > 0 {
+                encoder.copy_buffer_to_buffer(&values[0], 0, &staging, 0, n * 4);
+            }
+            encoder.copy_buffer_to_buffer(&values[scans], 0, &staging, bytes, 4);
+            (staging, queue.submit([encoder.finish()]))
+        })?;
+        let bytes = (n * 4).max(4);
+        self.ctx.read_mapped(&staging, bytes + 4, submission, |b| {
+            let words: &[u32] = bytemuck::cast_slice(b);
+            (words[..n as usize].to_vec(), words[words.len() - 1])
+        })
+    }
+
+    /// `bytes` bytes from `offset` of `buffer` (usage `COPY_SRC`), read back.
+    pub(super) fn read_buffer(
+        &self,
+        buffer: &wgpu::Buffer,
+        offset: u64,
+        bytes: u64,
+    ) -> Result<Vec<u8>> {
+        let (staging, submission) = self.ctx.scoped(|| {
+            let staging = self.ctx.device().create_buffer(&wgpu::BufferDescriptor {
+                label: Some("read staging"),
+                size: bytes.max(16).next_multiple_of(4),
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let mut encoder = self
+                .ctx
+                .device()
+                .create_command_encoder(&Default::default());
+            if bytes > 0 {
+                encoder.copy_buffer_to_buffer(buffer, offset, &staging, 0, bytes);
+            }
+            (staging, self.ctx.queue().submit([encoder.finish()]))
+        })?;
+        self.ctx
+            .read_mapped(&staging, bytes, submission, <[u8]>::to_vec)
+    }
+
+    /// Copies `vertex_count` vertices of `layout` and `segment_count` ranges to the
+    /// host, handing the bytes to `vertices` and `ranges`.
+    pub(super) fn read_back(
+        &self,
+        source: (&wgpu::Buffer, &wgpu::Buffer),
+        vertex_count: u32,
+        segment_count: u32,
+        layout: VertexLayout,
+        vertices: &mut dyn FnMut(&[u8]),
+        ranges: &mut dyn FnMut(&[GpuRange]),
+    ) -> Result<()> {
+        let (vertex_buffer, range_buffer) = source;
+        let device = self.ctx.device();
+        let vertex_bytes = vertex_count as u64 * layout.stride();
+        let range_bytes = segment_count as u64 * std::mem::size_of::<GpuRange>() as u64;
+        let append_ranges =
+            |ranges: &mut dyn FnMut(&[GpuRange]), bytes: &[u8]| match bytemuck::try_cast_slice(
+                bytes,
+            ) {
+                Ok(r) => ranges(r),
+                Err(_) => ranges(&bytemuck::pod_collect_to_vec::<u8, GpuRange>(bytes)),
+            };
+        if vertex_buffer.usage().contains(wgpu::BufferUsages::MAP_READ)
+            && range_buffer.usage().contains(wgpu::BufferUsages::MAP_READ)
+        {
+            // Mapped in place: no staging copy.
+            let submission = self.ctx.queue().submit([]);
+            self.ctx
+                .read_mapped(vertex_buffer, vertex_bytes, submission.clone(), |b| {
+                    vertices(b)
+                })?;
+            return self
+                .ctx
+                .read_mapped(range_buffer, range_bytes, submission, |b| {
+                    append_ranges(ranges, b)
+                });
+        }
+        let mut pool = self.pool.lock().unwrap_or_else(|e| e.into_inner());
+        let range_at = vertex_bytes.next_multiple_of(16);
+        let (staging, submission) = self.ctx.scoped(|| {
+            let staging = self.pooled(
+                &mut pool.staging,
+                "readback staging",
+                range_at + range_bytes,
+                wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            );
+            let mut encoder = device.create_command_encoder(&Default::default());
+            if vertex_bytes > 0 {
+                encoder.copy_buffer_to_buffer(
+                    vertex_buffer,
+                    0,
+                    &staging,
+                    0,
+                    vertex_bytes.next_multiple_of(4),
+                );
+            }
+            if range_bytes > 0 {
+                encoder.copy_buffer_to_buffer(range_buffer, 0, &staging, range_at, range_bytes);
+            }
+            (staging, self.ctx.queue().submit([encoder.finish()]))
+        })?;
+        self.ctx
+            .read_mapped(&staging, range_at + range_bytes, submission, |bytes| {
+                let (v, r) = bytes.split_at(range_at as usize);
+                vertices(&v[..vertex_bytes as usize]);
+                append_ranges(ranges, r);
+            })
+    }
+}
+
+/// Appends the Pod values in `bytes` to `out` (cast in place when aligned).
+pub(super) fn append_pod<V: bytemuck::Pod>(out: &mut Vec<V>, bytes: &[u8]) {
+    match bytemuck::try_cast_slice::<u8, V>(bytes) {
+        Ok(v) => out.extend_from_slice(v),
+        Err(_) => out.extend(
+            bytes
+                .chunks_exact(std::mem::size_of::<V>())
+                .map(bytemuck::pod_read_unaligned::<V>),
+        ),
+    }
+}
+
+/// Dispatches `invocations` 64-wide invocations over a 2D grid within the
+/// 65535-workgroups-per-dimension limit (shaders recover the index with
+/// `linear_index`).
+pub(super) fn dispatch_linear(pass: &mut wgpu::ComputePass<'_>, invocations: u64) {
+    let groups = invocations.div_ceil(WORKGROUP as u64).max(1);
+    let x = groups.min(MAX_GROUPS as u64) as u32;
+    let y = groups.div_ceil(x as u64) as u32;
+    pass.dispatch_workgroups(x, y, 1);
+}
+
+/// A map of kernels (the type the tessellator holds).
+pub(super) type Kernels = std::sync::Mutex<HashMap<Kernel, wgpu::ComputePipeline>>;
+
+/// The error for a caller's buffer that cannot be used.
+pub(super) fn bad_buffer(what: &str, why: String) -> Error {
+    Error::InvalidArgument(format!("{what}: {why}"))
+}

@@ -1,6 +1,7 @@
-//! The comparison bench: casteljau (GPU, GPU-resident, CPU reference; pow2 and
-//! exact), lyon_geom's and kurbo's flatteners, and two ceilings (a GPU kernel that
-//! only writes the vertex bytes, CPU memset/memcpy of the same bytes), on the same
+//! The comparison bench: casteljau (GPU end to end, GPU-resident, an uploaded
+//! batch re-tessellated, CPU reference; pow2 and exact; vec4 and vec2 output),
+//! lyon_geom's and kurbo's flatteners, and the ceilings (GPU kernels that only
+//! store the vertex bytes, CPU memset/memcpy of the same bytes), on the same
 //! segments and tolerances, in one process and one run.
 //!
 //! `cargo bench --features svg --bench compare` prints a markdown table and writes
@@ -9,7 +10,7 @@
 use std::time::{Duration, Instant};
 
 use casteljau::io::read_svg;
-use casteljau::tessellate::gpu::GpuTessellator;
+use casteljau::tessellate::gpu::{GpuTessellator, VertexLayout};
 use casteljau::{
     Bezier, Curve, Hermite, Segment, Subdivision, Tessellation, TessellationOptions,
     tessellate_cpu_into,
@@ -217,11 +218,14 @@ fn kurbo(
     }
 }
 
+const VEC4: VertexLayout = VertexLayout::Vec4;
+
 struct Row {
     workload: String,
     tolerance: f64,
     implementation: String,
     mode: String,
+    layout: &'static str,
     segments: usize,
     vertices: usize,
     seconds: f64,
@@ -262,6 +266,7 @@ fn main() {
     for (name, segments, peers) in &workloads {
         for tolerance in [0.25, 0.01] {
             let mut push = |implementation: &str,
+                            layout: VertexLayout,
                             mode: &str,
                             vertices: usize,
                             d: Duration,
@@ -271,6 +276,7 @@ fn main() {
                     tolerance,
                     implementation: implementation.into(),
                     mode: mode.into(),
+                    layout: layout.name(),
                     segments: segments.len(),
                     vertices,
                     seconds: d.as_secs_f64(),
@@ -292,6 +298,7 @@ fn main() {
                 let cpu_ranges = cpu.segments.clone();
                 push(
                     "casteljau-cpu",
+                    VEC4,
                     mode,
                     vertices,
                     d,
@@ -300,13 +307,11 @@ fn main() {
                 drop(cpu);
                 bytes_per_mode.push((mode, vertices * 16));
                 let Some(gpu) = &gpu else { continue };
-                // The emit pass alone is timed inside these calls (host wall time around
-                // its submission, summed over chunks), the way the write-only ceiling is.
-                let mut emit = Vec::new();
-                let (out, d) = measure(|| {
-                    let (t, timings) = gpu.tessellate_timed(segments, &options).expect("gpu");
-                    emit.push(timings.emit);
-                    t
+                // Into a reused Tessellation, as the CPU row and the peers' rows.
+                let mut out = Tessellation::default();
+                let (_, d) = measure(|| {
+                    gpu.tessellate_into(segments, &options, &mut out)
+                        .expect("gpu")
                 });
                 // The counts agree but where a segment's ratio lies within the f32
                 // rounding of the GPU's count of a boundary (a tie: one level or one
@@ -333,9 +338,16 @@ fn main() {
                 let gpu_error = casteljau_error(segments, &out);
                 let vertices = out.vertices.len();
                 drop(out);
-                push("casteljau-gpu", mode, vertices, d, Some(gpu_error));
+                push("casteljau-gpu", VEC4, mode, vertices, d, Some(gpu_error));
                 let (_, d) = measure(|| gpu.tessellate_resident(segments, &options).expect("gpu"));
-                push("casteljau-gpu-resident", mode, vertices, d, Some(gpu_error));
+                push(
+                    "casteljau-gpu-resident",
+                    VEC4,
+                    mode,
+                    vertices,
+                    d,
+                    Some(gpu_error),
+                );
                 // Resident with the previous call's buffers handed back (a renderer
                 // re-tessellating every frame); a tessellator of its own, so that no
                 // other row sees its recycled buffers.
@@ -350,16 +362,78 @@ fn main() {
                 drop(recycler);
                 push(
                     "casteljau-gpu-resident-recycled",
+                    VEC4,
                     mode,
                     vertices,
                     d,
                     Some(gpu_error),
                 );
+                // vec2 end to end: host slice in, reused host Vecs out.
+                let vec2 = GpuTessellator::new(gpu.context().clone())
+                    .expect("pipelines")
+                    .with_layout(VertexLayout::Vec2);
+                let (mut xy, mut ranges) = (Vec::<[f32; 2]>::new(), Vec::new());
+                let (_, d) = measure(|| {
+                    vec2.tessellate_vertices_into(segments, &options, &mut xy, &mut ranges)
+                        .expect("gpu")
+                });
+                assert_eq!(xy.len(), vertices);
+                drop((xy, ranges));
+                push(
+                    "casteljau-gpu",
+                    VertexLayout::Vec2,
+                    mode,
+                    vertices,
+                    d,
+                    Some(gpu_error),
+                );
+                // Uploaded once, re-tessellated with uniform writes only, output
+                // pooled (dropped each time): what a renderer does on zoom. Each
+                // layout on a tessellator of its own; the store-only kernel of the
+                // same bytes beside it.
+                for layout in [VertexLayout::Vec4, VertexLayout::Vec2] {
+                    let tess = GpuTessellator::new(gpu.context().clone())
+                        .expect("pipelines")
+                        .with_layout(layout);
+                    let batch = tess.upload(segments).expect("upload");
+                    let (first, d) =
+                        measure(|| tess.tessellate_batch(&batch, &options).expect("gpu"));
+                    assert_eq!(first.vertex_count as usize, vertices);
+                    drop(first);
+                    push(
+                        "casteljau-gpu-retessellate",
+                        layout,
+                        mode,
+                        vertices,
+                        d,
+                        Some(gpu_error),
+                    );
+                    let mut kernel: Vec<Duration> = (0..3)
+                        .map(|_| tess.fill_ceiling(segments, &options).expect("fill"))
+                        .collect();
+                    kernel.sort();
+                    push("ceiling-gpu-store", layout, mode, vertices, kernel[1], None);
+                }
+                // The emit pass alone: timed where it runs in a submission of its own.
+                let separate = GpuTessellator::new(gpu.context().clone())
+                    .expect("pipelines")
+                    .with_separate_emit();
+                let mut emit: Vec<Duration> = (0..4)
+                    .map(|_| {
+                        separate
+                            .tessellate_timed(segments, &options)
+                            .expect("gpu")
+                            .1
+                            .emit
+                    })
+                    .collect();
+                drop(separate);
                 emit.remove(0); // the warm-up
                 emit.sort();
                 let emit_median = emit[emit.len() / 2];
                 push(
                     "casteljau-gpu-emit-kernel",
+                    VEC4,
                     mode,
                     vertices,
                     emit_median,
@@ -370,16 +444,23 @@ fn main() {
                     kernel.push(gpu.fill_ceiling(segments, &options).expect("fill"));
                 }
                 kernel.sort();
-                push("ceiling-gpu-write-only", mode, vertices, kernel[1], None);
+                push(
+                    "ceiling-gpu-write-only",
+                    VEC4,
+                    mode,
+                    vertices,
+                    kernel[1],
+                    None,
+                );
             }
             for (mode, bytes) in bytes_per_mode {
                 let floats = bytes / 4;
                 let mut dst = vec![0f32; floats];
                 let (_, d) = measure(|| dst.fill(1.0));
-                push("ceiling-cpu-memset", mode, bytes / 16, d, None);
+                push("ceiling-cpu-memset", VEC4, mode, bytes / 16, d, None);
                 let src = vec![2f32; floats];
                 let (_, d) = measure(|| dst.copy_from_slice(&src));
-                push("ceiling-cpu-memcpy", mode, bytes / 16, d, None);
+                push("ceiling-cpu-memcpy", VEC4, mode, bytes / 16, d, None);
             }
             if *peers {
                 let as_f32: Vec<[[f32; 2]; 4]> = segments
@@ -396,7 +477,14 @@ fn main() {
                     starts: starts.clone(),
                 };
                 let (vertices, err) = (pts.len(), flat.error(segments));
-                push("lyon_geom", "wang", vertices, d, Some(err));
+                push(
+                    "lyon_geom",
+                    VertexLayout::Vec2,
+                    "wang",
+                    vertices,
+                    d,
+                    Some(err),
+                );
 
                 let as_kurbo: Vec<kurbo::CubicBez> = segments
                     .iter()
@@ -412,7 +500,14 @@ fn main() {
                     starts: kstarts.clone(),
                 };
                 let (vertices, err) = (kpts.len(), flat.error(segments));
-                push("kurbo", "levien", vertices, d, Some(err));
+                push(
+                    "kurbo",
+                    VertexLayout::Vec2,
+                    "levien",
+                    vertices,
+                    d,
+                    Some(err),
+                );
             }
             eprintln!(
                 "{name} at {tolerance}: done after {:.1} s",
@@ -422,58 +517,78 @@ fn main() {
     }
 
     // Where the GPU's time goes on the target workload (1M random cubics at 0.25,
-    // pow2): host-side wall time per phase, medians of five calls.
+    // exact): host-side wall time per phase, medians of five calls, after a warm-up.
     let mut profile = Vec::new();
     if let (Some(gpu), Some((_, segments, _))) =
         (&gpu, workloads.iter().find(|w| w.0 == "random-cubics-1m"))
     {
-        let options = TessellationOptions::new(0.25).expect("tolerance");
-        for resident in [true, false] {
-            let mut runs: Vec<(Duration, casteljau::tessellate::gpu::Timings)> = (0..5)
+        let options = TessellationOptions::new(0.25)
+            .expect("tolerance")
+            .with_subdivision(Subdivision::Exact);
+        type Timings = casteljau::tessellate::gpu::Timings;
+        let ms = |d: Duration| d.as_secs_f64() * 1e3;
+        let mut line = |name: &str, layout: VertexLayout, f: &mut dyn FnMut() -> Timings| {
+            f();
+            let mut runs: Vec<(Duration, Timings)> = (0..5)
                 .map(|_| {
                     let t = Instant::now();
-                    let timings = if resident {
-                        gpu.tessellate_resident_timed(segments, &options)
-                            .expect("gpu")
-                            .1
-                    } else {
-                        gpu.tessellate_timed(segments, &options).expect("gpu").1
-                    };
+                    let timings = f();
                     (t.elapsed(), timings)
                 })
                 .collect();
             runs.sort_by_key(|r| r.0);
             let (total, p) = runs[2];
-            let ms = |d: Duration| d.as_secs_f64() * 1e3;
+            let host = p.upload + p.submit;
             profile.push(format!(
-                "| {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} |",
-                if resident {
-                    "casteljau-gpu-resident"
-                } else {
-                    "casteljau-gpu"
-                },
+                "| {name} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.2} |",
+                layout.name(),
                 ms(total),
                 ms(p.upload),
+                ms(p.submit),
                 ms(p.count_scan),
                 ms(p.emit),
                 ms(p.readback),
                 ms(total.saturating_sub(p.upload + p.count_scan + p.emit + p.readback)),
+                host.as_secs_f64() * 1e9 / segments.len() as f64,
             ));
+        };
+        let mut out = Tessellation::default();
+        line("casteljau-gpu", VertexLayout::Vec4, &mut || {
+            gpu.tessellate_into(segments, &options, &mut out)
+                .expect("gpu")
+        });
+        drop(out);
+        line("casteljau-gpu-resident", VertexLayout::Vec4, &mut || {
+            gpu.tessellate_resident_timed(segments, &options)
+                .expect("gpu")
+                .1
+        });
+        for layout in [VertexLayout::Vec4, VertexLayout::Vec2] {
+            let tess = GpuTessellator::new(gpu.context().clone())
+                .expect("pipelines")
+                .with_layout(layout);
+            let batch = tess.upload(segments).expect("upload");
+            line("casteljau-gpu-retessellate", layout, &mut || {
+                tess.tessellate_batch_timed(&batch, &options)
+                    .expect("gpu")
+                    .1
+            });
         }
     }
 
     println!("\nadapter: {adapter}\n");
     println!(
-        "| workload | tol | impl | mode | segments | vertices | median s | segments/s | vertices/s | max error |"
+        "| workload | tol | impl | mode | layout | segments | vertices | median s | segments/s | vertices/s | max error |"
     );
-    println!("|---|---:|---|---|---:|---:|---:|---:|---:|---:|");
+    println!("|---|---:|---|---|---|---:|---:|---:|---:|---:|---:|");
     for r in &rows {
         println!(
-            "| {} | {} | {} | {} | {} | {} | {:.4} | {:.3e} | {:.3e} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {:.4} | {:.3e} | {:.3e} | {} |",
             r.workload,
             r.tolerance,
             r.implementation,
             r.mode,
+            r.layout,
             r.segments,
             r.vertices,
             r.seconds,
@@ -483,9 +598,11 @@ fn main() {
         );
     }
     if !profile.is_empty() {
-        println!("\nprofile, random-cubics-1m at 0.25, pow2 (ms, median of 5 calls):\n");
-        println!("| impl | total | pack | upload+count+scan | emit | readback | other |");
-        println!("|---|---:|---:|---:|---:|---:|---:|");
+        println!("\nprofile, random-cubics-1m at 0.25, exact (ms, median of 5 calls):\n");
+        println!(
+            "| impl | layout | total | pack+upload | submit (host) | count+scan(+emit) | separate emit | readback | other | host ns/segment |"
+        );
+        println!("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|");
         for line in &profile {
             println!("{line}");
         }
@@ -498,6 +615,7 @@ fn main() {
                 "tolerance": r.tolerance,
                 "impl": r.implementation,
                 "mode": r.mode,
+                "layout": r.layout,
                 "segments": r.segments,
                 "vertices": r.vertices,
                 "seconds": r.seconds,

@@ -33,7 +33,10 @@ struct Params {
     // emit: the vertices the output buffer holds; a segment that would end past
     // it writes nothing (the host learns the total and emits again, larger)
     vertex_capacity: u32,
-    _pad0: u32,
+    // emit: 1 when run in the count's submission, before the total is known on
+    // the host: a chunk whose total exceeds the capacity writes nothing at all
+    // (the host emits it again, in a buffer of its size or in windows)
+    speculative: u32,
     _pad1: u32,
     _pad2: u32,
 }

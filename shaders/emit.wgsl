@@ -16,6 +16,13 @@
 @group(0) @binding(4) var<storage, read> levels: array<u32>;
 @group(0) @binding(5) var<storage, read> offsets: array<u32>;
 @group(0) @binding(7) var<storage, read_write> ranges: array<Range>;
+// The count's status; its first word is the chunk's scanned vertex total.
+@group(0) @binding(8) var<storage, read> status: array<u32>;
+
+// Whether a speculative emit gives up: the chunk does not fit the buffer held.
+fn gives_up() -> bool {
+    return params.speculative != 0u && status[0] > params.vertex_capacity;
+}
 
 const GRID_ONE: u32 = 16777216u;
 const GRID: f32 = 0x1p-24f;
@@ -154,6 +161,9 @@ fn emit_per_segment(
     @builtin(global_invocation_id) gid: vec3<u32>,
     @builtin(num_workgroups) groups: vec3<u32>,
 ) {
+    if gives_up() {
+        return;
+    }
     let local = linear_index(gid, groups);
     if local >= params.segment_count {
         return;
@@ -214,6 +224,9 @@ fn emit_grouped(
     @builtin(global_invocation_id) gid: vec3<u32>,
     @builtin(num_workgroups) groups: vec3<u32>,
 ) {
+    if gives_up() {
+        return;
+    }
     let invocation = linear_index(gid, groups);
     let local = invocation / GROUP;
     let lane = invocation % GROUP;
@@ -245,6 +258,9 @@ fn emit_per_vertex(
     @builtin(global_invocation_id) gid: vec3<u32>,
     @builtin(num_workgroups) groups: vec3<u32>,
 ) {
+    if gives_up() {
+        return;
+    }
     let v = linear_index(gid, groups);
     if v >= params.vertex_total {
         return;

@@ -51,8 +51,11 @@ pub struct GpuParams {
     /// Emit: the vertices the output buffer holds (a segment ending past it
     /// writes nothing).
     pub vertex_capacity: u32,
+    /// Emit: 1 in the count's submission (a chunk over the capacity writes
+    /// nothing).
+    pub speculative: u32,
     /// Padding to 48 bytes.
-    pub _pad: [u32; 3],
+    pub _pad: [u32; 2],
 }
 
 /// How the emit pass stores each vertex in a vertex buffer.
@@ -505,7 +508,8 @@ pub fn params(options: &TessellationOptions, segment_count: u32, vertex_base: u3
         segment_start: 0,
         vertex_start: 0,
         vertex_capacity: 0,
-        _pad: [0; 3],
+        speculative: 0,
+        _pad: [0; 2],
     }
 }
 
@@ -596,9 +600,9 @@ mod tests {
                 ("segment_start", offset_of!(GpuParams, segment_start)),
                 ("vertex_start", offset_of!(GpuParams, vertex_start)),
                 ("vertex_capacity", offset_of!(GpuParams, vertex_capacity)),
-                ("_pad0", offset_of!(GpuParams, _pad)),
-                ("_pad1", offset_of!(GpuParams, _pad) + 4),
-                ("_pad2", offset_of!(GpuParams, _pad) + 8),
+                ("speculative", offset_of!(GpuParams, speculative)),
+                ("_pad1", offset_of!(GpuParams, _pad)),
+                ("_pad2", offset_of!(GpuParams, _pad) + 4),
             ],
         );
         assert_layout(

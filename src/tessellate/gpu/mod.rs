@@ -119,6 +119,9 @@ pub struct Timings {
     /// The one submission of count, scan and (when the output buffer held is large
     /// enough) emit, and the read-back of the 16-byte status.
     pub count_scan: Duration,
+    /// The host's part of `count_scan`: writing the uniforms, encoding and
+    /// submitting (before the wait).
+    pub submit: Duration,
     /// Emit passes run on their own: when the held output was too small, or for
     /// windows of a chunk larger than one buffer.
     pub emit: Duration,
@@ -297,6 +300,8 @@ pub struct GpuTessellator {
     kernels: Kernels,
     mapping: EmitMapping,
     layout: VertexLayout,
+    /// Whether the emit runs in the count's submission when the held output fits.
+    fuse: bool,
     chunk_segments: usize,
     chunk_vertices: u64,
     /// Count/scan buffers reused from chunk to chunk and call to call; held for a
@@ -317,6 +322,8 @@ struct Counted {
     levels: wgpu::Buffer,
     offsets: wgpu::Buffer,
     emit_params: wgpu::Buffer,
+    /// The count's status (its first word: the chunk's total).
+    status: wgpu::Buffer,
     params: GpuParams,
     total: u32,
     /// The largest vertex count of one segment in the chunk.
@@ -394,6 +401,7 @@ impl GpuTessellator {
             kernels: Default::default(),
             mapping: EmitMapping::default(),
             layout: VertexLayout::default(),
+            fuse: true,
             chunk_segments: DEFAULT_CHUNK_SEGMENTS,
             chunk_vertices: u64::MAX,
             workspace: Mutex::new(None),
@@ -421,6 +429,15 @@ impl GpuTessellator {
     /// [`GpuTessellator::tessellate_vertices_into`] reads back in this layout.
     pub fn with_layout(mut self, layout: VertexLayout) -> Self {
         self.layout = layout;
+        self
+    }
+
+    /// The same tessellator with every emit in a submission of its own, after the
+    /// count (what it did before the fused submission): for the benches, which time
+    /// the emit pass alone this way.
+    #[doc(hidden)]
+    pub fn with_separate_emit(mut self) -> Self {
+        self.fuse = false;
         self
     }
 
@@ -1224,8 +1241,8 @@ impl GpuTessellator {
     /// count's submission: the read-back pool's (when it has any yet), or the
     /// largest recycled resident pair.
     fn held_output(&self, call: &Call<'_>, n: u32) -> Option<Output> {
-        if self.mapping == EmitMapping::PerVertex {
-            // Needs the total before dispatch.
+        if self.mapping == EmitMapping::PerVertex || !self.fuse {
+            // Per vertex needs the total before dispatch.
             return None;
         }
         let range_bytes = n as u64 * std::mem::size_of::<GpuRange>() as u64;
@@ -1335,6 +1352,7 @@ impl GpuTessellator {
                 let emit = GpuParams {
                     vertex_base,
                     vertex_capacity: capacity,
+                    speculative: 1,
                     ..params
                 };
                 queue.write_buffer(&ws.emit_params, 0, bytemuck::bytes_of(&emit));
@@ -1354,6 +1372,7 @@ impl GpuTessellator {
                         (5, &ws.offsets),
                         (6, &t.vertices),
                         (7, &t.ranges),
+                        (8, &ws.status),
                     ],
                     invocations,
                 );
@@ -1368,6 +1387,7 @@ impl GpuTessellator {
                     levels: ws.levels.clone(),
                     offsets: ws.offsets.clone(),
                     emit_params: ws.emit_params.clone(),
+                    status: ws.status.clone(),
                     params,
                     total: 0,
                     max_count: 0,
@@ -1375,6 +1395,7 @@ impl GpuTessellator {
                 submission,
             )
         })?;
+        timings.submit += t0.elapsed();
         let status: GpuStatus = self.ctx.read_mapped(
             &ws.status_staging,
             16,
@@ -1479,6 +1500,7 @@ impl GpuTessellator {
                     (5, &counted.offsets),
                     (6, &output.vertices),
                     (7, &output.ranges),
+                    (8, &counted.status),
                 ],
                 invocations,
             );

@@ -27,6 +27,7 @@ mod error;
 pub use crate::curve::continuity::{Bridge, Continuity, Extension, Joint};
 pub use crate::curve::{Bezier, Curve, EndDerivatives, Hermite};
 pub use crate::error::{Error, Result};
+pub mod render;
 pub mod tessellate;
 
 pub use crate::tessellate::{

@@ -474,9 +474,9 @@ fn error_paths() {
         "invalid value 'cubic'",
     );
     assert_fails(
-        &["tessellate", good, "--format", "png"],
+        &["tessellate", good, "--format", "gif"],
         2,
-        "invalid value 'png'",
+        "invalid value 'gif'",
     );
     assert_fails(
         &["tessellate", good, "--frobnicate"],
@@ -534,7 +534,7 @@ fn error_paths() {
 
 #[test]
 fn help_tells_every_command() {
-    for cmd in ["tessellate", "demo", "info", "analyze"] {
+    for cmd in ["tessellate", "render", "demo", "info", "analyze"] {
         let out = run(&[cmd, "--help"]);
         assert!(out.status.success());
         let text = String::from_utf8_lossy(&out.stdout);
@@ -566,7 +566,14 @@ fn demo_writes_its_outputs() {
         String::from_utf8_lossy(&out.stderr)
     );
     let text = String::from_utf8_lossy(&out.stdout);
-    for name in ["demo.json", "demo.obj", "demo.svg", "demo.bin"] {
+    let mut names = vec!["demo.json", "demo.obj", "demo.svg", "demo.bin"];
+    // Drawn on the GPU (one is opened for it with --backend cpu), where there is one.
+    if in_ci() || dir.join("demo.png").exists() {
+        names.push("demo.png");
+        let (w, _) = png_size(&std::fs::read(dir.join("demo.png")).unwrap());
+        assert_eq!(w, 1024);
+    }
+    for name in names {
         assert!(Path::new(&dir).join(name).exists(), "{name}");
         assert!(text.contains(name));
     }
@@ -1278,4 +1285,109 @@ fn svg_without_a_view_box_is_the_same_piped_and_to_a_file() {
         "{view_box:?}"
     );
     assert_eq!(text.matches("<polyline").count(), 120);
+}
+
+/// The width and height in a PNG's header (after checking its signature).
+fn png_size(bytes: &[u8]) -> (u32, u32) {
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "not a PNG");
+    assert_eq!(&bytes[12..16], b"IHDR");
+    let word = |at: usize| u32::from_be_bytes(bytes[at..at + 4].try_into().unwrap());
+    (word(16), word(20))
+}
+
+#[test]
+fn render_draws_png_images() {
+    let probe = run(&[
+        "render",
+        &data("tiger.svg"),
+        "-o",
+        scratch("probe.png").to_str().unwrap(),
+    ]);
+    if probe.status.code() == Some(3) && !in_ci() {
+        eprintln!("skipping: no GPU adapter");
+        return;
+    }
+    assert!(
+        probe.status.success(),
+        "{}",
+        String::from_utf8_lossy(&probe.stderr)
+    );
+    // The tiger's viewBox is square: 1024 × 1024 by default, the height from the
+    // aspect when only the width is given.
+    assert_eq!(
+        png_size(&std::fs::read(scratch("probe.png")).unwrap()),
+        (1024, 1024)
+    );
+    let out = scratch("tiger-levels.png");
+    let r = run(&[
+        "render",
+        &data("tiger.svg"),
+        "-o",
+        out.to_str().unwrap(),
+        "--width",
+        "300",
+        "--stroke-width",
+        "2",
+        "--color-by",
+        "level",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert_eq!(png_size(&std::fs::read(&out).unwrap()), (300, 300));
+    // JSON input: the bounds with a margin; both sides given.
+    let json = scene_file();
+    let out = scratch("scene.png");
+    let r = run(&[
+        "render",
+        json.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--width",
+        "200",
+        "--height",
+        "100",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert_eq!(png_size(&std::fs::read(&out).unwrap()), (200, 100));
+    // tessellate writes PNG by --format or by the extension.
+    let out = scratch("tessellated.png");
+    let r = run(&[
+        "tessellate",
+        &data("tiger.svg"),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert_eq!(png_size(&std::fs::read(&out).unwrap()).0, 1024);
+    let r = run(&["tessellate", &data("tiger.svg"), "--format", "png"]);
+    assert!(r.status.success());
+    assert_eq!(png_size(&r.stdout).0, 1024);
+    // Bad flags are exit 2, naming the flag, and write nothing.
+    let none = scratch("never.png");
+    for (flag, value) in [
+        ("--width", "0"),
+        ("--stroke-width", "-1"),
+        ("--tolerance", "0"),
+        ("--height", "100000"),
+    ] {
+        let r = run(&[
+            "render",
+            &data("tiger.svg"),
+            "-o",
+            none.to_str().unwrap(),
+            flag,
+            value,
+        ]);
+        assert_eq!(r.status.code(), Some(2), "{flag} {value}");
+        assert!(String::from_utf8_lossy(&r.stderr).contains(flag), "{flag}");
+        assert!(!none.exists());
+    }
+    let r = run(&[
+        "tessellate",
+        &data("tiger.svg"),
+        "--format",
+        "png",
+        "--backend",
+        "cpu",
+    ]);
+    assert_eq!(r.status.code(), Some(2));
 }

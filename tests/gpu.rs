@@ -1076,3 +1076,345 @@ fn a_batch_in_the_callers_buffers() {
     .unwrap_err();
     assert!(short.to_string().contains("segments buffer"), "{short}");
 }
+
+// ---------------------------------------------------------------- rendering
+
+mod rendering {
+    use super::*;
+    use casteljau::render::{
+        Cap, Image, Join, RenderOptions, Renderer, StrokeStyle, Transform, joins,
+    };
+
+    fn renderer() -> Option<(&'static GpuTessellator, &'static Renderer)> {
+        static RENDERER: OnceLock<Option<Renderer>> = OnceLock::new();
+        let gpu = gpu()?;
+        let r = RENDERER
+            .get_or_init(|| Some(Renderer::new(gpu.context()).expect("render pipelines")))
+            .as_ref()?;
+        Some((gpu, r))
+    }
+
+    const IDENTITY: Transform = Transform {
+        scale: [1.0, 1.0],
+        offset: [0.0, 0.0],
+    };
+
+    /// Strokes `segments` (joined where they meet) at `width` pixels, with a
+    /// quarter-pixel tolerance, black on white.
+    fn stroke_image(segments: &[Segment], width: f32, join: Join, cap: Cap, size: u32) -> Image {
+        let (gpu, r) = renderer().expect("gpu");
+        let opts = options(0.25, Subdivision::Exact);
+        let resident = gpu.tessellate_resident(segments, &opts).unwrap();
+        let style = StrokeStyle {
+            join,
+            cap,
+            ..StrokeStyle::new(width)
+        };
+        let stroke = r
+            .stroke(&resident, &joins(segments, &[]), &IDENTITY, &style)
+            .unwrap();
+        r.render_stroke(&stroke, &RenderOptions::new(size, size))
+            .unwrap()
+    }
+
+    fn inked(p: [u8; 4]) -> bool {
+        p[0] < 8 && p[1] < 8 && p[2] < 8
+    }
+
+    fn clear(p: [u8; 4]) -> bool {
+        p == [255, 255, 255, 255]
+    }
+
+    /// Every pixel whose square lies at least `margin` inside `inside` is inked,
+    /// every one at least `margin` outside is clear: `distance(x, y)` is signed
+    /// (negative inside) from the pixel centre. Returns the pixels checked.
+    fn check_shape(image: &Image, distance: impl Fn(f64, f64) -> f64, margin: f64) -> usize {
+        let mut checked = 0;
+        for y in 0..image.height {
+            for x in 0..image.width {
+                let d = distance(x as f64 + 0.5, y as f64 + 0.5);
+                let p = image.pixel(x, y);
+                // A pixel's square reaches 0.71 from its centre; the polyline is
+                // within 0.25 of the curve.
+                if d < -(0.71 + 0.25 + margin) {
+                    assert!(inked(p), "({x}, {y}) at {d:.2} inside is {p:?}");
+                    checked += 1;
+                } else if d > 0.71 + 0.25 + margin {
+                    assert!(clear(p), "({x}, {y}) at {d:.2} outside is {p:?}");
+                    checked += 1;
+                }
+            }
+        }
+        checked
+    }
+
+    #[test]
+    fn a_circle_of_four_cubics() {
+        if renderer().is_none() {
+            return;
+        }
+        let (c, r) = (128.0, 100.0);
+        let k = 0.552_284_749_831 * r;
+        let quarter = |a: [f64; 2], b: [f64; 2], e: [f64; 2], f: [f64; 2]| -> Segment {
+            Bezier::from_2d(&[a, b, e, f]).unwrap().into()
+        };
+        let circle = vec![
+            quarter([c + r, c], [c + r, c + k], [c + k, c + r], [c, c + r]),
+            quarter([c, c + r], [c - k, c + r], [c - r, c + k], [c - r, c]),
+            quarter([c - r, c], [c - r, c - k], [c - k, c - r], [c, c - r]),
+            quarter([c, c - r], [c + k, c - r], [c + r, c - k], [c + r, c]),
+        ];
+        let image = stroke_image(&circle, 6.0, Join::Miter, Cap::Butt, 256);
+        // The cubic circle is within 0.03 of the true one.
+        let checked = check_shape(&image, |x, y| ((x - c).hypot(y - c) - r).abs() - 3.0, 0.05);
+        assert!(checked > 60_000, "{checked}");
+        // The ring is inked all round, the centre and the corners clear.
+        assert!(inked(image.pixel(228, 128)) && inked(image.pixel(128, 28)));
+        assert!(clear(image.pixel(128, 128)) && clear(image.pixel(2, 2)));
+    }
+
+    #[test]
+    fn a_straight_line_with_each_cap() {
+        if renderer().is_none() {
+            return;
+        }
+        let line: Segment = Bezier::from_2d(&[[40.3, 60.0], [200.7, 60.0]])
+            .unwrap()
+            .into();
+        for (cap, extra) in [(Cap::Butt, 0.0), (Cap::Square, 4.0), (Cap::Round, 4.0)] {
+            let image = stroke_image(std::slice::from_ref(&line), 8.0, Join::Miter, cap, 256);
+            let checked = check_shape(
+                &image,
+                |x, y| {
+                    let dy = (y - 60.0).abs() - 4.0;
+                    let dx = (40.3 - extra - x).max(x - 200.7 - extra);
+                    match cap {
+                        // The round cap: distance to the segment.
+                        Cap::Round => {
+                            let cx = x.clamp(40.3, 200.7);
+                            (x - cx).hypot(y - 60.0) - 4.0
+                        }
+                        _ => dx.max(dy),
+                    }
+                },
+                0.0,
+            );
+            assert!(checked > 60_000, "{cap:?}: {checked}");
+        }
+    }
+
+    #[test]
+    fn a_thick_square_with_miter_and_bevel_joins() {
+        if renderer().is_none() {
+            return;
+        }
+        let side =
+            |a: [f64; 2], b: [f64; 2]| -> Segment { Bezier::from_2d(&[a, b]).unwrap().into() };
+        let square = vec![
+            side([60.0, 60.0], [180.0, 60.0]),
+            side([180.0, 60.0], [180.0, 180.0]),
+            side([180.0, 180.0], [60.0, 180.0]),
+            side([60.0, 180.0], [60.0, 60.0]),
+        ];
+        // A closed path: the first side continues the last.
+        assert_eq!(
+            joins(&square, &[]),
+            vec![Some(3), Some(0), Some(1), Some(2)]
+        );
+        let ring = |x: f64, y: f64| {
+            let outer = (x - 120.0).abs().max((y - 120.0).abs()) - 70.0;
+            let inner = 50.0 - (x - 120.0).abs().max((y - 120.0).abs());
+            outer.max(inner)
+        };
+        let image = stroke_image(&square, 20.0, Join::Miter, Cap::Butt, 240);
+        assert!(check_shape(&image, ring, 0.0) > 50_000);
+        // Bevelled, the outer corners are cut: distance to the corner along the
+        // diagonal beyond the bevel line is clear.
+        let image = stroke_image(&square, 20.0, Join::Bevel, Cap::Butt, 240);
+        for (x, y) in [(52, 52), (187, 52), (187, 187), (52, 187)] {
+            assert!(clear(image.pixel(x, y)), "corner ({x}, {y})");
+        }
+        assert!(inked(image.pixel(120, 52)) && inked(image.pixel(56, 56)));
+    }
+
+    #[test]
+    fn drawing_from_the_gpu_buffers_matches_the_read_back_path() {
+        let Some((gpu, r)) = renderer() else { return };
+        let segments: Vec<Segment> = random_batch(31, 300)
+            .into_iter()
+            .filter(|s| matches!(s, Segment::Bezier(_)))
+            .collect();
+        let opts = options(0.5, Subdivision::Pow2);
+        let resident = gpu.tessellate_resident(&segments, &opts).unwrap();
+        let view = Transform::fit([-300.0, -300.0, 600.0, 600.0], 200, 200);
+        let ro = RenderOptions::new(200, 200);
+        let args = r.draw_args(&resident).unwrap();
+        let indirect = r.render_lines(&resident, &args, &view, &ro).unwrap();
+        let host = gpu.read_resident(&resident).unwrap();
+        let read_back = r.render_host_lines(&host, &view, &ro).unwrap();
+        assert_eq!(indirect, read_back);
+        assert!(
+            indirect.pixels.chunks(4).any(|p| p[0] < 128),
+            "nothing drawn"
+        );
+        // The line list draws the same chords.
+        let indices = r.line_list(&resident).unwrap();
+        let list = r.render_line_list(&resident, &indices, &view, &ro).unwrap();
+        let differ = list
+            .pixels
+            .chunks(4)
+            .zip(indirect.pixels.chunks(4))
+            .filter(|(a, b)| a != b)
+            .count();
+        assert!(differ * 1000 <= (200 * 200), "{differ} pixels differ");
+    }
+
+    #[test]
+    fn degenerate_polylines_stroke_without_nan() {
+        let Some((gpu, r)) = renderer() else { return };
+        let p = |x: f64, y: f64| DVec3::new(x, y, 0.0);
+        let segments: Vec<Segment> = vec![
+            // A point: every chord zero-length.
+            Bezier::new(vec![p(10.0, 10.0); 4]).unwrap().into(),
+            // Coincident control points inside.
+            Bezier::new(vec![p(0.0, 0.0), p(0.0, 0.0), p(50.0, 0.0), p(50.0, 0.0)])
+                .unwrap()
+                .into(),
+            // Back-tracking on itself: a 180° turn at its far end.
+            Bezier::new(vec![p(0.0, 5.0), p(100.0, 5.0), p(0.0, 5.0)])
+                .unwrap()
+                .into(),
+            // And joined to a line going back the way it came.
+            Bezier::new(vec![p(0.0, 5.0), p(60.0, 5.0)]).unwrap().into(),
+        ];
+        let opts = options(0.25, Subdivision::Exact);
+        let resident = gpu.tessellate_resident(&segments, &opts).unwrap();
+        for join in [Join::Miter, Join::Bevel] {
+            for cap in [Cap::Butt, Cap::Square, Cap::Round] {
+                let style = StrokeStyle {
+                    join,
+                    cap,
+                    ..StrokeStyle::new(5.0)
+                };
+                let stroke = r
+                    .stroke(&resident, &joins(&segments, &[]), &IDENTITY, &style)
+                    .unwrap();
+                for chunk in &stroke.chunks {
+                    let bytes = read(gpu, &chunk.vertices, chunk.vertex_count as u64 * 12);
+                    let words: Vec<u32> = bytemuck::pod_collect_to_vec(&bytes);
+                    for v in words.chunks(3) {
+                        let (x, y) = (f32::from_bits(v[0]), f32::from_bits(v[1]));
+                        assert!(
+                            x.is_finite() && y.is_finite(),
+                            "{join:?} {cap:?}: ({x}, {y})"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    fn read(gpu: &GpuTessellator, buffer: &wgpu::Buffer, bytes: u64) -> Vec<u8> {
+        let device = gpu.context().device();
+        let staging = device.create_buffer(&wgpu::BufferDescriptor {
+            label: None,
+            size: bytes,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut encoder = device.create_command_encoder(&Default::default());
+        encoder.copy_buffer_to_buffer(buffer, 0, &staging, 0, bytes);
+        gpu.context().queue().submit([encoder.finish()]);
+        staging
+            .slice(..)
+            .map_async(wgpu::MapMode::Read, |r| r.unwrap());
+        device.poll(wgpu::PollType::wait_indefinitely()).unwrap();
+        staging.slice(..).get_mapped_range().unwrap().to_vec()
+    }
+
+    #[cfg(all(feature = "svg", feature = "png"))]
+    #[test]
+    fn the_tiger_against_tiny_skia() {
+        let Some((gpu, r)) = renderer() else { return };
+        let path = format!("{}/data/tiger.svg", env!("CARGO_MANIFEST_DIR"));
+        let scene = casteljau::io::read_svg(&std::fs::read(path).unwrap(), true).unwrap();
+        let (w, h) = (512u32, 512u32);
+        let view = Transform::fit(scene.view_box.unwrap(), w, h);
+        let width = 3.0f32;
+        let opts = options(0.25 / view.scale[0] as f64, Subdivision::Exact);
+        let resident = gpu.tessellate_resident(&scene.segments, &opts).unwrap();
+        let continues = joins(&scene.segments, &scene.paths);
+        let stroke = r
+            .stroke(&resident, &continues, &view, &StrokeStyle::new(width))
+            .unwrap();
+        let ours = r.render_stroke(&stroke, &RenderOptions::new(w, h)).unwrap();
+        // tiny-skia strokes the same curves (in pixels) the same way.
+        let mut pixmap = tiny_skia::Pixmap::new(w, h).unwrap();
+        pixmap.fill(tiny_skia::Color::WHITE);
+        let px = |p: DVec3| {
+            (
+                (p.x * view.scale[0] as f64 + view.offset[0] as f64) as f32,
+                (p.y * view.scale[1] as f64 + view.offset[1] as f64) as f32,
+            )
+        };
+        let mut builder = tiny_skia::PathBuilder::new();
+        for (i, s) in scene.segments.iter().enumerate() {
+            let Segment::Bezier(b) = s else { continue };
+            let q: Vec<(f32, f32)> = b.control_points().iter().map(|&p| px(p)).collect();
+            // A new contour where a segment does not continue the one before.
+            if continues[i] != Some(i.wrapping_sub(1)) {
+                builder.move_to(q[0].0, q[0].1);
+            }
+            match q.len() {
+                2 => builder.line_to(q[1].0, q[1].1),
+                3 => builder.quad_to(q[1].0, q[1].1, q[2].0, q[2].1),
+                4 => builder.cubic_to(q[1].0, q[1].1, q[2].0, q[2].1, q[3].0, q[3].1),
+                _ => panic!("degree {}", q.len() - 1),
+            }
+            // A closed contour ends where its first segment continues this one.
+            let first = (0..=i)
+                .rev()
+                .find(|&k| continues[k] != Some(k.wrapping_sub(1)));
+            let ends = continues.get(i + 1).is_none_or(|c| *c != Some(i));
+            if ends && first.is_some_and(|k| continues[k] == Some(i)) {
+                builder.close();
+            }
+        }
+        let path = builder.finish().unwrap();
+        let mut paint = tiny_skia::Paint::default();
+        paint.set_color(tiny_skia::Color::BLACK);
+        paint.anti_alias = true;
+        let stroke = tiny_skia::Stroke {
+            width,
+            ..Default::default()
+        };
+        pixmap.stroke_path(
+            &path,
+            &paint,
+            &stroke,
+            tiny_skia::Transform::identity(),
+            None,
+        );
+        let theirs = pixmap.data();
+        // Inked: at least a quarter covered. (tiny-skia's analytic coverage runs a
+        // little above 4× MSAA's at every edge: at half coverage the edges alone
+        // cost 0.03 of IoU on 3-pixel strokes.)
+        let (mut both, mut either) = (0usize, 0usize);
+        for (a, b) in ours.pixels.chunks(4).zip(theirs.chunks(4)) {
+            let (x, y) = (a[0] < 192, b[0] < 192);
+            both += usize::from(x && y);
+            either += usize::from(x || y);
+        }
+        let iou = both as f64 / either as f64;
+        eprintln!("tiger IoU {iou:.4} over {either} inked pixels");
+        if let Ok(dir) = std::env::var("CASTELJAU_TEST_IMAGES") {
+            ours.write_png(std::fs::File::create(format!("{dir}/tiger-ours.png")).unwrap())
+                .unwrap();
+            pixmap
+                .save_png(format!("{dir}/tiger-tiny-skia.png"))
+                .unwrap();
+        }
+        assert!(either > 10_000, "{either}");
+        assert!(iou >= 0.95, "IoU {iou:.4}");
+    }
+}

@@ -30,6 +30,16 @@ renamed into place (an existing file keeps its mode, a new one gets 0666 less th
 umask; a symlink's target is replaced); stdout, devices and FIFOs are written
 directly. SIGINT/SIGTERM remove the temporary file.";
 
+const AFTER_RENDER: &str = "\
+Examples:
+  casteljau render drawing.svg -o drawing.png --width 800 --stroke-width 2
+  casteljau render curves.json -o levels.png --color-by level
+
+SVG input: its viewBox fills the image, aspect kept, centred (transforms applied).
+JSON input: the curves' bounds with an 8-pixel margin. Strokes: miter joins
+(limit 4) between segments of one path that meet, butt caps. Needs a GPU adapter
+(lavapipe will do); exit code 3 without one.";
+
 #[derive(Parser)]
 #[command(
     name = "casteljau",
@@ -69,6 +79,43 @@ enum FormatArg {
     Obj,
     Svg,
     Bin,
+    /// An image of the polylines, stroked 1 pixel wide, 1024 pixels wide (on the GPU)
+    Png,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum ColorBy {
+    /// One colour
+    None,
+    /// Each segment by its subdivision level, with a legend
+    Level,
+}
+
+#[derive(clap::Args)]
+struct RenderArgs {
+    /// Input file (.svg, .svgz or .json), or `-` for stdin
+    input: String,
+    /// Output PNG file, or `-` for stdout
+    #[arg(short, long)]
+    output: String,
+    /// Image width in pixels [default: 1024, or from --height and the drawing's aspect]
+    #[arg(long)]
+    width: Option<u32>,
+    /// Image height in pixels [default: from the width and the drawing's aspect]
+    #[arg(long)]
+    height: Option<u32>,
+    /// Stroke width in output pixels
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    stroke_width: f32,
+    /// Tolerance in output pixels (the polylines are within it of the curves)
+    #[arg(long, default_value_t = 0.25, allow_negative_numbers = true)]
+    tolerance: f64,
+    /// Subdivision mode
+    #[arg(long, value_enum, default_value_t = Mode::Pow2)]
+    subdivision: Mode,
+    /// Colour the strokes
+    #[arg(long, value_enum, default_value_t = ColorBy::None)]
+    color_by: ColorBy,
 }
 
 #[derive(clap::Args)]
@@ -110,10 +157,13 @@ struct TessellateArgs {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Tessellate an SVG or JSON file into JSON, OBJ, SVG or binary
+    /// Tessellate an SVG or JSON file into JSON, OBJ, SVG, binary or PNG
     #[command(after_help = AFTER_TESSELLATE)]
     Tessellate(TessellateArgs),
-    /// Tessellate a built-in scene and write its outputs (JSON, OBJ, SVG, binary) into DIR
+    /// Draw an SVG or JSON file's curves, tessellated and stroked on the GPU, into a PNG image
+    #[command(after_help = AFTER_RENDER)]
+    Render(RenderArgs),
+    /// Tessellate a built-in scene and write its outputs (JSON, OBJ, SVG, binary, PNG) into DIR
     #[command(after_help = "Example:\n  casteljau demo --out /tmp/demo")]
     Demo {
         /// Directory for the outputs (created if missing)
@@ -175,6 +225,7 @@ fn main() -> ExitCode {
     let quiet = cli.quiet;
     let result = match cli.command {
         Command::Tessellate(args) => tessellate(&args, quiet),
+        Command::Render(args) => render(&args, quiet),
         Command::Demo { out, backend } => demo(&out, backend, quiet),
         Command::Info => info(),
         Command::Analyze { input, relative } => analyze(&input, relative),
@@ -547,17 +598,29 @@ fn options_from(args: &TessellateArgs) -> Result<TessellationOptions, Failure> {
         .with_max_vertices(args.max_vertices))
 }
 
-fn output_format(args: &TessellateArgs) -> Format {
+/// The output format; `None` for PNG.
+fn output_format(args: &TessellateArgs) -> Option<Format> {
     match args.format {
-        Some(FormatArg::Json) => Format::Json,
-        Some(FormatArg::Obj) => Format::Obj,
-        Some(FormatArg::Svg) => Format::Svg,
-        Some(FormatArg::Bin) => Format::Bin,
-        None => Path::new(&args.output)
-            .extension()
-            .and_then(|e| e.to_str())
-            .and_then(Format::from_extension)
-            .unwrap_or(Format::Json),
+        Some(FormatArg::Json) => Some(Format::Json),
+        Some(FormatArg::Obj) => Some(Format::Obj),
+        Some(FormatArg::Svg) => Some(Format::Svg),
+        Some(FormatArg::Bin) => Some(Format::Bin),
+        Some(FormatArg::Png) => None,
+        None => {
+            let extension = Path::new(&args.output)
+                .extension()
+                .and_then(|e| e.to_str())
+                .map(str::to_ascii_lowercase);
+            if extension.as_deref() == Some("png") {
+                return None;
+            }
+            Some(
+                extension
+                    .as_deref()
+                    .and_then(Format::from_extension)
+                    .unwrap_or(Format::Json),
+            )
+        }
     }
 }
 
@@ -565,6 +628,9 @@ fn tessellate(args: &TessellateArgs, quiet: bool) -> Result<(), Failure> {
     use std::sync::Arc;
     use std::sync::atomic::{AtomicU64, Ordering};
     let options = options_from(args)?;
+    let Some(format) = output_format(args) else {
+        return tessellate_png(args, &options, quiet);
+    };
     let t_read = Instant::now();
     let consumed = Arc::new(AtomicU64::new(0));
     let (name, input, size) = open_input(&args.input, args.strict, quiet, consumed.clone())?;
@@ -577,7 +643,6 @@ fn tessellate(args: &TessellateArgs, quiet: bool) -> Result<(), Failure> {
         &name,
         quiet,
     );
-    let format = output_format(args);
     let view_box = match &input {
         Input::Scene(scene) => scene.view_box,
         Input::Json(_) => None,
@@ -659,6 +724,214 @@ fn tessellate(args: &TessellateArgs, quiet: bool) -> Result<(), Failure> {
     })?;
     if args.stats && !quiet {
         print_stats(&run, read_time, write_time);
+    }
+    Ok(())
+}
+
+/// `tessellate --format png`: the whole input tessellated at the given
+/// tolerance (in data units) on the GPU, stroked 1 pixel wide, 1024 pixels wide.
+fn tessellate_png(
+    args: &TessellateArgs,
+    options: &TessellationOptions,
+    quiet: bool,
+) -> Result<(), Failure> {
+    if args.backend == Backend::Cpu {
+        return Err(bad_input(
+            "--format png renders on the GPU; --backend cpu cannot write it",
+        ));
+    }
+    let scene = read_input(&args.input, args.strict, quiet)?;
+    let gpu = render_gpu()?;
+    let drawing = Drawing {
+        width: None,
+        height: None,
+        stroke_width: 1.0,
+        pixel_tolerance: None,
+        options: *options,
+        color_by_level: false,
+    };
+    let image = drawing.render(&gpu, &scene)?;
+    write_png(&args.output, &image)
+}
+
+/// The GPU for drawing: exit code 3 without one.
+fn render_gpu() -> Result<GpuTessellator, Failure> {
+    check_wgpu_backend()?;
+    GpuTessellator::from_env().map_err(|e| Failure {
+        code: 3,
+        message: format!("drawing needs a GPU adapter: {e}"),
+    })
+}
+
+/// How a scene is drawn.
+struct Drawing {
+    width: Option<u32>,
+    height: Option<u32>,
+    stroke_width: f32,
+    /// The tolerance in output pixels (`None`: `options.tolerance` as given, in
+    /// data units).
+    pixel_tolerance: Option<f64>,
+    options: TessellationOptions,
+    color_by_level: bool,
+}
+
+/// The most pixels on one side of an image.
+const MAX_SIDE: u32 = 16384;
+
+impl Drawing {
+    fn render(
+        &self,
+        gpu: &GpuTessellator,
+        scene: &Scene,
+    ) -> Result<casteljau::render::Image, Failure> {
+        use casteljau::render::{RenderOptions, Renderer, StrokeStyle, Transform, joins};
+        // What fills the image: the viewBox, else the curves' control-point bounds
+        // (the curves lie within them).
+        let view = match scene.view_box {
+            Some(v) => v,
+            None => {
+                let mut lo = [f64::INFINITY; 2];
+                let mut hi = [f64::NEG_INFINITY; 2];
+                for s in &scene.segments {
+                    let points: Vec<glam::DVec3> = match s {
+                        Segment::Bezier(b) => b.control_points().to_vec(),
+                        Segment::Hermite(h) => h.to_cubic_bezier().to_vec(),
+                    };
+                    for p in points {
+                        lo = [lo[0].min(p.x), lo[1].min(p.y)];
+                        hi = [hi[0].max(p.x), hi[1].max(p.y)];
+                    }
+                }
+                if !lo[0].is_finite() {
+                    [0.0, 0.0, 1.0, 1.0]
+                } else {
+                    [lo[0], lo[1], hi[0] - lo[0], hi[1] - lo[1]]
+                }
+            }
+        };
+        let aspect = if view[2] > 0.0 && view[3] > 0.0 {
+            view[3] / view[2]
+        } else {
+            1.0
+        };
+        let side = |v: f64| (v.round() as u32).clamp(1, MAX_SIDE);
+        let (width, height) = match (self.width, self.height) {
+            (Some(w), Some(h)) => (w, h),
+            (Some(w), None) => (w, side(w as f64 * aspect)),
+            (None, Some(h)) => (side(h as f64 / aspect), h),
+            (None, None) => (1024, side(1024.0 * aspect)),
+        };
+        for (flag, v) in [("--width", width), ("--height", height)] {
+            if v == 0 || v > MAX_SIDE {
+                return Err(bad_input(format!(
+                    "{flag} {v}: must be 1 to {MAX_SIDE} pixels"
+                )));
+            }
+        }
+        if !(self.stroke_width.is_finite() && self.stroke_width > 0.0) {
+            return Err(bad_input(format!(
+                "--stroke-width {}: must be positive",
+                self.stroke_width
+            )));
+        }
+        let transform = match scene.view_box {
+            Some(_) => Transform::fit(view, width, height),
+            None => Transform::fit_bounds(
+                [view[0], view[1], view[0] + view[2], view[1] + view[3]],
+                width,
+                height,
+                8,
+            ),
+        };
+        let mut options = self.options;
+        if let Some(px) = self.pixel_tolerance {
+            let scale = transform.scale[0] as f64;
+            options.tolerance = px / scale;
+            options = TessellationOptions::new(options.tolerance)
+                .map_err(|e| bad_input(format!("--tolerance {px} pixels at scale {scale}: {e}")))?
+                .with_subdivision(options.subdivision)
+                .with_max_level(options.max_level)
+                .map_err(|e| bad_input(e.to_string()))?
+                .with_max_vertices(options.max_vertices);
+        }
+        let gpu_error = |e: casteljau::Error| match e {
+            casteljau::Error::NoAdapter(_)
+            | casteljau::Error::DeviceLost(_)
+            | casteljau::Error::GpuOutOfMemory(_)
+            | casteljau::Error::GpuValidation(_)
+            | casteljau::Error::Gpu(_)
+            | casteljau::Error::Timeout { .. } => other(format!("drawing: {e}")),
+            e => bad_input(e.to_string()),
+        };
+        let resident = gpu
+            .tessellate_resident(&scene.segments, &options)
+            .map_err(gpu_error)?;
+        let renderer = Renderer::new(gpu.context()).map_err(gpu_error)?;
+        let stroke = renderer
+            .stroke(
+                &resident,
+                &joins(&scene.segments, &scene.paths),
+                &transform,
+                &StrokeStyle::new(self.stroke_width),
+            )
+            .map_err(gpu_error)?;
+        let render = RenderOptions {
+            color_by_level: self.color_by_level,
+            ..RenderOptions::new(width, height)
+        };
+        let mut image = renderer
+            .render_stroke(&stroke, &render)
+            .map_err(gpu_error)?;
+        if self.color_by_level {
+            let back = gpu.read_resident(&resident).map_err(gpu_error)?;
+            let levels: std::collections::BTreeSet<u32> =
+                back.segments.iter().map(|r| r.level).collect();
+            image.draw_level_legend(&levels.into_iter().collect::<Vec<_>>());
+        }
+        Ok(image)
+    }
+}
+
+fn write_png(path: &str, image: &casteljau::render::Image) -> Result<(), Failure> {
+    output::write_to(path, false, |w| {
+        image
+            .write_png(w)
+            .map_err(|e| output::Stop::Io(std::io::Error::other(e.to_string())))
+    })
+}
+
+fn render(args: &RenderArgs, quiet: bool) -> Result<(), Failure> {
+    if !(args.tolerance.is_finite() && args.tolerance > 0.0) {
+        return Err(bad_input(format!(
+            "--tolerance {}: must be a positive number of pixels",
+            args.tolerance
+        )));
+    }
+    let scene = read_input(&args.input, false, quiet)?;
+    let gpu = render_gpu()?;
+    let drawing = Drawing {
+        width: args.width,
+        height: args.height,
+        stroke_width: args.stroke_width,
+        pixel_tolerance: Some(args.tolerance),
+        options: TessellationOptions::new(1.0)
+            .map_err(|e| other(e.to_string()))?
+            .with_subdivision(match args.subdivision {
+                Mode::Pow2 => Subdivision::Pow2,
+                Mode::Exact => Subdivision::Exact,
+            }),
+        color_by_level: args.color_by == ColorBy::Level,
+    };
+    let image = drawing.render(&gpu, &scene)?;
+    write_png(&args.output, &image)?;
+    if !quiet && args.output != "-" {
+        eprintln!(
+            "casteljau: wrote {} ({} × {} pixels, {} segments)",
+            args.output,
+            image.width,
+            image.height,
+            scene.segments.len()
+        );
     }
     Ok(())
 }
@@ -813,6 +1086,37 @@ fn demo(out: &Path, backend: Backend, quiet: bool) -> Result<(), Failure> {
         })?;
         let size = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
         written.push((path_str, size));
+    }
+    // demo.png: drawn on the GPU — the tessellating one, or one opened for it.
+    let drawer = match gpu {
+        Some(g) => Ok(g),
+        None => {
+            check_wgpu_backend()?;
+            GpuTessellator::from_env()
+        }
+    };
+    match drawer {
+        Ok(g) => {
+            let drawing = Drawing {
+                width: Some(1024),
+                height: None,
+                stroke_width: 2.0,
+                pixel_tolerance: Some(0.25),
+                options,
+                color_by_level: true,
+            };
+            let image = drawing.render(&g, &scene)?;
+            let path = out.join("demo.png");
+            let path_str = path.to_string_lossy().to_string();
+            write_png(&path_str, &image)?;
+            let size = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
+            written.push((path_str, size));
+        }
+        Err(e) => {
+            if !quiet {
+                eprintln!("casteljau: demo.png skipped: drawing needs a GPU adapter ({e})");
+            }
+        }
     }
     if !quiet {
         println!(

@@ -1,0 +1,979 @@
+//! Drawing tessellations on the GPU, from the buffers a [`GpuTessellation`]
+//! leaves there: draw arguments and line-list indices written by compute passes
+//! (draw with no read-back), stroke expansion into triangles of a width in pixels
+//! (miter, bevel; butt, square and round caps), and an offscreen render pass
+//! (4× MSAA) whose image is read back as RGBA8 — and written as PNG with the
+//! `png` feature.
+//!
+//! ```no_run
+//! use casteljau::render::{RenderOptions, Renderer, StrokeStyle, Transform};
+//! use casteljau::tessellate::gpu::GpuTessellator;
+//! use casteljau::{Bezier, Segment, TessellationOptions};
+//!
+//! # fn main() -> Result<(), casteljau::Error> {
+//! let gpu = GpuTessellator::from_env()?;
+//! let circle_quarter: Segment =
+//!     Bezier::from_2d(&[[100.0, 0.0], [100.0, 55.2], [55.2, 100.0], [0.0, 100.0]])?.into();
+//! let view = Transform::fit([-110.0, -110.0, 220.0, 220.0], 256, 256);
+//! // Tolerance in data units for a quarter pixel.
+//! let options = TessellationOptions::new(0.25 / view.scale[0] as f64)?;
+//! let resident = gpu.tessellate_resident(&[circle_quarter], &options)?;
+//! let renderer = Renderer::new(gpu.context())?;
+//! let stroke = renderer.stroke(&resident, &[None], &view, &StrokeStyle::new(3.0))?;
+//! let image = renderer.render_stroke(&stroke, &RenderOptions::new(256, 256))?;
+//! assert_eq!(image.pixels.len(), 256 * 256 * 4);
+//! # Ok(())
+//! # }
+//! ```
+
+use std::collections::HashMap;
+use std::sync::Mutex;
+
+use bytemuck::{Pod, Zeroable};
+
+use crate::error::{Error, Result};
+use crate::tessellate::Tessellation;
+use crate::tessellate::gpu::{GpuContext, GpuTessellation, VertexLayout};
+
+/// The render target's format (linear RGBA8: colours are written as given).
+pub const FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
+/// Samples per pixel.
+pub const SAMPLES: u32 = 4;
+
+const STROKE: &str = include_str!("../../shaders/stroke.wgsl");
+const DRAW: &str = include_str!("../../shaders/draw.wgsl");
+const RENDER: &str = include_str!("../../shaders/render.wgsl");
+
+/// Output vertices per input vertex, and per segment, of the stroke pass.
+const VERTEX_SLOTS: u64 = 12;
+const SEGMENT_SLOTS: u64 = 48;
+
+/// How two chords of a path meet.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Join {
+    /// Extended to a point, or bevelled where the miter would exceed the limit.
+    #[default]
+    Miter,
+    /// Cut straight across.
+    Bevel,
+}
+
+/// How a path ends.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Cap {
+    /// At the end point.
+    #[default]
+    Butt,
+    /// Half the width past the end point.
+    Square,
+    /// A half disc (8 triangles).
+    Round,
+}
+
+/// A stroke's width (in output pixels) and its joins and caps; SVG's defaults
+/// (miter, limit 4, butt).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StrokeStyle {
+    /// Width in pixels.
+    pub width: f32,
+    /// Joins between chords.
+    pub join: Join,
+    /// The largest miter length over the width, past which a miter is bevelled.
+    pub miter_limit: f32,
+    /// Caps at the ends of paths.
+    pub cap: Cap,
+}
+
+impl StrokeStyle {
+    /// A stroke `width` pixels wide, with SVG's default joins and caps.
+    pub fn new(width: f32) -> Self {
+        StrokeStyle {
+            width,
+            join: Join::Miter,
+            miter_limit: 4.0,
+            cap: Cap::Butt,
+        }
+    }
+}
+
+/// The map from data coordinates to pixels: `p · scale + offset` (pixels from
+/// the top-left corner, y down — as SVG's coordinates).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Transform {
+    /// Per axis.
+    pub scale: [f32; 2],
+    /// Per axis, in pixels.
+    pub offset: [f32; 2],
+}
+
+impl Transform {
+    /// `view` (`[x, y, width, height]`, e.g. an SVG viewBox) fitted into a
+    /// `width × height` image: aspect kept, centred.
+    pub fn fit(view: [f64; 4], width: u32, height: u32) -> Transform {
+        let [x, y, w, h] = view;
+        let s = if w > 0.0 && h > 0.0 {
+            (width as f64 / w).min(height as f64 / h)
+        } else if w > 0.0 {
+            width as f64 / w
+        } else if h > 0.0 {
+            height as f64 / h
+        } else {
+            1.0
+        };
+        let ox = (width as f64 - w * s) / 2.0 - x * s;
+        let oy = (height as f64 - h * s) / 2.0 - y * s;
+        Transform {
+            scale: [s as f32, s as f32],
+            offset: [ox as f32, oy as f32],
+        }
+    }
+
+    /// The bounds of `vertices` (`[min_x, min_y, max_x, max_y]`) with a margin of
+    /// `margin` pixels on every side, fitted into the image.
+    pub fn fit_bounds(bounds: [f64; 4], width: u32, height: u32, margin: u32) -> Transform {
+        let [x0, y0, x1, y1] = bounds;
+        let inner_w = width.saturating_sub(2 * margin).max(1);
+        let inner_h = height.saturating_sub(2 * margin).max(1);
+        let t = Transform::fit([x0, y0, x1 - x0, y1 - y0], inner_w, inner_h);
+        Transform {
+            offset: [t.offset[0] + margin as f32, t.offset[1] + margin as f32],
+            ..t
+        }
+    }
+}
+
+/// Which segment each one continues, for [`Renderer::stroke`]: within a run of
+/// segments of one path (`paths[i]`, e.g. the SVG reader's path ids; empty: one
+/// path), a segment continues the one before it when its first control point is
+/// that one's last; a chain whose last end is its first start is closed (its
+/// first segment continues its last).
+pub fn joins(segments: &[crate::Segment], paths: &[u32]) -> Vec<Option<usize>> {
+    let path = |i: usize| paths.get(i).copied().unwrap_or(0);
+    let mut out = vec![None; segments.len()];
+    let mut chain_start = 0usize;
+    for i in 0..=segments.len() {
+        let continued = i > 0
+            && i < segments.len()
+            && path(i) == path(i - 1)
+            && segments[i].end_points().0 == segments[i - 1].end_points().1;
+        if continued {
+            out[i] = Some(i - 1);
+            continue;
+        }
+        // The chain chain_start..i ends here: closed if it meets its start.
+        if i > chain_start + 1
+            && segments[i - 1].end_points().1 == segments[chain_start].end_points().0
+        {
+            out[chain_start] = Some(i - 1);
+        }
+        chain_start = i;
+    }
+    out
+}
+
+/// One chunk of a stroke: a triangle list.
+#[derive(Debug)]
+pub struct StrokeChunk {
+    /// Triangle-list vertices, 12 bytes each: `x, y` as `f32` pixels, then the
+    /// segment's level as `u32`. Usages `VERTEX | STORAGE | COPY_SRC`.
+    pub vertices: wgpu::Buffer,
+    /// Vertices in the buffer (a multiple of 3).
+    pub vertex_count: u32,
+}
+
+/// A stroked tessellation: triangles on the GPU, per chunk of the tessellation.
+#[derive(Debug, Default)]
+pub struct GpuStroke {
+    /// In the tessellation's chunk order.
+    pub chunks: Vec<StrokeChunk>,
+}
+
+/// How an image is rendered.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RenderOptions {
+    /// Pixels.
+    pub width: u32,
+    /// Pixels.
+    pub height: u32,
+    /// RGBA8.
+    pub background: [u8; 4],
+    /// The stroke's colour, RGBA8.
+    pub color: [u8; 4],
+    /// Colour each segment by its subdivision level instead (strokes only; see
+    /// [`level_color`]).
+    pub color_by_level: bool,
+}
+
+impl RenderOptions {
+    /// Black strokes on white.
+    pub fn new(width: u32, height: u32) -> Self {
+        RenderOptions {
+            width,
+            height,
+            background: [255, 255, 255, 255],
+            color: [0, 0, 0, 255],
+            color_by_level: false,
+        }
+    }
+}
+
+/// An RGBA8 image, rows top to bottom.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Image {
+    /// Pixels.
+    pub width: u32,
+    /// Pixels.
+    pub height: u32,
+    /// `width × height × 4` bytes.
+    pub pixels: Vec<u8>,
+}
+
+impl Image {
+    /// The pixel at `(x, y)`.
+    pub fn pixel(&self, x: u32, y: u32) -> [u8; 4] {
+        let i = 4 * (y as usize * self.width as usize + x as usize);
+        [
+            self.pixels[i],
+            self.pixels[i + 1],
+            self.pixels[i + 2],
+            self.pixels[i + 3],
+        ]
+    }
+
+    fn fill_rect(&mut self, x: u32, y: u32, w: u32, h: u32, color: [u8; 4]) {
+        for yy in y..(y + h).min(self.height) {
+            for xx in x..(x + w).min(self.width) {
+                let i = 4 * (yy as usize * self.width as usize + xx as usize);
+                self.pixels[i..i + 4].copy_from_slice(&color);
+            }
+        }
+    }
+
+    /// Draws a legend in the top-left corner: for each level, a swatch of its
+    /// colour ([`level_color`]) and the level in digits, on a white panel.
+    pub fn draw_level_legend(&mut self, levels: &[u32]) {
+        const SCALE: u32 = 2;
+        let row = 9 * SCALE;
+        let width = 8 * SCALE + 4 * 3 * SCALE * 2 + 6;
+        let height = row * levels.len() as u32 + 4;
+        self.fill_rect(0, 0, width, height, [255, 255, 255, 255]);
+        for (k, &level) in levels.iter().enumerate() {
+            let y = 2 + row * k as u32;
+            self.fill_rect(2, y, 6 * SCALE, 7 * SCALE, level_color(level));
+            let mut x = 4 + 8 * SCALE;
+            for digit in level.to_string().bytes() {
+                let glyph = DIGITS[(digit - b'0') as usize];
+                for (gy, bits) in glyph.iter().enumerate() {
+                    for gx in 0..3 {
+                        if bits & (0b100 >> gx) != 0 {
+                            self.fill_rect(
+                                x + gx * SCALE,
+                                y + SCALE + gy as u32 * SCALE,
+                                SCALE,
+                                SCALE,
+                                [0, 0, 0, 255],
+                            );
+                        }
+                    }
+                }
+                x += 4 * SCALE;
+            }
+        }
+    }
+
+    /// Writes the image as PNG.
+    #[cfg(feature = "png")]
+    pub fn write_png(&self, out: impl std::io::Write) -> Result<()> {
+        use image::ImageEncoder;
+        image::codecs::png::PngEncoder::new(out)
+            .write_image(
+                &self.pixels,
+                self.width,
+                self.height,
+                image::ExtendedColorType::Rgba8,
+            )
+            .map_err(|e| Error::InvalidArgument(format!("PNG encoding: {e}")))
+    }
+}
+
+/// 3×5 digits, one row per byte (bit 2 the left column).
+const DIGITS: [[u8; 5]; 10] = [
+    [0b111, 0b101, 0b101, 0b101, 0b111],
+    [0b010, 0b110, 0b010, 0b010, 0b111],
+    [0b111, 0b001, 0b111, 0b100, 0b111],
+    [0b111, 0b001, 0b111, 0b001, 0b111],
+    [0b101, 0b101, 0b111, 0b001, 0b001],
+    [0b111, 0b100, 0b111, 0b001, 0b111],
+    [0b111, 0b100, 0b111, 0b101, 0b111],
+    [0b111, 0b001, 0b010, 0b010, 0b010],
+    [0b111, 0b101, 0b111, 0b101, 0b111],
+    [0b111, 0b101, 0b111, 0b001, 0b111],
+];
+
+/// The colour of subdivision `level` when strokes are coloured by level: a ramp
+/// from blue (0) through green to red (11), cycled past it (the same table as
+/// `shaders/render.wgsl`).
+pub fn level_color(level: u32) -> [u8; 4] {
+    const RAMP: [[f32; 3]; 12] = [
+        [0.19, 0.21, 0.58],
+        [0.16, 0.38, 0.75],
+        [0.11, 0.56, 0.80],
+        [0.13, 0.69, 0.66],
+        [0.25, 0.75, 0.45],
+        [0.50, 0.80, 0.25],
+        [0.75, 0.80, 0.15],
+        [0.95, 0.75, 0.10],
+        [0.98, 0.55, 0.10],
+        [0.93, 0.35, 0.12],
+        [0.82, 0.16, 0.15],
+        [0.60, 0.05, 0.20],
+    ];
+    let c = RAMP[level as usize % 12];
+    [
+        (c[0] * 255.0).round() as u8,
+        (c[1] * 255.0).round() as u8,
+        (c[2] * 255.0).round() as u8,
+        255,
+    ]
+}
+
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+struct StrokeParams {
+    vertex_count: u32,
+    segment_count: u32,
+    components: u32,
+    join: u32,
+    cap: u32,
+    miter_limit: f32,
+    half_width: f32,
+    _pad: u32,
+    scale: [f32; 2],
+    offset: [f32; 2],
+}
+
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+struct View {
+    size: [f32; 2],
+    scale: [f32; 2],
+    offset: [f32; 2],
+    by_level: u32,
+    _pad: u32,
+    color: [f32; 4],
+}
+
+/// Stroke, draw-argument and render pipelines on one device.
+#[derive(Debug)]
+pub struct Renderer {
+    ctx: GpuContext,
+    stroke: wgpu::ComputePipeline,
+    draw_args: wgpu::ComputePipeline,
+    line_list: wgpu::ComputePipeline,
+    render: wgpu::ShaderModule,
+    view_layout: wgpu::BindGroupLayout,
+    stroke_pipeline: wgpu::RenderPipeline,
+    /// Line pipelines by (layout, topology), built on first use.
+    lines: Mutex<HashMap<(VertexLayout, bool), wgpu::RenderPipeline>>,
+}
+
+impl Renderer {
+    /// Builds the pipelines on `ctx`'s device (the tessellator's:
+    /// `GpuTessellator::context`).
+    pub fn new(ctx: &GpuContext) -> Result<Self> {
+        let device = ctx.device();
+        let (stroke, draw_args, line_list, render, view_layout, stroke_pipeline) =
+            ctx.scoped(|| {
+                let compute = |source: &str, entry: &str| {
+                    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                        label: Some(entry),
+                        source: wgpu::ShaderSource::Wgsl(source.into()),
+                    });
+                    device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                        label: Some(entry),
+                        layout: None,
+                        module: &module,
+                        entry_point: Some(entry),
+                        compilation_options: Default::default(),
+                        cache: None,
+                    })
+                };
+                let render = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                    label: Some("render"),
+                    source: wgpu::ShaderSource::Wgsl(RENDER.into()),
+                });
+                let view_layout = view_layout(device);
+                let stroke_pipeline = render_pipeline(
+                    device,
+                    &view_layout,
+                    &render,
+                    "stroke_vertex",
+                    wgpu::VertexBufferLayout {
+                        array_stride: 12,
+                        step_mode: wgpu::VertexStepMode::Vertex,
+                        attributes: &[
+                            wgpu::VertexAttribute {
+                                format: wgpu::VertexFormat::Float32x2,
+                                offset: 0,
+                                shader_location: 0,
+                            },
+                            wgpu::VertexAttribute {
+                                format: wgpu::VertexFormat::Uint32,
+                                offset: 8,
+                                shader_location: 1,
+                            },
+                        ],
+                    },
+                    wgpu::PrimitiveTopology::TriangleList,
+                );
+                (
+                    compute(STROKE, "stroke"),
+                    compute(DRAW, "draw_indirect_args"),
+                    compute(DRAW, "line_list"),
+                    render,
+                    view_layout,
+                    stroke_pipeline,
+                )
+            })?;
+        Ok(Renderer {
+            ctx: ctx.clone(),
+            stroke,
+            draw_args,
+            line_list,
+            render,
+            view_layout,
+            stroke_pipeline,
+            lines: Mutex::new(HashMap::new()),
+        })
+    }
+
+    /// Expands the polylines of `tessellation` into triangles `style.width`
+    /// pixels wide, after mapping them to pixels with `transform`. `continues[i]`
+    /// is the segment whose last vertex segment `i`'s first continues (the two are
+    /// joined instead of capped; a closed path's first segment continues its
+    /// last), `None` where segment `i` starts a path ([`joins`] finds them). Empty
+    /// means every segment stands alone. Joins across chunks of the tessellation
+    /// are capped instead.
+    pub fn stroke(
+        &self,
+        tessellation: &GpuTessellation,
+        continues: &[Option<usize>],
+        transform: &Transform,
+        style: &StrokeStyle,
+    ) -> Result<GpuStroke> {
+        if !continues.is_empty() && continues.len() != tessellation.segment_count {
+            return Err(Error::InvalidArgument(format!(
+                "{} join entries for {} segments",
+                continues.len(),
+                tessellation.segment_count
+            )));
+        }
+        if let Some((i, j)) = continues
+            .iter()
+            .enumerate()
+            .find_map(|(i, c)| c.filter(|&j| j >= continues.len()).map(|j| (i, j)))
+        {
+            return Err(Error::InvalidArgument(format!(
+                "segment {i} continues segment {j}, past the {} segments",
+                continues.len()
+            )));
+        }
+        if !(style.width.is_finite() && style.width > 0.0) {
+            return Err(Error::InvalidArgument(format!(
+                "stroke width must be positive and finite, got {}",
+                style.width
+            )));
+        }
+        let device = self.ctx.device();
+        let mut out = GpuStroke::default();
+        for chunk in &tessellation.chunks {
+            let slots = VERTEX_SLOTS * chunk.vertex_count as u64
+                + SEGMENT_SLOTS * chunk.segment_count as u64;
+            let bytes = slots * 12;
+            if bytes > self.ctx.max_binding_bytes() || slots > u32::MAX as u64 {
+                return Err(Error::LimitExceeded(format!(
+                    "the stroke of {} vertices needs {bytes} bytes, more than one GPU buffer holds ({})",
+                    chunk.vertex_count,
+                    self.ctx.max_binding_bytes()
+                )));
+            }
+            // Chunk-local (previous, continued) pairs.
+            let range = chunk.first_segment..chunk.first_segment + chunk.segment_count;
+            let mut flags = vec![[u32::MAX, 0u32]; chunk.segment_count];
+            for (i, c) in continues
+                .iter()
+                .enumerate()
+                .skip(range.start)
+                .take(range.len())
+            {
+                if let Some(j) = c.filter(|j| range.contains(j)) {
+                    flags[i - range.start][0] = (j - range.start) as u32;
+                    flags[j - range.start][1] = 1;
+                }
+            }
+            let params = StrokeParams {
+                vertex_count: chunk.vertex_count,
+                segment_count: chunk.segment_count as u32,
+                components: tessellation.layout.components() as u32,
+                join: match style.join {
+                    Join::Miter => 0,
+                    Join::Bevel => 1,
+                },
+                cap: match style.cap {
+                    Cap::Butt => 0,
+                    Cap::Square => 1,
+                    Cap::Round => 2,
+                },
+                miter_limit: style.miter_limit.max(1.0),
+                half_width: style.width / 2.0,
+                _pad: 0,
+                scale: transform.scale,
+                offset: transform.offset,
+            };
+            let (vertices, submission) = self.ctx.scoped(|| {
+                let uniform = self.buffer(bytemuck::bytes_of(&params), wgpu::BufferUsages::UNIFORM);
+                let flags = self.buffer(bytemuck::cast_slice(&flags), wgpu::BufferUsages::STORAGE);
+                let vertices = device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("stroke"),
+                    size: bytes.max(16),
+                    usage: wgpu::BufferUsages::VERTEX
+                        | wgpu::BufferUsages::STORAGE
+                        | wgpu::BufferUsages::COPY_SRC,
+                    mapped_at_creation: false,
+                });
+                let invocations = chunk.vertex_count as u64 + chunk.segment_count as u64;
+                let submission = self.dispatch(
+                    &self.stroke,
+                    &[&uniform, &chunk.vertices, &chunk.ranges, &flags, &vertices],
+                    invocations,
+                );
+                (vertices, submission)
+            })?;
+            self.ctx.wait(submission, "stroking")?;
+            out.chunks.push(StrokeChunk {
+                vertices,
+                vertex_count: slots as u32,
+            });
+        }
+        Ok(out)
+    }
+
+    /// Per chunk of `tessellation`, a buffer of one `DrawIndirectArgs`
+    /// (`vertex_count, instance_count = 1, first_vertex, first_instance = 0`, 4 ×
+    /// u32) per segment, written by the GPU from the ranges: a `LineStrip`
+    /// pipeline draws the chunk with `multi_draw_indirect(buffer, 0,
+    /// segment_count)` and no read-back. Usages `INDIRECT | STORAGE | COPY_SRC`.
+    pub fn draw_args(&self, tessellation: &GpuTessellation) -> Result<Vec<wgpu::Buffer>> {
+        tessellation
+            .chunks
+            .iter()
+            .map(|chunk| {
+                let n = chunk.segment_count as u64;
+                self.per_segment(&self.draw_args, chunk, n * 16, wgpu::BufferUsages::INDIRECT)
+            })
+            .collect()
+    }
+
+    /// Per chunk of `tessellation`, a `u32` index buffer for a `LineList` draw of
+    /// every chord (two indices each, segment after segment) and its index count:
+    /// one plain `draw_indexed` per chunk. Usages `INDEX | STORAGE | COPY_SRC`.
+    pub fn line_list(&self, tessellation: &GpuTessellation) -> Result<Vec<(wgpu::Buffer, u32)>> {
+        tessellation
+            .chunks
+            .iter()
+            .map(|chunk| {
+                let chords = chunk.vertex_count as u64 - chunk.segment_count as u64;
+                let buffer = self.per_segment(
+                    &self.line_list,
+                    chunk,
+                    chords * 8,
+                    wgpu::BufferUsages::INDEX,
+                )?;
+                Ok((buffer, 2 * chords as u32))
+            })
+            .collect()
+    }
+
+    fn per_segment(
+        &self,
+        pipeline: &wgpu::ComputePipeline,
+        chunk: &crate::tessellate::gpu::GpuChunk,
+        bytes: u64,
+        usage: wgpu::BufferUsages,
+    ) -> Result<wgpu::Buffer> {
+        let (buffer, submission) = self.ctx.scoped(|| {
+            let params = [chunk.segment_count as u32, 0, 0, 0];
+            let uniform = self.buffer(bytemuck::cast_slice(&params), wgpu::BufferUsages::UNIFORM);
+            let buffer = self.ctx.device().create_buffer(&wgpu::BufferDescriptor {
+                label: Some("draw"),
+                size: bytes.max(16),
+                usage: usage | wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            });
+            let submission = self.dispatch(
+                pipeline,
+                &[&uniform, &chunk.ranges, &buffer],
+                chunk.segment_count as u64,
+            );
+            (buffer, submission)
+        })?;
+        self.ctx.wait(submission, "writing draw buffers")?;
+        Ok(buffer)
+    }
+
+    /// Renders `stroke`'s triangles.
+    pub fn render_stroke(&self, stroke: &GpuStroke, options: &RenderOptions) -> Result<Image> {
+        let view = self.view(options, None, options.color_by_level);
+        self.render(options, view, |pass| {
+            pass.set_pipeline(&self.stroke_pipeline);
+            for chunk in &stroke.chunks {
+                pass.set_vertex_buffer(0, chunk.vertices.slice(..));
+                pass.draw(0..chunk.vertex_count, 0..1);
+            }
+        })
+    }
+
+    /// Renders `tessellation`'s polylines as hairlines (`LineStrip`) straight from
+    /// its vertex buffers with `multi_draw_indirect` over `draw_args`
+    /// ([`Renderer::draw_args`]): no read-back.
+    pub fn render_lines(
+        &self,
+        tessellation: &GpuTessellation,
+        draw_args: &[wgpu::Buffer],
+        transform: &Transform,
+        options: &RenderOptions,
+    ) -> Result<Image> {
+        let pipeline = self.line_pipeline(tessellation.layout, true)?;
+        let view = self.view(options, Some(transform), false);
+        self.render(options, view, |pass| {
+            pass.set_pipeline(&pipeline);
+            for (chunk, args) in tessellation.chunks.iter().zip(draw_args) {
+                pass.set_vertex_buffer(0, chunk.vertices.slice(..));
+                pass.multi_draw_indirect(args, 0, chunk.segment_count as u32);
+            }
+        })
+    }
+
+    /// Renders `tessellation`'s chords as a `LineList` with the index buffers of
+    /// [`Renderer::line_list`]: one draw per chunk.
+    pub fn render_line_list(
+        &self,
+        tessellation: &GpuTessellation,
+        indices: &[(wgpu::Buffer, u32)],
+        transform: &Transform,
+        options: &RenderOptions,
+    ) -> Result<Image> {
+        let pipeline = self.line_pipeline(tessellation.layout, false)?;
+        let view = self.view(options, Some(transform), false);
+        self.render(options, view, |pass| {
+            pass.set_pipeline(&pipeline);
+            for (chunk, (index, count)) in tessellation.chunks.iter().zip(indices) {
+                pass.set_vertex_buffer(0, chunk.vertices.slice(..));
+                pass.set_index_buffer(index.slice(..), wgpu::IndexFormat::Uint32);
+                pass.draw_indexed(0..*count, 0, 0..1);
+            }
+        })
+    }
+
+    /// Renders a tessellation read back to the host as hairlines (`LineStrip`, one
+    /// draw per segment): the path that copies the vertices back up.
+    pub fn render_host_lines(
+        &self,
+        tessellation: &Tessellation,
+        transform: &Transform,
+        options: &RenderOptions,
+    ) -> Result<Image> {
+        let pipeline = self.line_pipeline(VertexLayout::Vec4, true)?;
+        let vertices = self.ctx.scoped(|| {
+            self.buffer(
+                bytemuck::cast_slice(&tessellation.vertices),
+                wgpu::BufferUsages::VERTEX,
+            )
+        })?;
+        let view = self.view(options, Some(transform), false);
+        self.render(options, view, |pass| {
+            pass.set_pipeline(&pipeline);
+            pass.set_vertex_buffer(0, vertices.slice(..));
+            for r in &tessellation.segments {
+                pass.draw(r.first..r.first + r.count, 0..1);
+            }
+        })
+    }
+
+    fn view(&self, options: &RenderOptions, transform: Option<&Transform>, by_level: bool) -> View {
+        let t = transform.copied().unwrap_or(Transform {
+            scale: [1.0, 1.0],
+            offset: [0.0, 0.0],
+        });
+        View {
+            size: [options.width as f32, options.height as f32],
+            scale: t.scale,
+            offset: t.offset,
+            by_level: u32::from(by_level),
+            _pad: 0,
+            color: options.color.map(|c| c as f32 / 255.0),
+        }
+    }
+
+    fn line_pipeline(&self, layout: VertexLayout, strip: bool) -> Result<wgpu::RenderPipeline> {
+        let mut lines = self.lines.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(p) = lines.get(&(layout, strip)) {
+            return Ok(p.clone());
+        }
+        let pipeline = self.ctx.scoped(|| {
+            render_pipeline(
+                self.ctx.device(),
+                &self.view_layout,
+                &self.render,
+                "line_vertex",
+                wgpu::VertexBufferLayout {
+                    array_stride: layout.stride(),
+                    step_mode: wgpu::VertexStepMode::Vertex,
+                    attributes: &[wgpu::VertexAttribute {
+                        format: wgpu::VertexFormat::Float32x2,
+                        offset: 0,
+                        shader_location: 0,
+                    }],
+                },
+                if strip {
+                    wgpu::PrimitiveTopology::LineStrip
+                } else {
+                    wgpu::PrimitiveTopology::LineList
+                },
+            )
+        })?;
+        lines.insert((layout, strip), pipeline.clone());
+        Ok(pipeline)
+    }
+
+    fn buffer(&self, contents: &[u8], usage: wgpu::BufferUsages) -> wgpu::Buffer {
+        use wgpu::util::DeviceExt;
+        let padded;
+        let contents = if contents.len() < 16 {
+            padded = [contents, &[0u8; 16][..16 - contents.len()]].concat();
+            &padded[..]
+        } else {
+            contents
+        };
+        self.ctx
+            .device()
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: None,
+                contents,
+                usage,
+            })
+    }
+
+    fn dispatch(
+        &self,
+        pipeline: &wgpu::ComputePipeline,
+        buffers: &[&wgpu::Buffer],
+        invocations: u64,
+    ) -> wgpu::SubmissionIndex {
+        let device = self.ctx.device();
+        let entries: Vec<wgpu::BindGroupEntry> = buffers
+            .iter()
+            .enumerate()
+            .map(|(i, b)| wgpu::BindGroupEntry {
+                binding: i as u32,
+                resource: b.as_entire_binding(),
+            })
+            .collect();
+        let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: None,
+            layout: &pipeline.get_bind_group_layout(0),
+            entries: &entries,
+        });
+        let mut encoder = device.create_command_encoder(&Default::default());
+        {
+            let mut pass = encoder.begin_compute_pass(&Default::default());
+            pass.set_pipeline(pipeline);
+            pass.set_bind_group(0, &group, &[]);
+            let groups = invocations.div_ceil(64).max(1);
+            let x = groups.min(65535) as u32;
+            let y = groups.div_ceil(x as u64) as u32;
+            pass.dispatch_workgroups(x, y, 1);
+        }
+        self.ctx.queue().submit([encoder.finish()])
+    }
+
+    /// One render pass into a 4× MSAA target resolved into the image, read back.
+    fn render(
+        &self,
+        options: &RenderOptions,
+        view: View,
+        draw: impl FnOnce(&mut wgpu::RenderPass<'_>),
+    ) -> Result<Image> {
+        let (width, height) = (options.width, options.height);
+        let limit = self.ctx.device().limits().max_texture_dimension_2d;
+        if width == 0 || height == 0 || width > limit || height > limit {
+            return Err(Error::InvalidArgument(format!(
+                "image size {width} × {height}: each side must be 1 to {limit} pixels"
+            )));
+        }
+        let device = self.ctx.device();
+        let row = (width * 4).next_multiple_of(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT);
+        let bytes = row as u64 * height as u64;
+        let (staging, submission) = self.ctx.scoped(|| {
+            let size = wgpu::Extent3d {
+                width,
+                height,
+                depth_or_array_layers: 1,
+            };
+            let texture = |samples, usage| {
+                device.create_texture(&wgpu::TextureDescriptor {
+                    label: Some("render target"),
+                    size,
+                    mip_level_count: 1,
+                    sample_count: samples,
+                    dimension: wgpu::TextureDimension::D2,
+                    format: FORMAT,
+                    usage,
+                    view_formats: &[],
+                })
+            };
+            let msaa = texture(SAMPLES, wgpu::TextureUsages::RENDER_ATTACHMENT);
+            let resolved = texture(
+                1,
+                wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            );
+            let msaa_view = msaa.create_view(&Default::default());
+            let resolved_view = resolved.create_view(&Default::default());
+            let uniform = self.buffer(bytemuck::bytes_of(&view), wgpu::BufferUsages::UNIFORM);
+            let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: None,
+                layout: &self.view_layout,
+                entries: &[wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: uniform.as_entire_binding(),
+                }],
+            });
+            let staging = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("image staging"),
+                size: bytes,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let bg = options.background.map(|c| c as f64 / 255.0);
+            let mut encoder = device.create_command_encoder(&Default::default());
+            {
+                let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                    label: Some("render"),
+                    color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                        view: &msaa_view,
+                        depth_slice: None,
+                        resolve_target: Some(&resolved_view),
+                        ops: wgpu::Operations {
+                            load: wgpu::LoadOp::Clear(wgpu::Color {
+                                r: bg[0],
+                                g: bg[1],
+                                b: bg[2],
+                                a: bg[3],
+                            }),
+                            store: wgpu::StoreOp::Discard,
+                        },
+                    })],
+                    depth_stencil_attachment: None,
+                    timestamp_writes: None,
+                    occlusion_query_set: None,
+                    multiview_mask: None,
+                });
+                pass.set_bind_group(0, &group, &[]);
+                draw(&mut pass);
+            }
+            encoder.copy_texture_to_buffer(
+                wgpu::TexelCopyTextureInfo {
+                    texture: &resolved,
+                    mip_level: 0,
+                    origin: wgpu::Origin3d::ZERO,
+                    aspect: wgpu::TextureAspect::All,
+                },
+                wgpu::TexelCopyBufferInfo {
+                    buffer: &staging,
+                    layout: wgpu::TexelCopyBufferLayout {
+                        offset: 0,
+                        bytes_per_row: Some(row),
+                        rows_per_image: Some(height),
+                    },
+                },
+                size,
+            );
+            (staging, self.ctx.queue().submit([encoder.finish()]))
+        })?;
+        let pixels = self.ctx.read_mapped(&staging, bytes, submission, |b| {
+            let mut pixels = Vec::with_capacity(width as usize * height as usize * 4);
+            for r in b.chunks(row as usize) {
+                pixels.extend_from_slice(&r[..width as usize * 4]);
+            }
+            pixels
+        })?;
+        Ok(Image {
+            width,
+            height,
+            pixels,
+        })
+    }
+}
+
+fn view_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("view"),
+        entries: &[wgpu::BindGroupLayoutEntry {
+            binding: 0,
+            visibility: wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        }],
+    })
+}
+
+fn render_pipeline(
+    device: &wgpu::Device,
+    layout: &wgpu::BindGroupLayout,
+    module: &wgpu::ShaderModule,
+    vertex_entry: &str,
+    buffer: wgpu::VertexBufferLayout<'_>,
+    topology: wgpu::PrimitiveTopology,
+) -> wgpu::RenderPipeline {
+    let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some("render"),
+        bind_group_layouts: &[Some(layout)],
+        immediate_size: 0,
+    });
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some(vertex_entry),
+        layout: Some(&pipeline_layout),
+        vertex: wgpu::VertexState {
+            module,
+            entry_point: Some(vertex_entry),
+            compilation_options: Default::default(),
+            buffers: &[Some(buffer)],
+        },
+        primitive: wgpu::PrimitiveState {
+            topology,
+            ..Default::default()
+        },
+        depth_stencil: None,
+        multisample: wgpu::MultisampleState {
+            count: SAMPLES,
+            mask: !0,
+            alpha_to_coverage_enabled: false,
+        },
+        fragment: Some(wgpu::FragmentState {
+            module,
+            entry_point: Some("fill"),
+            compilation_options: Default::default(),
+            targets: &[Some(wgpu::ColorTargetState {
+                format: FORMAT,
+                blend: None,
+                write_mask: wgpu::ColorWrites::ALL,
+            })],
+        }),
+        multiview_mask: None,
+        cache: None,
+    })
+}

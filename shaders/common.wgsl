@@ -37,7 +37,8 @@ struct Params {
     // the host: a chunk whose total exceeds the capacity writes nothing at all
     // (the host emits it again, in a buffer of its size or in windows)
     speculative: u32,
-    _pad1: u32,
+    // count: 0 computes each segment's bound, 1 also stores it, 2 loads it
+    bounds: u32,
     _pad2: u32,
 }
 

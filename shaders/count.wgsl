@@ -21,6 +21,11 @@ struct Status {
 @group(0) @binding(3) var<storage, read_write> counts: array<u32>;
 @group(0) @binding(4) var<storage, read_write> levels: array<u32>;
 @group(0) @binding(5) var<storage, read_write> status: Status;
+// Per segment, the tolerance-independent part of the bound: (the scale exponent
+// e + 1024 and the degree << 16, as bits; the bound on max|Q''| in units of 2^e;
+// R in units of 2^e; the origin's rounding term). params.bounds: 0 computes it, 1 computes and stores
+// it, 2 loads what an earlier count stored (an uploaded batch, re-tessellated).
+@group(0) @binding(6) var<storage, read_write> bounds: array<vec4<f32>>;
 
 // Unit roundoff of f32.
 const U: f32 = 0x1p-24f;
@@ -117,55 +122,87 @@ fn exact_pieces(r: f32) -> u32 {
     return n;
 }
 
+// The largest vertex count in the workgroup, for one global atomic per group
+// (1M invocations on one address serialize on a software rasterizer).
+var<workgroup> group_max: atomic<u32>;
+
 @compute @workgroup_size(64)
 fn count(
     @builtin(global_invocation_id) gid: vec3<u32>,
     @builtin(num_workgroups) groups: vec3<u32>,
+    @builtin(local_invocation_index) lane: u32,
 ) {
     let index = linear_index(gid, groups);
-    if index >= params.segment_count {
-        return;
+    if index < params.segment_count {
+        atomicMax(&group_max, count_segment(index));
     }
-    let segment = segments[index];
-    let n = segment.info & 0xffu;
-    let base = segment.first_point;
+    workgroupBarrier();
+    if lane == 0u {
+        atomicMax(&status.max_count, atomicLoad(&group_max));
+    }
+}
 
-    // Scale 2^e: the least power of two at or above the largest relative
-    // coordinate, so that the norms below neither overflow nor underflow.
-    var m = 0.0;
-    for (var i = 0u; i <= n; i += 1u) {
-        let p = abs(points[base + i].xyz);
-        m = max(m, max(max(p.x, p.y), p.z));
-    }
+// Counts segment `index`: writes its level and count, notes a refusal; returns
+// the count (0 when refused).
+fn count_segment(index: u32) -> u32 {
+    var n = 0u;
     var e = 0;
-    if m > 0.0 {
-        e = exponent_of(m);
-    }
-    // R: the largest |q_i|; D: the largest second difference.
     var r = 0.0;
-    var d = 0.0;
-    var q1 = vec3<f32>(0.0);
-    var q2 = vec3<f32>(0.0);
-    for (var i = 0u; i <= n; i += 1u) {
-        let q = scale3(points[base + i].xyz, -e);
-        r = max(r, length(q));
-        if i >= 2u {
-            d = max(d, length(q2 - 2.0 * q1 + q));
+    var m2 = 0.0;
+    var origin_term = 0.0;
+    if params.bounds == 2u {
+        let b = bounds[index];
+        let packed = bitcast<u32>(b.x);
+        e = i32(packed & 0xffffu) - 1024;
+        n = packed >> 16u;
+        m2 = b.y;
+        r = b.z;
+        origin_term = b.w;
+    } else {
+        let segment = segments[index];
+        n = segment.info & 0xffu;
+        let base = segment.first_point;
+
+        // Scale 2^e: the least power of two at or above the largest relative
+        // coordinate, so that the norms below neither overflow nor underflow.
+        var m = 0.0;
+        for (var i = 0u; i <= n; i += 1u) {
+            let p = abs(points[base + i].xyz);
+            m = max(m, max(max(p.x, p.y), p.z));
         }
-        q2 = q1;
-        q1 = q;
+        if m > 0.0 {
+            e = exponent_of(m);
+        }
+        // R: the largest |q_i|; D: the largest second difference.
+        var d = 0.0;
+        var q1 = vec3<f32>(0.0);
+        var q2 = vec3<f32>(0.0);
+        for (var i = 0u; i <= n; i += 1u) {
+            let q = scale3(points[base + i].xyz, -e);
+            r = max(r, length(q));
+            if i >= 2u {
+                d = max(d, length(q2 - 2.0 * q1 + q));
+            }
+            q2 = q1;
+            q1 = q;
+        }
+        m2 = f32(n * (n - 1u)) * (d * MARGIN + 16.0 * U * r);
+        origin_term = 2.0 * norm(segment.origin * U) * MARGIN;
+        if params.bounds == 1u {
+            let packed = u32(e + 1024) | (n << 16u);
+            bounds[index] = vec4<f32>(bitcast<f32>(packed), m2, r, origin_term);
+        }
     }
-    let m2 = f32(n * (n - 1u)) * (d * MARGIN + 16.0 * U * r);
     var a = f32(2u * n + 3u);
     if params.mode == 1u {
         a += f32(n);
     }
-    let error = scale(a * U * r * MARGIN, e) + 2.0 * norm(segment.origin * U) * MARGIN + SLACK;
+    let error = scale(a * U * r * MARGIN, e) + origin_term + SLACK;
     if !(params.tolerance > error) {
         atomicMin(&status.first_too_fine, index);
         levels[index] = 0u;
         counts[index] = 0u;
-        return;
+        return 0u;
     }
     // In units of 2^e from here on: every quantity scaled before any arithmetic,
     // so that no rearrangement by the shader compiler can leave the f32 range.
@@ -192,6 +229,6 @@ fn count(
     if vertices == 0u {
         atomicMin(&status.first_exceeding, index);
     }
-    atomicMax(&status.max_count, vertices);
     counts[index] = vertices;
+    return vertices;
 }

@@ -16,12 +16,15 @@
 @group(0) @binding(4) var<storage, read> levels: array<u32>;
 @group(0) @binding(5) var<storage, read> offsets: array<u32>;
 @group(0) @binding(7) var<storage, read_write> ranges: array<Range>;
-// The count's status; its first word is the chunk's scanned vertex total.
+// The count's status: the chunk's scanned vertex total, then the first segment
+// over max_level and the first too fine for f32 (0xffffffff: none).
 @group(0) @binding(8) var<storage, read> status: array<u32>;
 
-// Whether a speculative emit gives up: the chunk does not fit the buffer held.
+// Whether a speculative emit gives up: the chunk does not fit the buffer held,
+// or the count refused a segment (its count is 0: the call fails anyway).
 fn gives_up() -> bool {
-    return params.speculative != 0u && status[0] > params.vertex_capacity;
+    return params.speculative != 0u
+        && (status[0] > params.vertex_capacity || status[1] != 0xffffffffu || status[2] != 0xffffffffu);
 }
 
 const GRID_ONE: u32 = 16777216u;
@@ -173,7 +176,8 @@ fn emit_per_segment(
     let count = counts[index];
     let first = offsets[index] - params.vertex_start;
     write_range(local, index, first, count);
-    if !fits(first, count) {
+    // A refused segment (count 0) writes nothing.
+    if count < 2u || !fits(first, count) {
         return;
     }
     let pieces = count - 1u;
@@ -240,7 +244,7 @@ fn emit_grouped(
     if lane == 0u {
         write_range(local, index, first, count);
     }
-    if !fits(first, count) {
+    if count < 2u || !fits(first, count) {
         return;
     }
     let c = load_curve(segment);
@@ -286,7 +290,7 @@ fn emit_per_vertex(
     if k == 0u {
         write_range(index - params.segment_start, index, first, count);
     }
-    if !fits(first, count) {
+    if count < 2u || !fits(first, count) {
         return;
     }
     let c = load_curve(segment);

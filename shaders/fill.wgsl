@@ -18,7 +18,7 @@ fn fill(
     let index = params.segment_start + local;
     let count = counts[index];
     let first = offsets[index] - params.vertex_start;
-    if !fits(first, count) {
+    if count < 2u || !fits(first, count) {
         return;
     }
     let value = f32(index);

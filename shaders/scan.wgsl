@@ -1,7 +1,11 @@
 // Scan pass: exclusive prefix sum of the vertex counts, one level of a
-// multi-level scan. `scan_blocks` scans each block of 256 values in place and
+// multi-level scan. `scan_blocks` scans each block of 1024 values in place and
 // writes the block's sum; the sums are scanned the same way; `add_block_offsets`
-// adds each block's scanned sum back.
+// adds each block's scanned sum back. Within a block each of 64 invocations
+// scans 16 consecutive values serially, and one invocation scans the 64 partial
+// sums between two barriers: few barriers, which is what a software rasterizer's
+// compute (lavapipe runs a workgroup's invocations as loops split at barriers)
+// pays for most.
 
 struct ScanParams {
     n: u32,
@@ -14,13 +18,16 @@ struct ScanParams {
 @group(0) @binding(1) var<storage, read_write> values: array<u32>;
 @group(0) @binding(2) var<storage, read_write> block_sums: array<u32>;
 
-const BLOCK: u32 = 256u;
+const BLOCK: u32 = 1024u;
+// values per invocation
+const PER: u32 = 16u;
 
 // Sums saturate here instead of wrapping: every value is at most SATURATE (counts
 // are at most 2^24 + 1, sums are clamped), and a ≥ SATURATE − b is tested before
 // adding, so no sum ever wraps (2^31 + 2^31 would). A saturated total tells the
-// host the chunk is too large (it is split; any valid total is below). Mirrored
-// in u32 by `scan_mirror` in src/tessellate/gpu/plan.rs.
+// host the chunk is too large (it is split; any valid total is below). Saturating
+// addition is associative, so every offset is min(exact prefix, SATURATE) in
+// whatever order it is summed: `scan_mirror` in src/tessellate/gpu/plan.rs.
 const SATURATE: u32 = 0x80000000u;
 
 fn add_saturating(a: u32, b: u32) -> u32 {
@@ -32,44 +39,56 @@ fn add_saturating(a: u32, b: u32) -> u32 {
     return x + y;
 }
 
-var<workgroup> partial: array<u32, 256>;
+var<workgroup> sums: array<u32, 64>;
 
-@compute @workgroup_size(256)
+@compute @workgroup_size(64)
 fn scan_blocks(
     @builtin(local_invocation_id) lid: vec3<u32>,
     @builtin(workgroup_id) wid: vec3<u32>,
 ) {
-    let i = wid.x * BLOCK + lid.x;
-    var value = 0u;
-    if i < scan_params.n {
-        value = values[i];
-    }
-    partial[lid.x] = value;
-    workgroupBarrier();
-    // Hillis–Steele inclusive scan in workgroup memory.
-    for (var offset = 1u; offset < BLOCK; offset <<= 1u) {
-        var add = 0u;
-        if lid.x >= offset {
-            add = partial[lid.x - offset];
+    let base = wid.x * BLOCK + lid.x * PER;
+    let n = scan_params.n;
+    var run = 0u;
+    for (var j = 0u; j < PER; j += 1u) {
+        if base + j < n {
+            run = add_saturating(run, values[base + j]);
         }
-        workgroupBarrier();
-        partial[lid.x] = add_saturating(partial[lid.x], add);
-        workgroupBarrier();
     }
-    if i < scan_params.n {
-        values[i] = partial[lid.x] - value;
+    sums[lid.x] = run;
+    workgroupBarrier();
+    if lid.x == 0u {
+        var acc = 0u;
+        for (var k = 0u; k < 64u; k += 1u) {
+            let t = sums[k];
+            sums[k] = acc;
+            acc = add_saturating(acc, t);
+        }
     }
-    if lid.x == BLOCK - 1u {
-        block_sums[wid.x] = partial[lid.x];
+    workgroupBarrier();
+    let prefix = sums[lid.x];
+    var acc = prefix;
+    for (var j = 0u; j < PER; j += 1u) {
+        if base + j < n {
+            let v = values[base + j];
+            values[base + j] = acc;
+            acc = add_saturating(acc, v);
+        }
+    }
+    if lid.x == 63u {
+        block_sums[wid.x] = add_saturating(prefix, run);
     }
 }
 
-@compute @workgroup_size(256)
+@compute @workgroup_size(64)
 fn add_block_offsets(
-    @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(local_invocation_id) lid: vec3<u32>,
     @builtin(workgroup_id) wid: vec3<u32>,
 ) {
-    if gid.x < scan_params.n {
-        values[gid.x] = add_saturating(values[gid.x], block_sums[wid.x]);
+    let offset = block_sums[wid.x];
+    for (var j = 0u; j < PER; j += 1u) {
+        let i = wid.x * BLOCK + j * 64u + lid.x;
+        if i < scan_params.n {
+            values[i] = add_saturating(values[i], offset);
+        }
     }
 }

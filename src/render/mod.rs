@@ -128,8 +128,8 @@ impl Transform {
         }
     }
 
-    /// The bounds of `vertices` (`[min_x, min_y, max_x, max_y]`) with a margin of
-    /// `margin` pixels on every side, fitted into the image.
+    /// `bounds` (`[min_x, min_y, max_x, max_y]`, in data units) with a margin of
+    /// `margin` pixels on every side, fitted into the image: aspect kept, centred.
     pub fn fit_bounds(bounds: [f64; 4], width: u32, height: u32, margin: u32) -> Transform {
         let [x0, y0, x1, y1] = bounds;
         let inner_w = width.saturating_sub(2 * margin).max(1);
@@ -145,8 +145,10 @@ impl Transform {
 /// Which segment each one continues, for [`Renderer::stroke`]: within a run of
 /// segments of one path (`paths[i]`, e.g. the SVG reader's path ids; empty: one
 /// path), a segment continues the one before it when its first control point is
-/// that one's last; a chain whose last end is its first start is closed (its
-/// first segment continues its last).
+/// that one's last; a chain whose last end is its first start is taken as closed
+/// (its first segment continues its last). Closedness is inferred from the end
+/// points: an open subpath that happens to end where it began is joined too, and
+/// a subpath of one segment closed by `Z` is capped.
 pub fn joins(segments: &[crate::Segment], paths: &[u32]) -> Vec<Option<usize>> {
     let path = |i: usize| paths.get(i).copied().unwrap_or(0);
     let mut out = vec![None; segments.len()];
@@ -197,7 +199,7 @@ pub struct RenderOptions {
     pub height: u32,
     /// RGBA8.
     pub background: [u8; 4],
-    /// The stroke's colour, RGBA8.
+    /// The stroke's colour, RGBA8, written as it is (opaque strokes: no blending).
     pub color: [u8; 4],
     /// Colour each segment by its subdivision level instead (strokes only; see
     /// [`level_color`]).

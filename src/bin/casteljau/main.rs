@@ -23,7 +23,7 @@ Examples:
 Exit codes: 0 success; 1 an internal failure or a failed write (disk full, broken
 pipe, closed stdout); 2 bad input, flags, environment (an unknown WGPU_BACKEND) or
 output path, a tolerance f32 output cannot keep, or more vertices than
---max-vertices; 3 `--backend gpu` without a working adapter.
+--max-vertices; 3 `--backend gpu`, or PNG output, without a working adapter.
 
 Outputs: a regular file (or a new one) is written to a temporary file beside it and
 renamed into place (an existing file keeps its mode, a new one gets 0666 less the
@@ -737,8 +737,11 @@ fn tessellate_png(
 ) -> Result<(), Failure> {
     if args.backend == Backend::Cpu {
         return Err(bad_input(
-            "--format png renders on the GPU; --backend cpu cannot write it",
+            "PNG output (--format png, or an output ending in .png) is drawn on the GPU; --backend cpu cannot write it",
         ));
+    }
+    if args.join && !quiet {
+        eprintln!("casteljau: --join does not apply to PNG output (paths are joined when stroked)");
     }
     let scene = read_input(&args.input, args.strict, quiet)?;
     let gpu = render_gpu()?;
@@ -1087,13 +1090,13 @@ fn demo(out: &Path, backend: Backend, quiet: bool) -> Result<(), Failure> {
         let size = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
         written.push((path_str, size));
     }
-    // demo.png: drawn on the GPU — the tessellating one, or one opened for it.
+    // demo.png: drawn on the GPU — the tessellating one, or one opened for it;
+    // skipped, with a line on stderr, where none works.
     let drawer = match gpu {
         Some(g) => Ok(g),
-        None => {
-            check_wgpu_backend()?;
-            GpuTessellator::from_env()
-        }
+        None => check_wgpu_backend()
+            .map_err(|f| f.message)
+            .and_then(|()| GpuTessellator::from_env().map_err(|e| e.to_string())),
     };
     match drawer {
         Ok(g) => {
@@ -1105,12 +1108,20 @@ fn demo(out: &Path, backend: Backend, quiet: bool) -> Result<(), Failure> {
                 options,
                 color_by_level: true,
             };
-            let image = drawing.render(&g, &scene)?;
-            let path = out.join("demo.png");
-            let path_str = path.to_string_lossy().to_string();
-            write_png(&path_str, &image)?;
-            let size = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
-            written.push((path_str, size));
+            match drawing.render(&g, &scene) {
+                Ok(image) => {
+                    let path = out.join("demo.png");
+                    let path_str = path.to_string_lossy().to_string();
+                    write_png(&path_str, &image)?;
+                    let size = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
+                    written.push((path_str, size));
+                }
+                Err(f) => {
+                    if !quiet {
+                        eprintln!("casteljau: demo.png skipped: {}", f.message);
+                    }
+                }
+            }
         }
         Err(e) => {
             if !quiet {

@@ -54,8 +54,11 @@ pub struct GpuParams {
     /// Emit: 1 in the count's submission (a chunk over the capacity writes
     /// nothing).
     pub speculative: u32,
+    /// Count: 0 computes each segment's tolerance-independent bound, 1 also
+    /// stores it, 2 loads the stored one.
+    pub bounds: u32,
     /// Padding to 48 bytes.
-    pub _pad: [u32; 2],
+    pub _pad: u32,
 }
 
 /// How the emit pass stores each vertex in a vertex buffer.
@@ -509,7 +512,8 @@ pub fn params(options: &TessellationOptions, segment_count: u32, vertex_base: u3
         vertex_start: 0,
         vertex_capacity: 0,
         speculative: 0,
-        _pad: [0; 2],
+        bounds: 0,
+        _pad: 0,
     }
 }
 
@@ -601,8 +605,8 @@ mod tests {
                 ("vertex_start", offset_of!(GpuParams, vertex_start)),
                 ("vertex_capacity", offset_of!(GpuParams, vertex_capacity)),
                 ("speculative", offset_of!(GpuParams, speculative)),
-                ("_pad1", offset_of!(GpuParams, _pad)),
-                ("_pad2", offset_of!(GpuParams, _pad) + 4),
+                ("bounds", offset_of!(GpuParams, bounds)),
+                ("_pad2", offset_of!(GpuParams, _pad)),
             ],
         );
         assert_layout(

@@ -2,10 +2,10 @@
 //! (`shaders/`), batches chunked to the device's binding and dispatch limits.
 //!
 //! Per chunk, one submission counts, scans and emits: the output goes into a
-//! buffer already held (the previous call's, pooled), each segment writing only if
-//! it fits; the host reads back the 16-byte status, and only when the total did
-//! not fit (or the count refused a segment) does it emit again into a larger
-//! buffer — vello's bump allocation with retry. Input uploaded once
+//! buffer already held (the previous call's, pooled), written only if the whole
+//! chunk fits and the count refused nothing; the host reads back the 16-byte
+//! status, and only when the total did not fit does it emit again into a larger
+//! buffer — vello's bump allocation with retry (a refusal is the call's error). Input uploaded once
 //! ([`GpuTessellator::upload`], or the caller's own buffers:
 //! [`GpuBatch::from_buffers`]) is re-tessellated at any tolerance with nothing but
 //! uniform writes on the host.
@@ -24,6 +24,7 @@ pub use context::{DEFAULT_TIMEOUT, GpuContext, list_adapters};
 pub use layout::{BezierF32, VertexLayout};
 
 use std::ops::Range;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, Weak};
 use std::time::{Duration, Instant};
 
@@ -159,7 +160,10 @@ pub struct GpuChunk {
 /// Dropping it hands its buffers back to the tessellator that made it (at most 8
 /// chunks are kept), so the next resident call writes into them instead of
 /// allocating: a renderer re-tessellating every frame allocates nothing after the
-/// first frames.
+/// first frames. So submit every command that reads its buffers before dropping
+/// it, and keep no clone of them (nor a bind group over them) past the drop: the
+/// next call's submission overwrites them. Take the chunks out (`std::mem::take(&mut
+/// t.chunks)`) to keep the buffers for good.
 #[derive(Debug, Default)]
 pub struct GpuTessellation {
     /// The chunks, in batch order (one for any batch within the device's limits).
@@ -203,6 +207,10 @@ struct BatchChunk {
     points: wgpu::Buffer,
     /// The chunk's segments in the batch.
     range: Range<usize>,
+    /// Each segment's tolerance-independent bound (16 bytes), stored by the first
+    /// count and loaded by the later ones; `None` for the caller's buffers, whose
+    /// geometry may change between calls (counted in full every time).
+    bounds: Option<(wgpu::Buffer, Arc<AtomicBool>)>,
 }
 
 impl GpuBatch {
@@ -217,6 +225,9 @@ impl GpuBatch {
     /// * `points`: `[x, y, z, w]` `f32` per control point, relative to the
     ///   segment's `origin` (`w` unused), `degree + 1` consecutive points from
     ///   `first_point`.
+    ///
+    /// Each call counts these buffers in full (their contents may have changed);
+    /// an uploaded batch keeps its segments' bounds from the first count instead.
     ///
     /// The curve tessellated is `origin + relative points`, evaluated exactly; the
     /// error bound covers the f32 evaluation, so the guarantee holds for any
@@ -264,6 +275,7 @@ impl GpuBatch {
                 segments,
                 points,
                 range: 0..segment_count,
+                bounds: None,
             }],
             segment_count,
         })
@@ -335,6 +347,8 @@ struct Input {
     segments: wgpu::Buffer,
     points: wgpu::Buffer,
     n: u32,
+    /// The stored bounds of an uploaded chunk, and whether they are stored yet.
+    bounds: Option<(wgpu::Buffer, Arc<AtomicBool>)>,
 }
 
 /// Output buffers: (vertices, ranges), and whether they came from the recycled
@@ -564,7 +578,7 @@ impl GpuTessellator {
         let mut chunks = Vec::with_capacity(ranges.len());
         for range in ranges {
             let points = layout::point_count(source, range.clone()) as u64;
-            let (segments, points_buffer) = self.ctx.scoped(|| {
+            let (segments, points_buffer, bounds) = self.ctx.scoped(|| {
                 let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC;
                 let create = |label, size: u64| {
                     self.ctx.device().create_buffer(&wgpu::BufferDescriptor {
@@ -580,6 +594,11 @@ impl GpuTessellator {
                         range.len() as u64 * std::mem::size_of::<GpuSegment>() as u64,
                     ),
                     create("points", points * 16),
+                    self.storage(
+                        "bounds",
+                        range.len() as u64 * 16,
+                        wgpu::BufferUsages::empty(),
+                    ),
                 )
             })?;
             let packed = {
@@ -606,6 +625,7 @@ impl GpuTessellator {
                 segments,
                 points: points_buffer,
                 range,
+                bounds: Some((bounds, Arc::new(AtomicBool::new(false)))),
             });
         }
         Ok(GpuBatch {
@@ -889,6 +909,7 @@ impl GpuTessellator {
                     segments: chunk.segments.clone(),
                     points: chunk.points.clone(),
                     n: n as u32,
+                    bounds: chunk.bounds.clone(),
                 })
             }
             Source::Host(s) => {
@@ -926,6 +947,7 @@ impl GpuTessellator {
                     segments,
                     points: points_buffer,
                     n: n as u32,
+                    bounds: None,
                 })
             }
         }
@@ -1136,14 +1158,23 @@ impl GpuTessellator {
             Ok(_) => self.held_output(call, input.n),
             Err(_) => None,
         };
-        let (counted, failed, emitted) = self.count_and_scan(
+        let counted = self.count_and_scan(
             &input,
             call,
             workspace,
             target.as_ref(),
             vertex_base as u32,
             timings,
-        )?;
+        );
+        let (counted, failed, emitted) = match counted {
+            Ok(c) => c,
+            Err(e) => {
+                if let Some(t) = target {
+                    self.give_back(t);
+                }
+                return Err(e);
+            }
+        };
         let target = match (target, emitted) {
             (Some(t), true) => Some(t),
             (Some(t), false) => {
@@ -1303,8 +1334,17 @@ impl GpuTessellator {
         let Some(ws) = workspace.as_ref() else {
             unreachable!("loaded before counting");
         };
+        // Stored bounds are loaded once an earlier count stored them.
+        let (bounds_buffer, bounds_mode) = match &input.bounds {
+            Some((b, ready)) if ready.load(Ordering::Acquire) => (b, 2),
+            Some((b, _)) => (b, 1),
+            None => (&ws.no_bounds, 0),
+        };
         let (counted, submission) = self.ctx.scoped(|| {
-            let params = layout::params(call.options, n as u32, 0);
+            let params = GpuParams {
+                bounds: bounds_mode,
+                ..layout::params(call.options, n as u32, 0)
+            };
             queue.write_buffer(&ws.params, 0, bytemuck::bytes_of(&params));
             let status = GpuStatus {
                 total: 0,
@@ -1341,6 +1381,7 @@ impl GpuTessellator {
                     (3, &ws.counts),
                     (4, &ws.levels),
                     (5, &ws.status),
+                    (6, bounds_buffer),
                 ],
                 n,
             );
@@ -1403,6 +1444,9 @@ impl GpuTessellator {
             bytemuck::pod_read_unaligned,
         )?;
         timings.count_scan += t0.elapsed();
+        if let (Some((_, ready)), 1) = (&input.bounds, bounds_mode) {
+            ready.store(true, Ordering::Release);
+        }
         let first = status.first_exceeding.min(status.first_too_fine);
         let failed = (first != u32::MAX).then_some((first, status.first_too_fine == first));
         // The emit in the submission wrote everything if nothing was refused, the

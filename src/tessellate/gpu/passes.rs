@@ -59,6 +59,8 @@ pub(super) struct Workspace {
     pub scan_params: wgpu::Buffer,
     /// Host input: (segments, points, segment capacity, point capacity).
     pub input: Option<(wgpu::Buffer, wgpu::Buffer, u64, u64)>,
+    /// Bound to the count's stored bounds where none are kept.
+    pub no_bounds: wgpu::Buffer,
 }
 
 /// Output and staging buffers kept from call to call and regrown when too small.
@@ -298,6 +300,7 @@ impl GpuTessellator {
             scan_levels,
             scan_params: self.uniform("scan params", std::mem::size_of::<ScanParams>() as u64),
             input: None,
+            no_bounds: self.storage("no bounds", 16, wgpu::BufferUsages::empty()),
         }
     }
 

@@ -11,7 +11,7 @@ use std::ops::Range;
 pub const SATURATE: u32 = 0x8000_0000;
 
 /// Values per block of the scan.
-pub const SCAN_BLOCK: u64 = 256;
+pub const SCAN_BLOCK: u64 = 1024;
 
 /// `a + b` as `scan.wgsl`'s `add_saturating`: clamped to [`SATURATE`], tested
 /// before adding, so that it never wraps.
@@ -33,50 +33,22 @@ pub fn scan_level_sizes(n: u64) -> Vec<u64> {
     }
 }
 
-/// The exclusive scan of `counts` and the total, computed as the GPU computes them:
-/// per block of 256 a saturating inclusive scan (Hillis–Steele, in the same order of
-/// additions), the exclusive value as inclusive − own value in wrapping u32, the
-/// block sums scanned the same way, level by level, and added back saturating. The
-/// total is [`SATURATE`] when the sum reaches it (the offsets are then unusable).
+/// The exclusive scan of `counts` and the total as the GPU computes them: every
+/// offset is the saturating prefix sum — min(exact prefix, [`SATURATE`]), whatever
+/// the order of the additions, since saturating addition of values at most
+/// `SATURATE` is associative — and the total is [`SATURATE`] when the sum reaches
+/// it (the offsets are then unusable).
 pub fn scan_mirror(counts: &[u32]) -> (Vec<u32>, u32) {
-    let sizes = scan_level_sizes(counts.len() as u64);
-    let mut levels: Vec<Vec<u32>> = vec![counts.to_vec()];
-    for &size in &sizes[1..] {
-        levels.push(vec![0; size as usize]);
-    }
-    let scans = sizes.len() - 1;
-    for k in 0..scans {
-        let (lower, upper) = levels.split_at_mut(k + 1);
-        let (values, sums) = (&mut lower[k], &mut upper[0]);
-        for (b, block) in values.chunks_mut(SCAN_BLOCK as usize).enumerate() {
-            let mut partial = [0u32; SCAN_BLOCK as usize];
-            partial[..block.len()].copy_from_slice(block);
-            let mut offset = 1;
-            while offset < SCAN_BLOCK as usize {
-                let before = partial;
-                for i in offset..SCAN_BLOCK as usize {
-                    partial[i] = add_saturating(before[i], before[i - offset]);
-                }
-                offset <<= 1;
-            }
-            for (v, p) in block.iter_mut().zip(partial) {
-                *v = p.wrapping_sub(*v);
-            }
-            sums[b] = partial[SCAN_BLOCK as usize - 1];
-        }
-        if values.is_empty() {
-            sums[0] = 0;
-        }
-    }
-    for k in (0..scans.saturating_sub(1)).rev() {
-        let (lower, upper) = levels.split_at_mut(k + 1);
-        let (values, sums) = (&mut lower[k], &upper[0]);
-        for (i, v) in values.iter_mut().enumerate() {
-            *v = add_saturating(*v, sums[i / SCAN_BLOCK as usize]);
-        }
-    }
-    let total = levels[scans][0];
-    (levels.swap_remove(0), total)
+    let mut total = 0u32;
+    let offsets = counts
+        .iter()
+        .map(|&c| {
+            let o = total;
+            total = add_saturating(total, c);
+            o
+        })
+        .collect();
+    (offsets, total)
 }
 
 /// The chunks of a batch: consecutive ranges of at most `max_segments` segments

@@ -92,8 +92,18 @@ pub struct PowerCubic {
 impl PowerCubic {
     /// The power form `C = G·M` of a geometry matrix `G` in the basis `M`.
     pub fn from_geometry(geometry: [DVec3; 4], basis: DMat4) -> Self {
+        // `geometry_matrix(geometry) * basis` without its zero fourth row: each
+        // column summed in glam's order (x, y, z, w terms left to right), so the
+        // same values bit for bit.
+        let [g0, g1, g2, g3] = geometry;
+        let column = |m: glam::DVec4| g0 * m.x + g1 * m.y + g2 * m.z + g3 * m.w;
         PowerCubic {
-            coefficients: matrix_columns(geometry_matrix(geometry) * basis),
+            coefficients: [
+                column(basis.x_axis),
+                column(basis.y_axis),
+                column(basis.z_axis),
+                column(basis.w_axis),
+            ],
         }
     }
 
@@ -305,6 +315,24 @@ pub fn horner(coefficients: &[DVec3], t: f64) -> DVec3 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_power_form_is_the_matrix_product_bit_for_bit() {
+        let mut x = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64 * 2e3 - 1e3
+        };
+        for basis in [BEZIER_BASIS, HERMITE_BASIS] {
+            for _ in 0..1000 {
+                let g = [(); 4].map(|_| DVec3::new(next(), next(), next()));
+                let want = matrix_columns(geometry_matrix(g) * basis);
+                assert_eq!(PowerCubic::from_geometry(g, basis).coefficients, want);
+            }
+        }
+    }
 
     #[test]
     fn bezier_basis_layout_is_pinned() {

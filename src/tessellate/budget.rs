@@ -148,7 +148,7 @@ pub fn bound(p: &Prepared, subdivision: Subdivision) -> Bound {
     let pts = &pts[..=n];
     let m = pts.iter().fold(0.0f64, |m, q| m.max(q.abs().max_element()));
     let exponent = if m > 0.0 { frexp_exponent(m) } else { 0 };
-    let scale = 2f64.powi(-exponent);
+    let scale = pow2(-exponent);
     let mut r = 0.0f64;
     let mut d = 0.0f64;
     for (i, v) in pts.iter().enumerate() {
@@ -166,11 +166,22 @@ pub fn bound(p: &Prepared, subdivision: Subdivision) -> Bound {
     };
     let a = (2 * n + 3 + parameter) as f64;
     let origin = DVec3::from_array(p.origin.map(f64::from)).length();
-    let error = a * u * r * MARGIN * 2f64.powi(exponent) + 2.0 * u * origin * MARGIN + SLACK;
+    let error = a * u * r * MARGIN * pow2(exponent) + 2.0 * u * origin * MARGIN + SLACK;
     Bound {
         exponent,
         second_derivative,
         error,
+    }
+}
+
+/// `2^e` exactly, from the exponent bits (`powi` is a library call; this is the
+/// same value) for the normal range, `powi` outside it.
+#[inline]
+pub(crate) fn pow2(e: i32) -> f64 {
+    if (-1022..=1023).contains(&e) {
+        f64::from_bits(((e + 1023) as u64) << 52)
+    } else {
+        2f64.powi(e)
     }
 }
 
@@ -208,9 +219,9 @@ pub fn count(p: &Prepared, options: &TessellationOptions) -> Result<(u32, u32), 
     // In units of 2^e (as the GPU computes it). A scaled tolerance of 2^100 or
     // more is level 0 whatever the curve (the scaled bound on max|Q''| is below
     // 300), and is taken as such without computing the ratio.
-    let scale = 2f64.powi(-b.exponent);
+    let scale = pow2(-b.exponent);
     let scaled = tolerance * scale;
-    let ratio = if b.second_derivative > 0.0 && scaled < 2f64.powi(100) {
+    let ratio = if b.second_derivative > 0.0 && scaled < pow2(100) {
         let tau = (scaled - b.error * scale) * (1.0 - RATIO_MARGIN);
         (0.125 * b.second_derivative) / tau * (1.0 + RATIO_MARGIN)
     } else {

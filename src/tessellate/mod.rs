@@ -146,10 +146,10 @@ pub fn level_for_ratio(r: f64) -> u32 {
         return 1024;
     }
     let mut level = (0.5 * r.log2()).ceil().max(0.0) as i32;
-    while 4f64.powi(level) < r {
+    while budget::pow2(2 * level) < r {
         level += 1;
     }
-    while level > 0 && 4f64.powi(level - 1) >= r {
+    while level > 0 && budget::pow2(2 * (level - 1)) >= r {
         level -= 1;
     }
     level as u32

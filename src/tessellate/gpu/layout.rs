@@ -383,16 +383,24 @@ pub(crate) fn pack_into<S: PackSource + ?Sized>(
     }
     let (send, receive) =
         std::sync::mpsc::sync_channel::<(usize, usize, Result<Block>)>(2 * threads);
+    // Blocks go round: filled by a worker, copied here, handed back for reuse
+    // (no fresh allocation, and its page faults, per block).
+    let spare = std::sync::Mutex::new(Vec::<Block>::new());
     std::thread::scope(|scope| {
         for (r, first) in parts {
             let send = send.clone();
             let name = &name;
+            let spare = &spare;
             scope.spawn(move || {
                 let mut next = first;
                 let mut start = r.start;
                 while start < r.end {
                     let end = (start + PACK_BLOCK).min(r.end);
-                    let mut block = Block::default();
+                    let mut block = spare
+                        .lock()
+                        .ok()
+                        .and_then(|mut s| s.pop())
+                        .unwrap_or_default();
                     let result = block.fill(segments, start..end, next, name).map(|()| block);
                     let failed = result.is_err();
                     let points = result.as_ref().map_or(0, |b| b.points.len());
@@ -412,6 +420,9 @@ pub(crate) fn pack_into<S: PackSource + ?Sized>(
                 Ok(block) => {
                     if first.is_none() {
                         block.write(start - base, next, &mut headers, &mut points);
+                    }
+                    if let Ok(mut s) = spare.lock() {
+                        s.push(block);
                     }
                 }
                 Err(e) => {

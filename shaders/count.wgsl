@@ -21,11 +21,12 @@ struct Status {
 @group(0) @binding(3) var<storage, read_write> counts: array<u32>;
 @group(0) @binding(4) var<storage, read_write> levels: array<u32>;
 @group(0) @binding(5) var<storage, read_write> status: Status;
-// Per segment, the tolerance-independent part of the bound: (the scale exponent
-// e + 1024 and the degree << 16, as bits; the bound on max|Q''| in units of 2^e;
-// R in units of 2^e; the origin's rounding term). params.bounds: 0 computes it, 1 computes and stores
+// Per segment, the tolerance-independent part of the bound, as u32 words (the
+// packed word would be a subnormal f32, which an implementation may flush): the
+// scale exponent e + 1024 and the degree << 16; then as f32 bits the bound on
+// max|Q''| in units of 2^e, R in units of 2^e, and the origin's rounding term. params.bounds: 0 computes it, 1 computes and stores
 // it, 2 loads what an earlier count stored (an uploaded batch, re-tessellated).
-@group(0) @binding(6) var<storage, read_write> bounds: array<vec4<f32>>;
+@group(0) @binding(6) var<storage, read_write> bounds: array<vec4<u32>>;
 
 // Unit roundoff of f32.
 const U: f32 = 0x1p-24f;
@@ -152,12 +153,11 @@ fn count_segment(index: u32) -> u32 {
     var origin_term = 0.0;
     if params.bounds == 2u {
         let b = bounds[index];
-        let packed = bitcast<u32>(b.x);
-        e = i32(packed & 0xffffu) - 1024;
-        n = packed >> 16u;
-        m2 = b.y;
-        r = b.z;
-        origin_term = b.w;
+        e = i32(b.x & 0xffffu) - 1024;
+        n = b.x >> 16u;
+        m2 = bitcast<f32>(b.y);
+        r = bitcast<f32>(b.z);
+        origin_term = bitcast<f32>(b.w);
     } else {
         let segment = segments[index];
         n = segment.info & 0xffu;
@@ -190,7 +190,7 @@ fn count_segment(index: u32) -> u32 {
         origin_term = 2.0 * norm(segment.origin * U) * MARGIN;
         if params.bounds == 1u {
             let packed = u32(e + 1024) | (n << 16u);
-            bounds[index] = vec4<f32>(bitcast<f32>(packed), m2, r, origin_term);
+            bounds[index] = vec4<u32>(packed, bitcast<u32>(m2), bitcast<u32>(r), bitcast<u32>(origin_term));
         }
     }
     var a = f32(2u * n + 3u);

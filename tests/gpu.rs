@@ -758,6 +758,8 @@ fn the_gpu_scan_matches_its_u32_mirror() {
         vec![7],
         (0..1000).map(|_| 2 + rng.below(5000) as u32).collect(),
         (0..70_001).map(|_| 2 + rng.below(70) as u32).collect(),
+        // three levels of blocks of 1,024 (1,100,000 → 1,075 → 2 → 1)
+        (0..1_100_000).map(|_| 2 + rng.below(9) as u32).collect(),
         // just below and at saturation, within one block
         vec![level24; 127],
         vec![level24; 128],

@@ -264,10 +264,13 @@ impl GpuBatch {
                 ),
             ));
         }
-        if u32::try_from(segment_count).is_err() {
+        // One chunk: its scan dispatches one workgroup per 1,024 segments, at most
+        // 65,535 in one dimension.
+        let most = (MAX_GROUPS as u64 * plan::SCAN_BLOCK) as usize;
+        if segment_count > most {
             return Err(bad_buffer(
                 "segments buffer",
-                format!("{segment_count} segments is more than one chunk indexes (u32)"),
+                format!("{segment_count} segments is more than one chunk holds ({most})"),
             ));
         }
         Ok(GpuBatch {
@@ -293,7 +296,10 @@ impl GpuBatch {
 
     /// The buffers of each chunk (segments, points) and the chunk's segments in the
     /// batch: one chunk unless the batch exceeded one binding or the tessellator's
-    /// chunk size at upload.
+    /// chunk size at upload. Read them, never write them: an uploaded batch keeps
+    /// its segments' bounds from the first count, and changed geometry would be
+    /// counted with the old bounds (use [`GpuBatch::from_buffers`] for geometry that
+    /// changes on the GPU: it is counted in full every call).
     pub fn chunks(&self) -> impl Iterator<Item = (&wgpu::Buffer, &wgpu::Buffer, Range<usize>)> {
         self.chunks
             .iter()
@@ -552,7 +558,9 @@ impl GpuTessellator {
     /// Packs `segments` and uploads them once, for any number of
     /// [`GpuTessellator::tessellate_batch`] calls. Packed on all cores straight
     /// into mapped GPU memory (no intermediate copy of the batch). The first invalid
-    /// segment in batch order is the error.
+    /// segment in batch order is the error. The first count stores each segment's
+    /// tolerance-independent bound; later ones only compute the level (so the
+    /// batch's buffers must not be written: [`GpuBatch::chunks`]).
     pub fn upload(&self, segments: &[Segment]) -> Result<GpuBatch> {
         self.upload_source(&segments)
     }

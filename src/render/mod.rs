@@ -33,6 +33,7 @@ use bytemuck::{Pod, Zeroable};
 
 use crate::error::{Error, Result};
 use crate::tessellate::Tessellation;
+use crate::tessellate::gpu::passes::{build_pipeline, dispatch_linear};
 use crate::tessellate::gpu::{GpuContext, GpuTessellation, VertexLayout};
 
 /// The render target's format (linear RGBA8: colours are written as given).
@@ -386,20 +387,8 @@ impl Renderer {
         let device = ctx.device();
         let (stroke, draw_args, line_list, render, view_layout, stroke_pipeline) =
             ctx.scoped(|| {
-                let compute = |source: &str, entry: &str| {
-                    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                        label: Some(entry),
-                        source: wgpu::ShaderSource::Wgsl(source.into()),
-                    });
-                    device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                        label: Some(entry),
-                        layout: None,
-                        module: &module,
-                        entry_point: Some(entry),
-                        compilation_options: Default::default(),
-                        cache: None,
-                    })
-                };
+                let compute =
+                    |source: &str, entry: &str| build_pipeline(device, entry, source, entry);
                 let render = device.create_shader_module(wgpu::ShaderModuleDescriptor {
                     label: Some("render"),
                     source: wgpu::ShaderSource::Wgsl(RENDER.into()),
@@ -791,10 +780,7 @@ impl Renderer {
             let mut pass = encoder.begin_compute_pass(&Default::default());
             pass.set_pipeline(pipeline);
             pass.set_bind_group(0, &group, &[]);
-            let groups = invocations.div_ceil(64).max(1);
-            let x = groups.min(65535) as u32;
-            let y = groups.div_ceil(x as u64) as u32;
-            pass.dispatch_workgroups(x, y, 1);
+            dispatch_linear(&mut pass, invocations);
         }
         self.ctx.queue().submit([encoder.finish()])
     }
@@ -978,4 +964,88 @@ fn render_pipeline(
         multiview_mask: None,
         cache: None,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Offset of every member of WGSL struct `name` by naga's layouter, and its size.
+    fn wgsl_layout(source: &str, name: &str) -> (Vec<(String, u32)>, u32) {
+        let m = naga::front::wgsl::parse_str(source)
+            .unwrap_or_else(|e| panic!("{}", e.emit_to_string(source)));
+        let mut layouter = naga::proc::Layouter::default();
+        layouter.update(m.to_ctx()).unwrap();
+        let (handle, ty) = m
+            .types
+            .iter()
+            .find(|(_, t)| t.name.as_deref() == Some(name))
+            .unwrap_or_else(|| panic!("no struct {name}"));
+        let naga::TypeInner::Struct { members, .. } = &ty.inner else {
+            panic!("{name} is not a struct");
+        };
+        let offsets = members
+            .iter()
+            .map(|m| (m.name.clone().unwrap_or_default(), m.offset))
+            .collect();
+        (offsets, layouter[handle].size)
+    }
+
+    #[test]
+    fn uniforms_match_their_wgsl_layout() {
+        use std::mem::{offset_of, size_of};
+        let (members, size) = wgsl_layout(STROKE, "StrokeParams");
+        assert_eq!(size as usize, size_of::<StrokeParams>());
+        let want = [
+            ("vertex_count", offset_of!(StrokeParams, vertex_count)),
+            ("segment_count", offset_of!(StrokeParams, segment_count)),
+            ("components", offset_of!(StrokeParams, components)),
+            ("join", offset_of!(StrokeParams, join)),
+            ("cap", offset_of!(StrokeParams, cap)),
+            ("miter_limit", offset_of!(StrokeParams, miter_limit)),
+            ("half_width", offset_of!(StrokeParams, half_width)),
+            ("_pad", offset_of!(StrokeParams, _pad)),
+            ("scale", offset_of!(StrokeParams, scale)),
+            ("offset", offset_of!(StrokeParams, offset)),
+        ];
+        let want: Vec<(String, u32)> = want
+            .iter()
+            .map(|(n, o)| (n.to_string(), *o as u32))
+            .collect();
+        assert_eq!(members, want);
+        let (members, size) = wgsl_layout(RENDER, "View");
+        assert_eq!(size as usize, size_of::<View>());
+        let want = [
+            ("size", offset_of!(View, size)),
+            ("scale", offset_of!(View, scale)),
+            ("offset", offset_of!(View, offset)),
+            ("by_level", offset_of!(View, by_level)),
+            ("_pad", offset_of!(View, _pad)),
+            ("color", offset_of!(View, color)),
+        ];
+        let want: Vec<(String, u32)> = want
+            .iter()
+            .map(|(n, o)| (n.to_string(), *o as u32))
+            .collect();
+        assert_eq!(members, want);
+    }
+
+    #[test]
+    fn the_level_colours_are_the_shaders() {
+        // render.wgsl's ramp, entry by entry, as level_color rounds it.
+        let source = RENDER;
+        let ramp = &source[source.find("var ramp").unwrap()..];
+        let numbers: Vec<f32> = ramp[..ramp.find(");").unwrap()]
+            .split(|c: char| !(c.is_ascii_digit() || c == '.'))
+            .filter(|t| t.contains('.'))
+            .map(|t| t.parse().unwrap())
+            .collect();
+        assert_eq!(numbers.len(), 36);
+        for level in 0..12u32 {
+            let c = &numbers[3 * level as usize..3 * level as usize + 3];
+            let want = [0, 1, 2].map(|k| (c[k] * 255.0).round() as u8);
+            assert_eq!(level_color(level)[..3], want, "level {level}");
+        }
+        assert_eq!(level_color(12), level_color(0));
+    }
 }

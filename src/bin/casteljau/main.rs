@@ -743,6 +743,9 @@ fn tessellate_png(
     if args.join && !quiet {
         eprintln!("casteljau: --join does not apply to PNG output (paths are joined when stroked)");
     }
+    if args.stats && !quiet {
+        eprintln!("casteljau: --stats does not apply to PNG output");
+    }
     let scene = read_input(&args.input, args.strict, quiet)?;
     let gpu = render_gpu()?;
     let drawing = Drawing {

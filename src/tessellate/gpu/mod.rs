@@ -17,7 +17,7 @@
 
 mod context;
 pub mod layout;
-mod passes;
+pub(crate) mod passes;
 pub mod plan;
 
 pub use context::{DEFAULT_TIMEOUT, GpuContext, list_adapters};

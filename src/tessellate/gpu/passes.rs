@@ -21,7 +21,7 @@ pub(super) enum Kernel {
 }
 
 /// Builds the compute pipeline of `entry` in WGSL `source`.
-pub(super) fn build_pipeline(
+pub(crate) fn build_pipeline(
     device: &wgpu::Device,
     label: &str,
     source: &str,
@@ -534,7 +534,7 @@ pub(super) fn append_pod<V: bytemuck::Pod>(out: &mut Vec<V>, bytes: &[u8]) {
 /// Dispatches `invocations` 64-wide invocations over a 2D grid within the
 /// 65535-workgroups-per-dimension limit (shaders recover the index with
 /// `linear_index`).
-pub(super) fn dispatch_linear(pass: &mut wgpu::ComputePass<'_>, invocations: u64) {
+pub(crate) fn dispatch_linear(pass: &mut wgpu::ComputePass<'_>, invocations: u64) {
     let groups = invocations.div_ceil(WORKGROUP as u64).max(1);
     let x = groups.min(MAX_GROUPS as u64) as u32;
     let y = groups.div_ceil(x as u64) as u32;

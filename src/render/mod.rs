@@ -969,27 +969,7 @@ fn render_pipeline(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// Offset of every member of WGSL struct `name` by naga's layouter, and its size.
-    fn wgsl_layout(source: &str, name: &str) -> (Vec<(String, u32)>, u32) {
-        let m = naga::front::wgsl::parse_str(source)
-            .unwrap_or_else(|e| panic!("{}", e.emit_to_string(source)));
-        let mut layouter = naga::proc::Layouter::default();
-        layouter.update(m.to_ctx()).unwrap();
-        let (handle, ty) = m
-            .types
-            .iter()
-            .find(|(_, t)| t.name.as_deref() == Some(name))
-            .unwrap_or_else(|| panic!("no struct {name}"));
-        let naga::TypeInner::Struct { members, .. } = &ty.inner else {
-            panic!("{name} is not a struct");
-        };
-        let offsets = members
-            .iter()
-            .map(|m| (m.name.clone().unwrap_or_default(), m.offset))
-            .collect();
-        (offsets, layouter[handle].size)
-    }
+    use crate::tessellate::gpu::layout::tests::wgsl_layout;
 
     #[test]
     fn uniforms_match_their_wgsl_layout() {

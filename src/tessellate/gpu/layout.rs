@@ -529,7 +529,7 @@ pub fn params(options: &TessellationOptions, segment_count: u32, vertex_base: u3
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::tessellate::gpu::shaders;
 
@@ -554,7 +554,7 @@ mod tests {
 
     /// Offset of every member of the WGSL struct `name`, by naga's layouter, with
     /// the struct's size.
-    fn wgsl_layout(source: &str, name: &str) -> (Vec<(String, u32)>, u32) {
+    pub(crate) fn wgsl_layout(source: &str, name: &str) -> (Vec<(String, u32)>, u32) {
         let m = module(source);
         let mut layouter = naga::proc::Layouter::default();
         layouter.update(m.to_ctx()).unwrap();

@@ -194,6 +194,13 @@ fn resident_output_reads_back_the_same() {
     assert_eq!(own.read_resident(&again).unwrap(), direct);
     // A larger batch does not fit the recycled buffers and gets new ones.
     own.recycle(again);
+    // A tessellation outliving its tessellator keeps its buffers and frees them
+    // when dropped.
+    let short_lived = GpuTessellator::new(gpu.context().clone()).unwrap();
+    let orphan = short_lived.tessellate_resident(&segments, &opts).unwrap();
+    drop(short_lived);
+    assert_eq!(gpu.read_resident(&orphan).unwrap(), direct);
+    drop(orphan);
     let bigger = random_batch(12, 6000);
     let fresh = own.tessellate_resident(&bigger, &opts).unwrap();
     assert_ne!(fresh.chunks[0].vertices, buffer);

@@ -1011,6 +1011,49 @@ mod tests {
     }
 
     #[test]
+    fn a_view_box_fills_the_image_aspect_kept_and_centred() {
+        // 200 × 100 into 400 × 400: scale 2, the 200-pixel-high band centred.
+        let t = Transform::fit([10.0, 20.0, 200.0, 100.0], 400, 400);
+        assert_eq!(t.scale, [2.0, 2.0]);
+        let px = |x: f32, y: f32| [x * t.scale[0] + t.offset[0], y * t.scale[1] + t.offset[1]];
+        assert_eq!(px(10.0, 20.0), [0.0, 100.0]);
+        assert_eq!(px(210.0, 120.0), [400.0, 300.0]);
+        // Bounds with a margin: the data's box lands 8 pixels in, on the long side.
+        let t = Transform::fit_bounds([0.0, 0.0, 100.0, 50.0], 216, 216, 8);
+        assert_eq!(t.scale, [2.0, 2.0]);
+        assert_eq!(t.offset, [8.0, 58.0]);
+        // Degenerate boxes keep a finite transform.
+        let t = Transform::fit([5.0, 5.0, 0.0, 0.0], 64, 64);
+        assert!(t.scale[0].is_finite() && t.offset[0].is_finite());
+    }
+
+    #[test]
+    fn joins_follow_paths_and_close_chains() {
+        use crate::{Bezier, Segment};
+        let line =
+            |a: [f64; 2], b: [f64; 2]| -> Segment { Bezier::from_2d(&[a, b]).unwrap().into() };
+        let segments = vec![
+            // path 0: an open chain of two
+            line([0.0, 0.0], [1.0, 0.0]),
+            line([1.0, 0.0], [1.0, 1.0]),
+            // path 0 again, a new subpath (does not meet): a closed triangle
+            line([5.0, 5.0], [6.0, 5.0]),
+            line([6.0, 5.0], [6.0, 6.0]),
+            line([6.0, 6.0], [5.0, 5.0]),
+            // path 1 starts where path 0 ended: not joined across paths
+            line([5.0, 5.0], [9.0, 9.0]),
+        ];
+        let paths = [0, 0, 0, 0, 0, 1];
+        assert_eq!(
+            joins(&segments, &paths),
+            vec![None, Some(0), Some(4), Some(2), Some(3), None]
+        );
+        // Without path ids, the last segment continues the triangle.
+        assert_eq!(joins(&segments, &[])[5], Some(4));
+        assert!(joins(&[], &[]).is_empty());
+    }
+
+    #[test]
     fn the_level_colours_are_the_shaders() {
         // render.wgsl's ramp, entry by entry, as level_color rounds it.
         let source = RENDER;

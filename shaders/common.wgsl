@@ -1,4 +1,5 @@
-// Types shared by every pass. Rust mirrors: src/tessellate/gpu/layout.rs.
+// Types shared by the tessellation passes (shaders/ranges.wgsl is prepended).
+// Rust mirrors: src/tessellate/gpu/layout.rs.
 
 // One input segment in its prepared form (src/tessellate/budget.rs): a Bézier of
 // degree 1..7 whose control points are points[first_point .. first_point +
@@ -45,18 +46,4 @@ struct Params {
 // Whether `count` vertices from `first` fit the output buffer.
 fn fits(first: u32, count: u32) -> bool {
     return count <= params.vertex_capacity && first <= params.vertex_capacity - count;
-}
-
-// Where one segment's vertices are: first vertex, vertex count, level.
-struct Range {
-    first: u32,
-    count: u32,
-    level: u32,
-    _pad: u32,
-}
-
-// Invocation index of a 1D workload spread over a 2D dispatch (at most 65535
-// workgroups per dimension) of 64-wide workgroups.
-fn linear_index(gid: vec3<u32>, groups: vec3<u32>) -> u32 {
-    return gid.x + gid.y * groups.x * 64u;
 }

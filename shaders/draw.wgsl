@@ -1,17 +1,11 @@
-// Draw-ready buffers from a resident tessellation's ranges (src/render/mod.rs).
+// Draw-ready buffers from a resident tessellation's ranges (src/render/mod.rs;
+// shaders/ranges.wgsl is prepended).
 
 struct DrawParams {
     segment_count: u32,
     _pad0: u32,
     _pad1: u32,
     _pad2: u32,
-}
-
-struct Range {
-    first: u32,
-    count: u32,
-    level: u32,
-    _pad: u32,
 }
 
 @group(0) @binding(0) var<uniform> draw_params: DrawParams;
@@ -25,7 +19,7 @@ fn draw_indirect_args(
     @builtin(global_invocation_id) gid: vec3<u32>,
     @builtin(num_workgroups) groups: vec3<u32>,
 ) {
-    let s = gid.x + gid.y * groups.x * 64u;
+    let s = linear_index(gid, groups);
     if s >= draw_params.segment_count {
         return;
     }
@@ -43,7 +37,7 @@ fn line_list(
     @builtin(global_invocation_id) gid: vec3<u32>,
     @builtin(num_workgroups) groups: vec3<u32>,
 ) {
-    let s = gid.x + gid.y * groups.x * 64u;
+    let s = linear_index(gid, groups);
     if s >= draw_params.segment_count {
         return;
     }

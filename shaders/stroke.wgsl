@@ -1,5 +1,6 @@
 // Stroke expansion: the polylines of one chunk of a resident tessellation turned
-// into triangles of a given width, in output pixels (src/render/mod.rs).
+// into triangles of a given width, in output pixels (src/render/mod.rs;
+// shaders/ranges.wgsl is prepended).
 //
 // Output: a triangle list, three u32 per vertex (x and y as f32 bits, the
 // segment's level). Vertex v of the tessellation owns 12 output vertices: the
@@ -28,13 +29,6 @@ struct StrokeParams {
     // data to pixels: p · scale + offset
     scale: vec2<f32>,
     offset: vec2<f32>,
-}
-
-struct Range {
-    first: u32,
-    count: u32,
-    level: u32,
-    _pad: u32,
 }
 
 @group(0) @binding(0) var<uniform> params: StrokeParams;
@@ -153,7 +147,7 @@ fn stroke(
     @builtin(global_invocation_id) gid: vec3<u32>,
     @builtin(num_workgroups) groups: vec3<u32>,
 ) {
-    let i = gid.x + gid.y * groups.x * 64u;
+    let i = linear_index(gid, groups);
     if i < params.vertex_count {
         // The segment whose vertices hold v: the last whose first is at or before it.
         let v = i;

@@ -41,8 +41,14 @@ pub const FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 /// Samples per pixel.
 pub const SAMPLES: u32 = 4;
 
-const STROKE: &str = include_str!("../../shaders/stroke.wgsl");
-const DRAW: &str = include_str!("../../shaders/draw.wgsl");
+const STROKE: &str = concat!(
+    include_str!("../../shaders/ranges.wgsl"),
+    include_str!("../../shaders/stroke.wgsl")
+);
+const DRAW: &str = concat!(
+    include_str!("../../shaders/ranges.wgsl"),
+    include_str!("../../shaders/draw.wgsl")
+);
 const RENDER: &str = include_str!("../../shaders/render.wgsl");
 
 /// Output vertices per input vertex, and per segment, of the stroke pass.

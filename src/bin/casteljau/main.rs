@@ -798,14 +798,14 @@ impl Drawing {
             None => {
                 let mut lo = [f64::INFINITY; 2];
                 let mut hi = [f64::NEG_INFINITY; 2];
+                let mut include = |p: &glam::DVec3| {
+                    lo = [lo[0].min(p.x), lo[1].min(p.y)];
+                    hi = [hi[0].max(p.x), hi[1].max(p.y)];
+                };
                 for s in &scene.segments {
-                    let points: Vec<glam::DVec3> = match s {
-                        Segment::Bezier(b) => b.control_points().to_vec(),
-                        Segment::Hermite(h) => h.to_cubic_bezier().to_vec(),
-                    };
-                    for p in points {
-                        lo = [lo[0].min(p.x), lo[1].min(p.y)];
-                        hi = [hi[0].max(p.x), hi[1].max(p.y)];
+                    match s {
+                        Segment::Bezier(b) => b.control_points().iter().for_each(&mut include),
+                        Segment::Hermite(h) => h.to_cubic_bezier().iter().for_each(&mut include),
                     }
                 }
                 if !lo[0].is_finite() {
@@ -852,8 +852,7 @@ impl Drawing {
         let mut options = self.options;
         if let Some(px) = self.pixel_tolerance {
             let scale = transform.scale[0] as f64;
-            options.tolerance = px / scale;
-            options = TessellationOptions::new(options.tolerance)
+            options = TessellationOptions::new(px / scale)
                 .map_err(|e| bad_input(format!("--tolerance {px} pixels at scale {scale}: {e}")))?
                 .with_subdivision(options.subdivision)
                 .with_max_level(options.max_level)

@@ -229,9 +229,16 @@ impl<'a> BezierF32<'a> {
         self.len() == 0
     }
 
-    fn segment(&self, i: usize) -> &'a [f32] {
+    /// Segment `i`'s control points in f64 (exact), z = 0 in 2D, with their
+    /// coordinates as given.
+    fn control_points(&self, i: usize) -> impl Iterator<Item = (glam::DVec3, &'a [f32])> {
         let per = self.dimension * (self.degree + 1);
-        &self.points[i * per..(i + 1) * per]
+        self.points[i * per..(i + 1) * per]
+            .chunks_exact(self.dimension)
+            .map(|c| {
+                let z = c.get(2).map_or(0.0, |&z| z as f64);
+                (glam::DVec3::new(c[0] as f64, c[1] as f64, z), c)
+            })
     }
 }
 
@@ -270,37 +277,18 @@ impl PackSource for BezierF32<'_> {
     }
     fn prepare(&self, i: usize) -> Result<budget::Prepared> {
         let mut geometry = [glam::DVec3::ZERO; MAX_DEGREE + 1];
-        for (k, (g, c)) in geometry
-            .iter_mut()
-            .zip(self.segment(i).chunks_exact(self.dimension))
-            .enumerate()
-        {
+        for (k, (g, (p, c))) in geometry.iter_mut().zip(self.control_points(i)).enumerate() {
             if c.iter().any(|x| !x.is_finite()) {
                 return Err(Error::InvalidArgument(format!(
                     "control point {k} is not finite: {c:?}"
                 )));
             }
-            *g = glam::DVec3::new(
-                c[0] as f64,
-                c[1] as f64,
-                c.get(2).map_or(0.0, |&z| z as f64),
-            );
+            *g = p;
         }
         budget::prepare_points(&geometry[..=self.degree], |k| format!("control point {k}"))
     }
     fn segment(&self, i: usize) -> Result<Segment> {
-        let pts = self
-            .segment(i)
-            .chunks_exact(self.dimension)
-            .map(|c| {
-                glam::DVec3::new(
-                    c[0] as f64,
-                    c[1] as f64,
-                    c.get(2).map_or(0.0, |&z| z as f64),
-                )
-            })
-            .collect();
-        Ok(crate::Bezier::new(pts)?.into())
+        Ok(crate::Bezier::new(self.control_points(i).map(|(p, _)| p).collect())?.into())
     }
 }
 

@@ -41,10 +41,16 @@ use bytemuck::Zeroable;
 pub mod shaders {
     use super::VertexLayout;
 
-    /// Types shared by every pass.
-    pub const COMMON: &str = include_str!("../../../shaders/common.wgsl");
+    /// `Range` and `linear_index`, shared by every pass (the render passes too).
+    pub const RANGES: &str = include_str!("../../../shaders/ranges.wgsl");
+    /// Types shared by the tessellation passes, `RANGES` included.
+    pub const COMMON: &str = concat!(
+        include_str!("../../../shaders/ranges.wgsl"),
+        include_str!("../../../shaders/common.wgsl")
+    );
     /// Count pass.
     pub const COUNT: &str = concat!(
+        include_str!("../../../shaders/ranges.wgsl"),
         include_str!("../../../shaders/common.wgsl"),
         include_str!("../../../shaders/count.wgsl")
     );

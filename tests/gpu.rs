@@ -1266,16 +1266,23 @@ mod rendering {
             indirect.pixels.chunks(4).any(|p| p[0] < 128),
             "nothing drawn"
         );
-        // The line list draws the same chords.
+        // The line list draws the same chords: a strip's segments rasterize by the
+        // same rules as a list's, so the images are equal pixel for pixel.
         let indices = r.line_list(&resident).unwrap();
         let list = r.render_line_list(&resident, &indices, &view, &ro).unwrap();
-        let differ = list
-            .pixels
-            .chunks(4)
-            .zip(indirect.pixels.chunks(4))
-            .filter(|(a, b)| a != b)
-            .count();
-        assert!(differ * 1000 <= (200 * 200), "{differ} pixels differ");
+        assert_eq!(list, indirect);
+        // And the buffer holds every chord once, in order (an image can hide a
+        // chord drawn over by others).
+        let want: Vec<u32> = host
+            .segments
+            .iter()
+            .flat_map(|r| (r.first..r.first + r.count - 1).flat_map(|k| [k, k + 1]))
+            .collect();
+        let (buffer, count) = &indices[0];
+        assert_eq!(indices.len(), 1);
+        assert_eq!(*count as usize, want.len());
+        let got: Vec<u32> = bytemuck::pod_collect_to_vec(&read(gpu, buffer, want.len() as u64 * 4));
+        assert_eq!(got, want);
     }
 
     #[test]

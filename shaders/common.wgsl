@@ -40,7 +40,9 @@ struct Params {
     speculative: u32,
     // count: 0 computes each segment's bound, 1 also stores it, 2 loads it
     bounds: u32,
-    _pad2: u32,
+    // adaptive mode: where the placements start in `levels` (after one level per
+    // segment of the workspace; shaders/placement.wgsl)
+    placement_base: u32,
 }
 
 // Whether `count` vertices from `first` fit the output buffer.

@@ -19,6 +19,8 @@ struct Status {
 @group(0) @binding(1) var<storage, read> segments: array<Segment>;
 @group(0) @binding(2) var<storage, read> points: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read_write> counts: array<u32>;
+// Each segment's level; in adaptive mode also, from params.placement_base, its
+// placement (PLACEMENT_WORDS words, shaders/placement.wgsl).
 @group(0) @binding(4) var<storage, read_write> levels: array<u32>;
 @group(0) @binding(5) var<storage, read_write> status: Status;
 // Per segment, the tolerance-independent part of the bound, as u32 words (the
@@ -208,8 +210,9 @@ fn count_segment(index: u32) -> u32 {
     // so that no rearrangement by the shader compiler can leave the f32 range.
     let tolerance = scale(params.tolerance, -e);
     var ratio = 0.0;
+    var tau = 0.0;
     if m2 > 0.0 && tolerance < 0x1p100f {
-        let tau = (tolerance - scale(error, -e)) * (1.0 - RATIO_MARGIN);
+        tau = (tolerance - scale(error, -e)) * (1.0 - RATIO_MARGIN);
         ratio = (0.125 * m2) / tau * (1.0 + RATIO_MARGIN);
     }
 
@@ -220,15 +223,254 @@ fn count_segment(index: u32) -> u32 {
         if level <= params.max_level {
             vertices = (1u << level) + 1u;
         }
-    } else {
+    } else if params.mode == 1u {
         let pieces = exact_pieces(ratio);
         if pieces != 0u && pieces <= (1u << params.max_level) {
             vertices = pieces + 1u;
         }
+    } else {
+        vertices = adaptive_count(index, n, e, tau, ratio);
     }
     if vertices == 0u {
         atomicMin(&status.first_exceeding, index);
     }
     counts[index] = vertices;
     return vertices;
+}
+
+// ---------------------------------------------------------------- adaptive mode
+// The mirror of src/tessellate/adaptive.rs (`structure` and the piece check):
+// change both together. Its module docs derive the bound and its f32 error.
+
+// The placement is tried when the uniform count is at most this (and more than
+// one): with six rounds of at most this many piece checks, an invocation's loops
+// stay well below lavapipe's 65535 iterations.
+const ADAPTIVE_PIECES: u32 = 2048u;
+const ROUNDS: u32 = 6u;
+const BIAS: f32 = 1.05;
+// The f32 error of the piece check, in units of u·h·E.
+const CHECK_ERROR: f32 = 128.0;
+
+// A quadratic's or cubic's control point differences, scaled (units of 2^e).
+struct Hodograph {
+    e0: vec3<f32>,
+    e1: vec3<f32>,
+    e2: vec3<f32>,
+    cubic: bool,
+    // the largest |e_i|
+    largest: f32,
+}
+
+fn lerp3(x: vec3<f32>, y: vec3<f32>, t: f32) -> vec3<f32> {
+    return (1.0 - t) * x + t * y;
+}
+
+// The vertex count of segment `index` in adaptive mode (0: over max_level), its
+// placement written.
+fn adaptive_count(index: u32, n: u32, e: i32, tau: f32, ratio: f32) -> u32 {
+    let pieces = exact_pieces(ratio);
+    var total = pieces;
+    var placed = 0u;
+    if (n == 2u || n == 3u) && pieces >= 2u && pieces <= ADAPTIVE_PIECES {
+        let base = segments[index].first_point;
+        let q0 = scale3(points[base].xyz, -e);
+        let q1 = scale3(points[base + 1u].xyz, -e);
+        let q2 = scale3(points[base + 2u].xyz, -e);
+        var h: Hodograph;
+        h.e0 = q1 - q0;
+        h.e1 = q2 - q1;
+        h.cubic = n == 3u;
+        if h.cubic {
+            h.e2 = scale3(points[base + 3u].xyz, -e) - q2;
+        }
+        h.largest = max(max(length(h.e0), length(h.e1)), length(h.e2));
+        placed = adaptive_placement(index, h, tau, pieces);
+    }
+    if placed != 0u {
+        total = placed;
+    } else {
+        for (var w = 0u; w < PLACEMENT_WORDS; w += 1u) {
+            levels[params.placement_base + index * PLACEMENT_WORDS + w] = 0xffffffffu;
+        }
+    }
+    if total == 0u || total > (1u << params.max_level) {
+        return 0u;
+    }
+    return total + 1u;
+}
+
+// |Q''⊥(t)|: the part of Q'' normal to the tangent (all of |Q''| where the
+// tangent vanishes).
+fn normal_curvature(h: Hodograph, t: f32) -> f32 {
+    let s = 1.0 - t;
+    var d1: vec3<f32>;
+    var d2: vec3<f32>;
+    if h.cubic {
+        d1 = 3.0 * (s * s * h.e0 + 2.0 * s * t * h.e1 + t * t * h.e2);
+        d2 = 6.0 * (s * (h.e1 - h.e0) + t * (h.e2 - h.e1));
+    } else {
+        d1 = 2.0 * (s * h.e0 + t * h.e1);
+        d2 = 2.0 * (h.e1 - h.e0);
+    }
+    let tt = dot(d1, d1);
+    if tt > 1e-20 {
+        return length(d2 - (dot(d2, d1) / tt) * d1);
+    }
+    return length(d2);
+}
+
+// The Hausdorff bound of a piece whose interior control points relative to its
+// first are v0 (and v1 for a cubic) and whose chord is c, each off by at most
+// `unit_error` as computed here.
+fn distance_bound(v0: vec3<f32>, v1: vec3<f32>, cubic: bool, c: vec3<f32>, unit_error: f32) -> f32 {
+    let l2 = dot(c, c);
+    let len = length(c);
+    var inside = l2 > 0.0;
+    var normal = vec2<f32>(0.0);
+    var segment = 0.0;
+    var count = 1u;
+    if cubic {
+        count = 2u;
+    }
+    for (var i = 0u; i < count; i += 1u) {
+        let v = select(v0, v1, i == 1u);
+        var lambda = 0.0;
+        if l2 > 0.0 {
+            lambda = dot(v, c) / l2;
+        }
+        let reach = length(v);
+        let zeta = (unit_error * (3.0 * len + reach) + 8.0 * U * len * (len + reach)) / l2;
+        inside = inside && lambda >= zeta && lambda <= 1.0 - zeta;
+        normal[i] = length(v - lambda * c);
+        segment = max(segment, length(v - clamp(lambda, 0.0, 1.0) * c));
+    }
+    if !inside {
+        return segment;
+    }
+    if !cubic {
+        return 0.5 * normal[0];
+    }
+    let hi = max(normal[0], normal[1]);
+    let lo = min(normal[0], normal[1]);
+    return 4.0 / 9.0 * hi + 11.0 / 36.0 * lo;
+}
+
+// The piece [a, b] (2^-24 units) against tau: its bound with the margin and the
+// f32 error, over tau.
+fn piece_ratio(h: Hodograph, a: u32, b: u32, tau: f32) -> f32 {
+    let ta = f32(a) * GRID;
+    let tb = f32(b) * GRID;
+    let len = f32(b - a) * GRID;
+    let unit_error = CHECK_ERROR * U * h.largest;
+    var d: f32;
+    if h.cubic {
+        let a0 = lerp3(h.e0, h.e1, ta);
+        let a1 = lerp3(h.e1, h.e2, ta);
+        let b0 = lerp3(h.e0, h.e1, tb);
+        let b1 = lerp3(h.e1, h.e2, tb);
+        let g0 = lerp3(a0, a1, ta);
+        let g1 = lerp3(a0, a1, tb);
+        let g2 = lerp3(b0, b1, tb);
+        let v1 = g0 + g1;
+        d = distance_bound(g0, v1, true, v1 + g2, unit_error);
+    } else {
+        let g0 = lerp3(h.e0, h.e1, ta);
+        let g1 = lerp3(h.e0, h.e1, tb);
+        d = distance_bound(g0, g0, false, g0 + g1, unit_error);
+    }
+    return (d * MARGIN + unit_error) * len / tau;
+}
+
+fn is_finite(x: f32) -> bool {
+    return (bitcast<u32>(x) & 0x7f800000u) != 0x7f800000u;
+}
+
+// The placement of a cumulative mass table: floor(T[i]/T[BINS]·MASS + 1/2),
+// non-decreasing (uniform for no mass).
+fn quantize(table: ptr<function, array<f32, 33>>) -> array<u32, 16> {
+    var words: array<u32, 16>;
+    let total = (*table)[BINS];
+    let to_mass = f32(MASS) / total;
+    var previous = 0u;
+    for (var i = 1u; i < BINS; i += 1u) {
+        var x = f32(i * MASS) / f32(BINS);
+        if total > 0.0 {
+            x = (*table)[i] * to_mass;
+        }
+        let m = clamp(u32(floor(x + 0.5)), previous, MASS);
+        words[(i - 1u) / 2u] |= m << (16u * ((i - 1u) % 2u));
+        previous = m;
+    }
+    return words;
+}
+
+// Adds `mass`, spread evenly over [a, b] (2^-24 units), to the bins.
+fn spread(bins: ptr<function, array<f32, 32>>, a: u32, b: u32, mass: f32) {
+    let per = mass / f32(b - a);
+    var at = a;
+    while at < b {
+        let i = at / BIN;
+        let stop = min((i + 1u) * BIN, b);
+        (*bins)[i] += per * f32(stop - at);
+        at = stop;
+    }
+}
+
+// The placement of segment `index` with hodograph h for the scaled tolerance tau
+// and the uniform count `uniform` (> 1): its pieces, the placement written; 0
+// where it takes the uniform count (nothing written).
+fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32) -> u32 {
+    var table: array<f32, 33>;
+    let root = 1.0 / sqrt(tau);
+    var previous = sqrt(normal_curvature(h, 0.0) * 0.125) * root;
+    for (var i = 1u; i <= BINS; i += 1u) {
+        let rho = sqrt(normal_curvature(h, f32(i) / f32(BINS)) * 0.125) * root;
+        table[i] = table[i - 1u] + 0.5 * (previous + rho) / f32(BINS);
+        previous = rho;
+    }
+    var best = 0u;
+    var best_words: array<u32, 16>;
+    var least = 1u;
+    for (var round = 0u; round < ROUNDS; round += 1u) {
+        let bias = select(1.0, BIAS, round == 0u);
+        let want = max(ceil(table[BINS] * bias), f32(least));
+        let limit = select(uniform, best, best != 0u);
+        if !(want < f32(limit)) {
+            break;
+        }
+        let pieces = u32(want);
+        var words = quantize(&table);
+        var bins: array<f32, 32>;
+        var all = true;
+        var a = 0u;
+        var bin = 0u;
+        for (var k = 1u; k <= pieces; k += 1u) {
+            let b = placed_parameter(&words, k, pieces, &bin);
+            let r = piece_ratio(h, a, b, tau);
+            all = all && r <= 1.0;
+            spread(&bins, a, b, sqrt(r));
+            a = b;
+        }
+        if all {
+            best = pieces;
+            best_words = words;
+        } else if best != 0u {
+            break;
+        } else {
+            least = select(pieces, pieces + 1u, least == pieces);
+        }
+        table[0] = 0.0;
+        for (var i = 0u; i < BINS; i += 1u) {
+            table[i + 1u] = table[i] + bins[i];
+        }
+        if !is_finite(table[BINS]) || (all && ceil(table[BINS]) >= f32(pieces)) {
+            break;
+        }
+    }
+    if best != 0u {
+        for (var w = 0u; w < PLACEMENT_WORDS; w += 1u) {
+            levels[params.placement_base + index * PLACEMENT_WORDS + w] = best_words[w];
+        }
+    }
+    return best;
 }

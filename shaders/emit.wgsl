@@ -1,5 +1,6 @@
 // Emit pass: vertices (x, y, z, t), stored by `store` in the output layout
-// (shaders/store_vec4.wgsl, store_vec3.wgsl or store_vec2.wgsl, prepended) by de Casteljau's algorithm in f32 on the
+// (shaders/store_vec4.wgsl, store_vec3.wgsl or store_vec2.wgsl, prepended; and
+// shaders/placement.wgsl for adaptive mode) by de Casteljau's algorithm in f32 on the
 // control points relative to the segment's origin, plus each segment's range
 // (DESIGN.md §6.4). The parameters are k/N rounded to the nearest multiple of
 // 2^-24 in integer arithmetic (src/tessellate/budget.rs `parameter` mirrors it),
@@ -13,12 +14,33 @@
 @group(0) @binding(1) var<storage, read> segments: array<Segment>;
 @group(0) @binding(2) var<storage, read> points: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read> counts: array<u32>;
+// Each segment's level; in adaptive mode also, from params.placement_base, its
+// placement (written by the count; shaders/placement.wgsl).
 @group(0) @binding(4) var<storage, read> levels: array<u32>;
 @group(0) @binding(5) var<storage, read> offsets: array<u32>;
 @group(0) @binding(7) var<storage, read_write> ranges: array<Range>;
 // The count's status: the chunk's scanned vertex total, then the first segment
 // over max_level and the first too fine for f32 (0xffffffff: none).
 @group(0) @binding(8) var<storage, read> status: array<u32>;
+fn load_placement(index: u32) -> array<u32, 16> {
+    var words: array<u32, 16>;
+    for (var w = 0u; w < PLACEMENT_WORDS; w += 1u) {
+        words[w] = levels[params.placement_base + index * PLACEMENT_WORDS + w];
+    }
+    return words;
+}
+
+// The written parameter of vertex k of `pieces` of segment `index` (2^-24 units).
+fn parameter_of(index: u32, k: u32, pieces: u32) -> u32 {
+    if params.mode == 2u {
+        var words = load_placement(index);
+        if !placement_uniform(&words) {
+            var bin = 0u;
+            return placed_parameter(&words, k, pieces, &bin);
+        }
+    }
+    return uniform_parameter(k, pieces);
+}
 
 // Whether a speculative emit gives up: the chunk does not fit the buffer held,
 // or the count refused a segment (its count is 0: the call fails anyway).
@@ -134,24 +156,6 @@ fn vertex(segment: Segment, c: Curve, k: u32, pieces: u32, fixed: u32) -> vec4<f
     return vec4<f32>(c.origin + de_casteljau(c, t), t);
 }
 
-// round(k·2^24 / pieces) (halves up) for k ≤ pieces ≤ 2^24, by long division.
-fn fixed_parameter(k: u32, pieces: u32) -> u32 {
-    if k >= pieces {
-        return GRID_ONE;
-    }
-    var q = 0u;
-    var r = k;
-    for (var i = 0u; i < 24u; i += 1u) {
-        r = r << 1u;
-        q = q << 1u;
-        if r >= pieces {
-            r -= pieces;
-            q |= 1u;
-        }
-    }
-    return q + select(0u, 1u, 2u * r >= pieces);
-}
-
 // Ranges are indexed within the window; `first` is the window-local first vertex.
 fn write_range(local: u32, index: u32, first: u32, count: u32) {
     ranges[local] = Range(params.vertex_base + first, count, levels[index], 0u);
@@ -183,6 +187,13 @@ fn emit_per_segment(
     let pieces = count - 1u;
     store(first, vec4<f32>(segment.start, 0.0));
     store(first + pieces, vec4<f32>(segment.end, 1.0));
+    if params.mode == 2u {
+        var words = load_placement(index);
+        if !placement_uniform(&words) {
+            emit_placed(segment, first, pieces, &words);
+            return;
+        }
+    }
     let step_q = GRID_ONE / pieces;
     let step_r = GRID_ONE % pieces;
     var q = step_q;
@@ -220,6 +231,20 @@ fn emit_per_segment(
     }
 }
 
+// The interior vertices of a placed segment (adaptive mode).
+fn emit_placed(segment: Segment, first: u32, pieces: u32, words: ptr<function, array<u32, 16>>) {
+    let c = load_curve(segment);
+    var bin = 0u;
+    for (var k = 1u; k < pieces; k += 1u) {
+        let t = f32(placed_parameter(words, k, pieces, &bin)) * GRID;
+        if c.n == 3u {
+            store(first + k, vec4<f32>(cubic_point(c.origin, c.p[0], c.p[1], c.p[2], c.p[3], t), t));
+        } else {
+            store(first + k, vec4<f32>(c.origin + de_casteljau(c, t), t));
+        }
+    }
+}
+
 const GROUP: u32 = 8u;
 
 // GROUP invocations per segment, each taking every GROUP-th vertex.
@@ -250,7 +275,7 @@ fn emit_grouped(
     let c = load_curve(segment);
     let pieces = count - 1u;
     for (var k = lane; k < count; k += GROUP) {
-        store(first + k, vertex(segment, c, k, pieces, fixed_parameter(k, pieces)));
+        store(first + k, vertex(segment, c, k, pieces, parameter_of(index, k, pieces)));
     }
 }
 
@@ -295,5 +320,5 @@ fn emit_per_vertex(
     }
     let c = load_curve(segment);
     let pieces = count - 1u;
-    store(v, vertex(segment, c, k, pieces, fixed_parameter(k, pieces)));
+    store(v, vertex(segment, c, k, pieces, parameter_of(index, k, pieces)));
 }

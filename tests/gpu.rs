@@ -154,15 +154,17 @@ fn random_batches_keep_the_tolerance_on_both_backends() {
 fn every_emit_mapping_gives_the_same_vertices() {
     let Some(gpu) = gpu() else { return };
     let segments = random_batch(7, 2000);
-    let opts = options(0.1, Subdivision::Exact);
-    let reference = gpu.tessellate(&segments, &opts).unwrap();
-    for mapping in [EmitMapping::Grouped, EmitMapping::PerVertex] {
-        let other = GpuTessellator::new(gpu.context().clone())
-            .unwrap()
-            .with_mapping(mapping);
-        let t = other.tessellate(&segments, &opts).unwrap();
-        assert_eq!(t.segments, reference.segments, "{mapping:?}");
-        assert_eq!(t.vertices, reference.vertices, "{mapping:?}");
+    for mode in [Subdivision::Exact, Subdivision::Adaptive] {
+        let opts = options(0.1, mode);
+        let reference = gpu.tessellate(&segments, &opts).unwrap();
+        for mapping in [EmitMapping::Grouped, EmitMapping::PerVertex] {
+            let other = GpuTessellator::new(gpu.context().clone())
+                .unwrap()
+                .with_mapping(mapping);
+            let t = other.tessellate(&segments, &opts).unwrap();
+            assert_eq!(t.segments, reference.segments, "{mode:?} {mapping:?}");
+            assert_eq!(t.vertices, reference.vertices, "{mode:?} {mapping:?}");
+        }
     }
 }
 
@@ -316,6 +318,86 @@ fn degenerate_segments() {
         for i in [0, 1, 2, 4, 7] {
             assert_eq!(g.segments[i].level, 0, "segment {i}");
             assert_eq!(g.segments[i].count, 2, "segment {i}");
+        }
+    }
+}
+
+#[test]
+fn adaptive_mode_on_both_backends() {
+    let Some(gpu) = gpu() else { return };
+    // The same counts on both backends (ties at a rounding aside: each checked), and
+    // every piece within the tolerance of the curve, both ways, certified.
+    let mut ties = 0;
+    let mut report = Vec::new();
+    for (seed, tolerance) in [(31, 0.25), (32, 0.01), (33, 1.0), (34, 1e-3)] {
+        let opts = options(tolerance, Subdivision::Adaptive);
+        // Kept where exact mode (the comparison) can keep the tolerance too.
+        let (kept, _) = honourable(
+            random_batch(seed, 3000),
+            &opts.with_subdivision(Subdivision::Exact),
+        );
+        let g = gpu.tessellate(&kept, &opts).unwrap();
+        let c = tessellate_cpu(&kept, &opts).unwrap();
+        ties += assert_matches(&kept, &opts, &g, &c);
+        let worst = common::assert_hausdorff(&kept, &g, tolerance);
+        let exact = gpu
+            .tessellate(&kept, &opts.with_subdivision(Subdivision::Exact))
+            .unwrap();
+        report.push(format!(
+            "{tolerance}: {} segments, {} vertices (exact {}); worst piece {worst:.4}× the tolerance",
+            kept.len(),
+            g.vertices.len(),
+            exact.vertices.len()
+        ));
+    }
+    // The degenerate cases: points, coincident control points, cusps, loops,
+    // collinear curves that double back.
+    let p = DVec3::new(3.0, -2.0, 1.0);
+    let degenerate: Vec<Segment> = vec![
+        Bezier::new(vec![p; 3]).unwrap().into(),
+        Bezier::new(vec![p; 4]).unwrap().into(),
+        Hermite::new(p, p + DVec3::X * 10.0, DVec3::ZERO, DVec3::ZERO).into(),
+        bezier(&[[0.0, 0.0], [0.0, 0.0], [10.0, 5.0], [20.0, 0.0]]),
+        bezier(&[[0.0, 0.0], [10.0, 10.0], [10.0, 10.0], [20.0, 0.0]]),
+        bezier(&[[0.0, 0.0], [10.0, 10.0], [0.0, 10.0], [10.0, 0.0]]),
+        bezier(&[[0.0, 0.0], [30.0, 20.0], [-20.0, 20.0], [10.0, 0.0]]),
+        bezier(&[[0.0, 0.0], [10.0, 0.0], [-5.0, 0.0], [3.0, 0.0]]),
+        bezier(&[[0.0, 0.0], [10.0, 0.0], [3.0, 0.0]]),
+        bezier(&[[0.0, 0.0], [20.0, 20.0], [-20.0, 20.0], [0.0, 0.0]]),
+        bezier(&[[0.0, 0.0], [100.0, 0.0], [100.0, 0.01], [0.0, 0.01]]),
+    ];
+    for tolerance in [0.25, 0.01] {
+        let opts = options(tolerance, Subdivision::Adaptive);
+        let g = gpu.tessellate(&degenerate, &opts).unwrap();
+        let c = tessellate_cpu(&degenerate, &opts).unwrap();
+        ties += assert_matches(&degenerate, &opts, &g, &c);
+        assert!(g.vertices.iter().flatten().all(|x| x.is_finite()));
+        common::assert_hausdorff(&degenerate, &g, tolerance);
+    }
+    eprintln!("{}", report.join("\n"));
+    eprintln!("ties: {ties}");
+}
+
+/// The drawings of the corpus in adaptive mode: the GPU's counts are the CPU's.
+#[cfg(feature = "svg")]
+#[test]
+fn adaptive_drawings_on_both_backends() {
+    let Some(gpu) = gpu() else { return };
+    for name in ["tiger.svg", "nehab_spiral.svg", "nehab_waves.svg"] {
+        let bytes = std::fs::read(format!("{}/data/{name}", env!("CARGO_MANIFEST_DIR"))).unwrap();
+        let scene = casteljau::io::read_svg(&bytes, false).unwrap();
+        for tolerance in [0.25, 0.01] {
+            let opts = options(tolerance, Subdivision::Adaptive);
+            let g = gpu.tessellate(&scene.segments, &opts).unwrap();
+            let c = tessellate_cpu(&scene.segments, &opts).unwrap();
+            let ties = assert_matches(&scene.segments, &opts, &g, &c);
+            if name == "tiger.svg" {
+                common::assert_hausdorff(&scene.segments, &g, tolerance);
+            }
+            eprintln!(
+                "{name} at {tolerance}: {} vertices, {ties} ties",
+                g.vertices.len()
+            );
         }
     }
 }
@@ -853,6 +935,8 @@ fn an_uploaded_batch_retessellates_as_the_host_path_does() {
         (0.01, Subdivision::Pow2),
         (0.5, Subdivision::Exact),
         (0.01, Subdivision::Exact),
+        (0.05, Subdivision::Adaptive),
+        (0.25, Subdivision::Adaptive),
     ] {
         let o = TessellationOptions {
             tolerance,
@@ -874,10 +958,13 @@ fn an_uploaded_batch_retessellates_as_the_host_path_does() {
             fused += t.fused;
             separate += t.separate;
         }
-        assert_eq!(
-            tessellate_cpu(&segments, &o).unwrap().segments,
-            host.segments
-        );
+        let cpu = tessellate_cpu(&segments, &o).unwrap();
+        if mode == Subdivision::Adaptive {
+            // The same counts but at ties; placements may differ by a rounding.
+            assert_matches(&segments, &o, &host, &cpu);
+        } else {
+            assert_eq!(cpu.segments, host.segments);
+        }
     }
     // Every coarser-or-equal step after the first emits in the count's submission;
     // the first call and every step finer needs its own emit.

@@ -8,6 +8,8 @@ use glam::{DMat3, DVec3};
 use proptest::prelude::*;
 use serde_json::Value;
 
+mod common;
+
 // ---------------------------------------------------------------- seed vectors
 
 fn number(v: &Value) -> f64 {
@@ -879,5 +881,152 @@ fn cpu_threads_and_reused_buffers_change_nothing() {
     match casteljau::tessellate_cpu(&bad, &options) {
         Err(Error::ToleranceTooFine { segment, .. }) => assert_eq!(segment, 5_000),
         other => panic!("{other:?}"),
+    }
+}
+
+// ------------------------------------------------ adaptive subdivision (CPU)
+
+/// Random quadratics and cubics (most of them), Hermite segments, lines and some
+/// degree 4–7 segments (uniform in adaptive mode), 2D and 3D, extents from 0.1 to
+/// 1000, a quarter of them far from the origin.
+fn adaptive_curves(seed: u64, count: usize) -> Vec<casteljau::Segment> {
+    use casteljau::Segment;
+    let mut rng = common::rng::Rng(seed);
+    (0..count)
+        .map(|_| {
+            let scale = 10f64.powf(rng.range(-1.0, 3.0));
+            let offset = if rng.below(4) == 0 {
+                rng.range(-1e4, 1e4)
+            } else {
+                0.0
+            };
+            let planar = rng.below(3) != 0;
+            let point = |rng: &mut common::rng::Rng| {
+                DVec3::new(
+                    offset + rng.range(-scale, scale),
+                    offset + rng.range(-scale, scale),
+                    if planar {
+                        0.0
+                    } else {
+                        rng.range(-scale, scale)
+                    },
+                )
+            };
+            let kind = rng.below(10);
+            match kind {
+                0 => {
+                    let (p0, p1) = (point(&mut rng), point(&mut rng));
+                    let (t0, t1) = (point(&mut rng) - p0, point(&mut rng) - p1);
+                    Segment::Hermite(Hermite::new(p0, p1, t0 * 3.0, t1 * 3.0))
+                }
+                1 => Segment::Bezier(Bezier::new(vec![point(&mut rng), point(&mut rng)]).unwrap()),
+                2 => {
+                    let n = 4 + rng.below(4) as usize;
+                    Segment::Bezier(
+                        Bezier::new((0..=n).map(|_| point(&mut rng)).collect()).unwrap(),
+                    )
+                }
+                3..=4 => {
+                    Segment::Bezier(Bezier::new((0..3).map(|_| point(&mut rng)).collect()).unwrap())
+                }
+                _ => {
+                    Segment::Bezier(Bezier::new((0..4).map(|_| point(&mut rng)).collect()).unwrap())
+                }
+            }
+        })
+        .collect()
+}
+
+/// The degenerate cases of the reliability work, in quadratic and cubic form.
+fn degenerate_curves() -> Vec<casteljau::Segment> {
+    let p = DVec3::new(3.0, -2.0, 1.0);
+    let b = |pts: &[[f64; 2]]| casteljau::Segment::from(bz(pts));
+    vec![
+        // every point equal
+        Bezier::new(vec![p; 3]).unwrap().into(),
+        Bezier::new(vec![p; 4]).unwrap().into(),
+        // coincident control points at either end, and in the middle
+        b(&[[0.0, 0.0], [0.0, 0.0], [10.0, 5.0], [20.0, 0.0]]),
+        b(&[[0.0, 0.0], [10.0, 5.0], [20.0, 0.0], [20.0, 0.0]]),
+        b(&[[0.0, 0.0], [10.0, 10.0], [10.0, 10.0], [20.0, 0.0]]),
+        // zero end tangents: a straight Hermite with a speed profile
+        Hermite::new(p, p + DVec3::X * 10.0, DVec3::ZERO, DVec3::ZERO).into(),
+        // a cusp, and a loop
+        b(&[[0.0, 0.0], [10.0, 10.0], [0.0, 10.0], [10.0, 0.0]]),
+        b(&[[0.0, 0.0], [30.0, 20.0], [-20.0, 20.0], [10.0, 0.0]]),
+        // collinear, doubling back (Q'·u < 0 on part of the curve)
+        b(&[[0.0, 0.0], [10.0, 0.0], [-5.0, 0.0], [3.0, 0.0]]),
+        b(&[[0.0, 0.0], [10.0, 0.0], [3.0, 0.0]]),
+        b(&[[0.0, 0.0], [-4.0, 0.0], [3.0, 0.0]]),
+        // collinear, evenly spaced: a line in cubic form
+        b(&[[0.0, 0.0], [1.0, 1.0], [2.0, 2.0], [3.0, 3.0]]),
+        // end points equal: a closed loop as one cubic, and a spike
+        b(&[[0.0, 0.0], [20.0, 20.0], [-20.0, 20.0], [0.0, 0.0]]),
+        b(&[[0.0, 0.0], [20.0, 0.0], [0.0, 0.0]]),
+        // a sharp corner nearly: a long cubic with one tight turn
+        b(&[[0.0, 0.0], [100.0, 0.0], [100.0, 0.01], [0.0, 0.01]]),
+    ]
+}
+
+#[test]
+fn adaptive_mode_keeps_the_hausdorff_bound_on_the_cpu() {
+    use casteljau::{Subdivision, TessellationOptions, tessellate_cpu};
+    // Every piece's Hausdorff distance to the curve, certified (not only sampled),
+    // within the tolerance; never more pieces than exact mode; and on these curves
+    // fewer in all.
+    let mut rows = Vec::new();
+    for (seed, tolerance) in [(1, 0.25), (2, 0.01), (3, 1.0), (4, 1e-3)] {
+        let curves: Vec<_> = adaptive_curves(seed, 1500)
+            .into_iter()
+            .filter(|s| {
+                casteljau::finest_tolerance(s, Subdivision::Adaptive).unwrap() < tolerance * 0.5
+            })
+            .collect();
+        assert!(curves.len() > 1000, "{} kept", curves.len());
+        let adaptive = TessellationOptions::new(tolerance)
+            .unwrap()
+            .with_subdivision(Subdivision::Adaptive);
+        let exact = adaptive.with_subdivision(Subdivision::Exact);
+        let a = tessellate_cpu(&curves, &adaptive).unwrap();
+        let e = tessellate_cpu(&curves, &exact).unwrap();
+        common::assert_vertices_in(&curves, &a, false, true);
+        let worst = common::assert_hausdorff(&curves, &a, tolerance);
+        for (i, (ra, re)) in a.segments.iter().zip(&e.segments).enumerate() {
+            assert!(
+                ra.count <= re.count,
+                "segment {i}: {} pieces against exact's {}",
+                ra.count - 1,
+                re.count - 1
+            );
+        }
+        let pieces = |t: &casteljau::Tessellation| t.vertices.len() - t.segments.len();
+        assert!(pieces(&a) < pieces(&e));
+        rows.push(format!(
+            "{tolerance}: {} segments, adaptive {} pieces, exact {} ({:.3}×); worst {worst:.4}× the tolerance",
+            curves.len(),
+            pieces(&a),
+            pieces(&e),
+            pieces(&a) as f64 / pieces(&e) as f64
+        ));
+    }
+    eprintln!("{}", rows.join("\n"));
+}
+
+#[test]
+fn adaptive_mode_on_degenerate_curves() {
+    use casteljau::{Subdivision, TessellationOptions, tessellate_cpu};
+    let curves = degenerate_curves();
+    for tolerance in [0.25, 0.01] {
+        let options = TessellationOptions::new(tolerance)
+            .unwrap()
+            .with_subdivision(Subdivision::Adaptive);
+        let t = tessellate_cpu(&curves, &options).unwrap();
+        assert!(t.vertices.iter().flatten().all(|x| x.is_finite()));
+        common::assert_vertices_in(&curves, &t, false, true);
+        common::assert_hausdorff(&curves, &t, tolerance);
+        // A point is one piece; so is a line in cubic form.
+        for i in [0, 1, 11] {
+            assert_eq!(t.segments[i].count, 2, "segment {i}");
+        }
     }
 }

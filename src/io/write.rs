@@ -21,7 +21,7 @@ pub enum Format {
     /// |---|---|---|
     /// | 0 | `[u8; 8]` | magic `CSTLJAU\0` ([`BIN_MAGIC`]) |
     /// | 8 | u32 | format version, 1 |
-    /// | 12 | u32 | flags: bit 0 set in exact mode |
+    /// | 12 | u32 | flags: bit 0 set in exact mode, bit 1 in adaptive mode |
     /// | 16 | u32 | polyline count P |
     /// | 20 | u32 | vertex count V |
     /// | 24 | f64 | tolerance |
@@ -86,7 +86,8 @@ struct Open {
 /// JSON: `{ "tolerance", "subdivision", "segments": [ { "path", "index",
 /// "vertices": [[x, y, z, t], …], "level" } ], "backend", "adapter",
 /// "vertex_count" }` — the fields known only at the end come after the
-/// segments. `level` is null in exact mode (and for a joined run of mixed levels);
+/// segments. `level` is null in exact and adaptive mode (and for a joined run of
+/// mixed levels);
 /// a joined run also has `"segment_count"`. OBJ: every vertex as `v x y z`, then
 /// one `l` polyline (1-based indices) per polyline. SVG: the polylines (x, y; z
 /// dropped) in the header's view box. Binary: see [`Format::Bin`].
@@ -156,7 +157,11 @@ impl<W: Write + Seek> Writer<W> {
                 bin_start = w.stream_position()?;
                 w.write_all(&BIN_MAGIC)?;
                 w.write_all(&1u32.to_le_bytes())?;
-                let flags = u32::from(header.options.subdivision == Subdivision::Exact);
+                let flags = match header.options.subdivision {
+                    Subdivision::Pow2 => 0u32,
+                    Subdivision::Exact => 1,
+                    Subdivision::Adaptive => 2,
+                };
                 w.write_all(&flags.to_le_bytes())?;
                 // Polyline and vertex counts: written in `finish`.
                 w.write_all(&[0; 8])?;
@@ -533,6 +538,7 @@ fn subdivision_name(options: &TessellationOptions) -> &'static str {
     match options.subdivision {
         Subdivision::Pow2 => "pow2",
         Subdivision::Exact => "exact",
+        Subdivision::Adaptive => "adaptive",
     }
 }
 

@@ -9,6 +9,7 @@
 
 use glam::DVec3;
 
+use super::adaptive::{self, Placement};
 use super::{MAX_DEGREE, Segment, Subdivision, TessellationOptions};
 use crate::curve::basis::{BEZIER_BASIS, PowerCubic};
 use crate::error::{Error, Result};
@@ -19,7 +20,7 @@ pub const UNIT_ROUNDOFF: f64 = 1.0 / (1u64 << 24) as f64;
 
 /// Relative margin on every bound the GPU computes in f32 (its own rounding is a
 /// few `u`, far below this).
-const MARGIN: f64 = 1.0 + 1.0 / 1024.0;
+pub(crate) const MARGIN: f64 = 1.0 + 1.0 / 1024.0;
 
 /// Absolute slack for subnormal results a GPU may flush to zero (at most 2^-126
 /// per operation, a few dozen operations per vertex).
@@ -27,7 +28,7 @@ pub const SLACK: f64 = 1.0 / (1u128 << 120) as f64;
 
 /// The margin on the scaled tolerance and on the ratio (covers the f32 subtraction
 /// and division on the GPU).
-const RATIO_MARGIN: f64 = 1.0 / (1u64 << 20) as f64;
+pub(crate) const RATIO_MARGIN: f64 = 1.0 / (1u64 << 20) as f64;
 
 /// Parameters are written on a grid of `2^-24`: `t_k = round(k·2^24 / N) / 2^24`.
 pub const PARAMETER_BITS: u32 = 24;
@@ -141,7 +142,9 @@ pub struct Bound {
 ///   one more because a shader compiler may fold the origin into the last de
 ///   Casteljau step (lavapipe evaluates `o + (s·a + t·b)` as `fma(s, a, o + t·b)`);
 ///   exact mode adds `n·u·R` for the parameter's rounding to the 2^-24 grid
-///   (|Q'| ≤ 2nR, |δt| ≤ 2^-25).
+///   (|Q'| ≤ 2nR, |δt| ≤ 2^-25); adaptive mode's parameters are on the grid, as
+///   pow2's, and its piece check adds its own f32 error piece by piece
+///   ([`adaptive`]'s module docs).
 pub fn bound(p: &Prepared, subdivision: Subdivision) -> Bound {
     let n = p.degree;
     let pts = p.points.map(|q| DVec3::from_array(q.map(f64::from)));
@@ -159,6 +162,8 @@ pub fn bound(p: &Prepared, subdivision: Subdivision) -> Bound {
     }
     let u = UNIT_ROUNDOFF;
     let second_derivative = (n * n.saturating_sub(1)) as f64 * (d * MARGIN + 16.0 * u * r);
+    // Adaptive mode's parameters are on the grid, as pow2's; its piece check
+    // budgets its own f32 error per piece (src/tessellate/adaptive.rs).
     let parameter = if subdivision == Subdivision::Exact {
         n
     } else {
@@ -210,6 +215,22 @@ pub enum CountFailure {
 /// and vertex count that keep every chord of the written output within the
 /// tolerance.
 pub fn count(p: &Prepared, options: &TessellationOptions) -> Result<(u32, u32), CountFailure> {
+    count_pieces(p, options).map(|c| (c.level, c.count))
+}
+
+/// What the count pass finds for one segment.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Counted {
+    /// The pow2 level (in exact and adaptive mode, the level pow2 would have used).
+    pub level: u32,
+    /// Vertices: pieces + 1.
+    pub count: u32,
+    /// Adaptive mode's placement ([`Placement::UNIFORM`] in the other modes).
+    pub placement: Placement,
+}
+
+/// [`count`] with adaptive mode's piece structure.
+pub fn count_pieces(p: &Prepared, options: &TessellationOptions) -> Result<Counted, CountFailure> {
     let b = bound(p, options.subdivision);
     let tolerance = tolerance_f32(options.tolerance) as f64;
     // Also refuses a NaN bound.
@@ -221,8 +242,9 @@ pub fn count(p: &Prepared, options: &TessellationOptions) -> Result<(u32, u32), 
     // 300), and is taken as such without computing the ratio.
     let scale = pow2(-b.exponent);
     let scaled = tolerance * scale;
+    let mut tau = 0.0;
     let ratio = if b.second_derivative > 0.0 && scaled < pow2(100) {
-        let tau = (scaled - b.error * scale) * (1.0 - RATIO_MARGIN);
+        tau = (scaled - b.error * scale) * (1.0 - RATIO_MARGIN);
         (0.125 * b.second_derivative) / tau * (1.0 + RATIO_MARGIN)
     } else {
         0.0
@@ -231,17 +253,45 @@ pub fn count(p: &Prepared, options: &TessellationOptions) -> Result<(u32, u32), 
     let exceeded = || CountFailure::Exceeded {
         needed: level.max(options.max_level + 1),
     };
+    let uniform = |count: u32| Counted {
+        level,
+        count,
+        placement: Placement::UNIFORM,
+    };
     match options.subdivision {
         Subdivision::Pow2 => {
             if level > options.max_level {
                 return Err(exceeded());
             }
-            Ok((level, (1u32 << level) + 1))
+            Ok(uniform((1u32 << level) + 1))
         }
         Subdivision::Exact => match exact_pieces(ratio) {
-            Some(pieces) if pieces <= 1u64 << options.max_level => Ok((level, pieces as u32 + 1)),
+            Some(pieces) if pieces <= 1u64 << options.max_level => Ok(uniform(pieces as u32 + 1)),
             _ => Err(exceeded()),
         },
+        Subdivision::Adaptive => {
+            let Some(pieces) = exact_pieces(ratio) else {
+                return Err(exceeded());
+            };
+            let mut counted = uniform(pieces as u32 + 1);
+            if adaptive::has_structure(p.degree)
+                && (2..=adaptive::ADAPTIVE_PIECES).contains(&pieces)
+            {
+                let mut q = [DVec3::ZERO; 4];
+                for (q, v) in q.iter_mut().zip(&p.points[..=p.degree]) {
+                    *q = DVec3::from_array(v.map(f64::from)) * scale;
+                }
+                if let Some((placement, pieces)) = adaptive::structure(&q[..=p.degree], tau, pieces)
+                {
+                    counted.count = pieces + 1;
+                    counted.placement = placement;
+                }
+            }
+            if u64::from(counted.count - 1) > 1u64 << options.max_level {
+                return Err(exceeded());
+            }
+            Ok(counted)
+        }
     }
 }
 
@@ -328,8 +378,8 @@ impl<'a> Evaluator<'a> {
 
 /// Emit for one segment on the CPU into `out` (its `count` vertices): the f64
 /// curve at the written parameters, rounded to f32 once; the end points rounded to
-/// f32.
-pub(crate) fn emit_cpu(segment: &Segment, out: &mut [[f32; 4]]) {
+/// f32. `placement` is adaptive mode's ([`Placement::UNIFORM`]: uniform pieces).
+pub(crate) fn emit_cpu(segment: &Segment, placement: &Placement, out: &mut [[f32; 4]]) {
     let pieces = out.len() as u64 - 1;
     let (start, end) = segment.end_points();
     let [x, y, z] = start.as_vec3().to_array();
@@ -340,13 +390,25 @@ pub(crate) fn emit_cpu(segment: &Segment, out: &mut [[f32; 4]]) {
         return;
     }
     let curve = Evaluator::new(segment);
+    let one = 1u64 << PARAMETER_BITS;
+    let scale = 1.0 / one as f32;
+    if !placement.is_uniform() {
+        let mut k = 0;
+        placement.for_each_parameter(pieces as u32, |fixed| {
+            if k > 0 && k < pieces as usize {
+                let t = fixed as f32 * scale;
+                let p = curve.eval(t as f64);
+                out[k] = [p.x as f32, p.y as f32, p.z as f32, t];
+            }
+            k += 1;
+        });
+        return;
+    }
     // k·2^24 / pieces stepped in integers (quotient and remainder), as the GPU's
     // emit does; the same values as `parameter`.
-    let one = 1u64 << PARAMETER_BITS;
     let n = pieces;
     let (step_q, step_r) = (one / n, one % n);
     let (mut q, mut r) = (step_q, step_r);
-    let scale = 1.0 / one as f32;
     for v in &mut out[1..pieces as usize] {
         let fixed = q + u64::from(2 * r >= n);
         let t = fixed as f32 * scale;
@@ -480,7 +542,7 @@ mod tests {
             .unwrap()
             .into();
         let mut out = vec![[f32::NAN; 4]; 5];
-        emit_cpu(&s, &mut out);
+        emit_cpu(&s, &Placement::UNIFORM, &mut out);
         assert_eq!(out[0], [0.1, 0.2, 0.0, 0.0]);
         assert_eq!(out[4], [7.3, 0.7, 0.0, 1.0]);
         assert_eq!(out[2][3], 0.5);

@@ -3,6 +3,7 @@
 //! from the same f32 form of each segment ([`budget::prepare`]) with the same
 //! bound, the scan in u64, the emit from the f64 curve rounded to f32 once.
 
+use super::adaptive::Placement;
 use super::budget::{self, CountFailure, Prepared};
 use super::{Segment, SegmentRange, Tessellation, TessellationOptions};
 use crate::error::{Error, Result};
@@ -33,12 +34,22 @@ pub(crate) fn prepare_and_count(
     segment: &Segment,
     options: &TessellationOptions,
 ) -> Result<(Prepared, u32, u32)> {
+    let (p, c) = prepare_and_count_pieces(index, segment, options)?;
+    Ok((p, c.level, c.count))
+}
+
+/// [`prepare_and_count`] with the adaptive structure.
+pub(crate) fn prepare_and_count_pieces(
+    index: usize,
+    segment: &Segment,
+    options: &TessellationOptions,
+) -> Result<(Prepared, budget::Counted)> {
     let p = budget::prepare(segment).map_err(|e| Error::Segment {
         segment: index,
         source: Box::new(e),
     })?;
-    let (level, count) = budget::count(&p, options).map_err(|f| count_error(index, f, options))?;
-    Ok((p, level, count))
+    let c = budget::count_pieces(&p, options).map_err(|f| count_error(index, f, options))?;
+    Ok((p, c))
 }
 
 /// The error for a batch whose vertices a u32 index cannot address (`vertices` is
@@ -130,21 +141,34 @@ pub fn tessellate_cpu_into(
     let part = segments.len().div_ceil(threads).max(1);
     out.segments.clear();
     out.segments.resize(segments.len(), SegmentRange::default());
+    // Adaptive mode's piece structures, kept from the count for the emit.
+    let adaptive = options.subdivision == super::Subdivision::Adaptive;
+    let mut spans = vec![Placement::UNIFORM; if adaptive { segments.len() } else { 0 }];
+    let span_part = if adaptive { part } else { 1 };
     // Count: each part's first failure; the first part's that has one is the
     // batch's first.
     let parts: Vec<_> = segments
         .chunks(part)
         .zip(out.segments.chunks_mut(part))
+        .zip(
+            spans
+                .chunks_mut(span_part)
+                .map(Some)
+                .chain(std::iter::repeat_with(|| None)),
+        )
         .enumerate()
         .collect();
-    let counted = run_parallel(parts, |(k, (segments, ranges))| {
+    let counted = run_parallel(parts, |(k, ((segments, ranges), mut spans))| {
         for (i, (s, r)) in segments.iter().zip(ranges.iter_mut()).enumerate() {
-            let (_, level, count) = prepare_and_count(k * part + i, s, options)?;
+            let (_, c) = prepare_and_count_pieces(k * part + i, s, options)?;
             *r = SegmentRange {
                 first: 0,
-                count,
-                level,
+                count: c.count,
+                level: c.level,
             };
+            if let Some(spans) = spans.as_mut() {
+                spans[i] = c.placement;
+            }
         }
         Ok(())
     });
@@ -170,17 +194,23 @@ pub fn tessellate_cpu_into(
     }
     let mut rest = &mut out.vertices[..];
     let mut parts = Vec::with_capacity(threads);
-    for (segments, ranges) in segments.chunks(part).zip(out.segments.chunks(part)) {
+    for (k, (segments, ranges)) in segments
+        .chunks(part)
+        .zip(out.segments.chunks(part))
+        .enumerate()
+    {
         let n: usize = ranges.iter().map(|r| r.count as usize).sum();
         let (mine, tail) = rest.split_at_mut(n);
         rest = tail;
-        parts.push((segments, ranges, mine));
+        let spans = spans.get(k * part..(k * part + segments.len()).min(spans.len()));
+        parts.push((segments, ranges, spans.unwrap_or(&[]), mine));
     }
-    run_parallel(parts, |(segments, ranges, vertices)| {
+    run_parallel(parts, |(segments, ranges, spans, vertices)| {
         let mut at = 0;
-        for (s, r) in segments.iter().zip(ranges) {
+        for (i, (s, r)) in segments.iter().zip(ranges).enumerate() {
             let n = r.count as usize;
-            budget::emit_cpu(s, &mut vertices[at..at + n]);
+            let structure = spans.get(i).unwrap_or(&Placement::UNIFORM);
+            budget::emit_cpu(s, structure, &mut vertices[at..at + n]);
             at += n;
         }
     });

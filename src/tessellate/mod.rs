@@ -1,6 +1,7 @@
 //! Tessellation: options, the error bound, the CPU reference tessellator and the
 //! output types (DESIGN.md §5). The GPU tessellator is in [`gpu`].
 
+pub mod adaptive;
 pub mod budget;
 mod cpu;
 pub mod gpu;
@@ -33,6 +34,10 @@ pub enum Subdivision {
     Pow2,
     /// `N = ceil(sqrt(max|Q''| / (8·tol)))` pieces (lyon_geom's count).
     Exact,
+    /// Pieces placed where the curve bends, each checked: the tolerance is a
+    /// Hausdorff distance between each segment and its polyline, not a parametric
+    /// one ([`adaptive`]).
+    Adaptive,
 }
 
 /// Options shared by the CPU and GPU tessellators.
@@ -49,6 +54,13 @@ pub enum Subdivision {
 /// Bézier degrees 1–7 and cubic Hermite segments, 2D and 3D; it also holds with the
 /// exact parameters `k/N` in place of the written ones.
 ///
+/// In [`Subdivision::Adaptive`] mode the pieces are placed where the curve bends and
+/// the tolerance bounds the Hausdorff distance instead: every point of the curve
+/// between `t_k` and `t_(k+1)` is within `tolerance` of the chord `V_k V_(k+1)`, and
+/// every point of the chord within `tolerance` of that part of the curve — proved
+/// piece by piece by the count ([`adaptive`]), on both backends, which agree on the
+/// piece counts but at rare ties.
+///
 /// The subdivision is chosen for the tolerance minus a bound on the f32 error of the
 /// written vertices (DESIGN.md §5, [`budget::bound`]), the same on both backends.
 /// Where that bound reaches the tolerance — the tolerance is below what f32
@@ -60,7 +72,8 @@ pub enum Subdivision {
 /// The first and last vertex of every segment are its end points rounded to f32 (bit
 /// for bit, `t` exactly 0 and 1), so segments that share an end point share the
 /// vertex. Parameters are `k/N` rounded to the nearest multiple of 2^-24
-/// ([`parameter`]).
+/// ([`parameter`]); in adaptive mode, multiples of 2^-24 placed by the count
+/// ([`adaptive::Placement`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TessellationOptions {
     /// Largest allowed distance between the curve and its chords (same units as the

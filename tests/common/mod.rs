@@ -66,6 +66,17 @@ pub fn half_ulp(x: f32) -> f64 {
 /// parameters are `k/N` on the 2^-24 grid. Returns the worst error in units of
 /// `u·R` (u = 2^-24, R the relative extent) beyond the output rounding.
 pub fn assert_vertices(segments: &[Segment], tess: &Tessellation, gpu: bool) -> f64 {
+    assert_vertices_in(segments, tess, gpu, false)
+}
+
+/// [`assert_vertices`]; with `placed` (adaptive mode) the parameters need only be on
+/// the 2^-24 grid and increase strictly.
+pub fn assert_vertices_in(
+    segments: &[Segment],
+    tess: &Tessellation,
+    gpu: bool,
+    placed: bool,
+) -> f64 {
     let mut worst = 0.0f64;
     for (i, s) in segments.iter().enumerate() {
         let vs = tess.segment_vertices(i);
@@ -83,10 +94,17 @@ pub fn assert_vertices(segments: &[Segment], tess: &Tessellation, gpu: bool) -> 
             let t = v[3] as f64;
             let fixed = t * (1u64 << 24) as f64;
             let want = k as f64 / pieces as f64 * (1u64 << 24) as f64;
-            assert!(
-                fixed == fixed.round() && (fixed - want).abs() <= 0.5 + 1e-9,
-                "segment {i} vertex {k}: t = {t} is not k/N rounded to the 2^-24 grid"
-            );
+            if placed {
+                assert!(
+                    fixed == fixed.round() && (k == 0 || vs[k - 1][3] < v[3]),
+                    "segment {i} vertex {k}: t = {t} is not on the 2^-24 grid or does not increase"
+                );
+            } else {
+                assert!(
+                    fixed == fixed.round() && (fixed - want).abs() <= 0.5 + 1e-9,
+                    "segment {i} vertex {k}: t = {t} is not k/N rounded to the 2^-24 grid"
+                );
+            }
             let x = exact(s, t);
             let got = DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64);
             if gpu {
@@ -210,8 +228,27 @@ pub fn assert_matches(
             "segment {i}: ranges are contiguous"
         );
         expected_first += g.count;
+        if options.subdivision == Subdivision::Adaptive {
+            if g.level != c.level {
+                let boundary = 4f64.powi(g.level.min(c.level) as i32);
+                assert!(
+                    g.level.abs_diff(c.level) <= 1,
+                    "segment {i}: levels {} and {}",
+                    g.level,
+                    c.level
+                );
+                assert_tie(s, i, options, boundary, "levels");
+                ties += 1;
+            }
+            if g.count != c.count {
+                assert_adaptive_tie(segments, i, options, gpu, cpu);
+                ties += 1;
+            }
+            continue;
+        }
         if g.level != c.level || g.count != c.count {
             let boundary = match options.subdivision {
+                Subdivision::Adaptive => unreachable!(),
                 Subdivision::Pow2 => 4f64.powi(g.level.min(c.level) as i32),
                 Subdivision::Exact => {
                     let n = (g.count.min(c.count) - 1) as f64;
@@ -233,9 +270,207 @@ pub fn assert_matches(
         }
     }
     assert_eq!(gpu.vertices.len() as u32, expected_first);
-    assert_vertices(segments, gpu, true);
-    assert_vertices(segments, cpu, false);
+    let placed = options.subdivision == Subdivision::Adaptive;
+    assert_vertices_in(segments, gpu, true, placed);
+    assert_vertices_in(segments, cpu, false, placed);
+    if placed {
+        assert!(
+            ties <= segments.len() / 1000 + 1,
+            "{ties} ties in {} segments",
+            segments.len()
+        );
+    }
     ties
+}
+
+/// Whether a segment's vertices sit at the uniform parameters `round(k·2^24/N)`:
+/// adaptive mode's uniform count (exact mode's parameters).
+pub fn uniform_parameters(vs: &[[f32; 4]]) -> bool {
+    let n = (vs.len() - 1) as u64;
+    vs.iter().enumerate().all(|(k, v)| {
+        let num = (k as u64) << 24;
+        let fixed = num / n + u64::from(2 * (num % n) >= n);
+        v[3] as f64 * (1u64 << 24) as f64 == fixed as f64
+    })
+}
+
+/// A segment whose adaptive piece counts differ between the backends (GPU `gpu`,
+/// CPU `cpu` tessellations): a tie. The placement's decisions (each piece's bound
+/// against the tolerance, its mass table's rounding to u16, the uniform count's
+/// boundary) are made in f32 on the GPU and in f64 on the CPU; one near its
+/// threshold may go either way and send the rounds down another path. Asserted:
+/// where both took the uniform count, it is exact mode's tie at a piece boundary
+/// ([`assert_tie`]); where the GPU placed its pieces, they pass the reference's own
+/// check (in f64, within 1e-3 of its threshold); and the counts are within a fifth
+/// of each other. (Both outputs are also checked against the curve,
+/// [`assert_hausdorff`], and the caller bounds how often this happens.)
+pub fn assert_adaptive_tie(
+    segments: &[Segment],
+    index: usize,
+    options: &TessellationOptions,
+    gpu: &Tessellation,
+    cpu: &Tessellation,
+) {
+    let (g, c) = (gpu.segments[index].count, cpu.segments[index].count);
+    let (gv, cv) = (gpu.segment_vertices(index), cpu.segment_vertices(index));
+    assert!(
+        g.abs_diff(c) <= g.max(c) / 5 + 1,
+        "segment {index}: {g} vertices on the GPU, {c} on the CPU"
+    );
+    match (uniform_parameters(gv), uniform_parameters(cv)) {
+        (true, true) => {
+            let n = (g.min(c) - 1) as f64;
+            let boundary = n * n / (1.0 + n / (1u64 << 24) as f64).powi(2);
+            assert_tie(&segments[index], index, options, boundary, "uniform counts");
+        }
+        (true, false) => {
+            // The GPU's uniform count against the CPU's placement: the GPU's
+            // rounds did not find one, or not one with fewer pieces; its uniform
+            // pieces keep the parametric bound (checked by the caller's
+            // assert_hausdorff with the rest).
+            assert!(
+                c < g,
+                "segment {index}: the CPU placed {c} vertices, more than the GPU's uniform {g}"
+            );
+        }
+        (false, _) => {
+            let parameters: Vec<u32> = gv
+                .iter()
+                .map(|v| (v[3] as f64 * (1u64 << 24) as f64) as u32)
+                .collect();
+            let worst = casteljau::tessellate::adaptive::worst_ratio(
+                &segments[index],
+                options,
+                &parameters,
+            );
+            assert!(
+                worst.is_some_and(|r| r <= 1.0 + 1e-3),
+                "segment {index}: {g} vertices on the GPU, {c} on the CPU; the GPU's pieces against the reference's check: {worst:?}"
+            );
+        }
+    }
+}
+
+/// A bound on `max|Q''|`: `n(n−1)` times the largest second difference of the
+/// Bézier control points.
+fn curvature_bound(segment: &Segment) -> f64 {
+    let p = bezier_points(segment);
+    let n = (p.len() - 1) as f64;
+    let d = p
+        .windows(3)
+        .map(|w| (w[0] - 2.0 * w[1] + w[2]).length())
+        .fold(0.0, f64::max);
+    n * (n - 1.0) * d
+}
+
+/// The distance from `x` to the segment `[a, b]`.
+pub fn to_segment(x: DVec3, a: DVec3, b: DVec3) -> f64 {
+    let c = b - a;
+    let l2 = c.dot(c);
+    let lambda = if l2 > 0.0 {
+        ((x - a).dot(c) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (x - a - lambda * c).length()
+}
+
+/// A certified upper bound on the Hausdorff distance between the curve over
+/// `[t0, t1]` and the segment `[a, b]`, with `fine` sample pieces of the curve and
+/// `curvature` a bound on `|Q''|`. The samples `Q(t_j)` (f64) form a fine polyline
+/// within `ε = h²/8·curvature` of the curve (h the sample spacing), both ways.
+///
+/// * Curve to chord: along a fine edge the distance to the (convex) chord peaks at
+///   an end, so the curve is within `max_j dist(Q(t_j), chord) + ε`.
+/// * Chord to curve: a fine edge whose ends project onto the chord's line at `s_j`,
+///   `s_(j+1)` is, for every chord point `X(s)` between them, within the larger of
+///   its distances at those two ends (distance from a moving point to a convex set
+///   is convex); the chord is cut at every projected end (and at the projections of
+///   the polyline's ends, beyond which the nearest end point serves), and each piece
+///   of it takes the best edge covering it. Plus ε.
+fn hausdorff_bound(
+    segment: &Segment,
+    t0: f64,
+    t1: f64,
+    a: DVec3,
+    b: DVec3,
+    fine: usize,
+    curvature: f64,
+) -> (f64, f64) {
+    let q: Vec<DVec3> = (0..=fine)
+        .map(|j| exact(segment, t0 + (t1 - t0) * j as f64 / fine as f64))
+        .collect();
+    let h = (t1 - t0) / fine as f64;
+    let eps = h * h / 8.0 * curvature;
+    let out = q.iter().map(|&x| to_segment(x, a, b)).fold(0.0, f64::max) + eps;
+    let c = b - a;
+    let l2 = c.dot(c);
+    if l2 == 0.0 {
+        // The chord is a point: its distance to the curve is at most its distance to
+        // the first sample.
+        return (out, (q[0] - a).length() + eps);
+    }
+    let s = |x: DVec3| ((x - a).dot(c) / l2).clamp(0.0, 1.0);
+    let at = |u: f64| a + u * c;
+    let mut cuts: Vec<f64> = q.iter().map(|&x| s(x)).chain([0.0, 1.0]).collect();
+    cuts.sort_by(f64::total_cmp);
+    cuts.dedup();
+    let mut best = vec![f64::INFINITY; cuts.len() - 1];
+    let mut cover = |lo: f64, hi: f64, cost: &dyn Fn(f64) -> f64| {
+        let first = cuts.partition_point(|&u| u < lo);
+        let mut k = first;
+        while k + 1 < cuts.len() && cuts[k + 1] <= hi {
+            let bound = cost(cuts[k]).max(cost(cuts[k + 1]));
+            best[k] = best[k].min(bound);
+            k += 1;
+        }
+    };
+    for w in q.windows(2) {
+        let (lo, hi) = (s(w[0]).min(s(w[1])), s(w[0]).max(s(w[1])));
+        cover(lo, hi, &|u| to_segment(at(u), w[0], w[1]));
+    }
+    // Beyond the polyline's ends' projections, the end points themselves.
+    for end in [q[0], q[fine]] {
+        let e = s(end);
+        cover(0.0, e, &|u| (at(u) - end).length());
+        cover(e, 1.0, &|u| (at(u) - end).length());
+    }
+    let back = best.iter().copied().fold(0.0, f64::max) + eps;
+    (out, back)
+}
+
+/// The guarantee of adaptive mode: for every piece, the Hausdorff distance between
+/// the curve (f64, from the input) over the piece's written parameters and the
+/// chord between its two vertices as written is at most `tolerance` — both
+/// directions certified over the whole piece ([`hausdorff_bound`], refined until it
+/// is below the tolerance or 16,384 samples do not get it there), not only at
+/// samples. No allowance beyond the tolerance. Returns the worst certified bound as
+/// a fraction of the tolerance.
+pub fn assert_hausdorff(segments: &[Segment], tess: &Tessellation, tolerance: f64) -> f64 {
+    let mut worst = 0.0f64;
+    for (i, s) in segments.iter().enumerate() {
+        let curvature = curvature_bound(s);
+        for (k, w) in tess.segment_vertices(i).windows(2).enumerate() {
+            let a = DVec3::new(w[0][0] as f64, w[0][1] as f64, w[0][2] as f64);
+            let b = DVec3::new(w[1][0] as f64, w[1][1] as f64, w[1][2] as f64);
+            let (t0, t1) = (w[0][3] as f64, w[1][3] as f64);
+            let mut fine = 32;
+            let (out, back) = loop {
+                let (out, back) = hausdorff_bound(s, t0, t1, a, b, fine, curvature);
+                if out.max(back) <= tolerance || fine >= 16_384 {
+                    break (out, back);
+                }
+                fine *= 4;
+            };
+            assert!(
+                out <= tolerance && back <= tolerance,
+                "segment {i} piece {k} (t {t0}..{t1}): curve to chord {out:e}, chord to curve {back:e}, tolerance {tolerance:e} ({:.4}×)",
+                out.max(back) / tolerance
+            );
+            worst = worst.max(out.max(back) / tolerance);
+        }
+    }
+    worst
 }
 
 /// A Bézier from 2D points (tests' shorthand).

@@ -61,6 +61,18 @@ enum Mode {
     Pow2,
     /// ceil(sqrt(max|Q''| / (8·tol))) pieces per segment (lyon_geom's count)
     Exact,
+    /// Pieces placed where the curve bends, each checked; the tolerance is then the Hausdorff distance between each segment and its polyline
+    Adaptive,
+}
+
+impl Mode {
+    fn subdivision(self) -> Subdivision {
+        match self {
+            Mode::Pow2 => Subdivision::Pow2,
+            Mode::Exact => Subdivision::Exact,
+            Mode::Adaptive => Subdivision::Adaptive,
+        }
+    }
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -126,13 +138,13 @@ struct TessellateArgs {
     /// Output file, or `-` for stdout
     #[arg(short, long, default_value = "-")]
     output: String,
-    /// Largest distance between the curve and every chord of the output as written (f32), in input units (1.2e-38 to 3.4e38); a tolerance f32 coordinates cannot resolve for a segment is an error (exit 2)
+    /// Largest distance between the curve and every chord of the output as written (f32), in input units (1.2e-38 to 3.4e38): at the same parameter in pow2 and exact mode, the Hausdorff distance in adaptive mode; a tolerance f32 coordinates cannot resolve for a segment is an error (exit 2)
     #[arg(long, default_value_t = 0.25, allow_negative_numbers = true)]
     tolerance: f64,
     /// Pieces per segment
     #[arg(long, value_enum, default_value_t = Mode::Pow2)]
     subdivision: Mode,
-    /// Highest subdivision level (pow2: 2^L pieces; exact: at most 2^L); a segment needing more is an error
+    /// Highest subdivision level (pow2: 2^L pieces; exact and adaptive: at most 2^L); a segment needing more is an error
     #[arg(long, default_value_t = casteljau::DEFAULT_MAX_LEVEL)]
     max_level: u32,
     /// The most vertices the output may have (2^28 = 4 GiB of vec4): checked after counting, before any output is allocated; more is an error (exit 2) naming the total and the largest segments
@@ -588,10 +600,7 @@ impl<'a> Runner<'a> {
 fn options_from(args: &TessellateArgs) -> Result<TessellationOptions, Failure> {
     let options = TessellationOptions::new(args.tolerance)
         .map_err(|e| bad_input(format!("--tolerance: {e}")))?
-        .with_subdivision(match args.subdivision {
-            Mode::Pow2 => Subdivision::Pow2,
-            Mode::Exact => Subdivision::Exact,
-        });
+        .with_subdivision(args.subdivision.subdivision());
     Ok(options
         .with_max_level(args.max_level)
         .map_err(|e| bad_input(format!("--max-level: {e}")))?
@@ -921,10 +930,7 @@ fn render(args: &RenderArgs, quiet: bool) -> Result<(), Failure> {
         pixel_tolerance: Some(args.tolerance),
         options: TessellationOptions::new(1.0)
             .map_err(|e| other(e.to_string()))?
-            .with_subdivision(match args.subdivision {
-                Mode::Pow2 => Subdivision::Pow2,
-                Mode::Exact => Subdivision::Exact,
-            }),
+            .with_subdivision(args.subdivision.subdivision()),
         color_by_level: args.color_by == ColorBy::Level,
     };
     let image = drawing.render(&gpu, &scene)?;
@@ -950,10 +956,10 @@ fn print_stats(run: &Runner, read: Duration, write: Duration) {
         run.backend(),
         run.adapter().map(|a| format!(" ({a})")).unwrap_or_default()
     );
-    let label = if run.options.subdivision == Subdivision::Pow2 {
-        "levels"
-    } else {
-        "levels (2^L ≥ pieces)"
+    let label = match run.options.subdivision {
+        Subdivision::Pow2 => "levels",
+        Subdivision::Exact => "levels (2^L ≥ pieces)",
+        Subdivision::Adaptive => "levels (2^L ≥ uniform pieces)",
     };
     let hist: Vec<String> = run
         .levels

@@ -57,8 +57,9 @@ pub struct GpuParams {
     /// Count: 0 computes each segment's tolerance-independent bound, 1 also
     /// stores it, 2 loads the stored one.
     pub bounds: u32,
-    /// Padding to 48 bytes.
-    pub _pad: u32,
+    /// Adaptive mode: where the placements start in the levels buffer (its
+    /// segment capacity: one level per segment, then 16 words per segment).
+    pub placement_base: u32,
 }
 
 /// How the emit pass stores each vertex in a vertex buffer.
@@ -503,6 +504,7 @@ pub fn params(options: &TessellationOptions, segment_count: u32, vertex_base: u3
         mode: match options.subdivision {
             Subdivision::Pow2 => 0,
             Subdivision::Exact => 1,
+            Subdivision::Adaptive => 2,
         },
         max_level: options.max_level,
         tolerance: budget::tolerance_f32(options.tolerance),
@@ -512,7 +514,7 @@ pub fn params(options: &TessellationOptions, segment_count: u32, vertex_base: u3
         vertex_capacity: 0,
         speculative: 0,
         bounds: 0,
-        _pad: 0,
+        placement_base: 0,
     }
 }
 
@@ -605,7 +607,7 @@ pub(crate) mod tests {
                 ("vertex_capacity", offset_of!(GpuParams, vertex_capacity)),
                 ("speculative", offset_of!(GpuParams, speculative)),
                 ("bounds", offset_of!(GpuParams, bounds)),
-                ("_pad2", offset_of!(GpuParams, _pad)),
+                ("placement_base", offset_of!(GpuParams, placement_base)),
             ],
         );
         assert_layout(

@@ -52,8 +52,11 @@ pub mod shaders {
     pub const COUNT: &str = concat!(
         include_str!("../../../shaders/ranges.wgsl"),
         include_str!("../../../shaders/common.wgsl"),
+        include_str!("../../../shaders/placement.wgsl"),
         include_str!("../../../shaders/count.wgsl")
     );
+    /// Adaptive mode's placements (count and emit).
+    const PLACEMENT: &str = include_str!("../../../shaders/placement.wgsl");
     /// Scan pass.
     pub const SCAN: &str = include_str!("../../../shaders/scan.wgsl");
     const EMIT: &str = include_str!("../../../shaders/emit.wgsl");
@@ -71,7 +74,7 @@ pub mod shaders {
 
     /// Emit pass storing vertices in `layout` (binding 6).
     pub fn emit(layout: VertexLayout) -> String {
-        format!("{COMMON}{}{EMIT}", store(layout, 6))
+        format!("{COMMON}{}{PLACEMENT}{EMIT}", store(layout, 6))
     }
 
     /// The store-only ceiling kernel in `layout` (benches; binding 3).
@@ -1345,9 +1348,12 @@ impl GpuTessellator {
             Some(_) => Some(self.kernel(Kernel::Emit(call.layout, self.mapping))?),
             None => None,
         };
-        let Some(ws) = workspace.as_ref() else {
+        let Some(ws) = workspace.as_mut() else {
             unreachable!("loaded before counting");
         };
+        let levels = self.levels(ws, call.options.subdivision == crate::Subdivision::Adaptive);
+        let placement_base = ws.segment_capacity as u32;
+        let ws = &*ws;
         // Stored bounds are loaded once an earlier count stored them.
         let (bounds_buffer, bounds_mode) = match &input.bounds {
             Some((b, ready)) if ready.load(Ordering::Acquire) => (b, 2),
@@ -1357,6 +1363,7 @@ impl GpuTessellator {
         let (counted, submission) = self.ctx.scoped(|| {
             let params = GpuParams {
                 bounds: bounds_mode,
+                placement_base,
                 ..layout::params(call.options, n as u32, 0)
             };
             queue.write_buffer(&ws.params, 0, bytemuck::bytes_of(&params));
@@ -1393,7 +1400,7 @@ impl GpuTessellator {
                     (1, &input.segments),
                     (2, &input.points),
                     (3, &ws.counts),
-                    (4, &ws.levels),
+                    (4, &levels),
                     (5, &ws.status),
                     (6, bounds_buffer),
                 ],
@@ -1423,7 +1430,7 @@ impl GpuTessellator {
                         (1, &input.segments),
                         (2, &input.points),
                         (3, &ws.counts),
-                        (4, &ws.levels),
+                        (4, &levels),
                         (5, &ws.offsets),
                         (6, &t.vertices),
                         (7, &t.ranges),
@@ -1439,7 +1446,7 @@ impl GpuTessellator {
                     segments: input.segments.clone(),
                     points: input.points.clone(),
                     counts: ws.counts.clone(),
-                    levels: ws.levels.clone(),
+                    levels: levels.clone(),
                     offsets: ws.offsets.clone(),
                     emit_params: ws.emit_params.clone(),
                     status: ws.status.clone(),

@@ -63,6 +63,10 @@ pub(super) struct Workspace {
     pub no_bounds: wgpu::Buffer,
 }
 
+/// Bytes of one segment's placement.
+pub(super) const PLACEMENT_BYTES: u64 =
+    std::mem::size_of::<crate::tessellate::adaptive::Placement>() as u64;
+
 /// Output and staging buffers kept from call to call and regrown when too small.
 #[derive(Debug, Default)]
 pub(super) struct Pool {
@@ -262,7 +266,8 @@ impl GpuTessellator {
     /// but never past one binding (chunks are cut to fit).
     pub(super) fn new_workspace(&self, segments: u64) -> Workspace {
         let max = self.ctx.max_binding_bytes();
-        let segment_bytes = std::mem::size_of::<GpuSegment>() as u64;
+        // The largest per-segment array is adaptive mode's levels and placements.
+        let segment_bytes = (std::mem::size_of::<GpuSegment>() as u64).max(4 + PLACEMENT_BYTES);
         let segments = (segments + segments / 2)
             .min(max / segment_bytes)
             .max(segments);
@@ -302,6 +307,16 @@ impl GpuTessellator {
             input: None,
             no_bounds: self.storage("no bounds", 16, wgpu::BufferUsages::empty()),
         }
+    }
+
+    /// The levels buffer, grown on adaptive mode's first use to hold the
+    /// placements after the levels (from `segment_capacity`).
+    pub(super) fn levels(&self, ws: &mut Workspace, adaptive: bool) -> wgpu::Buffer {
+        let bytes = ws.segment_capacity * (4 + PLACEMENT_BYTES);
+        if adaptive && ws.levels.size() < bytes {
+            ws.levels = self.storage("levels and placements", bytes, wgpu::BufferUsages::empty());
+        }
+        ws.levels.clone()
     }
 
     /// The host path's input buffers, for `segments` segments and `points` points

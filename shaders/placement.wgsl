@@ -1,0 +1,73 @@
+// Adaptive mode's placement (src/tessellate/adaptive.rs `Placement`, mirrored
+// step for step): a segment's cumulative mass table T[1..32] as u16 halves in 16
+// words (T[0] = 0, T[32] = MASS), the last half 0; all ones: uniform pieces. The
+// breakpoints come from it in integer arithmetic only, so the count (which checks
+// them) and the emit (which writes them) agree exactly.
+
+const BINS: u32 = 32u;
+const MASS: u32 = 65535u;
+// A bin's width in 2^-24 units.
+const BIN: u32 = 524288u;
+const PLACEMENT_WORDS: u32 = 16u;
+
+fn placement_uniform(words: ptr<function, array<u32, 16>>) -> bool {
+    return ((*words)[15] >> 16u) != 0u;
+}
+
+// T[i], 0 ≤ i ≤ BINS.
+fn placement_mass(words: ptr<function, array<u32, 16>>, i: u32) -> u32 {
+    if i == 0u {
+        return 0u;
+    }
+    if i >= BINS {
+        return MASS;
+    }
+    return ((*words)[(i - 1u) / 2u] >> (16u * ((i - 1u) % 2u))) & 0xffffu;
+}
+
+// floor(d·BIN / w) for d < w ≤ 2^16, in two u32 steps.
+fn placement_within(d: u32, w: u32) -> u32 {
+    let x = d << 16u;
+    let q1 = x / w;
+    let r1 = x % w;
+    return (q1 << 3u) + (r1 << 3u) / w;
+}
+
+// round(k·2^24 / pieces) (halves up) for k ≤ pieces ≤ 2^24, by long division:
+// the uniform parameters (exact mode's).
+fn uniform_parameter(k: u32, pieces: u32) -> u32 {
+    if k >= pieces {
+        return 16777216u;
+    }
+    var q = 0u;
+    var r = k;
+    for (var i = 0u; i < 24u; i += 1u) {
+        r = r << 1u;
+        q = q << 1u;
+        if r >= pieces {
+            r -= pieces;
+            q |= 1u;
+        }
+    }
+    return q + select(0u, 1u, 2u * r >= pieces);
+}
+
+// Breakpoint k of `pieces` (2^-24 units) of a placed (non-uniform) segment, the
+// bin search starting at *bin (a bin at or before k's) and left at k's.
+fn placed_parameter(words: ptr<function, array<u32, 16>>, k: u32, pieces: u32, bin: ptr<function, u32>) -> u32 {
+    if k >= pieces {
+        return 16777216u;
+    }
+    if k == 0u {
+        return 0u;
+    }
+    let y = (2u * k * MASS + pieces) / (2u * pieces);
+    var i = *bin;
+    while i + 1u < BINS && placement_mass(words, i + 1u) <= y {
+        i += 1u;
+    }
+    *bin = i;
+    let lo = placement_mass(words, i);
+    let hi = placement_mass(words, i + 1u);
+    return i * BIN + placement_within(y - lo, hi - lo);
+}

@@ -1,0 +1,605 @@
+//! Adaptive subdivision ([`Subdivision::Adaptive`](crate::Subdivision)): pieces
+//! placed where the curve bends, each piece's Hausdorff distance to its chord proved
+//! by a check. The f64 mirror of the adaptive part of `shaders/count.wgsl`
+//! (`adaptive_placement` and the piece check) and of `shaders/placement.wgsl`:
+//! change them together.
+//!
+//! # The tolerance
+//!
+//! In adaptive mode the tolerance bounds the Hausdorff distance between each
+//! segment and its polyline as written: every point of the curve between two
+//! consecutive vertices is within it of the chord between them, and every point of
+//! the chord within it of that part of the curve. Pow2 and exact mode bound the
+//! distance at the same parameter, which implies this and is stronger: a curve that
+//! speeds up and slows down along a straight line needs pieces there, here it does
+//! not.
+//!
+//! # Placement
+//!
+//! A segment's breakpoints come from a cumulative *mass table*: 32 parameter bins
+//! and the mass (in pieces) up to each bin edge, stored as 31 u16 values scaled to
+//! [`MASS`] ([`Placement`], 16 words). With N pieces, breakpoint k sits where the
+//! cumulative mass is `k/N` of the total, linear within its bin, on the 2^-24 grid —
+//! in integer arithmetic ([`Placement::parameter`]), the same in the count (which
+//! checks the pieces) and the emit (which writes them), and on both backends.
+//!
+//! The first table integrates the density `ρ(t) = sqrt(|Q''⊥(t)| / (8·τ))`, where
+//! `Q''⊥` is the part of Q'' normal to the tangent and τ the tolerance left to the
+//! chords (a piece of parameter length h is about `h²/8·|Q''⊥|` from its chord), by
+//! the trapezoid rule at the 33 bin edges, and plans `ceil(1.05·∫ρ)` pieces. Each
+//! check measures every piece's mass as the square root of its bound over τ (the
+//! pieces it would need) into a new table, and the next round places from that:
+//! after a failure at N pieces with at least N (a second failure at N: N + 1), after
+//! a pass with `ceil(measured mass)` pieces if that is fewer. At most six rounds;
+//! the best placement that passed is kept (a later one with fewer pieces that fails
+//! ends the search).
+//!
+//! # The check (the bound)
+//!
+//! For a piece `[a, b]`, its Bézier control points relative to the first, `B_i −
+//! B_0`, are `h` (= b − a) times sums of the hodograph's blossoms `g_i = f_e(a^(n−1−i),
+//! b^i)`, `e_i = q_(i+1) − q_i` (convex combinations with the exact parameters a, b
+//! and 1 − a, 1 − b): `B_1 − B_0 = h·g_0`, `B_2 − B_0 = h·(g_0 + g_1)`, the chord
+//! `c = B_n − B_0 = h·Σ g_i`. The piece lies in the convex hull of the `B_i`.
+//!
+//! * If every interior `B_i` projects onto the chord within it, the curve's offset
+//!   from the chord's line is `Σ b_i(t)·w_i` (`w_i` the part of `B_i − B_0` normal
+//!   to c), and every curve point projects within the chord, so that offset is its
+//!   distance to the chord. For a quadratic it is at most `|w_1|/2`; for a cubic at
+//!   most `max_t 3t(1−t)((1−t)·A + t·B)` with `A = |w_1|`, `B = |w_2|`, which is
+//!   convex along any ray in (A, B) and so at most `4/9·max(A, B) + 11/36·min(A, B)`
+//!   (its values at B = 0 and A = B). Each point X of the chord has a curve point in
+//!   the plane normal to c through X (the curve's projection runs from one end to
+//!   the other), at that offset from X. So the Hausdorff distance between the piece
+//!   and its chord is at most that bound.
+//! * Otherwise (the curve turns back along the chord, or the chord is about a
+//!   point), the hull lies within `max dist(B_i, chord)` of the chord, and the same
+//!   plane argument gives the other direction: the Hausdorff distance is at most that.
+//!
+//! The test "projects within" is made with a margin ζ covering the errors of the
+//! computed λ = (v·c)/|c|², so that it holds for the exact points. The vectors as
+//! computed in f32 are off by at most `(10n + 3)·u·E` (times h, which scales them
+//! all; E the largest `|e_i|`) and the distance arithmetic adds `48·u·E`:
+//! [`CHECK_ERROR`] = 128 covers both, and is added to the bound. A piece passes when
+//! `(bound·(1 + 2^-10) + 128·u·E)·h ≤ τ`, where `τ = (tolerance − ε)(1 − 2^-20)` and
+//! ε is pow2 mode's bound on the written vertices' error ([`budget::bound`](super::budget::bound)):
+//! a chord between written vertices is within ε of the chord between the exact
+//! points, so the Hausdorff distance of what is written is within the tolerance.
+//!
+//! # When there is no placement
+//!
+//! Lines need one piece. Degrees 4–7, segments whose uniform count is 1 or above
+//! [`ADAPTIVE_PIECES`], and segments whose rounds find no placement passing with
+//! fewer pieces than the uniform count take the uniform count: exact mode's count
+//! for pow2's vertex error, with parameters `round(k·2^24/N)` ([`Placement::UNIFORM`]),
+//! which keeps the parametric distance, hence the Hausdorff distance. So a segment
+//! never has more pieces than in exact mode.
+//!
+//! # The two backends
+//!
+//! Both run the same rounds, the GPU in f32 and the CPU in f64 from the same f32
+//! form of the segment. They agree but at ties: a piece's bound within the rounding
+//! of the threshold, or a table value within it of a rounding boundary, can send
+//! the rounds down another path (on the corpus at 0.01, 3 of 10,411 segments of
+//! `nehab_waves.svg` and none of the tiger's). Each backend's pieces pass its own
+//! check, so the guarantee holds for both; the breakpoints may differ by a rounding.
+
+use glam::DVec3;
+
+use super::budget::MARGIN;
+
+/// Bins of the mass table: the density is sampled at `i/BINS`, `i = 0..=BINS`.
+pub const BINS: usize = 32;
+
+/// The structure is tried when the uniform count is at most this (and more than
+/// one); above, the segment takes the uniform count.
+pub const ADAPTIVE_PIECES: u64 = 2048;
+
+/// Whether segments of `degree` get a placement (quadratics and cubics).
+pub fn has_structure(degree: usize) -> bool {
+    matches!(degree, 2 | 3)
+}
+
+/// The cumulative mass table's scale: `T[BINS] = MASS`.
+pub const MASS: u32 = 65_535;
+
+/// Placements (checks) tried before the segment takes the uniform count.
+const ROUNDS: usize = 6;
+
+/// The first placement plans this much more than the density integral (fewer of
+/// them fail); later ones plan what the check measured.
+const BIAS: f64 = 1.05;
+
+/// One past the largest parameter in 2^-24 units.
+const ONE: u32 = 1 << super::budget::PARAMETER_BITS;
+
+/// A parameter bin's width in 2^-24 units.
+const BIN: u32 = ONE / BINS as u32;
+
+/// A segment's placement in adaptive mode, as the GPU stores it: the cumulative
+/// mass table `T[1..BINS]` as u16 halves (low half first; `T[0] = 0`, `T[BINS] =`
+/// [`MASS`]), the last half 0. All ones ([`Placement::UNIFORM`]): the uniform
+/// count, `count − 1` pieces at `round(k·2^24/N)`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C)]
+pub struct Placement(pub [u32; BINS / 2]);
+
+impl Placement {
+    /// Uniform pieces.
+    pub const UNIFORM: Placement = Placement([u32::MAX; BINS / 2]);
+
+    /// Whether this is the uniform placement.
+    pub fn is_uniform(&self) -> bool {
+        self.0[BINS / 2 - 1] >> 16 != 0
+    }
+
+    /// `T[i]`, `0 ≤ i ≤ BINS`.
+    pub fn mass(&self, i: usize) -> u32 {
+        match i {
+            0 => 0,
+            BINS => MASS,
+            _ => (self.0[(i - 1) / 2] >> (16 * ((i - 1) % 2))) & 0xffff,
+        }
+    }
+
+    /// The placement of a table `T[1..BINS]` (non-decreasing, at most [`MASS`]).
+    fn from_table(table: &[u32; BINS + 1]) -> Placement {
+        let mut words = [0u32; BINS / 2];
+        for i in 1..BINS {
+            words[(i - 1) / 2] |= table[i] << (16 * ((i - 1) % 2));
+        }
+        Placement(words)
+    }
+
+    /// The written parameter of breakpoint `k` of `pieces` (`0 ≤ k ≤ pieces`), in
+    /// units of 2^-24 — integer arithmetic only, the same on both backends and in
+    /// the count and the emit: the mass `y = round(k·MASS/pieces)`, its bin `i`
+    /// (`T[i] ≤ y < T[i+1]`), then `i·BIN + floor((y − T[i])·BIN / (T[i+1] − T[i]))`.
+    pub fn parameter(&self, k: u32, pieces: u32) -> u32 {
+        self.parameter_from(k, pieces, &mut 0)
+    }
+
+    /// [`Placement::parameter`] with the bin search starting at `*bin` (a bin at or
+    /// before breakpoint k's), left at k's bin: for breakpoints in order.
+    fn parameter_from(&self, k: u32, pieces: u32, bin: &mut usize) -> u32 {
+        if k >= pieces {
+            return ONE;
+        }
+        if self.is_uniform() {
+            return uniform_parameter(k, pieces);
+        }
+        if k == 0 {
+            return 0;
+        }
+        let y = (2 * k * MASS + pieces) / (2 * pieces);
+        let mut i = *bin;
+        while i + 1 < BINS && self.mass(i + 1) <= y {
+            i += 1;
+        }
+        *bin = i;
+        let (lo, hi) = (self.mass(i), self.mass(i + 1));
+        i as u32 * BIN + within(y - lo, hi - lo)
+    }
+
+    /// [`Placement::parameter`] for every breakpoint in order, from 0 to 2^24.
+    pub fn for_each_parameter(&self, pieces: u32, mut f: impl FnMut(u32)) {
+        let mut bin = 0;
+        for k in 0..=pieces {
+            f(self.parameter_from(k, pieces, &mut bin));
+        }
+    }
+}
+
+/// `floor(d·BIN / w)` for `d < w ≤ 2^16`, in two u32 steps (as the GPU does).
+fn within(d: u32, w: u32) -> u32 {
+    let (q1, r1) = ((d << 16) / w, (d << 16) % w);
+    let shift = BIN.trailing_zeros() - 16;
+    (q1 << shift) + (r1 << shift) / w
+}
+
+/// `round(k·2^24 / pieces)` (halves up): the uniform parameters, as exact mode's.
+pub fn uniform_parameter(k: u32, pieces: u32) -> u32 {
+    let num = (k as u64) << 24;
+    let (q, r) = (num / pieces as u64, num % pieces as u64);
+    (q + u64::from(2 * r >= pieces as u64)) as u32
+}
+
+#[inline]
+fn lerp(x: DVec3, y: DVec3, t: f64) -> DVec3 {
+    (1.0 - t) * x + t * y
+}
+
+/// The f32 error of the piece check on the GPU, in units of `u·h·E` (h the piece's
+/// parameter length, E the largest difference of consecutive control points): the
+/// hodograph blossoms and their sums are off by at most `(10n + 3)·u·E` (times h,
+/// which scales them all), the distance arithmetic by `48·u·E`; 128 covers both.
+pub const CHECK_ERROR: f64 = 128.0;
+
+/// The bound on the Hausdorff distance between the piece `[a, b]` of the quadratic
+/// or cubic with control point differences `e` (`e_i = q_(i+1) − q_i`) and its
+/// chord, in units of the piece's parameter length `b − a`, before margins; `zeta`
+/// is the margin of the "projects within the chord" test, as computed on the GPU
+/// (module docs, "The check").
+///
+/// The piece's control points relative to its first are sums of the hodograph's
+/// blossoms times `b − a` (`B_1 − B_0 = h·g_0`, `B_2 − B_0 = h·(g_0 + g_1)`, `c =
+/// B_n − B_0 = h·Σ g_i`, `g_i = f_e(a^(n−1−i), b^i)`), so their f32 error scales
+/// with the piece, not with the segment.
+fn piece_bound(e: &[DVec3], a: f64, b: f64, unit_error: f64) -> f64 {
+    let mut v = [DVec3::ZERO; 2];
+    let c;
+    if e.len() == 2 {
+        let (g0, g1) = (lerp(e[0], e[1], a), lerp(e[0], e[1], b));
+        v[0] = g0;
+        c = g0 + g1;
+    } else {
+        let (a0, a1) = (lerp(e[0], e[1], a), lerp(e[1], e[2], a));
+        let (b0, b1) = (lerp(e[0], e[1], b), lerp(e[1], e[2], b));
+        let g0 = lerp(a0, a1, a);
+        let g1 = lerp(a0, a1, b);
+        let g2 = lerp(b0, b1, b);
+        v[0] = g0;
+        v[1] = g0 + g1;
+        c = v[1] + g2;
+    }
+    distance_bound(&v[..e.len() - 1], c, unit_error)
+}
+
+/// The Hausdorff bound for a piece whose interior control points relative to its
+/// first are `v` and whose chord is `c` (module docs), with `unit_error` the
+/// absolute error of those vectors as computed on the GPU (it sets the margin of the
+/// projection test).
+fn distance_bound(v: &[DVec3], c: DVec3, unit_error: f64) -> f64 {
+    let l2 = c.dot(c);
+    let length = c.length();
+    let u = super::budget::UNIT_ROUNDOFF;
+    let mut inside = l2 > 0.0;
+    let mut normal = [0.0f64; 2];
+    let mut segment = 0.0f64;
+    for (w, v) in normal.iter_mut().zip(v) {
+        let lambda = if l2 > 0.0 { v.dot(c) / l2 } else { 0.0 };
+        // The computed λ is within ζ of the exact one: the vectors' errors through
+        // ∂λ/∂v = 1/|c| and |∂λ/∂c| ≤ (|v|/|c| + 2)/|c|, the arithmetic's 8u·(1 +
+        // |v|/|c|).
+        let reach = v.length();
+        let zeta = (unit_error * (3.0 * length + reach) + 8.0 * u * length * (length + reach)) / l2;
+        inside &= lambda >= zeta && lambda <= 1.0 - zeta;
+        *w = (*v - lambda * c).length();
+        segment = segment.max((*v - lambda.clamp(0.0, 1.0) * c).length());
+    }
+    if !inside {
+        return segment;
+    }
+    if v.len() == 1 {
+        return 0.5 * normal[0];
+    }
+    // max over t of 3t(1−t)((1−t)A + tB) is convex in (A, B) along any ray, so
+    // at most 4/9·max + (3/4 − 4/9)·min.
+    let (hi, lo) = (normal[0].max(normal[1]), normal[0].min(normal[1]));
+    4.0 / 9.0 * hi + 11.0 / 36.0 * lo
+}
+
+/// The piece `[a, b]` (2^-24 units) against τ: its bound with the margin and the
+/// f32 error, over τ. `largest` is E, the largest `|e_i|`.
+fn piece_ratio(e: &[DVec3], largest: f64, a: u32, b: u32, tau: f64) -> f64 {
+    let grid = 1.0 / ONE as f64;
+    let h = (b - a) as f64 * grid;
+    let unit_error = CHECK_ERROR * super::budget::UNIT_ROUNDOFF * largest;
+    let d = piece_bound(e, a as f64 * grid, b as f64 * grid, unit_error);
+    (d * MARGIN + unit_error) * h / tau
+}
+
+/// `|Q''⊥(t)|`, the part of Q'' normal to the tangent (all of `|Q''|` where the
+/// tangent vanishes), for a quadratic or cubic.
+fn normal_curvature(q: &[DVec3], t: f64) -> f64 {
+    let s = 1.0 - t;
+    let (d1, d2) = if q.len() == 3 {
+        let (e0, e1) = (q[1] - q[0], q[2] - q[1]);
+        (2.0 * (s * e0 + t * e1), 2.0 * (e1 - e0))
+    } else {
+        let (e0, e1, e2) = (q[1] - q[0], q[2] - q[1], q[3] - q[2]);
+        (
+            3.0 * (s * s * e0 + 2.0 * s * t * e1 + t * t * e2),
+            6.0 * (s * (e1 - e0) + t * (e2 - e1)),
+        )
+    };
+    let tt = d1.dot(d1);
+    if tt > 1e-20 {
+        (d2 - (d2.dot(d1) / tt) * d1).length()
+    } else {
+        d2.length()
+    }
+}
+
+/// The placement table of a cumulative mass `c` (`c[0] = 0`):
+/// `floor(c[i]/c[BINS]·MASS + 1/2)`, non-decreasing (uniform for no mass).
+fn quantize(c: &[f64; BINS + 1]) -> [u32; BINS + 1] {
+    let mut t = [0u32; BINS + 1];
+    let scale = MASS as f64 / c[BINS];
+    for i in 1..BINS {
+        let x = if c[BINS] > 0.0 {
+            c[i] * scale
+        } else {
+            (i as u32 * MASS) as f64 / BINS as f64
+        };
+        t[i] = ((x + 0.5).floor() as u32).clamp(t[i - 1], MASS);
+    }
+    t[BINS] = MASS;
+    t
+}
+
+/// The placement of a quadratic or cubic with scaled relative control points `q`,
+/// for the scaled tolerance `tau` left to the chords and the segment's uniform piece
+/// count `uniform` (> 1), with its piece count: `None` where it takes the uniform
+/// count.
+pub(crate) fn structure(q: &[DVec3], tau: f64, uniform: u64) -> Option<(Placement, u32)> {
+    debug_assert!(matches!(q.len(), 3 | 4));
+    let mut e = [DVec3::ZERO; 3];
+    let mut largest = 0.0f64;
+    for (i, e) in e.iter_mut().take(q.len() - 1).enumerate() {
+        *e = q[i + 1] - q[i];
+        largest = largest.max(e.length());
+    }
+    let e = &e[..q.len() - 1];
+    // The planned density, cumulative at the samples, in pieces.
+    let mut table = [0.0f64; BINS + 1];
+    let root = 1.0 / tau.sqrt();
+    let mut previous = (normal_curvature(q, 0.0) * 0.125).sqrt() * root;
+    for i in 1..=BINS {
+        let rho = (normal_curvature(q, i as f64 / BINS as f64) * 0.125).sqrt() * root;
+        table[i] = table[i - 1] + 0.5 * (previous + rho) / BINS as f64;
+        previous = rho;
+    }
+    let mut best: Option<(Placement, u32)> = None;
+    // After a failure at N pieces, the next placement has at least N (a second
+    // failure at N: N + 1).
+    let mut least = 1u32;
+    for round in 0..ROUNDS {
+        let bias = if round == 0 { BIAS } else { 1.0 };
+        let planned = (table[BINS] * bias).ceil().max(least as f64);
+        let limit = best.map_or(uniform, |(_, n)| n as u64);
+        if planned.is_nan() || planned >= limit as f64 {
+            break;
+        }
+        let pieces = planned as u32;
+        let placement = Placement::from_table(&quantize(&table));
+        // Check every piece; measure each piece's mass (the square root of its
+        // ratio: the pieces it would need) into the next table.
+        let mut bins = [0.0f64; BINS];
+        let mut all = true;
+        let mut a = 0;
+        let mut bin = 0;
+        for k in 1..=pieces {
+            let b = placement.parameter_from(k, pieces, &mut bin);
+            let r = piece_ratio(e, largest, a, b, tau);
+            all &= r <= 1.0;
+            spread(&mut bins, a, b, r.sqrt());
+            a = b;
+        }
+        if all {
+            best = Some((placement, pieces));
+        } else if best.is_some() {
+            // Fewer pieces than a placement that passed did not pass: keep that.
+            break;
+        } else {
+            least = if least == pieces { pieces + 1 } else { pieces };
+        }
+        table[0] = 0.0;
+        for i in 0..BINS {
+            table[i + 1] = table[i] + bins[i];
+        }
+        // A placement that passed with no slack for fewer pieces is final.
+        if !table[BINS].is_finite() || (all && table[BINS].ceil() >= pieces as f64) {
+            break;
+        }
+    }
+    best
+}
+
+/// The largest ratio of the piece check (the bound with its margins over τ: a
+/// piece passes at 1 or less) over the pieces between consecutive `parameters`
+/// (2^-24 units) of a quadratic or cubic `segment` at `options`' tolerance: the
+/// reference's check applied to another placement (the tests check the GPU's with
+/// it). `None` for other degrees, and where the tolerance is too fine.
+#[doc(hidden)]
+pub fn worst_ratio(
+    segment: &crate::Segment,
+    options: &crate::TessellationOptions,
+    parameters: &[u32],
+) -> Option<f64> {
+    use super::budget;
+    let p = budget::prepare(segment).ok()?;
+    if !has_structure(p.degree) {
+        return None;
+    }
+    let b = budget::bound(&p, crate::Subdivision::Adaptive);
+    let tolerance = budget::tolerance_f32(options.tolerance) as f64;
+    let scale = budget::pow2(-b.exponent);
+    let tau = (tolerance * scale - b.error * scale) * (1.0 - budget::RATIO_MARGIN);
+    if tau.is_nan() || tau <= 0.0 {
+        return None;
+    }
+    let mut e = [DVec3::ZERO; 3];
+    let mut largest = 0.0f64;
+    for (i, e) in e.iter_mut().take(p.degree).enumerate() {
+        let q = |j: usize| DVec3::from_array(p.points[j].map(f64::from)) * scale;
+        *e = q(i + 1) - q(i);
+        largest = largest.max(e.length());
+    }
+    let e = &e[..p.degree];
+    Some(
+        parameters
+            .windows(2)
+            .map(|w| piece_ratio(e, largest, w[0], w[1], tau))
+            .fold(0.0, f64::max),
+    )
+}
+
+/// Adds `mass`, spread evenly over `[a, b]` (2^-24 units), to the bins.
+fn spread(bins: &mut [f64; BINS], a: u32, b: u32, mass: f64) {
+    let per = mass / (b - a) as f64;
+    let mut at = a;
+    while at < b {
+        let i = (at / BIN) as usize;
+        let stop = ((i as u32 + 1) * BIN).min(b);
+        bins[i] += per * (stop - at) as f64;
+        at = stop;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A small deterministic generator (xorshift).
+    fn numbers(seed: u64) -> impl FnMut() -> u64 {
+        let mut x = seed;
+        move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        }
+    }
+
+    #[test]
+    fn within_is_the_exact_floor() {
+        let mut next = numbers(7);
+        for _ in 0..10_000 {
+            let w = (next() % MASS as u64) as u32 + 1;
+            let d = (next() % w as u64) as u32;
+            assert_eq!(within(d, w) as u64, (d as u64 * BIN as u64) / w as u64);
+        }
+    }
+
+    #[test]
+    fn breakpoints_increase_from_zero_to_one_on_any_table() {
+        for (k, n) in [(1, 3), (2, 3), (5, 7), (999, 1000)] {
+            let t = uniform_parameter(k, n) as f32 / ONE as f32;
+            assert_eq!(t, super::super::budget::parameter(k, n));
+        }
+        let mut next = numbers(11);
+        for _ in 0..500 {
+            // A random non-decreasing table, empty bins included.
+            let mut c = [0.0f64; BINS + 1];
+            for i in 1..=BINS {
+                let step = if next() % 4 == 0 {
+                    0.0
+                } else {
+                    (next() % 1000) as f64
+                };
+                c[i] = c[i - 1] + step;
+            }
+            let placement = Placement::from_table(&quantize(&c));
+            assert!(!placement.is_uniform());
+            let pieces = 1 + (next() % ADAPTIVE_PIECES) as u32;
+            let mut previous = None;
+            placement.for_each_parameter(pieces, |t| {
+                match previous {
+                    None => assert_eq!(t, 0),
+                    Some(p) => assert!(t > p, "{t} after {p} ({pieces} pieces)"),
+                }
+                previous = Some(t);
+            });
+            assert_eq!(previous, Some(ONE));
+            // One at a time, the same values.
+            for k in [0, pieces / 2, pieces] {
+                let mut all = Vec::new();
+                placement.for_each_parameter(pieces, |t| all.push(t));
+                assert_eq!(placement.parameter(k, pieces), all[k as usize]);
+            }
+        }
+    }
+
+    #[test]
+    fn a_flat_table_places_uniform_pieces() {
+        let c: [f64; BINS + 1] = core::array::from_fn(|i| i as f64);
+        let placement = Placement::from_table(&quantize(&c));
+        for pieces in [2u32, 3, 10, 32, 100] {
+            for k in 0..=pieces {
+                let t = placement.parameter(k, pieces) as f64 / ONE as f64;
+                assert!(
+                    (t - k as f64 / pieces as f64).abs() < 1e-4,
+                    "{k}/{pieces}: {t}"
+                );
+            }
+        }
+        let mut u = Vec::new();
+        Placement::UNIFORM.for_each_parameter(2, |p| u.push(p));
+        assert_eq!(u, vec![0, 1 << 23, ONE]);
+    }
+
+    #[test]
+    fn the_piece_bound_is_exact_for_a_parabola_and_sees_a_turn_back() {
+        // y = x² over [−1, 1]: control points (−1, 1), (0, −1), (1, 1); the distance
+        // to the chord y = 1 is 1 at the apex: the bound, 1/2 of the control offset 2.
+        let v = [DVec3::new(1.0, -2.0, 0.0)];
+        assert_eq!(distance_bound(&v, DVec3::new(2.0, 0.0, 0.0), 0.0), 1.0);
+        // A collinear cubic that runs past its end and back (0, 3, 3, 1): the
+        // overshoot counts.
+        let back = [DVec3::new(3.0, 0.0, 0.0), DVec3::new(3.0, 0.0, 0.0)];
+        assert_eq!(distance_bound(&back, DVec3::X, 0.0), 2.0);
+        // A symmetric cubic arch: 3/4 of the control offset.
+        let arch = [DVec3::new(1.0, 1.0, 0.0), DVec3::new(2.0, 1.0, 0.0)];
+        assert_eq!(distance_bound(&arch, DVec3::new(3.0, 0.0, 0.0), 0.0), 0.75);
+    }
+
+    #[test]
+    fn the_piece_bound_holds_by_dense_sampling() {
+        // Random cubic and quadratic pieces: the curve's distance to the chord, and
+        // the chord's to the curve, sampled densely, never exceed the bound.
+        let mut next = numbers(3);
+        let mut coordinate = || (next() % 2001) as f64 / 100.0 - 10.0;
+        let mut worst = 0.0f64;
+        for trial in 0..400 {
+            let n = 2 + trial % 2;
+            let q: Vec<DVec3> = (0..=n)
+                .map(|_| DVec3::new(coordinate(), coordinate(), 0.0))
+                .collect();
+            let e: Vec<DVec3> = q.windows(2).map(|w| w[1] - w[0]).collect();
+            let (a, b) = (0.25, 0.625);
+            let h = b - a;
+            let bound = piece_bound(&e, a, b, 0.0) * h;
+            let curve = |t: f64| {
+                let mut p = q.clone();
+                for r in 1..=n {
+                    for i in 0..=n - r {
+                        p[i] = lerp(p[i], p[i + 1], t);
+                    }
+                }
+                p[0]
+            };
+            let (ca, cb) = (curve(a), curve(b));
+            let to_chord = |x: DVec3| {
+                let c = cb - ca;
+                let l = ((x - ca).dot(c) / c.dot(c)).clamp(0.0, 1.0);
+                (x - ca - l * c).length()
+            };
+            let samples: Vec<DVec3> = (0..=800).map(|j| curve(a + h * j as f64 / 800.0)).collect();
+            // A chord point's distance to the nearest sample exceeds its distance to
+            // the curve by at most half the largest gap between samples.
+            let gap = samples
+                .windows(2)
+                .map(|w| (w[1] - w[0]).length())
+                .fold(0.0, f64::max);
+            for (j, p) in samples.iter().enumerate() {
+                let d = to_chord(*p);
+                let x = ca + (cb - ca) * (j as f64 / 800.0);
+                let back = samples
+                    .iter()
+                    .map(|s| (*s - x).length())
+                    .fold(f64::INFINITY, f64::min);
+                assert!(
+                    d <= bound * (1.0 + 1e-12) + 1e-12,
+                    "trial {trial}: {d} > {bound}"
+                );
+                assert!(
+                    back <= bound + gap / 2.0,
+                    "trial {trial}: chord point {back} > {bound}"
+                );
+                worst = worst.max(d / bound.max(1e-300));
+            }
+        }
+        assert!(worst > 0.5, "the bound is tight somewhere: {worst}");
+    }
+}

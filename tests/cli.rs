@@ -5,7 +5,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
 use casteljau::io::read_svg;
-use casteljau::{SegmentRange, Subdivision, Tessellation, TessellationOptions, pieces_for};
+use casteljau::{
+    SegmentRange, Subdivision, Tessellation, TessellationOptions, pieces_for, tessellate_cpu,
+};
 use serde_json::Value;
 
 mod common;
@@ -112,10 +114,19 @@ fn check_drawing(name: &str, tolerance: f64, mode: Subdivision) {
         .unwrap()
         .with_subdivision(mode);
     let tol = tolerance.to_string();
-    let mode_flag = if mode == Subdivision::Exact {
-        "exact"
-    } else {
-        "pow2"
+    let mode_flag = match mode {
+        Subdivision::Pow2 => "pow2",
+        Subdivision::Exact => "exact",
+        Subdivision::Adaptive => "adaptive",
+    };
+    // Adaptive mode's guarantee is the Hausdorff distance; the others' the distance
+    // at the same parameter.
+    let check = |t: &Tessellation| {
+        if mode == Subdivision::Adaptive {
+            common::assert_hausdorff(&scene.segments, t, tolerance)
+        } else {
+            assert_within_tolerance(&scene.segments, t, tolerance)
+        }
     };
     let flags = ["--tolerance", tol.as_str(), "--subdivision", mode_flag];
     let (json, cpu) = tessellate_json(&path, "cpu", &flags).unwrap();
@@ -129,14 +140,15 @@ fn check_drawing(name: &str, tolerance: f64, mode: Subdivision) {
         assert_eq!(s["index"].as_u64(), Some(i as u64));
         assert_eq!(s["path"].as_u64(), Some(scene.paths[i] as u64));
     }
-    assert_within_tolerance(&scene.segments, &cpu, tolerance);
+    assert_eq!(json["subdivision"], mode_flag);
+    check(&cpu);
     if let Some((json, gpu)) = tessellate_json(&path, "gpu", &flags) {
         assert_eq!(json["backend"], "gpu");
-        assert_within_tolerance(&scene.segments, &gpu, tolerance);
+        check(&gpu);
         let mut gpu_ranges = gpu.clone();
         let mut cpu_ranges = cpu.clone();
-        if mode == Subdivision::Exact {
-            // JSON's level is null in exact mode; compare counts only.
+        if mode != Subdivision::Pow2 {
+            // JSON's level is null in exact and adaptive mode; compare counts only.
             for r in gpu_ranges
                 .segments
                 .iter_mut()
@@ -155,6 +167,63 @@ fn drawings_end_to_end() {
     check_drawing("tiger.svg", 0.1, Subdivision::Exact);
     check_drawing("nehab_spiral.svg", 0.25, Subdivision::Pow2);
     check_drawing("nehab_waves.svg", 0.5, Subdivision::Exact);
+    check_drawing("tiger.svg", 0.25, Subdivision::Adaptive);
+    check_drawing("nehab_spiral.svg", 0.1, Subdivision::Adaptive);
+}
+
+/// Issue 12's targets, on the path data as written (DESIGN.md §8: every cubic and
+/// quadratic, lines skipped, no transforms): adaptive mode needs at most 7,000
+/// edges for the tiger at 0.25 and 30,000 at 0.01 (Levien's method: 6,413 and
+/// 28,410, without a guaranteed bound), with every piece's Hausdorff distance
+/// certified within the tolerance; and fewer edges than exact mode on every drawing
+/// of the corpus at 0.25 and 0.01.
+#[test]
+fn adaptive_edge_counts() {
+    let levien = [(0.01, 28_410), (0.1, 9_590), (0.25, 6_413), (1.0, 3_724)];
+    let mut rows = Vec::new();
+    for name in ["tiger.svg", "nehab_spiral.svg", "nehab_waves.svg"] {
+        let scene = read_svg(&std::fs::read(data(name)).unwrap(), false).unwrap();
+        let curves: Vec<_> = scene
+            .segments
+            .into_iter()
+            .filter(|s| s.degree() >= 2)
+            .collect();
+        for tolerance in [0.01, 0.1, 0.25, 1.0] {
+            let adaptive = TessellationOptions::new(tolerance)
+                .unwrap()
+                .with_subdivision(Subdivision::Adaptive);
+            let a = tessellate_cpu(&curves, &adaptive).unwrap();
+            let e =
+                tessellate_cpu(&curves, &adaptive.with_subdivision(Subdivision::Exact)).unwrap();
+            let (edges, exact) = (
+                a.vertices.len() - curves.len(),
+                e.vertices.len() - curves.len(),
+            );
+            let mut row = format!(
+                "{name} at {tolerance}: {edges} edges, exact {exact} ({:.3}×)",
+                edges as f64 / exact as f64
+            );
+            if name == "tiger.svg" {
+                let published = levien.iter().find(|l| l.0 == tolerance).unwrap().1;
+                row += &format!(
+                    ", Levien {published} ({:.3}×)",
+                    edges as f64 / published as f64
+                );
+                let worst = common::assert_hausdorff(&curves, &a, tolerance);
+                row += &format!("; worst piece {worst:.4}× the tolerance");
+                match tolerance {
+                    0.25 => assert!(edges <= 7_000, "{row}"),
+                    0.01 => assert!(edges <= 30_000, "{row}"),
+                    _ => {}
+                }
+            }
+            if tolerance == 0.25 || tolerance == 0.01 {
+                assert!(edges < exact, "{row}");
+            }
+            rows.push(row);
+        }
+    }
+    eprintln!("{}", rows.join("\n"));
 }
 
 /// DESIGN.md §8 publishes 13,461 edges for the tiger at 0.25 in exact mode (uniform
@@ -318,6 +387,19 @@ fn json_input_every_format() {
     }
     let x0 = f32::from_le_bytes(b[32 + 16..36 + 16].try_into().unwrap());
     assert_eq!(x0, tess.vertices[1][0]);
+    // The mode flags: bit 0 exact, bit 1 adaptive; levels written only in pow2.
+    for (mode, flags) in [("exact", 1), ("adaptive", 2)] {
+        tessellate_to(
+            input,
+            &binf,
+            &["--tolerance", "0.01", "--subdivision", mode],
+        );
+        let b = std::fs::read(&binf).unwrap();
+        let u32_at = |o: usize| u32::from_le_bytes(b[o..o + 4].try_into().unwrap());
+        assert_eq!(u32_at(12), flags, "{mode}");
+        let total = u32_at(20) as usize;
+        assert_eq!(u32_at(32 + 16 * total + 8), u32::MAX, "{mode}: no level");
+    }
 }
 
 #[test]

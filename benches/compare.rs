@@ -284,8 +284,13 @@ fn main() {
                 });
             };
             let mut bytes_per_mode = Vec::new();
-            for (mode, subdivision) in [("pow2", Subdivision::Pow2), ("exact", Subdivision::Exact)]
-            {
+            for (mode, subdivision) in [
+                ("pow2", Subdivision::Pow2),
+                ("exact", Subdivision::Exact),
+                ("adaptive", Subdivision::Adaptive),
+            ] {
+                // Adaptive mode: the end-to-end and re-tessellation rows only.
+                let adaptive = subdivision == Subdivision::Adaptive;
                 let options = TessellationOptions::new(tolerance)
                     .expect("tolerance")
                     .with_subdivision(subdivision);
@@ -305,7 +310,9 @@ fn main() {
                     Some(casteljau_error(segments, &cpu)),
                 );
                 drop(cpu);
-                bytes_per_mode.push((mode, vertices * 16));
+                if !adaptive {
+                    bytes_per_mode.push((mode, vertices * 16));
+                }
                 let Some(gpu) = &gpu else { continue };
                 // Into a reused Tessellation, as the CPU row and the peers' rows.
                 let mut out = Tessellation::default();
@@ -329,7 +336,9 @@ fn main() {
                         g.count != c.count
                     })
                     .count();
-                assert!(ties * 10_000 <= segments.len(), "{name}: {ties} ties");
+                // Adaptive placements tie more often (tests/common, assert_adaptive_tie).
+                let rate = if adaptive { 1_000 } else { 10_000 };
+                assert!(ties * rate <= segments.len(), "{name}: {ties} ties");
                 if ties > 0 {
                     eprintln!(
                         "{name} at {tolerance}, {mode}: {ties} segments one step apart (ties at a boundary)"
@@ -339,35 +348,38 @@ fn main() {
                 let vertices = out.vertices.len();
                 drop(out);
                 push("casteljau-gpu", VEC4, mode, vertices, d, Some(gpu_error));
-                let (_, d) = measure(|| gpu.tessellate_resident(segments, &options).expect("gpu"));
-                push(
-                    "casteljau-gpu-resident",
-                    VEC4,
-                    mode,
-                    vertices,
-                    d,
-                    Some(gpu_error),
-                );
-                // Resident with the previous call's buffers handed back (a renderer
-                // re-tessellating every frame); a tessellator of its own, so that no
-                // other row sees its recycled buffers.
-                let recycler = GpuTessellator::new(gpu.context().clone()).expect("pipelines");
-                let (_, d) = measure(|| {
-                    recycler.recycle(
-                        recycler
-                            .tessellate_resident(segments, &options)
-                            .expect("gpu"),
-                    )
-                });
-                drop(recycler);
-                push(
-                    "casteljau-gpu-resident-recycled",
-                    VEC4,
-                    mode,
-                    vertices,
-                    d,
-                    Some(gpu_error),
-                );
+                if !adaptive {
+                    let (_, d) =
+                        measure(|| gpu.tessellate_resident(segments, &options).expect("gpu"));
+                    push(
+                        "casteljau-gpu-resident",
+                        VEC4,
+                        mode,
+                        vertices,
+                        d,
+                        Some(gpu_error),
+                    );
+                    // Resident with the previous call's buffers handed back (a renderer
+                    // re-tessellating every frame); a tessellator of its own, so that no
+                    // other row sees its recycled buffers.
+                    let recycler = GpuTessellator::new(gpu.context().clone()).expect("pipelines");
+                    let (_, d) = measure(|| {
+                        recycler.recycle(
+                            recycler
+                                .tessellate_resident(segments, &options)
+                                .expect("gpu"),
+                        )
+                    });
+                    drop(recycler);
+                    push(
+                        "casteljau-gpu-resident-recycled",
+                        VEC4,
+                        mode,
+                        vertices,
+                        d,
+                        Some(gpu_error),
+                    );
+                }
                 // vec2 end to end: host slice in, reused host Vecs out.
                 let vec2 = GpuTessellator::new(gpu.context().clone())
                     .expect("pipelines")
@@ -408,11 +420,17 @@ fn main() {
                         d,
                         Some(gpu_error),
                     );
+                    if adaptive {
+                        continue;
+                    }
                     let mut kernel: Vec<Duration> = (0..3)
                         .map(|_| tess.fill_ceiling(segments, &options).expect("fill"))
                         .collect();
                     kernel.sort();
                     push("ceiling-gpu-store", layout, mode, vertices, kernel[1], None);
+                }
+                if adaptive {
+                    continue;
                 }
                 // The emit pass alone: timed where it runs in a submission of its own.
                 let separate = GpuTessellator::new(gpu.context().clone())

@@ -319,40 +319,51 @@ fn normal_curvature(h: Hodograph, t: f32) -> f32 {
     return length(d2);
 }
 
+fn norm1(x: vec3<f32>) -> f32 {
+    return abs(x.x) + abs(x.y) + abs(x.z);
+}
+
+// Whether v projects onto the chord c within it, for the exact points (the
+// computed v·c against the margin m: src/tessellate/adaptive.rs).
+fn projects_within(v: vec3<f32>, c: vec3<f32>, l2: f32, span: f32, unit_error: f32) -> bool {
+    let s = dot(v, c);
+    let reach = norm1(v);
+    let m = unit_error * (3.0 * span + reach) + 8.0 * U * span * (span + reach);
+    return s >= m && s <= l2 - m;
+}
+
+// The hull's distance to the chord, for v.
+fn to_chord(v: vec3<f32>, c: vec3<f32>, inverse: f32) -> f32 {
+    return length(v - clamp(dot(v, c) * inverse, 0.0, 1.0) * c);
+}
+
 // The Hausdorff bound of a piece whose interior control points relative to its
 // first are v0 (and v1 for a cubic) and whose chord is c, each off by at most
 // `unit_error` as computed here.
 fn distance_bound(v0: vec3<f32>, v1: vec3<f32>, cubic: bool, c: vec3<f32>, unit_error: f32) -> f32 {
     let l2 = dot(c, c);
-    let len = length(c);
-    var inside = l2 > 0.0;
-    var normal = vec2<f32>(0.0);
-    var segment = 0.0;
-    var count = 1u;
-    if cubic {
-        count = 2u;
+    let span = norm1(c);
+    var inverse = 0.0;
+    if l2 > 0.0 {
+        inverse = 1.0 / l2;
     }
-    for (var i = 0u; i < count; i += 1u) {
-        let v = select(v0, v1, i == 1u);
-        var lambda = 0.0;
-        if l2 > 0.0 {
-            lambda = dot(v, c) / l2;
-        }
-        let reach = length(v);
-        let zeta = (unit_error * (3.0 * len + reach) + 8.0 * U * len * (len + reach)) / l2;
-        inside = inside && lambda >= zeta && lambda <= 1.0 - zeta;
-        normal[i] = length(v - lambda * c);
-        segment = max(segment, length(v - clamp(lambda, 0.0, 1.0) * c));
+    var inside = l2 > 0.0 && projects_within(v0, c, l2, span, unit_error);
+    if cubic {
+        inside = inside && projects_within(v1, c, l2, span, unit_error);
     }
     if !inside {
-        return segment;
+        var d = to_chord(v0, c, inverse);
+        if cubic {
+            d = max(d, to_chord(v1, c, inverse));
+        }
+        return d;
     }
+    let w0 = length(v0 - dot(v0, c) * inverse * c);
     if !cubic {
-        return 0.5 * normal[0];
+        return 0.5 * w0;
     }
-    let hi = max(normal[0], normal[1]);
-    let lo = min(normal[0], normal[1]);
-    return 4.0 / 9.0 * hi + 11.0 / 36.0 * lo;
+    let w1 = length(v1 - dot(v1, c) * inverse * c);
+    return 4.0 / 9.0 * max(w0, w1) + 11.0 / 36.0 * min(w0, w1);
 }
 
 // The piece [a, b] (2^-24 units) against tau: its bound with the margin and the
@@ -428,49 +439,50 @@ fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32) -> u32 {
         table[i] = table[i - 1u] + 0.5 * (previous + rho) / f32(BINS);
         previous = rho;
     }
-    var best = 0u;
-    var best_words: array<u32, 16>;
+    // After a failure at N pieces, the next placement has at least N (a second
+    // failure at N: N + 1).
     var least = 1u;
     for (var round = 0u; round < ROUNDS; round += 1u) {
         let bias = select(1.0, BIAS, round == 0u);
         let want = max(ceil(table[BINS] * bias), f32(least));
-        let limit = select(uniform, best, best != 0u);
-        if !(want < f32(limit)) {
-            break;
+        if !(want < f32(uniform)) {
+            return 0u;
         }
         let pieces = u32(want);
         var words = quantize(&table);
-        var bins: array<f32, 32>;
+        // Check every piece, stopping at the first that fails.
         var all = true;
         var a = 0u;
         var bin = 0u;
-        for (var k = 1u; k <= pieces; k += 1u) {
+        for (var k = 1u; k <= pieces && all; k += 1u) {
             let b = placed_parameter(&words, k, pieces, &bin);
-            let r = piece_ratio(h, a, b, tau);
-            all = all && r <= 1.0;
-            spread(&bins, a, b, sqrt(r));
+            all = piece_ratio(h, a, b, tau) <= 1.0;
             a = b;
         }
         if all {
-            best = pieces;
-            best_words = words;
-        } else if best != 0u {
-            break;
-        } else {
-            least = select(pieces, pieces + 1u, least == pieces);
+            for (var w = 0u; w < PLACEMENT_WORDS; w += 1u) {
+                levels[params.placement_base + index * PLACEMENT_WORDS + w] = words[w];
+            }
+            return pieces;
+        }
+        least = select(pieces, pieces + 1u, least == pieces);
+        // Measure every piece's mass (the square root of its ratio: the pieces it
+        // would need) into the next table.
+        var bins: array<f32, 32>;
+        a = 0u;
+        bin = 0u;
+        for (var k = 1u; k <= pieces; k += 1u) {
+            let b = placed_parameter(&words, k, pieces, &bin);
+            spread(&bins, a, b, sqrt(piece_ratio(h, a, b, tau)));
+            a = b;
         }
         table[0] = 0.0;
         for (var i = 0u; i < BINS; i += 1u) {
             table[i + 1u] = table[i] + bins[i];
         }
-        if !is_finite(table[BINS]) || (all && ceil(table[BINS]) >= f32(pieces)) {
-            break;
+        if !is_finite(table[BINS]) {
+            return 0u;
         }
     }
-    if best != 0u {
-        for (var w = 0u; w < PLACEMENT_WORDS; w += 1u) {
-            levels[params.placement_base + index * PLACEMENT_WORDS + w] = best_words[w];
-        }
-    }
-    return best;
+    return 0u;
 }

@@ -26,13 +26,12 @@
 //! The first table integrates the density `ρ(t) = sqrt(|Q''⊥(t)| / (8·τ))`, where
 //! `Q''⊥` is the part of Q'' normal to the tangent and τ the tolerance left to the
 //! chords (a piece of parameter length h is about `h²/8·|Q''⊥|` from its chord), by
-//! the trapezoid rule at the 33 bin edges, and plans `ceil(1.05·∫ρ)` pieces. Each
-//! check measures every piece's mass as the square root of its bound over τ (the
-//! pieces it would need) into a new table, and the next round places from that:
-//! after a failure at N pieces with at least N (a second failure at N: N + 1), after
-//! a pass with `ceil(measured mass)` pieces if that is fewer. At most six rounds;
-//! the best placement that passed is kept (a later one with fewer pieces that fails
-//! ends the search).
+//! the trapezoid rule at the 33 bin edges, and plans `ceil(1.05·∫ρ)` pieces. The
+//! first placement whose pieces all pass the check is the segment's. After a
+//! failure, every piece's mass is measured as the square root of its bound over τ
+//! (the pieces it would need) into a new table, and the next round places
+//! `ceil(measured mass)` pieces from that, at least as many as failed (after a
+//! second failure at N: N + 1). At most six rounds.
 //!
 //! # The check (the bound)
 //!
@@ -251,32 +250,38 @@ fn piece_bound(e: &[DVec3], a: f64, b: f64, unit_error: f64) -> f64 {
 /// projection test).
 fn distance_bound(v: &[DVec3], c: DVec3, unit_error: f64) -> f64 {
     let l2 = c.dot(c);
-    let length = c.length();
     let u = super::budget::UNIT_ROUNDOFF;
+    // Upper bounds of |c| and |v| without square roots (1-norms).
+    let norm1 = |x: DVec3| x.x.abs() + x.y.abs() + x.z.abs();
+    let length = norm1(c);
+    let inverse = if l2 > 0.0 { 1.0 / l2 } else { 0.0 };
     let mut inside = l2 > 0.0;
-    let mut normal = [0.0f64; 2];
-    let mut segment = 0.0f64;
-    for (w, v) in normal.iter_mut().zip(v) {
-        let lambda = if l2 > 0.0 { v.dot(c) / l2 } else { 0.0 };
-        // The computed λ is within ζ of the exact one: the vectors' errors through
-        // ∂λ/∂v = 1/|c| and |∂λ/∂c| ≤ (|v|/|c| + 2)/|c|, the arithmetic's 8u·(1 +
-        // |v|/|c|).
-        let reach = v.length();
-        let zeta = (unit_error * (3.0 * length + reach) + 8.0 * u * length * (length + reach)) / l2;
-        inside &= lambda >= zeta && lambda <= 1.0 - zeta;
-        *w = (*v - lambda * c).length();
-        segment = segment.max((*v - lambda.clamp(0.0, 1.0) * c).length());
+    let mut lambda = [0.0f64; 2];
+    for (l, v) in lambda.iter_mut().zip(v) {
+        let s = v.dot(c);
+        // λ = s/|c|² is within m/|c|² of the exact one: the vectors' errors through
+        // ∂λ/∂v = 1/|c| and |∂λ/∂c| ≤ (|v|/|c| + 2)/|c|, and the arithmetic of s
+        // and |c|² (8u·|c|(|c| + |v|)); so s is compared with m and |c|² − m.
+        let reach = norm1(*v);
+        let m = unit_error * (3.0 * length + reach) + 8.0 * u * length * (length + reach);
+        inside &= s >= m && s <= l2 - m;
+        *l = s * inverse;
     }
+    let v_and_lambda = v.iter().zip(lambda);
     if !inside {
-        return segment;
+        // The hull's distance to the chord.
+        return v_and_lambda
+            .map(|(v, l)| (*v - l.clamp(0.0, 1.0) * c).length())
+            .fold(0.0, f64::max);
     }
+    let w0 = (v[0] - lambda[0] * c).length();
     if v.len() == 1 {
-        return 0.5 * normal[0];
+        return 0.5 * w0;
     }
+    let w1 = (v[1] - lambda[1] * c).length();
     // max over t of 3t(1−t)((1−t)A + tB) is convex in (A, B) along any ray, so
     // at most 4/9·max + (3/4 − 4/9)·min.
-    let (hi, lo) = (normal[0].max(normal[1]), normal[0].min(normal[1]));
-    4.0 / 9.0 * hi + 11.0 / 36.0 * lo
+    4.0 / 9.0 * w0.max(w1) + 11.0 / 36.0 * w0.min(w1)
 }
 
 /// The piece `[a, b]` (2^-24 units) against τ: its bound with the margin and the
@@ -350,50 +355,49 @@ pub(crate) fn structure(q: &[DVec3], tau: f64, uniform: u64) -> Option<(Placemen
         table[i] = table[i - 1] + 0.5 * (previous + rho) / BINS as f64;
         previous = rho;
     }
-    let mut best: Option<(Placement, u32)> = None;
     // After a failure at N pieces, the next placement has at least N (a second
     // failure at N: N + 1).
     let mut least = 1u32;
     for round in 0..ROUNDS {
         let bias = if round == 0 { BIAS } else { 1.0 };
         let planned = (table[BINS] * bias).ceil().max(least as f64);
-        let limit = best.map_or(uniform, |(_, n)| n as u64);
-        if planned.is_nan() || planned >= limit as f64 {
-            break;
+        if planned.is_nan() || planned >= uniform as f64 {
+            return None;
         }
         let pieces = planned as u32;
         let placement = Placement::from_table(&quantize(&table));
-        // Check every piece; measure each piece's mass (the square root of its
-        // ratio: the pieces it would need) into the next table.
+        let piece = |k: u32, bin: &mut usize| {
+            let a = placement.parameter_from(k - 1, pieces, &mut bin.clone());
+            let b = placement.parameter_from(k, pieces, bin);
+            (a, b)
+        };
+        // Check every piece, stopping at the first that fails.
+        let mut bin = 0;
+        let all = (1..=pieces).all(|k| {
+            let (a, b) = piece(k, &mut bin);
+            piece_ratio(e, largest, a, b, tau) <= 1.0
+        });
+        if all {
+            return Some((placement, pieces));
+        }
+        least = if least == pieces { pieces + 1 } else { pieces };
+        // Measure every piece's mass (the square root of its ratio: the pieces it
+        // would need) into the next table.
         let mut bins = [0.0f64; BINS];
-        let mut all = true;
-        let mut a = 0;
         let mut bin = 0;
         for k in 1..=pieces {
-            let b = placement.parameter_from(k, pieces, &mut bin);
-            let r = piece_ratio(e, largest, a, b, tau);
-            all &= r <= 1.0;
-            spread(&mut bins, a, b, r.sqrt());
-            a = b;
-        }
-        if all {
-            best = Some((placement, pieces));
-        } else if best.is_some() {
-            // Fewer pieces than a placement that passed did not pass: keep that.
-            break;
-        } else {
-            least = if least == pieces { pieces + 1 } else { pieces };
+            let (a, b) = piece(k, &mut bin);
+            spread(&mut bins, a, b, piece_ratio(e, largest, a, b, tau).sqrt());
         }
         table[0] = 0.0;
         for i in 0..BINS {
             table[i + 1] = table[i] + bins[i];
         }
-        // A placement that passed with no slack for fewer pieces is final.
-        if !table[BINS].is_finite() || (all && table[BINS].ceil() >= pieces as f64) {
-            break;
+        if !table[BINS].is_finite() {
+            return None;
         }
     }
-    best
+    None
 }
 
 /// The largest ratio of the piece check (the bound with its margins over τ: a

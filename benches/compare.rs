@@ -328,9 +328,12 @@ fn main() {
                     .iter()
                     .zip(&cpu_ranges)
                     .filter(|(g, c)| {
+                        // (Adaptive placements can be further apart: a tie may
+                        // leave one backend with the uniform count.)
                         assert!(
                             g.level.abs_diff(c.level) <= 1
-                                && g.count.abs_diff(c.count) <= g.count.max(c.count) / 2 + 1,
+                                && (adaptive
+                                    || g.count.abs_diff(c.count) <= g.count.max(c.count) / 2 + 1),
                             "{name}: GPU and CPU counts far apart: {g:?} vs {c:?}"
                         );
                         g.count != c.count

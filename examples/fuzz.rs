@@ -208,10 +208,10 @@ fn random_batch(rng: &mut Rng) -> (Vec<Segment>, TessellationOptions) {
         options.tolerance
     };
     let options = options
-        .with_subdivision(if rng.below(2) == 0 {
-            Subdivision::Pow2
-        } else {
-            Subdivision::Exact
+        .with_subdivision(match rng.below(3) {
+            0 => Subdivision::Pow2,
+            1 => Subdivision::Exact,
+            _ => Subdivision::Adaptive,
         })
         .with_max_level(rng.below(25) as u32)
         .expect("≤ 24")
@@ -219,8 +219,14 @@ fn random_batch(rng: &mut Rng) -> (Vec<Segment>, TessellationOptions) {
     (segments, options)
 }
 
-/// The guarantee on a successful tessellation, sampled.
-fn check(segments: &[Segment], t: &casteljau::Tessellation, tolerance: f64) -> Result<(), String> {
+/// The guarantee on a successful tessellation, sampled: the distance at the same
+/// parameter, or in adaptive mode (`hausdorff`) the curve's distance to the chord.
+fn check(
+    segments: &[Segment],
+    t: &casteljau::Tessellation,
+    tolerance: f64,
+    hausdorff: bool,
+) -> Result<(), String> {
     CHECKED.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     for (i, s) in segments.iter().enumerate() {
         let vs = t.segment_vertices(i);
@@ -246,7 +252,19 @@ fn check(segments: &[Segment], t: &casteljau::Tessellation, tolerance: f64) -> R
             for j in 1..8 {
                 let f = j as f64 / 8.0;
                 let tt = w[0][3] as f64 + f * (w[1][3] as f64 - w[0][3] as f64);
-                let d = (s.eval(tt) - (v0 + f * (v1 - v0))).length();
+                let p = s.eval(tt);
+                let d = if hausdorff {
+                    let c = v1 - v0;
+                    let l2 = c.length_squared();
+                    let along = if l2 > 0.0 {
+                        ((p - v0).dot(c) / l2).clamp(0.0, 1.0)
+                    } else {
+                        0.0
+                    };
+                    (p - (v0 + along * c)).length()
+                } else {
+                    (p - (v0 + f * (v1 - v0))).length()
+                };
                 if d > tolerance {
                     return Err(format!(
                         "segment {i}: chord {d:e} from the curve, tolerance {tolerance:e}"
@@ -323,7 +341,7 @@ fn run(target: &str, seconds: u64, gpu: Option<&GpuTessellator>) -> Result<u64, 
                                 .expect("0.5")
                                 .with_max_vertices(1 << 20);
                             if let Ok(t) = tessellate_cpu(&scene.segments, &o) {
-                                check(&scene.segments, &t, 0.5)?;
+                                check(&scene.segments, &t, 0.5, false)?;
                             }
                         }
                         Ok::<(), String>(())
@@ -347,7 +365,7 @@ fn run(target: &str, seconds: u64, gpu: Option<&GpuTessellator>) -> Result<u64, 
                                 .expect("1")
                                 .with_max_vertices(1 << 20);
                             if let Ok(t) = tessellate_cpu(&scene.segments, &o) {
-                                check(&scene.segments, &t, 1.0)?;
+                                check(&scene.segments, &t, 1.0, false)?;
                             }
                         }
                         Ok::<(), String>(())
@@ -362,13 +380,16 @@ fn run(target: &str, seconds: u64, gpu: Option<&GpuTessellator>) -> Result<u64, 
                     let on_gpu = gpu.filter(|_| runs % 97 == 0);
                     catch_unwind(AssertUnwindSafe(|| {
                         let cpu = tessellate_cpu(&segments, &options);
+                        let hausdorff = options.subdivision == Subdivision::Adaptive;
                         if let Ok(t) = &cpu {
-                            check(&segments, t, options.tolerance)?;
+                            check(&segments, t, options.tolerance, hausdorff)?;
                         }
                         if let Some(g) = on_gpu {
                             let got = g.tessellate(&segments, &options);
                             match (&got, &cpu) {
-                                (Ok(t), Ok(_)) => check(&segments, t, options.tolerance)?,
+                                (Ok(t), Ok(_)) => {
+                                    check(&segments, t, options.tolerance, hausdorff)?
+                                }
                                 (Err(a), Err(b)) if a == b => {}
                                 (
                                     Err(

@@ -243,10 +243,11 @@ fn count_segment(index: u32) -> u32 {
 // change both together. Its module docs derive the bound and its f32 error.
 
 // The placement is tried when the uniform count is at most this (and more than
-// one): with six rounds of at most this many piece checks, an invocation's loops
+// one): with ten rounds of at most this many pieces (each checked, and measured
+// after a failure), an invocation's loops
 // stay well below lavapipe's 65535 iterations.
-const ADAPTIVE_PIECES: u32 = 2048u;
-const ROUNDS: u32 = 6u;
+const ADAPTIVE_PIECES: u32 = 1024u;
+const ROUNDS: u32 = 10u;
 const BIAS: f32 = 1.05;
 // The f32 error of the piece check, in units of u·h·E.
 const CHECK_ERROR: f32 = 128.0;

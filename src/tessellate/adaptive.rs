@@ -31,7 +31,7 @@
 //! failure, every piece's mass is measured as the square root of its bound over τ
 //! (the pieces it would need) into a new table, and the next round places
 //! `ceil(measured mass)` pieces from that, at least as many as failed (after a
-//! second failure at N: N + 1). At most six rounds.
+//! second failure at N: N + 1). At most ten rounds.
 //!
 //! # The check (the bound)
 //!
@@ -78,10 +78,14 @@
 //!
 //! Both run the same rounds, the GPU in f32 and the CPU in f64 from the same f32
 //! form of the segment. They agree but at ties: a piece's bound within the rounding
-//! of the threshold, or a table value within it of a rounding boundary, can send
-//! the rounds down another path (on the corpus at 0.01, 3 of 10,411 segments of
-//! `nehab_waves.svg` and none of the tiger's). Each backend's pieces pass its own
-//! check, so the guarantee holds for both; the breakpoints may differ by a rounding.
+//! of the threshold, or a table value within it of a rounding boundary (the u16
+//! table moves a breakpoint by up to about 1e-4 of a piece), can send the rounds
+//! down another path — usually a piece or two apart, rarely to a segment that finds
+//! no placement within its rounds on one backend and takes the uniform count there.
+//! Measured: on the corpus at 0.01, 3 of 10,411 segments of `nehab_waves.svg` and
+//! none of the tiger's; on a million random cubics at 0.01, about 25, one of them
+//! uniform on one side. Each backend's pieces pass its own check, so the guarantee
+//! holds for both; the breakpoints may differ by a rounding.
 
 use glam::DVec3;
 
@@ -92,7 +96,7 @@ pub const BINS: usize = 32;
 
 /// The structure is tried when the uniform count is at most this (and more than
 /// one); above, the segment takes the uniform count.
-pub const ADAPTIVE_PIECES: u64 = 2048;
+pub const ADAPTIVE_PIECES: u64 = 1024;
 
 /// Whether segments of `degree` get a placement (quadratics and cubics).
 pub fn has_structure(degree: usize) -> bool {
@@ -103,7 +107,7 @@ pub fn has_structure(degree: usize) -> bool {
 pub const MASS: u32 = 65_535;
 
 /// Placements (checks) tried before the segment takes the uniform count.
-const ROUNDS: usize = 6;
+const ROUNDS: usize = 10;
 
 /// The first placement plans this much more than the density integral (fewer of
 /// them fail); later ones plan what the check measured.

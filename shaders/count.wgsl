@@ -243,10 +243,12 @@ fn count_segment(index: u32) -> u32 {
 // change both together. Its module docs derive the bound and its f32 error.
 
 // The placement is tried when the uniform count is at most this (and more than
-// one): with ten rounds of at most this many pieces (each checked, and measured
-// after a failure), an invocation's loops
-// stay well below lavapipe's 65535 iterations.
-const ADAPTIVE_PIECES: u32 = 1024u;
+// one). lavapipe ends an invocation's loops after 65535 iterations in all (each
+// loop entry costs its iterations plus one); a round of P pieces costs about
+// 6P + 160 (the check and its bin searches, the measuring pass with its searches
+// and spreads, the tables), so ten rounds of at most 512 pieces stay near 32,000.
+// A check loop that did not reach its end is never taken as a pass.
+const ADAPTIVE_PIECES: u32 = 512u;
 const ROUNDS: u32 = 10u;
 const BIAS: f32 = 1.05;
 // The f32 error of the piece check, in units of u·h·E.
@@ -290,14 +292,37 @@ fn adaptive_count(index: u32, n: u32, e: i32, tau: f32, ratio: f32) -> u32 {
     if placed != 0u {
         total = placed;
     } else {
-        for (var w = 0u; w < PLACEMENT_WORDS; w += 1u) {
-            levels[params.placement_base + index * PLACEMENT_WORDS + w] = 0xffffffffu;
-        }
+        write_placement(index, array<u32, 16>(
+            0xffffffffu, 0xffffffffu, 0xffffffffu, 0xffffffffu, 0xffffffffu, 0xffffffffu,
+            0xffffffffu, 0xffffffffu, 0xffffffffu, 0xffffffffu, 0xffffffffu, 0xffffffffu,
+            0xffffffffu, 0xffffffffu, 0xffffffffu, 0xffffffffu,
+        ));
     }
     if total == 0u || total > (1u << params.max_level) {
         return 0u;
     }
     return total + 1u;
+}
+
+// Segment `index`'s placement, in straight-line stores (no loop to be cut short).
+fn write_placement(index: u32, w: array<u32, 16>) {
+    let at = params.placement_base + index * PLACEMENT_WORDS;
+    levels[at] = w[0];
+    levels[at + 1u] = w[1];
+    levels[at + 2u] = w[2];
+    levels[at + 3u] = w[3];
+    levels[at + 4u] = w[4];
+    levels[at + 5u] = w[5];
+    levels[at + 6u] = w[6];
+    levels[at + 7u] = w[7];
+    levels[at + 8u] = w[8];
+    levels[at + 9u] = w[9];
+    levels[at + 10u] = w[10];
+    levels[at + 11u] = w[11];
+    levels[at + 12u] = w[12];
+    levels[at + 13u] = w[13];
+    levels[at + 14u] = w[14];
+    levels[at + 15u] = w[15];
 }
 
 // |Q''⊥(t)|: the part of Q'' normal to the tangent (all of |Q''| where the
@@ -344,11 +369,13 @@ fn to_chord(v: vec3<f32>, c: vec3<f32>, inverse: f32) -> f32 {
 fn distance_bound(v0: vec3<f32>, v1: vec3<f32>, cubic: bool, c: vec3<f32>, unit_error: f32) -> f32 {
     let l2 = dot(c, c);
     let span = norm1(c);
+    // A chord below 2^-50 (scaled units) is taken as a point: λ = 0.
+    let chord = l2 > 0x1p-100f;
     var inverse = 0.0;
-    if l2 > 0.0 {
+    if chord {
         inverse = 1.0 / l2;
     }
-    var inside = l2 > 0.0 && projects_within(v0, c, l2, span, unit_error);
+    var inside = chord && projects_within(v0, c, l2, span, unit_error);
     if cubic {
         inside = inside && projects_within(v1, c, l2, span, unit_error);
     }
@@ -455,15 +482,15 @@ fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32) -> u32 {
         var all = true;
         var a = 0u;
         var bin = 0u;
-        for (var k = 1u; k <= pieces && all; k += 1u) {
+        var k = 1u;
+        for (; k <= pieces && all; k += 1u) {
             let b = placed_parameter(&words, k, pieces, &bin);
             all = piece_ratio(h, a, b, tau) <= 1.0;
             a = b;
         }
-        if all {
-            for (var w = 0u; w < PLACEMENT_WORDS; w += 1u) {
-                levels[params.placement_base + index * PLACEMENT_WORDS + w] = words[w];
-            }
+        // Passed only if every piece was checked (a loop cut short is a failure).
+        if all && k == pieces + 1u {
+            write_placement(index, words);
             return pieces;
         }
         least = select(pieces, pieces + 1u, least == pieces);

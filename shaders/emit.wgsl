@@ -23,21 +23,29 @@
 // over max_level and the first too fine for f32 (0xffffffff: none).
 @group(0) @binding(8) var<storage, read> status: array<u32>;
 fn load_placement(index: u32) -> array<u32, 16> {
-    var words: array<u32, 16>;
-    for (var w = 0u; w < PLACEMENT_WORDS; w += 1u) {
-        words[w] = levels[params.placement_base + index * PLACEMENT_WORDS + w];
-    }
-    return words;
+    // Straight-line loads (no loop to count against lavapipe's cap).
+    let at = params.placement_base + index * PLACEMENT_WORDS;
+    return array<u32, 16>(
+        levels[at], levels[at + 1u], levels[at + 2u], levels[at + 3u],
+        levels[at + 4u], levels[at + 5u], levels[at + 6u], levels[at + 7u],
+        levels[at + 8u], levels[at + 9u], levels[at + 10u], levels[at + 11u],
+        levels[at + 12u], levels[at + 13u], levels[at + 14u], levels[at + 15u],
+    );
+}
+
+// Whether segment `index` has a placement (adaptive mode, not uniform): the flag
+// half of its last word.
+fn is_placed(index: u32) -> bool {
+    return params.mode == 2u
+        && (levels[params.placement_base + index * PLACEMENT_WORDS + 15u] >> 16u) == 0u;
 }
 
 // The written parameter of vertex k of `pieces` of segment `index` (2^-24 units).
 fn parameter_of(index: u32, k: u32, pieces: u32) -> u32 {
-    if params.mode == 2u {
+    if is_placed(index) {
         var words = load_placement(index);
-        if !placement_uniform(&words) {
-            var bin = 0u;
-            return placed_parameter(&words, k, pieces, &bin);
-        }
+        var bin = 0u;
+        return placed_parameter(&words, k, pieces, &bin);
     }
     return uniform_parameter(k, pieces);
 }
@@ -187,12 +195,10 @@ fn emit_per_segment(
     let pieces = count - 1u;
     store(first, vec4<f32>(segment.start, 0.0));
     store(first + pieces, vec4<f32>(segment.end, 1.0));
-    if params.mode == 2u {
+    if is_placed(index) {
         var words = load_placement(index);
-        if !placement_uniform(&words) {
-            emit_placed(segment, first, pieces, &words);
-            return;
-        }
+        emit_placed(segment, first, pieces, &words);
+        return;
     }
     let step_q = GRID_ONE / pieces;
     let step_r = GRID_ONE % pieces;

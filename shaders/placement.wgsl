@@ -5,14 +5,10 @@
 // them) and the emit (which writes them) agree exactly.
 
 const BINS: u32 = 32u;
-const MASS: u32 = 65535u;
+const MASS: u32 = 65534u;
 // A bin's width in 2^-24 units.
 const BIN: u32 = 524288u;
 const PLACEMENT_WORDS: u32 = 16u;
-
-fn placement_uniform(words: ptr<function, array<u32, 16>>) -> bool {
-    return ((*words)[15] >> 16u) != 0u;
-}
 
 // T[i], 0 ≤ i ≤ BINS.
 fn placement_mass(words: ptr<function, array<u32, 16>>, i: u32) -> u32 {

@@ -246,6 +246,14 @@ fn chunking_is_transparent() {
             "{mapping:?}"
         );
     }
+    // Adaptive mode's placements across chunks and windows.
+    let adaptive = options(0.05, Subdivision::Adaptive);
+    let whole = gpu.tessellate(&segments, &adaptive).unwrap();
+    assert_eq!(chunked.tessellate(&segments, &adaptive).unwrap(), whole);
+    assert_eq!(windowed.tessellate(&segments, &adaptive).unwrap(), whole);
+    let resident = windowed.tessellate_resident(&segments, &adaptive).unwrap();
+    assert!(resident.chunks.len() > 1);
+    assert_eq!(windowed.read_resident(&resident).unwrap(), whole);
     // A segment that alone needs more than one buffer holds is an error, not a hang.
     let tiny = GpuTessellator::new(gpu.context().clone())
         .unwrap()

@@ -55,11 +55,15 @@
 //!   point), the hull lies within `max dist(B_i, chord)` of the chord, and the same
 //!   plane argument gives the other direction: the Hausdorff distance is at most that.
 //!
-//! The test "projects within" is made with a margin ζ covering the errors of the
-//! computed λ = (v·c)/|c|², so that it holds for the exact points. The vectors as
-//! computed in f32 are off by at most `(10n + 3)·u·E` (times h, which scales them
-//! all; E the largest `|e_i|`) and the distance arithmetic adds `48·u·E`:
-//! [`CHECK_ERROR`] = 128 covers both, and is added to the bound. A piece passes when
+//! The test "projects within" is made with a margin covering the errors of the
+//! computed `v·c` against `|c|²`, so that it holds for the exact points. The vectors
+//! as computed in f32 are off by at most `(10n + 3)·u·E` each (times h, which scales
+//! them all; E the largest `|e_i|`). The bound is taken through the computed chord:
+//! any λ gives an upper bound, the curve's distance to the computed chord gains the
+//! error of the interior point, and moving to the exact chord adds the chord's, so
+//! both count; the distance arithmetic adds `48·u·E`. For a cubic that is
+//! `2·33 + 48 = 114`, which [`CHECK_ERROR`] = 128 covers; it is added to the bound.
+//! A chord shorter than 2^-50 of the segment's scale is taken as a point. A piece passes when
 //! `(bound·(1 + 2^-10) + 128·u·E)·h ≤ τ`, where `τ = (tolerance − ε)(1 − 2^-20)` and
 //! ε is pow2 mode's bound on the written vertices' error ([`budget::bound`](super::budget::bound)):
 //! a chord between written vertices is within ε of the chord between the exact
@@ -68,7 +72,7 @@
 //! # When there is no placement
 //!
 //! Lines need one piece. Degrees 4–7, segments whose uniform count is 1 or above
-//! [`ADAPTIVE_PIECES`], and segments whose rounds find no placement passing with
+//! [`ADAPTIVE_PIECES`] (512: what keeps ten rounds within lavapipe's loop cap), and segments whose rounds find no placement passing with
 //! fewer pieces than the uniform count take the uniform count: exact mode's count
 //! for pow2's vertex error, with parameters `round(k·2^24/N)` ([`Placement::UNIFORM`]),
 //! which keeps the parametric distance, hence the Hausdorff distance. So a segment
@@ -78,8 +82,8 @@
 //!
 //! Both run the same rounds, the GPU in f32 and the CPU in f64 from the same f32
 //! form of the segment. They agree but at ties: a piece's bound within the rounding
-//! of the threshold, or a table value within it of a rounding boundary (the u16
-//! table moves a breakpoint by up to about 1e-4 of a piece), can send the rounds
+//! of the threshold, or a table value within it of a rounding boundary (one unit of
+//! the u16 table moves a breakpoint by about N/65,534 of a piece), can send the rounds
 //! down another path — usually a piece or two apart, rarely to a segment that finds
 //! no placement within its rounds on one backend and takes the uniform count there.
 //! Measured: on the corpus at 0.01, 3 of 10,411 segments of `nehab_waves.svg` and
@@ -96,15 +100,17 @@ pub const BINS: usize = 32;
 
 /// The structure is tried when the uniform count is at most this (and more than
 /// one); above, the segment takes the uniform count.
-pub const ADAPTIVE_PIECES: u64 = 1024;
+pub const ADAPTIVE_PIECES: u64 = 512;
 
 /// Whether segments of `degree` get a placement (quadratics and cubics).
 pub fn has_structure(degree: usize) -> bool {
     matches!(degree, 2 | 3)
 }
 
-/// The cumulative mass table's scale: `T[BINS] = MASS`.
-pub const MASS: u32 = 65_535;
+/// The cumulative mass table's scale: `T[BINS] = MASS` (even, so that a table
+/// symmetric about its middle has an integer there, which f32 and f64 round
+/// alike).
+pub const MASS: u32 = 65_534;
 
 /// Placements (checks) tried before the segment takes the uniform count.
 const ROUNDS: usize = 10;
@@ -174,6 +180,7 @@ impl Placement {
         if k == 0 {
             return 0;
         }
+        debug_assert!(pieces < 1 << 15, "pieces beyond the u32 arithmetic");
         let y = (2 * k * MASS + pieces) / (2 * pieces);
         let mut i = *bin;
         while i + 1 < BINS && self.mass(i + 1) <= y {
@@ -211,6 +218,9 @@ pub fn uniform_parameter(k: u32, pieces: u32) -> u32 {
 fn lerp(x: DVec3, y: DVec3, t: f64) -> DVec3 {
     (1.0 - t) * x + t * y
 }
+
+/// The squared chord length (scaled units) below which a chord is taken as a point.
+const TINY_CHORD: f64 = 1.0 / (1u128 << 100) as f64;
 
 /// The f32 error of the piece check on the GPU, in units of `u·h·E` (h the piece's
 /// parameter length, E the largest difference of consecutive control points): the
@@ -258,8 +268,11 @@ fn distance_bound(v: &[DVec3], c: DVec3, unit_error: f64) -> f64 {
     // Upper bounds of |c| and |v| without square roots (1-norms).
     let norm1 = |x: DVec3| x.x.abs() + x.y.abs() + x.z.abs();
     let length = norm1(c);
-    let inverse = if l2 > 0.0 { 1.0 / l2 } else { 0.0 };
-    let mut inside = l2 > 0.0;
+    // A chord below 2^-50 (in units of the segment's scale) is taken as a point:
+    // λ = 0, the distance to its start (1/|c|² stays finite).
+    let chord = l2 > TINY_CHORD;
+    let inverse = if chord { 1.0 / l2 } else { 0.0 };
+    let mut inside = chord;
     let mut lambda = [0.0f64; 2];
     for (l, v) in lambda.iter_mut().zip(v) {
         let s = v.dot(c);

@@ -315,37 +315,33 @@ pub fn assert_adaptive_tie(
 ) {
     let (g, c) = (gpu.segments[index].count, cpu.segments[index].count);
     let (gv, cv) = (gpu.segment_vertices(index), cpu.segment_vertices(index));
-    match (uniform_parameters(gv), uniform_parameters(cv)) {
-        (true, true) => {
-            let n = (g.min(c) - 1) as f64;
-            let boundary = n * n / (1.0 + n / (1u64 << 24) as f64).powi(2);
-            assert_tie(&segments[index], index, options, boundary, "uniform counts");
-        }
-        (true, false) => {
-            // The GPU's uniform count against the CPU's placement: the GPU's
-            // rounds did not find one, or not one with fewer pieces; its uniform
-            // pieces keep the parametric bound (checked by the caller's
-            // assert_hausdorff with the rest).
-            assert!(
-                c < g,
-                "segment {index}: the CPU placed {c} vertices, more than the GPU's uniform {g}"
-            );
-        }
-        (false, _) => {
-            let parameters: Vec<u32> = gv
-                .iter()
-                .map(|v| (v[3] as f64 * (1u64 << 24) as f64) as u32)
-                .collect();
-            let worst = casteljau::tessellate::adaptive::worst_ratio(
-                &segments[index],
-                options,
-                &parameters,
-            );
-            assert!(
-                worst.is_some_and(|r| r <= 1.0 + 1e-3),
-                "segment {index}: {g} vertices on the GPU, {c} on the CPU; the GPU's pieces against the reference's check: {worst:?}"
-            );
-        }
+    let parameters: Vec<u32> = gv
+        .iter()
+        .map(|v| (v[3] as f64 * (1u64 << 24) as f64) as u32)
+        .collect();
+    let worst =
+        casteljau::tessellate::adaptive::worst_ratio(&segments[index], options, &parameters);
+    if worst.is_some_and(|r| r <= 1.0 + 1e-3) {
+        // The GPU's pieces pass the reference's own check.
+        return;
+    }
+    // Otherwise the GPU took the uniform count (its pieces keep the parametric
+    // bound; the caller's assert_hausdorff checks them with the rest).
+    assert!(
+        uniform_parameters(gv),
+        "segment {index}: {g} vertices on the GPU, {c} on the CPU; the GPU's pieces are not uniform and fail the reference's check: {worst:?}"
+    );
+    if uniform_parameters(cv) {
+        // Both uniform: exact mode's tie at a piece boundary.
+        let n = (g.min(c) - 1) as f64;
+        let boundary = n * n / (1.0 + n / (1u64 << 24) as f64).powi(2);
+        assert_tie(&segments[index], index, options, boundary, "uniform counts");
+    } else {
+        // The CPU's rounds found a placement the GPU's did not: with fewer pieces.
+        assert!(
+            c < g,
+            "segment {index}: the CPU placed {c} vertices, no fewer than the GPU's uniform {g}"
+        );
     }
 }
 

@@ -48,12 +48,20 @@ pub mod shaders {
         include_str!("../../../shaders/ranges.wgsl"),
         include_str!("../../../shaders/common.wgsl")
     );
-    /// Count pass.
+    /// Count pass (pow2 and exact).
     pub const COUNT: &str = concat!(
         include_str!("../../../shaders/ranges.wgsl"),
         include_str!("../../../shaders/common.wgsl"),
+        include_str!("../../../shaders/count.wgsl"),
+        include_str!("../../../shaders/adaptive_stub.wgsl")
+    );
+    /// Count pass of adaptive mode (placements; built on first use).
+    pub const COUNT_ADAPTIVE: &str = concat!(
+        include_str!("../../../shaders/ranges.wgsl"),
+        include_str!("../../../shaders/common.wgsl"),
         include_str!("../../../shaders/placement.wgsl"),
-        include_str!("../../../shaders/count.wgsl")
+        include_str!("../../../shaders/count.wgsl"),
+        include_str!("../../../shaders/adaptive.wgsl")
     );
     /// Adaptive mode's placements (count and emit).
     const PLACEMENT: &str = include_str!("../../../shaders/placement.wgsl");
@@ -86,6 +94,7 @@ pub mod shaders {
     pub fn all() -> Vec<(String, String)> {
         let mut all = vec![
             ("count".to_string(), COUNT.to_string()),
+            ("count adaptive".to_string(), COUNT_ADAPTIVE.to_string()),
             ("scan".to_string(), SCAN.to_string()),
         ];
         for layout in VertexLayout::ALL {
@@ -1348,6 +1357,10 @@ impl GpuTessellator {
             Some(_) => Some(self.kernel(Kernel::Emit(call.layout, self.mapping))?),
             None => None,
         };
+        let count_kernel = match call.options.subdivision {
+            crate::Subdivision::Adaptive => self.kernel(Kernel::CountAdaptive)?,
+            _ => self.count.clone(),
+        };
         let Some(ws) = workspace.as_mut() else {
             unreachable!("loaded before counting");
         };
@@ -1394,7 +1407,7 @@ impl GpuTessellator {
             let mut encoder = device.create_command_encoder(&Default::default());
             self.encode_pass(
                 &mut encoder,
-                &self.count,
+                &count_kernel,
                 &[
                     (0, &ws.params),
                     (1, &input.segments),

@@ -18,6 +18,8 @@ pub(super) enum Kernel {
     Emit(VertexLayout, EmitMapping),
     /// The store-only ceiling in a layout.
     Fill(VertexLayout),
+    /// Adaptive mode's count.
+    CountAdaptive,
 }
 
 /// Builds the compute pipeline of `entry` in WGSL `source`.
@@ -127,6 +129,9 @@ impl GpuTessellator {
                 build_pipeline(device, "emit", &shaders::emit(layout), entry)
             }
             Kernel::Fill(layout) => build_pipeline(device, "fill", &shaders::fill(layout), "fill"),
+            Kernel::CountAdaptive => {
+                build_pipeline(device, "count adaptive", shaders::COUNT_ADAPTIVE, "count")
+            }
         })?;
         kernels.insert(kernel, pipeline.clone());
         Ok(pipeline)

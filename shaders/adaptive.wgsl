@@ -1,0 +1,278 @@
+// Adaptive mode's count (appended to shaders/count.wgsl for the adaptive count
+// pipeline; the other modes' pipeline appends shaders/adaptive_stub.wgsl, so that
+// their count carries none of this code or its function-local arrays).
+// The mirror of src/tessellate/adaptive.rs (`structure` and the piece check):
+// change both together. Its module docs derive the bound and its f32 error.
+
+// The placement is tried when the uniform count is at most this (and more than
+// one). lavapipe ends an invocation's loops after 65535 iterations in all (each
+// loop entry costs its iterations plus one); a round of P pieces costs about
+// 6P + 160 (the check and its bin searches, the measuring pass with its searches
+// and spreads, the tables), so ten rounds of at most 512 pieces stay near 32,000.
+// A check loop that did not reach its end is never taken as a pass.
+const ADAPTIVE_PIECES: u32 = 512u;
+const ROUNDS: u32 = 10u;
+const BIAS: f32 = 1.05;
+// The f32 error of the piece check, in units of u·h·E.
+const CHECK_ERROR: f32 = 128.0;
+
+// A quadratic's or cubic's control point differences, scaled (units of 2^e).
+struct Hodograph {
+    e0: vec3<f32>,
+    e1: vec3<f32>,
+    e2: vec3<f32>,
+    cubic: bool,
+    // the largest |e_i|
+    largest: f32,
+}
+
+fn lerp3(x: vec3<f32>, y: vec3<f32>, t: f32) -> vec3<f32> {
+    return (1.0 - t) * x + t * y;
+}
+
+// The vertex count of segment `index` in adaptive mode (0: over max_level), its
+// placement written.
+fn adaptive_count(index: u32, n: u32, e: i32, tau: f32, ratio: f32) -> u32 {
+    let pieces = exact_pieces(ratio);
+    var total = pieces;
+    var placed = 0u;
+    if (n == 2u || n == 3u) && pieces >= 2u && pieces <= ADAPTIVE_PIECES {
+        let base = segments[index].first_point;
+        let q0 = scale3(points[base].xyz, -e);
+        let q1 = scale3(points[base + 1u].xyz, -e);
+        let q2 = scale3(points[base + 2u].xyz, -e);
+        var h: Hodograph;
+        h.e0 = q1 - q0;
+        h.e1 = q2 - q1;
+        h.cubic = n == 3u;
+        if h.cubic {
+            h.e2 = scale3(points[base + 3u].xyz, -e) - q2;
+        }
+        h.largest = max(max(length(h.e0), length(h.e1)), length(h.e2));
+        placed = adaptive_placement(index, h, tau, pieces);
+    }
+    if placed != 0u {
+        total = placed;
+    } else {
+        write_placement(index, array<u32, 16>(
+            0xffffffffu, 0xffffffffu, 0xffffffffu, 0xffffffffu, 0xffffffffu, 0xffffffffu,
+            0xffffffffu, 0xffffffffu, 0xffffffffu, 0xffffffffu, 0xffffffffu, 0xffffffffu,
+            0xffffffffu, 0xffffffffu, 0xffffffffu, 0xffffffffu,
+        ));
+    }
+    if total == 0u || total > (1u << params.max_level) {
+        return 0u;
+    }
+    return total + 1u;
+}
+
+// Segment `index`'s placement, in straight-line stores (no loop to be cut short).
+fn write_placement(index: u32, w: array<u32, 16>) {
+    let at = params.placement_base + index * PLACEMENT_WORDS;
+    levels[at] = w[0];
+    levels[at + 1u] = w[1];
+    levels[at + 2u] = w[2];
+    levels[at + 3u] = w[3];
+    levels[at + 4u] = w[4];
+    levels[at + 5u] = w[5];
+    levels[at + 6u] = w[6];
+    levels[at + 7u] = w[7];
+    levels[at + 8u] = w[8];
+    levels[at + 9u] = w[9];
+    levels[at + 10u] = w[10];
+    levels[at + 11u] = w[11];
+    levels[at + 12u] = w[12];
+    levels[at + 13u] = w[13];
+    levels[at + 14u] = w[14];
+    levels[at + 15u] = w[15];
+}
+
+// |Q''⊥(t)|: the part of Q'' normal to the tangent (all of |Q''| where the
+// tangent vanishes).
+fn normal_curvature(h: Hodograph, t: f32) -> f32 {
+    let s = 1.0 - t;
+    var d1: vec3<f32>;
+    var d2: vec3<f32>;
+    if h.cubic {
+        d1 = 3.0 * (s * s * h.e0 + 2.0 * s * t * h.e1 + t * t * h.e2);
+        d2 = 6.0 * (s * (h.e1 - h.e0) + t * (h.e2 - h.e1));
+    } else {
+        d1 = 2.0 * (s * h.e0 + t * h.e1);
+        d2 = 2.0 * (h.e1 - h.e0);
+    }
+    let tt = dot(d1, d1);
+    if tt > 1e-20 {
+        return length(d2 - (dot(d2, d1) / tt) * d1);
+    }
+    return length(d2);
+}
+
+fn norm1(x: vec3<f32>) -> f32 {
+    return abs(x.x) + abs(x.y) + abs(x.z);
+}
+
+// Whether v projects onto the chord c within it, for the exact points (the
+// computed v·c against the margin m: src/tessellate/adaptive.rs).
+fn projects_within(v: vec3<f32>, c: vec3<f32>, l2: f32, span: f32, unit_error: f32) -> bool {
+    let s = dot(v, c);
+    let reach = norm1(v);
+    let m = unit_error * (3.0 * span + reach) + 8.0 * U * span * (span + reach);
+    return s >= m && s <= l2 - m;
+}
+
+// The hull's distance to the chord, for v.
+fn to_chord(v: vec3<f32>, c: vec3<f32>, inverse: f32) -> f32 {
+    return length(v - clamp(dot(v, c) * inverse, 0.0, 1.0) * c);
+}
+
+// The Hausdorff bound of a piece whose interior control points relative to its
+// first are v0 (and v1 for a cubic) and whose chord is c, each off by at most
+// `unit_error` as computed here.
+fn distance_bound(v0: vec3<f32>, v1: vec3<f32>, cubic: bool, c: vec3<f32>, unit_error: f32) -> f32 {
+    let l2 = dot(c, c);
+    let span = norm1(c);
+    // A chord below 2^-50 (scaled units) is taken as a point: λ = 0.
+    let chord = l2 > 0x1p-100f;
+    var inverse = 0.0;
+    if chord {
+        inverse = 1.0 / l2;
+    }
+    var inside = chord && projects_within(v0, c, l2, span, unit_error);
+    if cubic {
+        inside = inside && projects_within(v1, c, l2, span, unit_error);
+    }
+    if !inside {
+        var d = to_chord(v0, c, inverse);
+        if cubic {
+            d = max(d, to_chord(v1, c, inverse));
+        }
+        return d;
+    }
+    let w0 = length(v0 - dot(v0, c) * inverse * c);
+    if !cubic {
+        return 0.5 * w0;
+    }
+    let w1 = length(v1 - dot(v1, c) * inverse * c);
+    return 4.0 / 9.0 * max(w0, w1) + 11.0 / 36.0 * min(w0, w1);
+}
+
+// The piece [a, b] (2^-24 units) against tau: its bound with the margin and the
+// f32 error, over tau.
+fn piece_ratio(h: Hodograph, a: u32, b: u32, tau: f32) -> f32 {
+    let ta = f32(a) * GRID;
+    let tb = f32(b) * GRID;
+    let len = f32(b - a) * GRID;
+    let unit_error = CHECK_ERROR * U * h.largest;
+    var d: f32;
+    if h.cubic {
+        let a0 = lerp3(h.e0, h.e1, ta);
+        let a1 = lerp3(h.e1, h.e2, ta);
+        let b0 = lerp3(h.e0, h.e1, tb);
+        let b1 = lerp3(h.e1, h.e2, tb);
+        let g0 = lerp3(a0, a1, ta);
+        let g1 = lerp3(a0, a1, tb);
+        let g2 = lerp3(b0, b1, tb);
+        let v1 = g0 + g1;
+        d = distance_bound(g0, v1, true, v1 + g2, unit_error);
+    } else {
+        let g0 = lerp3(h.e0, h.e1, ta);
+        let g1 = lerp3(h.e0, h.e1, tb);
+        d = distance_bound(g0, g0, false, g0 + g1, unit_error);
+    }
+    return (d * MARGIN + unit_error) * len / tau;
+}
+
+fn is_finite(x: f32) -> bool {
+    return (bitcast<u32>(x) & 0x7f800000u) != 0x7f800000u;
+}
+
+// The placement of a cumulative mass table: floor(T[i]/T[BINS]·MASS + 1/2),
+// non-decreasing (uniform for no mass).
+fn quantize(table: ptr<function, array<f32, 33>>) -> array<u32, 16> {
+    var words: array<u32, 16>;
+    let total = (*table)[BINS];
+    let to_mass = f32(MASS) / total;
+    var previous = 0u;
+    for (var i = 1u; i < BINS; i += 1u) {
+        var x = f32(i * MASS) / f32(BINS);
+        if total > 0.0 {
+            x = (*table)[i] * to_mass;
+        }
+        let m = clamp(u32(floor(x + 0.5)), previous, MASS);
+        words[(i - 1u) / 2u] |= m << (16u * ((i - 1u) % 2u));
+        previous = m;
+    }
+    return words;
+}
+
+// Adds `mass`, spread evenly over [a, b] (2^-24 units), to the bins.
+fn spread(bins: ptr<function, array<f32, 32>>, a: u32, b: u32, mass: f32) {
+    let per = mass / f32(b - a);
+    var at = a;
+    while at < b {
+        let i = at / BIN;
+        let stop = min((i + 1u) * BIN, b);
+        (*bins)[i] += per * f32(stop - at);
+        at = stop;
+    }
+}
+
+// The placement of segment `index` with hodograph h for the scaled tolerance tau
+// and the uniform count `uniform` (> 1): its pieces, the placement written; 0
+// where it takes the uniform count (nothing written).
+fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32) -> u32 {
+    var table: array<f32, 33>;
+    let root = 1.0 / sqrt(tau);
+    var previous = sqrt(normal_curvature(h, 0.0) * 0.125) * root;
+    for (var i = 1u; i <= BINS; i += 1u) {
+        let rho = sqrt(normal_curvature(h, f32(i) / f32(BINS)) * 0.125) * root;
+        table[i] = table[i - 1u] + 0.5 * (previous + rho) / f32(BINS);
+        previous = rho;
+    }
+    // After a failure at N pieces, the next placement has at least N (a second
+    // failure at N: N + 1).
+    var least = 1u;
+    for (var round = 0u; round < ROUNDS; round += 1u) {
+        let bias = select(1.0, BIAS, round == 0u);
+        let want = max(ceil(table[BINS] * bias), f32(least));
+        if !(want < f32(uniform)) {
+            return 0u;
+        }
+        let pieces = u32(want);
+        var words = quantize(&table);
+        // Check every piece, stopping at the first that fails.
+        var all = true;
+        var a = 0u;
+        var bin = 0u;
+        var k = 1u;
+        for (; k <= pieces && all; k += 1u) {
+            let b = placed_parameter(&words, k, pieces, &bin);
+            all = piece_ratio(h, a, b, tau) <= 1.0;
+            a = b;
+        }
+        // Passed only if every piece was checked (a loop cut short is a failure).
+        if all && k == pieces + 1u {
+            write_placement(index, words);
+            return pieces;
+        }
+        least = select(pieces, pieces + 1u, least == pieces);
+        // Measure every piece's mass (the square root of its ratio: the pieces it
+        // would need) into the next table.
+        var bins: array<f32, 32>;
+        a = 0u;
+        bin = 0u;
+        for (var k = 1u; k <= pieces; k += 1u) {
+            let b = placed_parameter(&words, k, pieces, &bin);
+            spread(&bins, a, b, sqrt(piece_ratio(h, a, b, tau)));
+            a = b;
+        }
+        table[0] = 0.0;
+        for (var i = 0u; i < BINS; i += 1u) {
+            table[i + 1u] = table[i] + bins[i];
+        }
+        if !is_finite(table[BINS]) {
+            return 0u;
+        }
+    }
+    return 0u;
+}

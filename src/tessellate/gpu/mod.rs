@@ -592,9 +592,7 @@ impl GpuTessellator {
     fn upload_source(&self, source: &dyn PackSource) -> Result<GpuBatch> {
         self.ctx.check_health()?;
         let max_points = (self.ctx.max_binding_bytes() / 16) as usize;
-        let max_segments = self.chunk_segments.min(
-            (self.ctx.max_binding_bytes() / std::mem::size_of::<GpuSegment>() as u64) as usize,
-        );
+        let max_segments = self.max_chunk_segments();
         let ranges = plan::plan_chunks(
             source.len(),
             |i| source.points_of(i),
@@ -870,6 +868,16 @@ impl GpuTessellator {
         Ok((out, timings))
     }
 
+    /// The most segments of one chunk: the configured size, within one binding of
+    /// the largest per-segment array (adaptive mode's levels and placements).
+    fn max_chunk_segments(&self) -> usize {
+        let per_segment =
+            (std::mem::size_of::<GpuSegment>() as u64).max(4 + passes::PLACEMENT_BYTES);
+        self.chunk_segments
+            .min((self.ctx.max_binding_bytes() / per_segment) as usize)
+            .max(1)
+    }
+
     /// Splits the call's batch into chunks, counts each, and hands it to `sink`
     /// with the index of its first vertex in the whole output.
     fn run(&self, call: &Call<'_>, timings: &mut Timings, sink: &mut Sink<'_>) -> Result<()> {
@@ -879,7 +887,12 @@ impl GpuTessellator {
         let chunks = match call.source {
             Source::Host(s) => {
                 let max_points = (self.ctx.max_binding_bytes() / 16) as usize;
-                plan::plan_chunks(s.len(), |i| s.points_of(i), self.chunk_segments, max_points)
+                plan::plan_chunks(
+                    s.len(),
+                    |i| s.points_of(i),
+                    self.max_chunk_segments(),
+                    max_points,
+                )
             }
             Source::Batch(b) => b.chunks.iter().map(|c| c.range.clone()).collect(),
         };

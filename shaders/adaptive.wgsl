@@ -229,6 +229,9 @@ fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32) -> u32 {
         table[i] = table[i - 1u] + 0.5 * (previous + rho) / f32(BINS);
         previous = rho;
     }
+    if !is_finite(table[BINS]) {
+        return 0u;
+    }
     // After a failure at N pieces, the next placement has at least N (a second
     // failure at N: N + 1).
     var least = 1u;

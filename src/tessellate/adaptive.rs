@@ -372,39 +372,42 @@ pub(crate) fn structure(q: &[DVec3], tau: f64, uniform: u64) -> Option<(Placemen
         table[i] = table[i - 1] + 0.5 * (previous + rho) / BINS as f64;
         previous = rho;
     }
+    if !table[BINS].is_finite() {
+        return None;
+    }
     // After a failure at N pieces, the next placement has at least N (a second
     // failure at N: N + 1).
     let mut least = 1u32;
     for round in 0..ROUNDS {
         let bias = if round == 0 { BIAS } else { 1.0 };
         let planned = (table[BINS] * bias).ceil().max(least as f64);
-        if planned.is_nan() || planned >= uniform as f64 {
+        if planned >= uniform as f64 {
             return None;
         }
         let pieces = planned as u32;
         let placement = Placement::from_table(&quantize(&table));
-        let piece = |k: u32, bin: &mut usize| {
-            let a = placement.parameter_from(k - 1, pieces, &mut bin.clone());
-            let b = placement.parameter_from(k, pieces, bin);
-            (a, b)
-        };
-        // Check every piece, stopping at the first that fails.
-        let mut bin = 0;
-        let all = (1..=pieces).all(|k| {
-            let (a, b) = piece(k, &mut bin);
-            piece_ratio(e, largest, a, b, tau) <= 1.0
+        let mut breakpoints = [0u32; ADAPTIVE_PIECES as usize + 1];
+        let mut k = 0;
+        placement.for_each_parameter(pieces, |t| {
+            breakpoints[k] = t;
+            k += 1;
         });
-        if all {
+        let pieces_of = || breakpoints[..=pieces as usize].windows(2);
+        // Check every piece, stopping at the first that fails.
+        if pieces_of().all(|w| piece_ratio(e, largest, w[0], w[1], tau) <= 1.0) {
             return Some((placement, pieces));
         }
         least = if least == pieces { pieces + 1 } else { pieces };
         // Measure every piece's mass (the square root of its ratio: the pieces it
         // would need) into the next table.
         let mut bins = [0.0f64; BINS];
-        let mut bin = 0;
-        for k in 1..=pieces {
-            let (a, b) = piece(k, &mut bin);
-            spread(&mut bins, a, b, piece_ratio(e, largest, a, b, tau).sqrt());
+        for w in pieces_of() {
+            spread(
+                &mut bins,
+                w[0],
+                w[1],
+                piece_ratio(e, largest, w[0], w[1], tau).sqrt(),
+            );
         }
         table[0] = 0.0;
         for i in 0..BINS {

@@ -1,7 +1,7 @@
 //! Adaptive subdivision ([`Subdivision::Adaptive`](crate::Subdivision)): pieces
 //! placed where the curve bends, each piece's Hausdorff distance to its chord proved
-//! by a check. The f64 mirror of the adaptive part of `shaders/count.wgsl`
-//! (`adaptive_placement` and the piece check) and of `shaders/placement.wgsl`:
+//! by a check. The f64 mirror of `shaders/adaptive.wgsl` (`adaptive_placement` and
+//! the piece check; the adaptive count's pipeline) and of `shaders/placement.wgsl`:
 //! change them together.
 //!
 //! # The tolerance
@@ -63,17 +63,19 @@
 //! error of the interior point, and moving to the exact chord adds the chord's, so
 //! both count; the distance arithmetic adds `48·u·E`. For a cubic that is
 //! `2·33 + 48 = 114`, which [`CHECK_ERROR`] = 128 covers; it is added to the bound.
-//! A chord shorter than 2^-50 of the segment's scale is taken as a point. A piece passes when
-//! `(bound·(1 + 2^-10) + 128·u·E)·h ≤ τ`, where `τ = (tolerance − ε)(1 − 2^-20)` and
-//! ε is pow2 mode's bound on the written vertices' error ([`budget::bound`](super::budget::bound)):
+//! A chord shorter than 2^-50 of the segment's scale is taken as a point. A piece
+//! passes when `(bound·(1 + 2^-10) + 128·u·E)·h ≤ τ`, where `τ = (tolerance −
+//! ε)(1 − 2^-20)` and ε is pow2 mode's bound on the written vertices' error
+//! ([`budget::bound`](super::budget::bound)):
 //! a chord between written vertices is within ε of the chord between the exact
 //! points, so the Hausdorff distance of what is written is within the tolerance.
 //!
 //! # When there is no placement
 //!
 //! Lines need one piece. Degrees 4–7, segments whose uniform count is 1 or above
-//! [`ADAPTIVE_PIECES`] (512: what keeps ten rounds within lavapipe's loop cap), and segments whose rounds find no placement passing with
-//! fewer pieces than the uniform count take the uniform count: exact mode's count
+//! [`ADAPTIVE_PIECES`] (512: what keeps ten rounds within lavapipe's loop cap), and
+//! segments whose rounds find no placement passing with fewer pieces than the
+//! uniform count take the uniform count: exact mode's count
 //! for pow2's vertex error, with parameters `round(k·2^24/N)` ([`Placement::UNIFORM`]),
 //! which keeps the parametric distance, hence the Hausdorff distance. So a segment
 //! never has more pieces than in exact mode.
@@ -86,9 +88,8 @@
 //! the u16 table moves a breakpoint by about N/65,534 of a piece), can send the rounds
 //! down another path — usually a piece or two apart, rarely to a segment that finds
 //! no placement within its rounds on one backend and takes the uniform count there.
-//! Measured: on the corpus at 0.01, 3 of 10,411 segments of `nehab_waves.svg` and
-//! none of the tiger's; on a million random cubics at 0.01, about 25, one of them
-//! uniform on one side. Each backend's pieces pass its own check, so the guarantee
+//! Measured (BENCHMARKS.md): 1 of 10,411 segments of `nehab_waves.svg` at 0.01 and
+//! none of the tiger's; of a million random cubics, 4 at 0.25 and 37 at 0.01. Each backend's pieces pass its own check, so the guarantee
 //! holds for both; the breakpoints may differ by a rounding.
 
 use glam::DVec3;

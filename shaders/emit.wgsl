@@ -22,6 +22,8 @@
 // The count's status: the chunk's scanned vertex total, then the first segment
 // over max_level and the first too fine for f32 (0xffffffff: none).
 @group(0) @binding(8) var<storage, read> status: array<u32>;
+
+// Adaptive mode: segment `index`'s placement (shaders/placement.wgsl).
 fn load_placement(index: u32) -> array<u32, 16> {
     // Straight-line loads (no loop to count against lavapipe's cap).
     let at = params.placement_base + index * PLACEMENT_WORDS;

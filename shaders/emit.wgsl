@@ -244,12 +244,7 @@ fn emit_placed(segment: Segment, first: u32, pieces: u32, words: ptr<function, a
     let c = load_curve(segment);
     var bin = 0u;
     for (var k = 1u; k < pieces; k += 1u) {
-        let t = f32(placed_parameter(words, k, pieces, &bin)) * GRID;
-        if c.n == 3u {
-            store(first + k, vec4<f32>(cubic_point(c.origin, c.p[0], c.p[1], c.p[2], c.p[3], t), t));
-        } else {
-            store(first + k, vec4<f32>(c.origin + de_casteljau(c, t), t));
-        }
+        store(first + k, vertex(segment, c, k, pieces, placed_parameter(words, k, pieces, &bin)));
     }
 }
 

@@ -351,18 +351,25 @@ fn quantize(c: &[f64; BINS + 1]) -> [u32; BINS + 1] {
     t
 }
 
+/// The control point differences `e_i = q_(i+1) − q_i` of a quadratic or cubic (the
+/// rest zero), and E, the largest `|e_i|`.
+fn hodograph(q: &[DVec3]) -> ([DVec3; 3], f64) {
+    let mut e = [DVec3::ZERO; 3];
+    let mut largest = 0.0f64;
+    for (e, w) in e.iter_mut().zip(q.windows(2)) {
+        *e = w[1] - w[0];
+        largest = largest.max(e.length());
+    }
+    (e, largest)
+}
+
 /// The placement of a quadratic or cubic with scaled relative control points `q`,
 /// for the scaled tolerance `tau` left to the chords and the segment's uniform piece
 /// count `uniform` (> 1), with its piece count: `None` where it takes the uniform
 /// count.
 pub(crate) fn structure(q: &[DVec3], tau: f64, uniform: u64) -> Option<(Placement, u32)> {
     debug_assert!(matches!(q.len(), 3 | 4));
-    let mut e = [DVec3::ZERO; 3];
-    let mut largest = 0.0f64;
-    for (i, e) in e.iter_mut().take(q.len() - 1).enumerate() {
-        *e = q[i + 1] - q[i];
-        largest = largest.max(e.length());
-    }
+    let (e, largest) = hodograph(q);
     let e = &e[..q.len() - 1];
     // The planned density, cumulative at the samples, in pieces.
     let mut table = [0.0f64; BINS + 1];
@@ -438,19 +445,12 @@ pub fn worst_ratio(
         return None;
     }
     let b = budget::bound(&p, crate::Subdivision::Adaptive);
-    let tolerance = budget::tolerance_f32(options.tolerance) as f64;
-    let scale = budget::pow2(-b.exponent);
-    let tau = (tolerance * scale - b.error * scale) * (1.0 - budget::RATIO_MARGIN);
+    let tau = budget::chord_tolerance(&b, budget::tolerance_f32(options.tolerance) as f64);
     if tau.is_nan() || tau <= 0.0 {
         return None;
     }
-    let mut e = [DVec3::ZERO; 3];
-    let mut largest = 0.0f64;
-    for (i, e) in e.iter_mut().take(p.degree).enumerate() {
-        let q = |j: usize| DVec3::from_array(p.points[j].map(f64::from)) * scale;
-        *e = q(i + 1) - q(i);
-        largest = largest.max(e.length());
-    }
+    let q = budget::scaled_points(&p, b.exponent);
+    let (e, largest) = hodograph(&q[..=p.degree]);
     let e = &e[..p.degree];
     Some(
         parameters

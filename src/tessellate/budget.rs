@@ -28,7 +28,7 @@ pub const SLACK: f64 = 1.0 / (1u128 << 120) as f64;
 
 /// The margin on the scaled tolerance and on the ratio (covers the f32 subtraction
 /// and division on the GPU).
-pub(crate) const RATIO_MARGIN: f64 = 1.0 / (1u64 << 20) as f64;
+const RATIO_MARGIN: f64 = 1.0 / (1u64 << 20) as f64;
 
 /// Parameters are written on a grid of `2^-24`: `t_k = round(k·2^24 / N) / 2^24`.
 pub const PARAMETER_BITS: u32 = 24;
@@ -240,11 +240,10 @@ pub fn count_pieces(p: &Prepared, options: &TessellationOptions) -> Result<Count
     // In units of 2^e (as the GPU computes it). A scaled tolerance of 2^100 or
     // more is level 0 whatever the curve (the scaled bound on max|Q''| is below
     // 300), and is taken as such without computing the ratio.
-    let scale = pow2(-b.exponent);
-    let scaled = tolerance * scale;
+    let scaled = tolerance * pow2(-b.exponent);
     let mut tau = 0.0;
     let ratio = if b.second_derivative > 0.0 && scaled < pow2(100) {
-        tau = (scaled - b.error * scale) * (1.0 - RATIO_MARGIN);
+        tau = chord_tolerance(&b, tolerance);
         (0.125 * b.second_derivative) / tau * (1.0 + RATIO_MARGIN)
     } else {
         0.0
@@ -277,10 +276,7 @@ pub fn count_pieces(p: &Prepared, options: &TessellationOptions) -> Result<Count
             if adaptive::has_structure(p.degree)
                 && (2..=adaptive::ADAPTIVE_PIECES).contains(&pieces)
             {
-                let mut q = [DVec3::ZERO; 4];
-                for (q, v) in q.iter_mut().zip(&p.points[..=p.degree]) {
-                    *q = DVec3::from_array(v.map(f64::from)) * scale;
-                }
+                let q = scaled_points(p, b.exponent);
                 if let Some((placement, pieces)) = adaptive::structure(&q[..=p.degree], tau, pieces)
                 {
                     counted.count = pieces + 1;
@@ -293,6 +289,21 @@ pub fn count_pieces(p: &Prepared, options: &TessellationOptions) -> Result<Count
             Ok(counted)
         }
     }
+}
+
+/// τ, the tolerance left to the chords in units of `2^e`: the f32 tolerance less
+/// the bound on the written vertices' error, with the margin for the GPU's f32
+/// subtraction.
+pub(crate) fn chord_tolerance(b: &Bound, tolerance: f64) -> f64 {
+    let scale = pow2(-b.exponent);
+    (tolerance * scale - b.error * scale) * (1.0 - RATIO_MARGIN)
+}
+
+/// The prepared control points in units of `2^exponent` (exact: powers of two).
+pub(crate) fn scaled_points(p: &Prepared, exponent: i32) -> [DVec3; MAX_DEGREE + 1] {
+    let scale = pow2(-exponent);
+    p.points
+        .map(|v| DVec3::from_array(v.map(f64::from)) * scale)
 }
 
 /// Whether `pieces` uniform pieces keep the chord term within bound for `ratio`
@@ -339,10 +350,7 @@ pub fn finest_tolerance(segment: &Segment, subdivision: Subdivision) -> Result<f
 /// nearest multiple of 2^-24 (halves up), so that `t` and `1 − t` are exact in f32.
 /// The same integer arithmetic as the GPU's.
 pub fn parameter(k: u32, pieces: u32) -> f32 {
-    let num = (k as u64) << PARAMETER_BITS;
-    let (q, r) = (num / pieces as u64, num % pieces as u64);
-    let fixed = q + u64::from(2 * r >= pieces as u64);
-    fixed as f32 / (1u32 << PARAMETER_BITS) as f32
+    adaptive::uniform_parameter(k, pieces) as f32 / (1u32 << PARAMETER_BITS) as f32
 }
 
 /// A segment ready for evaluation in f64 at many parameters: a Hermite segment or

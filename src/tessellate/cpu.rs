@@ -141,24 +141,23 @@ pub fn tessellate_cpu_into(
     let part = segments.len().div_ceil(threads).max(1);
     out.segments.clear();
     out.segments.resize(segments.len(), SegmentRange::default());
-    // Adaptive mode's piece structures, kept from the count for the emit.
+    // Adaptive mode's placements, kept from the count for the emit (none kept in
+    // the other modes: every part's slice is then empty).
     let adaptive = options.subdivision == super::Subdivision::Adaptive;
-    let mut spans = vec![Placement::UNIFORM; if adaptive { segments.len() } else { 0 }];
-    let span_part = if adaptive { part } else { 1 };
+    let mut placements = vec![Placement::UNIFORM; if adaptive { segments.len() } else { 0 }];
     // Count: each part's first failure; the first part's that has one is the
     // batch's first.
     let parts: Vec<_> = segments
         .chunks(part)
         .zip(out.segments.chunks_mut(part))
         .zip(
-            spans
-                .chunks_mut(span_part)
-                .map(Some)
-                .chain(std::iter::repeat_with(|| None)),
+            placements
+                .chunks_mut(part)
+                .chain(std::iter::repeat_with(Default::default)),
         )
         .enumerate()
         .collect();
-    let counted = run_parallel(parts, |(k, ((segments, ranges), mut spans))| {
+    let counted = run_parallel(parts, |(k, ((segments, ranges), placements))| {
         for (i, (s, r)) in segments.iter().zip(ranges.iter_mut()).enumerate() {
             let (_, c) = prepare_and_count_pieces(k * part + i, s, options)?;
             *r = SegmentRange {
@@ -166,8 +165,8 @@ pub fn tessellate_cpu_into(
                 count: c.count,
                 level: c.level,
             };
-            if let Some(spans) = spans.as_mut() {
-                spans[i] = c.placement;
+            if let Some(p) = placements.get_mut(i) {
+                *p = c.placement;
             }
         }
         Ok(())
@@ -194,23 +193,23 @@ pub fn tessellate_cpu_into(
     }
     let mut rest = &mut out.vertices[..];
     let mut parts = Vec::with_capacity(threads);
-    for (k, (segments, ranges)) in segments
+    let kept = placements.chunks(part).chain(std::iter::repeat(&[][..]));
+    for ((segments, ranges), placements) in segments
         .chunks(part)
         .zip(out.segments.chunks(part))
-        .enumerate()
+        .zip(kept)
     {
         let n: usize = ranges.iter().map(|r| r.count as usize).sum();
         let (mine, tail) = rest.split_at_mut(n);
         rest = tail;
-        let spans = spans.get(k * part..(k * part + segments.len()).min(spans.len()));
-        parts.push((segments, ranges, spans.unwrap_or(&[]), mine));
+        parts.push((segments, ranges, placements, mine));
     }
-    run_parallel(parts, |(segments, ranges, spans, vertices)| {
+    run_parallel(parts, |(segments, ranges, placements, vertices)| {
         let mut at = 0;
         for (i, (s, r)) in segments.iter().zip(ranges).enumerate() {
             let n = r.count as usize;
-            let structure = spans.get(i).unwrap_or(&Placement::UNIFORM);
-            budget::emit_cpu(s, structure, &mut vertices[at..at + n]);
+            let placement = placements.get(i).unwrap_or(&Placement::UNIFORM);
+            budget::emit_cpu(s, placement, &mut vertices[at..at + n]);
             at += n;
         }
     });

@@ -274,6 +274,9 @@ pub fn assert_matches(
     assert_vertices_in(segments, gpu, true, placed);
     assert_vertices_in(segments, cpu, false, placed);
     if placed {
+        // Ties measured: 4e-5 to 1e-4 of the segments (BENCHMARKS.md); a GPU
+        // mirror that differs from the reference (its first bias 1.1 against 1.05)
+        // ties on 7–9 % of them.
         assert!(
             ties <= segments.len() / 1000 + 1,
             "{ties} ties in {} segments",
@@ -303,7 +306,7 @@ pub fn uniform_parameters(vs: &[[f32; 4]]) -> bool {
 /// count on one backend only. Asserted: where both took the uniform count, it is
 /// exact mode's tie at a piece boundary ([`assert_tie`]); where only the GPU did,
 /// the CPU placed fewer pieces; where the GPU placed its pieces, they pass the
-/// reference's own check (in f64, within 1e-3 of its threshold). (Both outputs are
+/// reference's own check (in f64, within 1e-4 of its threshold). (Both outputs are
 /// also checked against the curve, [`assert_hausdorff`], and the caller bounds how
 /// often this happens.)
 pub fn assert_adaptive_tie(
@@ -321,7 +324,12 @@ pub fn assert_adaptive_tie(
         .collect();
     let worst =
         casteljau::tessellate::adaptive::worst_ratio(&segments[index], options, &parameters);
-    if worst.is_some_and(|r| r <= 1.0 + 1e-3) {
+    // The GPU passed its pieces with its f32 ratio at most 1. The f64 ratio of the
+    // same pieces differs by the f32 rounding of the ratio's arithmetic (a few
+    // dozen operations on quantities far above u·E·h where the ratio is near 1:
+    // measured within 1e-5), so 1e-4 covers it; a weakened GPU bound (4/9 → 3/9)
+    // shows as 1.2.
+    if worst.is_some_and(|r| r <= 1.0 + 1e-4) {
         // The GPU's pieces pass the reference's own check.
         return;
     }

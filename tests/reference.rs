@@ -850,7 +850,11 @@ fn cpu_threads_and_reused_buffers_change_nothing() {
         })
         .collect();
     let mut reused = casteljau::Tessellation::default();
-    for (tolerance, mode) in [(0.05, Subdivision::Exact), (0.5, Subdivision::Pow2)] {
+    for (tolerance, mode) in [
+        (0.05, Subdivision::Exact),
+        (0.5, Subdivision::Pow2),
+        (0.25, Subdivision::Adaptive),
+    ] {
         let options = TessellationOptions::new(tolerance)
             .unwrap()
             .with_subdivision(mode);
@@ -868,6 +872,65 @@ fn cpu_threads_and_reused_buffers_change_nothing() {
             );
             assert_eq!(reused.segments[i].level, alone.segments[0].level);
         }
+        // Every layout: the same positions, the same ranges.
+        use casteljau::tessellate::gpu::VertexLayout;
+        let (mut xyz, mut xy) = (vec![[9.0f32; 3]; 5], Vec::<[f32; 2]>::new());
+        let mut ranges = Vec::new();
+        casteljau::tessellate_cpu_vertices_into(
+            &segments,
+            &options,
+            VertexLayout::Vec3,
+            &mut xyz,
+            &mut ranges,
+        )
+        .unwrap();
+        assert_eq!(ranges, reused.segments);
+        let expected: Vec<[f32; 3]> = reused.vertices.iter().map(|v| [v[0], v[1], v[2]]).collect();
+        assert!(xyz == expected);
+        casteljau::tessellate_cpu_vertices_into(
+            &segments,
+            &options,
+            VertexLayout::Vec2,
+            &mut xy,
+            &mut ranges,
+        )
+        .unwrap();
+        let expected: Vec<[f32; 2]> = reused.vertices.iter().map(|v| [v[0], v[1]]).collect();
+        assert!(xy == expected);
+        let mut xyzt: Vec<[f32; 4]> = Vec::new();
+        casteljau::tessellate_cpu_vertices_into(
+            &segments,
+            &options,
+            VertexLayout::Vec4,
+            &mut xyzt,
+            &mut ranges,
+        )
+        .unwrap();
+        assert!(xyzt == reused.vertices);
+        // A vertex type of the wrong size is refused, and an error leaves
+        // nothing behind.
+        assert!(matches!(
+            casteljau::tessellate_cpu_vertices_into(
+                &segments,
+                &options,
+                VertexLayout::Vec2,
+                &mut xyzt,
+                &mut ranges
+            ),
+            Err(Error::InvalidArgument(_))
+        ));
+        let too_fine = TessellationOptions::new(1e-9).unwrap();
+        assert!(
+            casteljau::tessellate_cpu_vertices_into(
+                &segments,
+                &too_fine,
+                VertexLayout::Vec2,
+                &mut xy,
+                &mut ranges
+            )
+            .is_err()
+        );
+        assert!(xy.is_empty() && ranges.is_empty());
     }
     // The first failing segment in batch order is the error, whichever thread
     // counted it: 5,000 and 39,000 lie in different parts for 2 to 4 threads

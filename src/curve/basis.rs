@@ -107,6 +107,23 @@ impl PowerCubic {
         }
     }
 
+    /// The power form of a cubic Bézier, `G·M_B`: [`PowerCubic::from_geometry`]
+    /// with [`BEZIER_BASIS`]'s entries written out (the same operations in the same
+    /// order, zero terms included, so the same values bit for bit), for the
+    /// tessellators' emit, which computes it once per segment.
+    #[inline]
+    pub fn bezier(geometry: [DVec3; 4]) -> Self {
+        let [g0, g1, g2, g3] = geometry;
+        PowerCubic {
+            coefficients: [
+                g0 * -1.0 + g1 * 3.0 + g2 * -3.0 + g3 * 1.0,
+                g0 * 3.0 + g1 * -6.0 + g2 * 3.0 + g3 * 0.0,
+                g0 * -3.0 + g1 * 3.0 + g2 * 0.0 + g3 * 0.0,
+                g0 * 1.0 + g1 * 0.0 + g2 * 0.0 + g3 * 0.0,
+            ],
+        }
+    }
+
     /// `Q(t)` by Horner's rule.
     pub fn eval(&self, t: f64) -> DVec3 {
         let [a, b, c, d] = self.coefficients;
@@ -315,6 +332,23 @@ pub fn horner(coefficients: &[DVec3], t: f64) -> DVec3 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The written-out Bézier power form is `from_geometry` with the Bézier
+    /// basis, bit for bit (signed zeros included).
+    #[test]
+    fn the_bezier_power_form_is_the_matrix_product() {
+        let values = [0.0, -0.0, 1.0, -2.5, 1e300, -3.0e-310, 7.25, 1e-3];
+        for k in 0..values.len().pow(3) {
+            let v = |i: usize| values[(k / values.len().pow(i as u32 % 3) + i) % values.len()];
+            let g = [0, 1, 2, 3].map(|i| DVec3::new(v(i), v(i + 4), v(i + 7)));
+            let a = PowerCubic::bezier(g).coefficients;
+            let b = PowerCubic::from_geometry(g, BEZIER_BASIS).coefficients;
+            for (a, b) in a.iter().zip(&b) {
+                let bits = |p: &DVec3| p.to_array().map(f64::to_bits);
+                assert_eq!(bits(a), bits(b), "{g:?}");
+            }
+        }
+    }
 
     #[test]
     fn the_power_form_is_the_matrix_product_bit_for_bit() {

@@ -11,7 +11,7 @@ use glam::DVec3;
 
 use super::adaptive::{self, Placement};
 use super::{MAX_DEGREE, Segment, Subdivision, TessellationOptions};
-use crate::curve::basis::{BEZIER_BASIS, PowerCubic};
+use crate::curve::basis::PowerCubic;
 use crate::error::{Error, Result};
 
 /// Unit roundoff of f32, `u = 2^-24`: a rounding to nearest changes a value `x` by
@@ -291,6 +291,173 @@ pub fn count_pieces(p: &Prepared, options: &TessellationOptions) -> Result<Count
     }
 }
 
+/// The count of a cubic in pow2 or exact mode without the general path's
+/// generality: [`prepare`], [`bound`] and [`count_pieces`] fused for four control
+/// points, with the same operations in the same order, so the same level and count
+/// bit for bit. What it does not decide (adaptive mode, a point out of range or not
+/// finite, a refusal) is left to the general path: `None`.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct CubicCount {
+    /// The tolerance as the GPU sees it ([`tolerance_f32`]), in f64.
+    tolerance: f64,
+    /// `(2n + 3 + parameter)·u` of [`bound`] for n = 3.
+    a_u: f64,
+    exact: bool,
+    max_level: u32,
+}
+
+/// Segments per block of [`CubicCount::block`].
+pub(crate) const BLOCK: usize = 16;
+
+/// The count's ratio `max|Q''|/(8τ)` before its division: `(max|Q''|/8, τ)` in
+/// units of `2^e`, the margin not yet applied.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Ratio(pub(crate) f64, pub(crate) f64);
+
+impl CubicCount {
+    /// The fast count for `options`, or `None` in adaptive mode.
+    pub(crate) fn new(options: &TessellationOptions) -> Option<Self> {
+        let exact = match options.subdivision {
+            Subdivision::Pow2 => false,
+            Subdivision::Exact => true,
+            Subdivision::Adaptive => return None,
+        };
+        let parameter = if exact { 3 } else { 0 };
+        Some(CubicCount {
+            tolerance: tolerance_f32(options.tolerance) as f64,
+            a_u: (2 * 3 + 3 + parameter) as f64 * UNIT_ROUNDOFF,
+            exact,
+            max_level: options.max_level,
+        })
+    }
+
+    /// [`CubicCount::ratio`] for a segment: a Bézier of degree 3, or a Hermite
+    /// segment (counted in its Bézier form).
+    #[inline]
+    pub(crate) fn segment_ratio(&self, segment: &Segment) -> Option<Ratio> {
+        match segment {
+            Segment::Bezier(b) => match *b.control_points() {
+                [p0, p1, p2, p3] => self.ratio([p0, p1, p2, p3]),
+                _ => None,
+            },
+            // `validate` checks the Hermite form's own values first; a finite
+            // Hermite whose Bézier form is not finite fails the range check below.
+            Segment::Hermite(h) => {
+                if !(h.p0.is_finite() && h.p1.is_finite() && h.t0.is_finite() && h.t1.is_finite()) {
+                    return None;
+                }
+                self.ratio(h.to_cubic_bezier())
+            }
+        }
+    }
+
+    /// The ratio `max|Q''|/(8τ)` of the count (with its margin) for the four
+    /// Bézier control points, if this path decides them.
+    #[inline]
+    pub(crate) fn ratio(&self, g: [DVec3; 4]) -> Option<Ratio> {
+        // prepare_points: the range check (NaN fails it), the box, its centre.
+        let mut lo = DVec3::splat(f64::INFINITY);
+        let mut hi = DVec3::splat(f64::NEG_INFINITY);
+        for p in &g {
+            if !(p.x.abs() <= MAX_COORDINATE
+                && p.y.abs() <= MAX_COORDINATE
+                && p.z.abs() <= MAX_COORDINATE)
+            {
+                return None;
+            }
+            lo = lo.min(*p);
+            hi = hi.max(*p);
+        }
+        let origin = (lo * 0.5 + hi * 0.5).as_vec3();
+        let origin64 = origin.as_dvec3();
+        let mut pts = [DVec3::ZERO; 4];
+        for (q, p) in pts.iter_mut().zip(&g) {
+            *q = (*p - origin64).as_vec3().as_dvec3();
+        }
+        // (Maxima without f64::max, which compiles to branches on which value is
+        // larger that random curves mispredict; for the finite values here, none
+        // a negative zero, the same maxima.)
+        let max = |a: f64, b: f64| if a > b { a } else { b };
+        let m = pts.iter().fold(0.0f64, |m, q| {
+            max(max(m, q.x.abs()), max(q.y.abs(), q.z.abs()))
+        });
+        let exponent = if m > 0.0 { frexp_exponent(m) } else { 0 };
+        let scale = pow2(-exponent);
+        let mut r2 = 0.0f64;
+        for v in &pts {
+            r2 = max(r2, v.length_squared());
+        }
+        let mut d2 = 0.0f64;
+        for i in 2..4 {
+            d2 = max(
+                d2,
+                (pts[i - 2] - 2.0 * pts[i - 1] + pts[i]).length_squared(),
+            );
+        }
+        let (r, d) = (r2.sqrt() * scale, d2.sqrt() * scale);
+        let u = UNIT_ROUNDOFF;
+        let second_derivative = 6.0 * (d * MARGIN + 16.0 * u * r);
+        let error = self.a_u * r * MARGIN * pow2(exponent)
+            + 2.0 * u * origin.as_dvec3().length() * MARGIN
+            + SLACK;
+        // count_pieces.
+        let tolerance = self.tolerance;
+        if error.is_nan() || tolerance <= error {
+            return None;
+        }
+        let scaled = tolerance * scale;
+        if second_derivative > 0.0 && scaled < pow2(100) {
+            let tau = (tolerance * scale - error * scale) * (1.0 - RATIO_MARGIN);
+            Some(Ratio(0.125 * second_derivative, tau))
+        } else {
+            Some(Ratio(0.0, 1.0))
+        }
+    }
+
+    /// The (level, vertex count) from the ratio, its root and the exact count's
+    /// estimate.
+    #[inline]
+    fn finish(&self, ratio: f64, s: f64, estimate: f64) -> Option<(u32, u32)> {
+        let level = super::level_for_ratio(ratio);
+        if self.exact {
+            let pieces = exact_pieces_from(ratio, s, estimate)?;
+            (pieces <= 1u64 << self.max_level).then_some((level, pieces as u32 + 1))
+        } else {
+            (level <= self.max_level).then(|| (level, (1u32 << level) + 1))
+        }
+    }
+
+    /// The (level, vertex count) of each segment of a block of at most [`BLOCK`]
+    /// that this path decides, `None` for the rest: `counts[j]` for `segments[j]`. In stages over the block (the ratios, their
+    /// divisions, roots, estimates, then the counts): short loops of independent
+    /// iterations, which the processor overlaps, where one segment at a time is
+    /// a chain of two divisions and two roots that it waits on.
+    pub(crate) fn block(&self, segments: &[Segment], counts: &mut [Option<(u32, u32)>; BLOCK]) {
+        debug_assert!(segments.len() <= BLOCK);
+        let mut numerator = [0.0; BLOCK];
+        let mut denominator = [f64::NAN; BLOCK];
+        for ((n, d), s) in numerator.iter_mut().zip(&mut denominator).zip(segments) {
+            (*n, *d) = match self.segment_ratio(s) {
+                Some(Ratio(n, d)) => (n, d),
+                None => (0.0, f64::NAN),
+            };
+        }
+        let mut ratio = [0.0; BLOCK];
+        for ((r, n), d) in ratio.iter_mut().zip(&numerator).zip(&denominator) {
+            *r = n / d * (1.0 + RATIO_MARGIN);
+        }
+        let root = ratio.map(f64::sqrt);
+        let estimate = root.map(exact_estimate);
+        for (j, c) in counts.iter_mut().enumerate().take(segments.len()) {
+            *c = if denominator[j].is_nan() {
+                None
+            } else {
+                self.finish(ratio[j], root[j], estimate[j])
+            };
+        }
+    }
+}
+
 /// τ, the tolerance left to the chords in units of `2^e`: the f32 tolerance less
 /// the bound on the written vertices' error, with the margin for the GPU's f32
 /// subtraction.
@@ -310,23 +477,53 @@ pub(crate) fn scaled_points(p: &Prepared, exponent: i32) -> [DVec3; MAX_DEGREE +
 /// when the parameters are rounded to the 2^-24 grid: a piece is then at most
 /// `1/N + 2^-24` long, so `N² ≥ ratio·(1 + N·2^-24)²` is needed.
 pub fn exact_fits(pieces: u64, ratio: f64) -> bool {
-    let n = pieces as f64;
+    // Through i64, whose conversion is one instruction (u64's is several); the
+    // same value for every count here (at most 2^24 + 1).
+    let n = if pieces <= i64::MAX as u64 {
+        pieces as i64 as f64
+    } else {
+        pieces as f64
+    };
     let stretch = 1.0 + n / (1u64 << PARAMETER_BITS) as f64;
     n * n >= ratio * stretch * stretch
 }
 
 /// The least `N ≥ 1` with [`exact_fits`], or `None` when none up to 2^24 does.
 pub fn exact_pieces(ratio: f64) -> Option<u64> {
+    let s = ratio.sqrt();
+    exact_pieces_from(ratio, s, exact_estimate(s))
+}
+
+/// The start of [`exact_pieces`]' search from `s = sqrt(ratio)`: the N with
+/// `N = s·(1 + N·2^-24)`, where the chord term just fits.
+#[inline]
+fn exact_estimate(s: f64) -> f64 {
+    s / (1.0 - s / (1u64 << PARAMETER_BITS) as f64)
+}
+
+/// [`exact_pieces`] from `s = sqrt(ratio)` and `x = exact_estimate(s)`, computed
+/// apart (the fused count computes them for a block at a time).
+#[inline]
+fn exact_pieces_from(ratio: f64, s: f64, x: f64) -> Option<u64> {
     if ratio.is_nan() || ratio <= 0.0 {
         return Some(1);
     }
     let limit = 1u64 << PARAMETER_BITS;
-    let s = ratio.sqrt();
     let shrink = 1.0 - s / limit as f64;
     if shrink.is_nan() || shrink <= 0.0 {
         return None;
     }
-    let mut n = (s / shrink).ceil().clamp(1.0, (limit + 1) as f64) as u64;
+    // ceil(x).clamp(1, limit + 1) for the finite x ≥ 0 here, without a library
+    // call: x is clamped first (its ceiling is then at most limit + 1 too), and
+    // below 2^52 the truncation is exact.
+    let x = x.min((limit + 1) as f64);
+    let truncated = x as i64;
+    let mut n = (truncated + i64::from((truncated as f64) < x)).max(1) as u64;
+    // Nearly always the estimate is the least count that fits: taken without
+    // the searches (which the compiler unrolls into sixteen candidates each).
+    if !(n > 1 && exact_fits(n - 1, ratio)) && exact_fits(n, ratio) {
+        return Some(n);
+    }
     while n > 1 && exact_fits(n - 1, ratio) {
         n -= 1;
     }
@@ -353,60 +550,63 @@ pub fn parameter(k: u32, pieces: u32) -> f32 {
     adaptive::uniform_parameter(k, pieces) as f32 / (1u32 << PARAMETER_BITS) as f32
 }
 
-/// A segment ready for evaluation in f64 at many parameters: a Hermite segment or
-/// a cubic Bézier in its power form `G·M` (computed once, evaluated by Horner's
-/// rule), other Bézier degrees by de Casteljau's recurrence (whose power
-/// coefficients would grow as `2^n`).
-enum Evaluator<'a> {
-    Power(PowerCubic),
-    DeCasteljau(&'a crate::curve::Bezier),
-}
-
-impl<'a> Evaluator<'a> {
-    fn new(segment: &'a Segment) -> Self {
-        match segment {
-            Segment::Hermite(h) => Evaluator::Power(h.power_form()),
-            Segment::Bezier(b) => match *b.control_points() {
-                [p0, p1, p2, p3] => {
-                    Evaluator::Power(PowerCubic::from_geometry([p0, p1, p2, p3], BEZIER_BASIS))
-                }
-                _ => Evaluator::DeCasteljau(b),
-            },
-        }
-    }
-
-    #[inline]
-    fn eval(&self, t: f64) -> DVec3 {
-        match self {
-            Evaluator::Power(p) => p.eval(t),
-            Evaluator::DeCasteljau(b) => b.eval_de_casteljau(t),
-        }
-    }
-}
-
 /// Emit for one segment on the CPU into `out` (its `count` vertices): the f64
 /// curve at the written parameters, rounded to f32 once; the end points rounded to
 /// f32. `placement` is adaptive mode's ([`Placement::UNIFORM`]: uniform pieces).
-pub(crate) fn emit_cpu(segment: &Segment, placement: &Placement, out: &mut [[f32; 4]]) {
+///
+/// A Hermite segment or a cubic Bézier is evaluated in its power form `G·M`
+/// (computed once, evaluated by Horner's rule), other Bézier degrees by de
+/// Casteljau's recurrence (whose power coefficients would grow as `2^n`); each
+/// through a loop of its own.
+pub(crate) fn emit_cpu<const C: usize>(
+    segment: &Segment,
+    placement: &Placement,
+    out: &mut [[f32; C]],
+) {
+    match segment {
+        Segment::Hermite(h) => {
+            let power = h.power_form();
+            emit_with(segment, placement, out, |t| power.eval(t));
+        }
+        Segment::Bezier(b) => match *b.control_points() {
+            [p0, p1, p2, p3] => {
+                let power = PowerCubic::bezier([p0, p1, p2, p3]);
+                emit_with(segment, placement, out, |t| power.eval(t));
+            }
+            _ => emit_with(segment, placement, out, |t| b.eval_de_casteljau(t)),
+        },
+    }
+}
+
+/// [`emit_cpu`] with the curve evaluated by `eval`.
+#[inline]
+fn emit_with<const C: usize>(
+    segment: &Segment,
+    placement: &Placement,
+    out: &mut [[f32; C]],
+    eval: impl Fn(f64) -> DVec3,
+) {
     let pieces = out.len() as u64 - 1;
     let (start, end) = segment.end_points();
     let [x, y, z] = start.as_vec3().to_array();
-    out[0] = [x, y, z, 0.0];
+    out[0] = vertex([x, y, z, 0.0]);
     let [x, y, z] = end.as_vec3().to_array();
-    out[pieces as usize] = [x, y, z, 1.0];
+    out[pieces as usize] = vertex([x, y, z, 1.0]);
     if pieces < 2 {
         return;
     }
-    let curve = Evaluator::new(segment);
     let one = 1u64 << PARAMETER_BITS;
-    let scale = 1.0 / one as f32;
+    // t = fixed·2^-24 is exact in f32 and in f64 (fixed ≤ 2^24), so it is
+    // computed once in f64, from fixed through i64 (one instruction; u64's
+    // conversion is several).
+    let scale = 1.0 / one as f64;
     if !placement.is_uniform() {
         let mut k = 0;
         placement.for_each_parameter(pieces as u32, |fixed| {
             if k > 0 && k < pieces as usize {
-                let t = fixed as f32 * scale;
-                let p = curve.eval(t as f64);
-                out[k] = [p.x as f32, p.y as f32, p.z as f32, t];
+                let t = fixed as i64 as f64 * scale;
+                let p = eval(t);
+                out[k] = vertex([p.x as f32, p.y as f32, p.z as f32, t as f32]);
             }
             k += 1;
         });
@@ -415,20 +615,31 @@ pub(crate) fn emit_cpu(segment: &Segment, placement: &Placement, out: &mut [[f32
     // k·2^24 / pieces stepped in integers (quotient and remainder), as the GPU's
     // emit does; the same values as `parameter`.
     let n = pieces;
-    let (step_q, step_r) = (one / n, one % n);
+    // (In u32: both fit, and a 32-bit division takes a fraction of a 64-bit
+    // one's time, per segment.)
+    let (step_q, step_r) = (
+        (one as u32 / n as u32) as u64,
+        (one as u32 % n as u32) as u64,
+    );
     let (mut q, mut r) = (step_q, step_r);
     for v in &mut out[1..pieces as usize] {
         let fixed = q + u64::from(2 * r >= n);
-        let t = fixed as f32 * scale;
-        let p = curve.eval(t as f64);
-        *v = [p.x as f32, p.y as f32, p.z as f32, t];
-        q += step_q;
+        let t = fixed as i64 as f64 * scale;
+        let p = eval(t);
+        *v = vertex([p.x as f32, p.y as f32, p.z as f32, t as f32]);
+        // The carry without a branch: its pattern follows 2^24 mod n, which a
+        // branch predictor would miss on about every other vertex.
         r += step_r;
-        if r >= n {
-            r -= n;
-            q += 1;
-        }
+        let carry = u64::from(r >= n);
+        r -= carry * n;
+        q += step_q + carry;
     }
+}
+
+/// The first `C` of a vertex's `[x, y, z, t]`: its layout.
+#[inline(always)]
+fn vertex<const C: usize>(v: [f32; 4]) -> [f32; C] {
+    std::array::from_fn(|i| v[i])
 }
 
 #[cfg(test)]
@@ -542,6 +753,117 @@ mod tests {
             assert!(n == 1 || !exact_fits(n - 1, ratio));
         }
         assert_eq!(exact_pieces(3e14), None);
+    }
+
+    /// The fused count of one segment, in a block of its own and at the end of a
+    /// full block of copies (the same answer in every place).
+    fn fused_count(options: &TessellationOptions, segment: &Segment) -> Option<(u32, u32)> {
+        let fused = CubicCount::new(options).unwrap();
+        let mut counts = [Some((99, 99)); BLOCK];
+        fused.block(std::slice::from_ref(segment), &mut counts);
+        let alone = counts[0];
+        assert!(counts[1..].iter().all(|c| *c == Some((99, 99))));
+        let full = vec![segment.clone(); BLOCK];
+        fused.block(&full, &mut counts);
+        assert!(counts.iter().all(|c| *c == alone));
+        alone
+    }
+
+    /// The level from the ratio's bits is the least L with 4^L ≥ r, by
+    /// definition, at powers of two, beside them, and across the range.
+    #[test]
+    fn the_level_is_the_least_power_of_four_at_or_above_the_ratio() {
+        use super::super::level_for_ratio;
+        let least = |r: f64| (0..).find(|&l| pow2(2 * l) >= r).unwrap() as u32;
+        let mut ratios = vec![
+            0.0,
+            0.5,
+            1.0,
+            f64::MIN_POSITIVE,
+            f64::MAX,
+            1.0 + f64::EPSILON,
+        ];
+        for e in 0..1023 {
+            let p = pow2(e);
+            ratios.extend([
+                p,
+                p * (1.0 + f64::EPSILON),
+                p * (1.0 - f64::EPSILON / 2.0),
+                p * 1.5,
+            ]);
+        }
+        for r in ratios {
+            let expected = if r <= 1.0 { 0 } else { least(r) };
+            assert_eq!(level_for_ratio(r), expected, "{r:e}");
+        }
+        assert_eq!(level_for_ratio(f64::INFINITY), 1024);
+        assert_eq!(level_for_ratio(f64::NAN), 0);
+    }
+
+    /// The fused cubic count decides exactly what the general path decides, with
+    /// the same level and count, and leaves to it everything it refuses.
+    #[test]
+    fn the_fused_cubic_count_is_the_general_count() {
+        let mut x = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        let mut unit = move || (next() >> 11) as f64 / (1u64 << 53) as f64;
+        let mut decided = 0;
+        for k in 0..20_000 {
+            // Positions and sizes over many binades, a few coincident points, some
+            // 3D, some far beyond what a tolerance of 0.25 can keep (refused).
+            let size = 2f64.powi((unit() * 80.0) as i32 - 40);
+            let far = 2f64.powi((unit() * 60.0) as i32 - 20);
+            let base = DVec3::new(unit() - 0.5, unit() - 0.5, 0.0) * far;
+            let mut g = [DVec3::ZERO; 4];
+            for p in &mut g {
+                let z = if k % 3 == 0 { unit() - 0.5 } else { 0.0 };
+                *p = base + DVec3::new(unit() - 0.5, unit() - 0.5, z) * size;
+            }
+            if k % 7 == 0 {
+                g[2] = g[1];
+            }
+            if k % 11 == 0 {
+                g = [g[0]; 4];
+            }
+            let segment: Segment = if k % 5 == 0 {
+                Hermite::new(g[0], g[3], (g[1] - g[0]) * 3.0, (g[3] - g[2]) * 3.0).into()
+            } else {
+                Bezier::new(g.to_vec()).unwrap().into()
+            };
+            let tolerance = [0.25, 1e-3, 1e-6, 16.0][k % 4] * if k % 2 == 0 { size } else { 1.0 };
+            for subdivision in [Subdivision::Pow2, Subdivision::Exact] {
+                let options = TessellationOptions::new(tolerance)
+                    .unwrap()
+                    .with_subdivision(subdivision)
+                    .with_max_level([16, 4, 24][k % 3])
+                    .unwrap();
+                let general = count_pieces(&prepare(&segment).unwrap(), &options)
+                    .ok()
+                    .map(|c| {
+                        assert!(c.placement.is_uniform());
+                        (c.level, c.count)
+                    });
+                let fused = fused_count(&options, &segment);
+                assert_eq!(fused, general, "segment {k} {segment:?} at {tolerance}");
+                decided += usize::from(fused.is_some());
+            }
+        }
+        // Both outcomes are exercised.
+        assert!((10_000..39_000).contains(&decided), "{decided}");
+        // Out of range and not finite: left to the general path (its errors).
+        let options = TessellationOptions::new(0.25).unwrap();
+        let huge = Bezier::new(vec![DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::X * 3.4e38]).unwrap();
+        assert_eq!(fused_count(&options, &huge.into()), None);
+        let nan = Hermite::new(DVec3::ZERO, DVec3::X, DVec3::NAN, DVec3::Y);
+        assert_eq!(fused_count(&options, &nan.into()), None);
+        let quadratic = Bezier::from_2d(&[[0.0, 0.0], [1.0, 1.0], [2.0, 0.0]]).unwrap();
+        assert_eq!(fused_count(&options, &quadratic.into()), None);
+        assert!(CubicCount::new(&options.with_subdivision(Subdivision::Adaptive)).is_none());
     }
 
     #[test]

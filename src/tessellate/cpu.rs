@@ -5,6 +5,8 @@
 
 use super::adaptive::Placement;
 use super::budget::{self, CountFailure, Prepared};
+use super::gpu::VertexLayout;
+use super::gpu::check_vertex_type;
 use super::{Segment, SegmentRange, Tessellation, TessellationOptions};
 use crate::error::{Error, Result};
 
@@ -136,11 +138,48 @@ pub fn tessellate_cpu_into(
     options: &TessellationOptions,
     out: &mut Tessellation,
 ) -> Result<()> {
+    run::<[f32; 4], 4>(segments, options, &mut out.vertices, &mut out.segments)
+}
+
+/// [`tessellate_cpu_into`] with the vertices in `layout` — `[x, y, z, t]`,
+/// `[x, y, z]` or `[x, y]` — into `vertices` (`V` is `[f32; 4]`, `[f32; 3]` or
+/// `[f32; 2]`, or any Pod of that size) and one range per segment into `ranges`;
+/// both are reused, and hold the result alone (nothing, on an error). The same
+/// values as [`tessellate_cpu_into`]'s, fewer bytes: what a renderer that draws 2D
+/// lines wants, as from the GPU's `tessellate_vertices_into`.
+pub fn tessellate_cpu_vertices_into<V: bytemuck::Pod>(
+    segments: &[Segment],
+    options: &TessellationOptions,
+    layout: VertexLayout,
+    vertices: &mut Vec<V>,
+    ranges: &mut Vec<SegmentRange>,
+) -> Result<()> {
+    check_vertex_type::<V>(layout)?;
+    let result = match layout {
+        VertexLayout::Vec4 => run::<V, 4>(segments, options, vertices, ranges),
+        VertexLayout::Vec3 => run::<V, 3>(segments, options, vertices, ranges),
+        VertexLayout::Vec2 => run::<V, 2>(segments, options, vertices, ranges),
+    };
+    if result.is_err() {
+        vertices.clear();
+        ranges.clear();
+    }
+    result
+}
+
+/// The CPU tessellator, vertices of `C` f32 components (x, y, z, t, the first
+/// `C`) stored as `V` (of that size).
+fn run<V: bytemuck::Pod, const C: usize>(
+    segments: &[Segment],
+    options: &TessellationOptions,
+    vertices: &mut Vec<V>,
+    ranges: &mut Vec<SegmentRange>,
+) -> Result<()> {
     options.validate()?;
     let threads = thread_count(segments.len());
     let part = segments.len().div_ceil(threads).max(1);
-    out.segments.clear();
-    out.segments.resize(segments.len(), SegmentRange::default());
+    ranges.clear();
+    ranges.resize(segments.len(), SegmentRange::default());
     // Adaptive mode's placements, kept from the count for the emit (none kept in
     // the other modes: every part's slice is then empty).
     let adaptive = options.subdivision == super::Subdivision::Adaptive;
@@ -149,7 +188,7 @@ pub fn tessellate_cpu_into(
     // batch's first.
     let parts: Vec<_> = segments
         .chunks(part)
-        .zip(out.segments.chunks_mut(part))
+        .zip(ranges.chunks_mut(part))
         .zip(
             placements
                 .chunks_mut(part)
@@ -157,27 +196,49 @@ pub fn tessellate_cpu_into(
         )
         .enumerate()
         .collect();
+    let cubic = budget::CubicCount::new(options);
     let counted = run_parallel(parts, |(k, ((segments, ranges), placements))| {
-        for (i, (s, r)) in segments.iter().zip(ranges.iter_mut()).enumerate() {
-            let (_, c) = prepare_and_count_pieces(k * part + i, s, options)?;
-            *r = SegmentRange {
-                first: 0,
-                count: c.count,
-                level: c.level,
-            };
-            if let Some(p) = placements.get_mut(i) {
-                *p = c.placement;
+        // Cubics the fused count decides, a block at a time; the rest, and its
+        // refusals (for their errors), the general path.
+        let mut counts = [None; budget::BLOCK];
+        for (b, (segments, ranges)) in segments
+            .chunks(budget::BLOCK)
+            .zip(ranges.chunks_mut(budget::BLOCK))
+            .enumerate()
+        {
+            if let Some(cubic) = &cubic {
+                cubic.block(segments, &mut counts);
+            }
+            for (j, (s, r)) in segments.iter().zip(ranges.iter_mut()).enumerate() {
+                let i = b * budget::BLOCK + j;
+                if let Some((level, count)) = counts[j] {
+                    *r = SegmentRange {
+                        first: 0,
+                        count,
+                        level,
+                    };
+                    continue;
+                }
+                let (_, c) = prepare_and_count_pieces(k * part + i, s, options)?;
+                *r = SegmentRange {
+                    first: 0,
+                    count: c.count,
+                    level: c.level,
+                };
+                if let Some(p) = placements.get_mut(i) {
+                    *p = c.placement;
+                }
             }
         }
         Ok(())
     });
     counted.into_iter().collect::<Result<()>>()?;
-    let total = scan(&mut out.segments);
+    let total = scan(ranges);
     if total > options.max_vertices {
         return Err(Error::VertexBudget {
             vertices: total,
             max_vertices: options.max_vertices,
-            largest: largest(out.segments.iter().map(|r| r.count).enumerate()),
+            largest: largest(ranges.iter().map(|r| r.count).enumerate()),
         });
     }
     if total > u32::MAX as u64 {
@@ -186,18 +247,17 @@ pub fn tessellate_cpu_into(
     // Emit: every part into its own run of the vertices (only a grown buffer is
     // filled first).
     let total = total as usize;
-    if out.vertices.len() < total {
-        out.vertices.resize(total, [0.0; 4]);
+    if vertices.len() < total {
+        vertices.resize(total, V::zeroed());
     } else {
-        out.vertices.truncate(total);
+        vertices.truncate(total);
     }
-    let mut rest = &mut out.vertices[..];
+    let vertices: &mut [[f32; C]] = bytemuck::try_cast_slice_mut(&mut vertices[..])
+        .map_err(|e| Error::InvalidArgument(format!("the vertex type given: {e}")))?;
+    let mut rest = vertices;
     let mut parts = Vec::with_capacity(threads);
     let kept = placements.chunks(part).chain(std::iter::repeat(&[][..]));
-    for ((segments, ranges), placements) in segments
-        .chunks(part)
-        .zip(out.segments.chunks(part))
-        .zip(kept)
+    for ((segments, ranges), placements) in segments.chunks(part).zip(ranges.chunks(part)).zip(kept)
     {
         let n: usize = ranges.iter().map(|r| r.count as usize).sum();
         let (mine, tail) = rest.split_at_mut(n);

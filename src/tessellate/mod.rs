@@ -7,7 +7,7 @@ mod cpu;
 pub mod gpu;
 
 pub use budget::{finest_tolerance, parameter};
-pub use cpu::{tessellate_cpu, tessellate_cpu_into};
+pub use cpu::{tessellate_cpu, tessellate_cpu_into, tessellate_cpu_vertices_into};
 
 use glam::DVec3;
 
@@ -158,14 +158,14 @@ pub fn level_for_ratio(r: f64) -> u32 {
     if !r.is_finite() {
         return 1024;
     }
-    let mut level = (0.5 * r.log2()).ceil().max(0.0) as i32;
-    while budget::pow2(2 * level) < r {
-        level += 1;
-    }
-    while level > 0 && budget::pow2(2 * (level - 1)) >= r {
-        level -= 1;
-    }
-    level as u32
+    // r > 1 is normal: r = (1 + m/2^52)·2^b with b ≥ 0. The least k with 2^k ≥ r
+    // is b for m = 0 (r a power of two) and b + 1 otherwise; 4^L ≥ r exactly when
+    // 2L ≥ k, so L = ceil(k/2). (Without the loops of a log2 estimate, whose
+    // branches a batch of random ratios mispredicts.)
+    let bits = r.to_bits();
+    let b = ((bits >> 52) & 0x7ff) as u32 - 1023;
+    let k = b + u32::from(bits & ((1u64 << 52) - 1) != 0);
+    k.div_ceil(2)
 }
 
 /// The exact piece count `N = max(1, ceil(sqrt(max|Q''| / (8·tol))))`: the least

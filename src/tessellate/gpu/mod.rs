@@ -1671,7 +1671,7 @@ fn range_of(g: &GpuRange, base: u32) -> SegmentRange {
 }
 
 /// `V` must be the size of a `layout` vertex.
-fn check_vertex_type<V>(layout: VertexLayout) -> Result<()> {
+pub(crate) fn check_vertex_type<V>(layout: VertexLayout) -> Result<()> {
     if std::mem::size_of::<V>() as u64 != layout.stride() {
         return Err(Error::InvalidArgument(format!(
             "a {} vertex is {} bytes; the vertex type given is {}",

@@ -10,10 +10,10 @@
 use std::time::{Duration, Instant};
 
 use casteljau::io::read_svg;
-use casteljau::tessellate::gpu::{GpuTessellator, VertexLayout};
+use casteljau::tessellate::gpu::{BezierF32, GpuTessellator, VertexLayout};
 use casteljau::{
     Bezier, Curve, Hermite, Segment, Subdivision, Tessellation, TessellationOptions,
-    tessellate_cpu_into,
+    tessellate_cpu_f32_into, tessellate_cpu_into, tessellate_cpu_vertices_into,
 };
 use glam::DVec3;
 use lyon_geom::{CubicBezierSegment, point};
@@ -301,15 +301,70 @@ fn main() {
                     measure(|| tessellate_cpu_into(segments, &options, &mut cpu).expect("cpu"));
                 let vertices = cpu.vertices.len();
                 let cpu_ranges = cpu.segments.clone();
+                let cpu_error = casteljau_error(segments, &cpu);
+                push("casteljau-cpu", VEC4, mode, vertices, d, Some(cpu_error));
+                // vec2: the same positions, 8 bytes a vertex (lyon_geom's output).
+                let (mut xy, mut ranges) = (Vec::<[f32; 2]>::new(), Vec::new());
+                let (_, d) = measure(|| {
+                    tessellate_cpu_vertices_into(
+                        segments,
+                        &options,
+                        VertexLayout::Vec2,
+                        &mut xy,
+                        &mut ranges,
+                    )
+                    .expect("cpu")
+                });
+                assert!(ranges == cpu.segments);
+                assert!(xy.iter().zip(&cpu.vertices).all(|(a, b)| a[..] == b[..2]));
                 push(
                     "casteljau-cpu",
-                    VEC4,
+                    VertexLayout::Vec2,
                     mode,
                     vertices,
                     d,
-                    Some(casteljau_error(segments, &cpu)),
+                    Some(cpu_error),
                 );
                 drop(cpu);
+                // From f32 control points, as lyon_geom's row is given them
+                // (2D cubics only); its error against the curve it was given.
+                if *peers {
+                    let points: Vec<[f32; 2]> = segments
+                        .iter()
+                        .flat_map(|s| cubic_points(s).map(|p| [p.x as f32, p.y as f32]))
+                        .collect();
+                    let batch = BezierF32::new_2d(&points, 3).expect("cubics");
+                    let (_, d) = measure(|| {
+                        tessellate_cpu_f32_into(
+                            batch,
+                            &options,
+                            VertexLayout::Vec2,
+                            &mut xy,
+                            &mut ranges,
+                        )
+                        .expect("cpu")
+                    });
+                    let given: Vec<Segment> = points
+                        .chunks(4)
+                        .map(|c| {
+                            let p = c.iter().map(|p| DVec3::new(p[0] as f64, p[1] as f64, 0.0));
+                            Segment::Bezier(Bezier::new(p.collect()).expect("finite"))
+                        })
+                        .collect();
+                    let as_written = Tessellation {
+                        vertices: xy.iter().map(|p| [p[0], p[1], 0.0, 0.0]).collect(),
+                        segments: ranges.clone(),
+                    };
+                    push(
+                        "casteljau-cpu-f32",
+                        VertexLayout::Vec2,
+                        mode,
+                        xy.len(),
+                        d,
+                        Some(casteljau_error(&given, &as_written)),
+                    );
+                }
+                drop((xy, ranges));
                 if !adaptive {
                     bytes_per_mode.push((mode, vertices * 16));
                 }

@@ -932,6 +932,74 @@ fn cpu_threads_and_reused_buffers_change_nothing() {
         );
         assert!(xy.is_empty() && ranges.is_empty());
     }
+    // From f32 points: the same as from the Segments of the same points, cubics
+    // (the fused count and emit) and quadratics (the general path), 2D and 3D.
+    use casteljau::tessellate::gpu::{BezierF32, VertexLayout};
+    for (degree, dimension) in [(3, 2), (3, 3), (2, 2)] {
+        let points: Vec<f32> = (0..30_000 * (degree + 1) * dimension)
+            .map(|i| {
+                let p = next() as f32;
+                if i % dimension == 0 { p + 500.0 } else { p }
+            })
+            .collect();
+        let f32s = BezierF32::new(&points, dimension, degree).unwrap();
+        let as_segments: Vec<Segment> = points
+            .chunks(dimension * (degree + 1))
+            .map(|c| {
+                let p = c.chunks(dimension).map(|p| {
+                    DVec3::new(
+                        p[0] as f64,
+                        p[1] as f64,
+                        p.get(2).map_or(0.0, |&z| z as f64),
+                    )
+                });
+                Bezier::new(p.collect()).unwrap().into()
+            })
+            .collect();
+        for mode in [Subdivision::Exact, Subdivision::Pow2, Subdivision::Adaptive] {
+            let options = TessellationOptions::new(0.05)
+                .unwrap()
+                .with_subdivision(mode);
+            let (mut a, mut ranges_a) = (Vec::<[f32; 4]>::new(), Vec::new());
+            casteljau::tessellate_cpu_f32_into(
+                f32s,
+                &options,
+                VertexLayout::Vec4,
+                &mut a,
+                &mut ranges_a,
+            )
+            .unwrap();
+            let expected = casteljau::tessellate_cpu(&as_segments, &options).unwrap();
+            assert_eq!(
+                ranges_a, expected.segments,
+                "degree {degree}, {dimension}D, {mode:?}"
+            );
+            assert!(
+                a == expected.vertices,
+                "degree {degree}, {dimension}D, {mode:?}"
+            );
+        }
+    }
+    // Not finite, or out of range: the segment's error, as upload_f32's.
+    let mut points = vec![1.0f32; 8 * 100];
+    points[8 * 70 + 5] = f32::NAN;
+    points[8 * 90 + 2] = f32::INFINITY;
+    let options = TessellationOptions::new(0.25).unwrap();
+    let (mut xy, mut ranges) = (vec![[0.0f32; 2]; 3], Vec::new());
+    let batch = BezierF32::new(&points, 2, 3).unwrap();
+    let e = casteljau::tessellate_cpu_f32_into(
+        batch,
+        &options,
+        VertexLayout::Vec2,
+        &mut xy,
+        &mut ranges,
+    );
+    assert!(
+        matches!(e, Err(Error::Segment { segment: 70, .. })),
+        "{e:?}"
+    );
+    assert!(xy.is_empty() && ranges.is_empty());
+
     // The first failing segment in batch order is the error, whichever thread
     // counted it: 5,000 and 39,000 lie in different parts for 2 to 4 threads
     // (parts of 20,000 or 10,000 segments).

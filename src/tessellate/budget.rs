@@ -432,12 +432,30 @@ impl CubicCount {
     /// divisions, roots, estimates, then the counts): short loops of independent
     /// iterations, which the processor overlaps, where one segment at a time is
     /// a chain of two divisions and two roots that it waits on.
+    #[cfg(test)]
     pub(crate) fn block(&self, segments: &[Segment], counts: &mut [Option<(u32, u32)>; BLOCK]) {
-        debug_assert!(segments.len() <= BLOCK);
+        self.block_of(segments.len(), |j| self.segment_ratio(&segments[j]), counts);
+    }
+
+    /// [`CubicCount::block`] for `len` (at most [`BLOCK`]) segments whose ratios
+    /// `ratio(j)` gives.
+    #[inline]
+    pub(crate) fn block_of(
+        &self,
+        len: usize,
+        ratio: impl Fn(usize) -> Option<Ratio>,
+        counts: &mut [Option<(u32, u32)>; BLOCK],
+    ) {
+        debug_assert!(len <= BLOCK);
         let mut numerator = [0.0; BLOCK];
         let mut denominator = [f64::NAN; BLOCK];
-        for ((n, d), s) in numerator.iter_mut().zip(&mut denominator).zip(segments) {
-            (*n, *d) = match self.segment_ratio(s) {
+        for (j, (n, d)) in numerator
+            .iter_mut()
+            .zip(&mut denominator)
+            .enumerate()
+            .take(len)
+        {
+            (*n, *d) = match ratio(j) {
                 Some(Ratio(n, d)) => (n, d),
                 None => (0.0, f64::NAN),
             };
@@ -448,7 +466,7 @@ impl CubicCount {
         }
         let root = ratio.map(f64::sqrt);
         let estimate = root.map(exact_estimate);
-        for (j, c) in counts.iter_mut().enumerate().take(segments.len()) {
+        for (j, c) in counts.iter_mut().enumerate().take(len) {
             *c = if denominator[j].is_nan() {
                 None
             } else {
@@ -566,28 +584,51 @@ pub(crate) fn emit_cpu<const C: usize>(
     match segment {
         Segment::Hermite(h) => {
             let power = h.power_form();
-            emit_with(segment, placement, out, |t| power.eval(t));
+            emit_with((h.p0, h.p1), placement, out, |t| power.eval(t));
         }
         Segment::Bezier(b) => match *b.control_points() {
-            [p0, p1, p2, p3] => {
-                let power = PowerCubic::bezier([p0, p1, p2, p3]);
-                emit_with(segment, placement, out, |t| power.eval(t));
+            [p0, p1, p2, p3] => emit_cubic([p0, p1, p2, p3], placement, out),
+            _ => {
+                let p = b.control_points();
+                let ends = (p[0], p[p.len() - 1]);
+                emit_with(ends, placement, out, |t| b.eval_de_casteljau(t))
             }
-            _ => emit_with(segment, placement, out, |t| b.eval_de_casteljau(t)),
         },
     }
 }
 
-/// [`emit_cpu`] with the curve evaluated by `eval`.
+/// [`emit_cpu`] for the cubic Bézier with control points `g`.
+#[inline]
+pub(crate) fn emit_cubic<const C: usize>(
+    g: [DVec3; 4],
+    placement: &Placement,
+    out: &mut [[f32; C]],
+) {
+    let power = PowerCubic::bezier(g);
+    let ends = (g[0], g[3]);
+    if g.iter().all(|p| p.z.to_bits() == 0) {
+        // In the plane z = +0 every z term of the power form, and of Horner's
+        // rule for t ≥ 0, is +0: z is that, not computed.
+        let [a, b, c, d] = power.coefficients.map(|v| [v.x, v.y]);
+        emit_with(ends, placement, out, |t| {
+            let q: [f64; 2] = std::array::from_fn(|i| ((a[i] * t + b[i]) * t + c[i]) * t + d[i]);
+            DVec3::new(q[0], q[1], 0.0)
+        });
+    } else {
+        emit_with(ends, placement, out, |t| power.eval(t));
+    }
+}
+
+/// [`emit_cpu`] with the curve evaluated by `eval`, from its end points
+/// `(start, end)`.
 #[inline]
 fn emit_with<const C: usize>(
-    segment: &Segment,
+    (start, end): (DVec3, DVec3),
     placement: &Placement,
     out: &mut [[f32; C]],
     eval: impl Fn(f64) -> DVec3,
 ) {
     let pieces = out.len() as u64 - 1;
-    let (start, end) = segment.end_points();
     let [x, y, z] = start.as_vec3().to_array();
     out[0] = vertex([x, y, z, 0.0]);
     let [x, y, z] = end.as_vec3().to_array();
@@ -635,7 +676,6 @@ fn emit_with<const C: usize>(
         q += step_q + carry;
     }
 }
-
 /// The first `C` of a vertex's `[x, y, z, t]`: its layout.
 #[inline(always)]
 fn vertex<const C: usize>(v: [f32; 4]) -> [f32; C] {
@@ -864,6 +904,38 @@ mod tests {
         let quadratic = Bezier::from_2d(&[[0.0, 0.0], [1.0, 1.0], [2.0, 0.0]]).unwrap();
         assert_eq!(fused_count(&options, &quadratic.into()), None);
         assert!(CubicCount::new(&options.with_subdivision(Subdivision::Adaptive)).is_none());
+    }
+
+    /// Every vertex of a cubic's emit is the f64 power form `G·M_B` at its
+    /// written parameter, rounded to f32 once: in the plane z = +0 (where z is
+    /// not computed), at z = −0, in 3D; in every layout.
+    #[test]
+    fn the_cubic_emit_is_the_power_form_at_the_written_parameters() {
+        use crate::curve::basis::BEZIER_BASIS;
+        for z in [[0.0; 4], [-0.0, 0.0, 0.0, -0.0], [0.5, -3.0, 2.0, 1e-3]] {
+            let g = [[0.1, 0.2], [1.0, 5.0], [7.3, -0.7], [9.0, 2.0]];
+            let g: [DVec3; 4] = std::array::from_fn(|i| DVec3::new(g[i][0], g[i][1], z[i]));
+            let power = PowerCubic::from_geometry(g, BEZIER_BASIS);
+            let segment: Segment = Bezier::new(g.to_vec()).unwrap().into();
+            for pieces in [2u32, 7, 100, 1 << 20] {
+                let mut out = vec![[f32::NAN; 4]; pieces as usize + 1];
+                emit_cpu(&segment, &Placement::UNIFORM, &mut out);
+                for (k, v) in out.iter().enumerate().take(pieces as usize).skip(1) {
+                    let t = parameter(k as u32, pieces);
+                    let p = power.eval(t as f64).as_vec3();
+                    let expected = [p.x, p.y, p.z, t].map(f32::to_bits);
+                    assert_eq!(v.map(f32::to_bits), expected, "{z:?} {k}/{pieces}");
+                }
+                let mut xy = vec![[f32::NAN; 2]; pieces as usize + 1];
+                emit_cpu(&segment, &Placement::UNIFORM, &mut xy);
+                assert!(
+                    xy.iter()
+                        .zip(&out)
+                        .all(|(a, b)| a[0].to_bits() == b[0].to_bits()
+                            && a[1].to_bits() == b[1].to_bits())
+                );
+            }
+        }
     }
 
     #[test]

@@ -2,11 +2,18 @@
 //! GPU's (count, scan, emit) with the same names and the same counts: the count
 //! from the same f32 form of each segment ([`budget::prepare`]) with the same
 //! bound, the scan in u64, the emit from the f64 curve rounded to f32 once.
+//!
+//! Cubics (Bézier and Hermite) in pow2 and exact mode are counted by
+//! [`budget::CubicCount`]: the general path's operations for four points, fused,
+//! sixteen segments at a time, with the same results bit for bit (its tests hold
+//! it to the general path); the rest, and every refusal, by the general path.
+//! The emit evaluates cubics in their power form, and a planar one at z = +0 in
+//! x and y alone (z is then +0, as the general evaluation gives).
 
 use super::adaptive::Placement;
 use super::budget::{self, CountFailure, Prepared};
-use super::gpu::VertexLayout;
-use super::gpu::check_vertex_type;
+use super::gpu::layout::PackSource;
+use super::gpu::{BezierF32, VertexLayout, check_vertex_type};
 use super::{Segment, SegmentRange, Tessellation, TessellationOptions};
 use crate::error::{Error, Result};
 
@@ -138,7 +145,7 @@ pub fn tessellate_cpu_into(
     options: &TessellationOptions,
     out: &mut Tessellation,
 ) -> Result<()> {
-    run::<[f32; 4], 4>(segments, options, &mut out.vertices, &mut out.segments)
+    run::<_, [f32; 4], 4>(segments, options, &mut out.vertices, &mut out.segments)
 }
 
 /// [`tessellate_cpu_into`] with the vertices in `layout` — `[x, y, z, t]`,
@@ -154,12 +161,42 @@ pub fn tessellate_cpu_vertices_into<V: bytemuck::Pod>(
     vertices: &mut Vec<V>,
     ranges: &mut Vec<SegmentRange>,
 ) -> Result<()> {
-    check_vertex_type::<V>(layout)?;
-    let result = match layout {
-        VertexLayout::Vec4 => run::<V, 4>(segments, options, vertices, ranges),
-        VertexLayout::Vec3 => run::<V, 3>(segments, options, vertices, ranges),
-        VertexLayout::Vec2 => run::<V, 2>(segments, options, vertices, ranges),
-    };
+    run_layout(segments, options, layout, vertices, ranges)
+}
+
+/// [`tessellate_cpu_vertices_into`] for Bézier segments with `f32` control
+/// points, as renderers hold them ([`BezierF32`]: `[x, y]` or `[x, y, z]` points,
+/// one degree): no `f64` [`Segment`] is built (none at all for cubics; one per
+/// segment of another degree). The same counts and vertices as from the
+/// [`Segment`]s of the same points (converted to `f64` exactly), and the same
+/// errors as [`GpuTessellator::upload_f32`]'s for points that are not finite or
+/// out of range.
+///
+/// [`GpuTessellator::upload_f32`]: super::gpu::GpuTessellator::upload_f32
+pub fn tessellate_cpu_f32_into<V: bytemuck::Pod>(
+    segments: BezierF32<'_>,
+    options: &TessellationOptions,
+    layout: VertexLayout,
+    vertices: &mut Vec<V>,
+    ranges: &mut Vec<SegmentRange>,
+) -> Result<()> {
+    run_layout(&segments, options, layout, vertices, ranges)
+}
+
+/// [`run`] in `layout`, into `V` (of its size); on an error both vectors are
+/// left empty.
+fn run_layout<S: Source + ?Sized, V: bytemuck::Pod>(
+    segments: &S,
+    options: &TessellationOptions,
+    layout: VertexLayout,
+    vertices: &mut Vec<V>,
+    ranges: &mut Vec<SegmentRange>,
+) -> Result<()> {
+    let result = check_vertex_type::<V>(layout).and_then(|()| match layout {
+        VertexLayout::Vec4 => run::<_, V, 4>(segments, options, vertices, ranges),
+        VertexLayout::Vec3 => run::<_, V, 3>(segments, options, vertices, ranges),
+        VertexLayout::Vec2 => run::<_, V, 2>(segments, options, vertices, ranges),
+    });
     if result.is_err() {
         vertices.clear();
         ranges.clear();
@@ -167,28 +204,87 @@ pub fn tessellate_cpu_vertices_into<V: bytemuck::Pod>(
     result
 }
 
+/// What the CPU tessellator reads: segments by index.
+trait Source: Sync {
+    fn len(&self) -> usize;
+    /// Segment `i`'s ratio for the fused count, if it decides the segment.
+    fn ratio(&self, cubic: &budget::CubicCount, i: usize) -> Option<budget::Ratio>;
+    /// Segment `i` counted by the general path (its errors indexed by `i`).
+    fn count(&self, i: usize, options: &TessellationOptions) -> Result<budget::Counted>;
+    /// Segment `i`'s vertices.
+    fn emit<const C: usize>(&self, i: usize, placement: &Placement, out: &mut [[f32; C]]);
+}
+
+impl Source for [Segment] {
+    fn len(&self) -> usize {
+        <[Segment]>::len(self)
+    }
+    #[inline]
+    fn ratio(&self, cubic: &budget::CubicCount, i: usize) -> Option<budget::Ratio> {
+        cubic.segment_ratio(&self[i])
+    }
+    fn count(&self, i: usize, options: &TessellationOptions) -> Result<budget::Counted> {
+        prepare_and_count_pieces(i, &self[i], options).map(|(_, c)| c)
+    }
+    #[inline]
+    fn emit<const C: usize>(&self, i: usize, placement: &Placement, out: &mut [[f32; C]]) {
+        budget::emit_cpu(&self[i], placement, out);
+    }
+}
+
+impl Source for BezierF32<'_> {
+    fn len(&self) -> usize {
+        BezierF32::len(self)
+    }
+    #[inline]
+    fn ratio(&self, cubic: &budget::CubicCount, i: usize) -> Option<budget::Ratio> {
+        cubic.ratio(self.cubic(i)?)
+    }
+    fn count(&self, i: usize, options: &TessellationOptions) -> Result<budget::Counted> {
+        let p = PackSource::prepare(self, i).map_err(|e| Error::Segment {
+            segment: i,
+            source: Box::new(e),
+        })?;
+        budget::count_pieces(&p, options).map_err(|f| count_error(i, f, options))
+    }
+    #[inline]
+    fn emit<const C: usize>(&self, i: usize, placement: &Placement, out: &mut [[f32; C]]) {
+        match self.cubic(i) {
+            Some(g) => budget::emit_cubic(g, placement, out),
+            // Counted, so finite: the f64 segment of its points.
+            None => {
+                let segment = PackSource::segment(self, i).expect("a counted segment is valid");
+                budget::emit_cpu(&segment, placement, out);
+            }
+        }
+    }
+}
+
 /// The CPU tessellator, vertices of `C` f32 components (x, y, z, t, the first
 /// `C`) stored as `V` (of that size).
-fn run<V: bytemuck::Pod, const C: usize>(
-    segments: &[Segment],
+fn run<S: Source + ?Sized, V: bytemuck::Pod, const C: usize>(
+    segments: &S,
     options: &TessellationOptions,
     vertices: &mut Vec<V>,
     ranges: &mut Vec<SegmentRange>,
 ) -> Result<()> {
     options.validate()?;
-    let threads = thread_count(segments.len());
-    let part = segments.len().div_ceil(threads).max(1);
-    ranges.clear();
-    ranges.resize(segments.len(), SegmentRange::default());
+    let len = segments.len();
+    let threads = thread_count(len);
+    let part = len.div_ceil(threads).max(1);
+    // Every range is written by the count (or the call fails): a reused vector
+    // of the right length is not cleared first (12 bytes a segment, written
+    // once more for nothing).
+    ranges.resize(len, SegmentRange::default());
+    ranges.truncate(len);
     // Adaptive mode's placements, kept from the count for the emit (none kept in
     // the other modes: every part's slice is then empty).
     let adaptive = options.subdivision == super::Subdivision::Adaptive;
-    let mut placements = vec![Placement::UNIFORM; if adaptive { segments.len() } else { 0 }];
+    let mut placements = vec![Placement::UNIFORM; if adaptive { len } else { 0 }];
     // Count: each part's first failure; the first part's that has one is the
     // batch's first.
-    let parts: Vec<_> = segments
-        .chunks(part)
-        .zip(ranges.chunks_mut(part))
+    let parts: Vec<_> = ranges
+        .chunks_mut(part)
         .zip(
             placements
                 .chunks_mut(part)
@@ -197,20 +293,20 @@ fn run<V: bytemuck::Pod, const C: usize>(
         .enumerate()
         .collect();
     let cubic = budget::CubicCount::new(options);
-    let counted = run_parallel(parts, |(k, ((segments, ranges), placements))| {
+    let counted = run_parallel(parts, |(k, (ranges, placements))| {
         // Cubics the fused count decides, a block at a time; the rest, and its
         // refusals (for their errors), the general path.
         let mut counts = [None; budget::BLOCK];
-        for (b, (segments, ranges)) in segments
-            .chunks(budget::BLOCK)
-            .zip(ranges.chunks_mut(budget::BLOCK))
-            .enumerate()
-        {
+        for (b, ranges) in ranges.chunks_mut(budget::BLOCK).enumerate() {
+            let first = k * part + b * budget::BLOCK;
             if let Some(cubic) = &cubic {
-                cubic.block(segments, &mut counts);
+                cubic.block_of(
+                    ranges.len(),
+                    |j| segments.ratio(cubic, first + j),
+                    &mut counts,
+                );
             }
-            for (j, (s, r)) in segments.iter().zip(ranges.iter_mut()).enumerate() {
-                let i = b * budget::BLOCK + j;
+            for (j, r) in ranges.iter_mut().enumerate() {
                 if let Some((level, count)) = counts[j] {
                     *r = SegmentRange {
                         first: 0,
@@ -219,13 +315,13 @@ fn run<V: bytemuck::Pod, const C: usize>(
                     };
                     continue;
                 }
-                let (_, c) = prepare_and_count_pieces(k * part + i, s, options)?;
+                let c = segments.count(first + j, options)?;
                 *r = SegmentRange {
                     first: 0,
                     count: c.count,
                     level: c.level,
                 };
-                if let Some(p) = placements.get_mut(i) {
+                if let Some(p) = placements.get_mut(b * budget::BLOCK + j) {
                     *p = c.placement;
                 }
             }
@@ -257,19 +353,18 @@ fn run<V: bytemuck::Pod, const C: usize>(
     let mut rest = vertices;
     let mut parts = Vec::with_capacity(threads);
     let kept = placements.chunks(part).chain(std::iter::repeat(&[][..]));
-    for ((segments, ranges), placements) in segments.chunks(part).zip(ranges.chunks(part)).zip(kept)
-    {
+    for (k, (ranges, placements)) in ranges.chunks(part).zip(kept).enumerate() {
         let n: usize = ranges.iter().map(|r| r.count as usize).sum();
         let (mine, tail) = rest.split_at_mut(n);
         rest = tail;
-        parts.push((segments, ranges, placements, mine));
+        parts.push((k * part, ranges, placements, mine));
     }
-    run_parallel(parts, |(segments, ranges, placements, vertices)| {
+    run_parallel(parts, |(first, ranges, placements, vertices)| {
         let mut at = 0;
-        for (i, (s, r)) in segments.iter().zip(ranges).enumerate() {
+        for (i, r) in ranges.iter().enumerate() {
             let n = r.count as usize;
             let placement = placements.get(i).unwrap_or(&Placement::UNIFORM);
-            budget::emit_cpu(s, placement, &mut vertices[at..at + n]);
+            segments.emit(first + i, placement, &mut vertices[at..at + n]);
             at += n;
         }
     });

@@ -7,7 +7,11 @@ mod cpu;
 pub mod gpu;
 
 pub use budget::{finest_tolerance, parameter};
-pub use cpu::{tessellate_cpu, tessellate_cpu_into, tessellate_cpu_vertices_into};
+// The input and output forms both backends take.
+pub use cpu::{
+    tessellate_cpu, tessellate_cpu_f32_into, tessellate_cpu_into, tessellate_cpu_vertices_into,
+};
+pub use gpu::{BezierF32, VertexLayout};
 
 use glam::DVec3;
 

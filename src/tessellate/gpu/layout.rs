@@ -230,6 +230,31 @@ impl<'a> BezierF32<'a> {
         self.len() == 0
     }
 
+    /// Segment `i`'s four control points in f64 (exact), z = 0 in 2D, if the
+    /// batch is of cubics.
+    #[inline]
+    pub(crate) fn cubic(&self, i: usize) -> Option<[glam::DVec3; 4]> {
+        if self.degree != 3 {
+            return None;
+        }
+        // (Through fixed-size arrays: one bounds check, not twelve.)
+        let point = |c: &[f32]| {
+            let z = c.get(2).map_or(0.0, |&z| z as f64);
+            glam::DVec3::new(c[0] as f64, c[1] as f64, z)
+        };
+        Some(if self.dimension == 2 {
+            let c: &[[f32; 2]; 4] = bytemuck::cast_slice(&self.points[i * 8..][..8])
+                .try_into()
+                .expect("four points");
+            c.map(|c| point(&c))
+        } else {
+            let c: &[[f32; 3]; 4] = bytemuck::cast_slice(&self.points[i * 12..][..12])
+                .try_into()
+                .expect("four points");
+            c.map(|c| point(&c))
+        })
+    }
+
     /// Segment `i`'s control points in f64 (exact), z = 0 in 2D, with their
     /// coordinates as given.
     fn control_points(&self, i: usize) -> impl Iterator<Item = (glam::DVec3, &'a [f32])> {

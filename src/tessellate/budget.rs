@@ -653,29 +653,47 @@ fn emit_with<const C: usize>(
         });
         return;
     }
-    // k·2^24 / pieces stepped in integers (quotient and remainder), as the GPU's
-    // emit does; the same values as `parameter`.
+    // The written parameters, fixed_k = round(k·2^24 / n) halves up, the values
+    // of `parameter` (and of the GPU's integer steps), from f64 without a carried
+    // integer recurrence: see `uniform_fixed`.
     let n = pieces;
-    // (In u32: both fit, and a 32-bit division takes a fraction of a 64-bit
-    // one's time, per segment.)
-    let (step_q, step_r) = (
-        (one as u32 / n as u32) as u64,
-        (one as u32 % n as u32) as u64,
-    );
-    let (mut q, mut r) = (step_q, step_r);
-    for v in &mut out[1..pieces as usize] {
-        let fixed = q + u64::from(2 * r >= n);
-        let t = fixed as i64 as f64 * scale;
+    let step = one as f64 / n as f64;
+    let inner = &mut out[1..pieces as usize];
+    let mut k = 1.0f64;
+    // Two vertices an iteration: the same operations side by side, which the
+    // compiler pairs in its vector registers.
+    let mut pairs = inner.chunks_exact_mut(2);
+    for pair in &mut pairs {
+        let t = [
+            uniform_fixed(k, step) * scale,
+            uniform_fixed(k + 1.0, step) * scale,
+        ];
+        let p = t.map(&eval);
+        pair[0] = vertex([p[0].x as f32, p[0].y as f32, p[0].z as f32, t[0] as f32]);
+        pair[1] = vertex([p[1].x as f32, p[1].y as f32, p[1].z as f32, t[1] as f32]);
+        k += 2.0;
+    }
+    if let [v] = pairs.into_remainder() {
+        let t = uniform_fixed(k, step) * scale;
         let p = eval(t);
         *v = vertex([p.x as f32, p.y as f32, p.z as f32, t as f32]);
-        // The carry without a branch: its pattern follows 2^24 mod n, which a
-        // branch predictor would miss on about every other vertex.
-        r += step_r;
-        let carry = u64::from(r >= n);
-        r -= carry * n;
-        q += step_q + carry;
     }
 }
+
+/// `round(k·2^24 / n)`, halves up, for `0 ≤ k ≤ n ≤ 2^24`, from `step = 2^24 / n`
+/// (rounded to f64), exactly the integer result, in f64 alone. The exact
+/// `k·2^24 / n` is never a half-integer (with `n = 2^a·o`, `o` odd and `a ≤ 24`,
+/// that would need `2^(25−a)·k ≡ o (mod 2o)`: even against odd), so it lies at
+/// least `1/2n ≥ 2^-25` from every half-integer, where its two roundings here
+/// (`step`, the product) move it by less than `2^24·2^-52 = 2^-28`: the nearest
+/// integer to the product is the integer result, and adding and taking away
+/// `2^52` (where f64's spacing is 1) rounds to it.
+#[inline(always)]
+fn uniform_fixed(k: f64, step: f64) -> f64 {
+    const ROUND: f64 = (1u64 << 52) as f64;
+    (k * step + ROUND) - ROUND
+}
+
 /// The first `C` of a vertex's `[x, y, z, t]`: its layout.
 #[inline(always)]
 fn vertex<const C: usize>(v: [f32; 4]) -> [f32; C] {
@@ -934,6 +952,43 @@ mod tests {
                         .all(|(a, b)| a[0].to_bits() == b[0].to_bits()
                             && a[1].to_bits() == b[1].to_bits())
                 );
+            }
+        }
+    }
+
+    /// The emit's f64 parameters are the integer ones, for every k of every n up
+    /// to 2,500, and of n around powers of two and up to 2^24.
+    #[test]
+    fn the_f64_parameters_are_the_integer_ones() {
+        let check = |n: u32, k: u32| {
+            let step = (1u64 << PARAMETER_BITS) as f64 / n as f64;
+            let fixed = uniform_fixed(k as f64, step);
+            assert_eq!(fixed, adaptive::uniform_parameter(k, n) as f64, "{k}/{n}");
+        };
+        for n in 1..=2_500 {
+            (0..=n).for_each(|k| check(n, k));
+        }
+        let mut x = 0x2545_F491_4F6C_DD1Du64;
+        for e in 12..=24 {
+            for n in [
+                (1u32 << e) - 1,
+                1 << e,
+                (1 << e) + 1,
+                3 << (e - 2),
+                5 << (e - 3),
+            ] {
+                if n > 1 << 24 {
+                    continue;
+                }
+                for k in [0, 1, 2, n / 3, n / 2, n - 1, n] {
+                    check(n, k);
+                }
+                for _ in 0..2_000 {
+                    x ^= x << 13;
+                    x ^= x >> 7;
+                    x ^= x << 17;
+                    check(n, (x % (n as u64 + 1)) as u32);
+                }
             }
         }
     }

@@ -428,17 +428,17 @@ impl CubicCount {
     }
 
     /// The (level, vertex count) of each segment of a block of at most [`BLOCK`]
-    /// that this path decides, `None` for the rest: `counts[j]` for `segments[j]`. In stages over the block (the ratios, their
-    /// divisions, roots, estimates, then the counts): short loops of independent
-    /// iterations, which the processor overlaps, where one segment at a time is
-    /// a chain of two divisions and two roots that it waits on.
+    /// that this path decides, `None` for the rest: `counts[j]` for `segments[j]`.
     #[cfg(test)]
     pub(crate) fn block(&self, segments: &[Segment], counts: &mut [Option<(u32, u32)>; BLOCK]) {
         self.block_of(segments.len(), |j| self.segment_ratio(&segments[j]), counts);
     }
 
     /// [`CubicCount::block`] for `len` (at most [`BLOCK`]) segments whose ratios
-    /// `ratio(j)` gives.
+    /// `ratio(j)` gives ([`CubicCount::ratio`]). In stages over the block (the
+    /// ratios, their divisions, roots, estimates, then the counts): short loops of
+    /// independent iterations, which the processor overlaps, where one segment at
+    /// a time is a chain of two divisions and two roots that it waits on.
     #[inline]
     pub(crate) fn block_of(
         &self,
@@ -637,15 +637,14 @@ fn emit_with<const C: usize>(
         return;
     }
     let one = 1u64 << PARAMETER_BITS;
-    // t = fixed·2^-24 is exact in f32 and in f64 (fixed ≤ 2^24), so it is
-    // computed once in f64, from fixed through i64 (one instruction; u64's
-    // conversion is several).
+    // t = fixed·2^-24 is exact in f32 and in f64 (fixed ≤ 2^24): it is computed
+    // in f64 and written rounded to f32, the same value.
     let scale = 1.0 / one as f64;
     if !placement.is_uniform() {
         let mut k = 0;
         placement.for_each_parameter(pieces as u32, |fixed| {
             if k > 0 && k < pieces as usize {
-                let t = fixed as i64 as f64 * scale;
+                let t = fixed as f64 * scale;
                 let p = eval(t);
                 out[k] = vertex([p.x as f32, p.y as f32, p.z as f32, t as f32]);
             }

@@ -316,7 +316,12 @@ fn main() {
                     .expect("cpu")
                 });
                 assert!(ranges == cpu.segments);
-                assert!(xy.iter().zip(&cpu.vertices).all(|(a, b)| a[..] == b[..2]));
+                let bits = |v: &[f32]| v.iter().map(|c| c.to_bits()).collect::<Vec<_>>();
+                assert!(
+                    xy.iter()
+                        .zip(&cpu.vertices)
+                        .all(|(a, b)| bits(a) == bits(&b[..2]))
+                );
                 push(
                     "casteljau-cpu",
                     VertexLayout::Vec2,

@@ -825,6 +825,11 @@ fn bridge_by_hand() {
 
 // ------------------------------------------------- the CPU tessellator's threads
 
+/// The bits of every coordinate of `vertices` (f32 `==` would take −0 for +0).
+fn bits<const C: usize>(vertices: &[[f32; C]]) -> Vec<[u32; C]> {
+    vertices.iter().map(|v| v.map(f32::to_bits)).collect()
+}
+
 #[test]
 fn cpu_threads_and_reused_buffers_change_nothing() {
     use casteljau::{Segment, Subdivision, TessellationOptions, tessellate_cpu_into};
@@ -886,7 +891,7 @@ fn cpu_threads_and_reused_buffers_change_nothing() {
         .unwrap();
         assert_eq!(ranges, reused.segments);
         let expected: Vec<[f32; 3]> = reused.vertices.iter().map(|v| [v[0], v[1], v[2]]).collect();
-        assert!(xyz == expected);
+        assert_eq!(bits(&xyz), bits(&expected));
         casteljau::tessellate_cpu_vertices_into(
             &segments,
             &options,
@@ -896,7 +901,7 @@ fn cpu_threads_and_reused_buffers_change_nothing() {
         )
         .unwrap();
         let expected: Vec<[f32; 2]> = reused.vertices.iter().map(|v| [v[0], v[1]]).collect();
-        assert!(xy == expected);
+        assert_eq!(bits(&xy), bits(&expected));
         let mut xyzt: Vec<[f32; 4]> = Vec::new();
         casteljau::tessellate_cpu_vertices_into(
             &segments,
@@ -906,7 +911,7 @@ fn cpu_threads_and_reused_buffers_change_nothing() {
             &mut ranges,
         )
         .unwrap();
-        assert!(xyzt == reused.vertices);
+        assert_eq!(bits(&xyzt), bits(&reused.vertices));
         // A vertex type of the wrong size is refused, and an error leaves
         // nothing behind.
         assert!(matches!(
@@ -974,16 +979,19 @@ fn cpu_threads_and_reused_buffers_change_nothing() {
                 ranges_a, expected.segments,
                 "degree {degree}, {dimension}D, {mode:?}"
             );
-            assert!(
-                a == expected.vertices,
+            assert_eq!(
+                bits(&a),
+                bits(&expected.vertices),
                 "degree {degree}, {dimension}D, {mode:?}"
             );
         }
     }
-    // Not finite, or out of range: the segment's error, as upload_f32's.
-    let mut points = vec![1.0f32; 8 * 100];
-    points[8 * 70 + 5] = f32::NAN;
-    points[8 * 90 + 2] = f32::INFINITY;
+    // Not finite, or out of range: the segment's error, as upload_f32's; the
+    // first in batch order, whichever thread counted it (5,000 and 15,000 lie in
+    // different parts for 2 to 4 threads).
+    let mut points = vec![1.0f32; 8 * 20_000];
+    points[8 * 15_000 + 2] = f32::INFINITY;
+    points[8 * 5_000 + 5] = f32::NAN;
     let options = TessellationOptions::new(0.25).unwrap();
     let (mut xy, mut ranges) = (vec![[0.0f32; 2]; 3], Vec::new());
     let batch = BezierF32::new(&points, 2, 3).unwrap();
@@ -995,7 +1003,7 @@ fn cpu_threads_and_reused_buffers_change_nothing() {
         &mut ranges,
     );
     assert!(
-        matches!(e, Err(Error::Segment { segment: 70, .. })),
+        matches!(e, Err(Error::Segment { segment: 5_000, .. })),
         "{e:?}"
     );
     assert!(xy.is_empty() && ranges.is_empty());

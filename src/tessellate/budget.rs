@@ -340,10 +340,13 @@ impl CubicCount {
                 [p0, p1, p2, p3] => self.ratio([p0, p1, p2, p3]),
                 _ => None,
             },
-            // `validate` checks the Hermite form's own values first; a finite
-            // Hermite whose Bézier form is not finite fails the range check below.
+            // `validate` checks the Hermite form's own values first, as here
+            // (finite, and finite in f32: a tangent beyond f32's range is refused
+            // even where its Bézier form is within it); then the Bézier form
+            // takes the range check below.
             Segment::Hermite(h) => {
-                if !(h.p0.is_finite() && h.p1.is_finite() && h.t0.is_finite() && h.t1.is_finite()) {
+                let valid = |v: &DVec3| v.is_finite() && v.as_vec3().is_finite();
+                if ![h.p0, h.p1, h.t0, h.t1].iter().all(valid) {
                     return None;
                 }
                 self.ratio(h.to_cubic_bezier())
@@ -912,6 +915,81 @@ mod tests {
         }
         // Both outcomes are exercised.
         assert!((10_000..39_000).contains(&decided), "{decided}");
+        // The edges: a Hermite tangent beyond f32's range whose Bézier form is
+        // within it (refused by `validate`), points near the range's end, tiny
+        // and subnormal-sized segments, a tolerance 2^100 above the segment, a
+        // straight segment on exact f32 values (max|Q''| bound from the rounding
+        // term alone), coincident points.
+        let max = MAX_COORDINATE;
+        let edges: Vec<(Segment, f64)> = vec![
+            (
+                Hermite::new(DVec3::ZERO, DVec3::ZERO, DVec3::X * 1e39, DVec3::ZERO).into(),
+                1e33,
+            ),
+            (
+                Hermite::new(DVec3::ZERO, DVec3::X, DVec3::X, DVec3::Y * 3.5e38).into(),
+                1e33,
+            ),
+            (
+                Bezier::from_2d(&[[max, 0.0], [max, 1e38], [0.0, max], [-max, -max]])
+                    .unwrap()
+                    .into(),
+                1e33,
+            ),
+            (
+                Bezier::from_2d(&[[max, 0.0], [0.0, 0.0], [0.0, 0.0], [max * 1.0001, 0.0]])
+                    .unwrap()
+                    .into(),
+                1e33,
+            ),
+            (
+                Bezier::from_2d(&[[1e-40, 2e-40], [3e-40, -1e-41], [0.0, 5e-40], [1e-39, 0.0]])
+                    .unwrap()
+                    .into(),
+                1.2e-38,
+            ),
+            (
+                Bezier::from_2d(&[[1.0, 1.0], [1.5, 1.0], [2.0, 1.0], [2.5, 1.0]])
+                    .unwrap()
+                    .into(),
+                0.25,
+            ),
+            (
+                Bezier::from_2d(&[[1.0, 1.0], [1.5, 1.25], [2.0, 1.5], [2.5, 1.75]])
+                    .unwrap()
+                    .into(),
+                1e-6,
+            ),
+            (
+                Bezier::from_2d(&[[0.0, 0.0], [1e-20, 0.0], [0.0, 1e-20], [1e-20, 1e-20]])
+                    .unwrap()
+                    .into(),
+                1.0,
+            ),
+            (Bezier::from_2d(&[[7.0, 7.0]; 4]).unwrap().into(), 1e-30),
+            (
+                Hermite::new(DVec3::ONE, DVec3::ONE, DVec3::ZERO, DVec3::ZERO).into(),
+                1e-30,
+            ),
+        ];
+        for (segment, tolerance) in &edges {
+            for subdivision in [Subdivision::Pow2, Subdivision::Exact] {
+                let options = TessellationOptions::new(*tolerance)
+                    .unwrap()
+                    .with_subdivision(subdivision);
+                let general = prepare(segment)
+                    .ok()
+                    .and_then(|p| count_pieces(&p, &options).ok())
+                    .map(|c| (c.level, c.count));
+                assert_eq!(
+                    fused_count(&options, segment),
+                    general,
+                    "{segment:?} at {tolerance}"
+                );
+            }
+        }
+        let options = TessellationOptions::new(1e33).unwrap();
+        assert_eq!(fused_count(&options, &edges[0].0), None);
         // Out of range and not finite: left to the general path (its errors).
         let options = TessellationOptions::new(0.25).unwrap();
         let huge = Bezier::new(vec![DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::X * 3.4e38]).unwrap();

@@ -150,7 +150,8 @@ pub fn tessellate_cpu_into(
 
 /// [`tessellate_cpu_into`] with the vertices in `layout` — `[x, y, z, t]`,
 /// `[x, y, z]` or `[x, y]` — into `vertices` (`V` is `[f32; 4]`, `[f32; 3]` or
-/// `[f32; 2]`, or any Pod of that size) and one range per segment into `ranges`;
+/// `[f32; 2]`, or any Pod of that size aligned for f32) and one range per segment
+/// into `ranges`;
 /// both are reused, and hold the result alone (nothing, on an error). The same
 /// values as [`tessellate_cpu_into`]'s, fewer bytes: what a renderer that draws 2D
 /// lines wants, as from the GPU's `tessellate_vertices_into`.
@@ -192,11 +193,23 @@ fn run_layout<S: Source + ?Sized, V: bytemuck::Pod>(
     vertices: &mut Vec<V>,
     ranges: &mut Vec<SegmentRange>,
 ) -> Result<()> {
-    let result = check_vertex_type::<V>(layout).and_then(|()| match layout {
-        VertexLayout::Vec4 => run::<_, V, 4>(segments, options, vertices, ranges),
-        VertexLayout::Vec3 => run::<_, V, 3>(segments, options, vertices, ranges),
-        VertexLayout::Vec2 => run::<_, V, 2>(segments, options, vertices, ranges),
-    });
+    // (The vertices are written as f32: `V` must allow their alignment.)
+    let aligned = if std::mem::align_of::<V>() >= std::mem::align_of::<f32>() {
+        Ok(())
+    } else {
+        Err(Error::InvalidArgument(format!(
+            "the vertex type's alignment is {}; f32 vertices need {}",
+            std::mem::align_of::<V>(),
+            std::mem::align_of::<f32>()
+        )))
+    };
+    let result = check_vertex_type::<V>(layout)
+        .and(aligned)
+        .and_then(|()| match layout {
+            VertexLayout::Vec4 => run::<_, V, 4>(segments, options, vertices, ranges),
+            VertexLayout::Vec3 => run::<_, V, 3>(segments, options, vertices, ranges),
+            VertexLayout::Vec2 => run::<_, V, 2>(segments, options, vertices, ranges),
+        });
     if result.is_err() {
         vertices.clear();
         ranges.clear();

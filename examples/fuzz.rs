@@ -19,6 +19,7 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::time::{Duration, Instant};
 
 use casteljau::io::{Scene, read_json, read_json_slices, read_svg};
+use casteljau::tessellate::budget;
 use casteljau::tessellate::gpu::GpuTessellator;
 use casteljau::{Bezier, Hermite, Segment, Subdivision, TessellationOptions, tessellate_cpu};
 use glam::DVec3;
@@ -384,6 +385,9 @@ fn run(target: &str, seconds: u64, gpu: Option<&GpuTessellator>) -> Result<u64, 
                         if let Ok(t) = &cpu {
                             check(&segments, t, options.tolerance, hausdorff)?;
                         }
+                        if !hausdorff {
+                            same_as_general_count(&segments, &options, &cpu)?;
+                        }
                         if let Some(g) = on_gpu {
                             let got = g.tessellate(&segments, &options);
                             match (&got, &cpu) {
@@ -427,6 +431,49 @@ fn run(target: &str, seconds: u64, gpu: Option<&GpuTessellator>) -> Result<u64, 
         }
     }
     Ok(runs)
+}
+
+/// The CPU tessellator's counts (its fused count for cubics) against the general
+/// path (`budget::prepare` and `budget::count`) segment by segment: the same level
+/// and count for every segment of a result, and for an error naming a segment, the
+/// general path's first refusal at that segment.
+fn same_as_general_count(
+    segments: &[Segment],
+    options: &TessellationOptions,
+    cpu: &casteljau::Result<casteljau::Tessellation>,
+) -> Result<(), String> {
+    let general = |s: &Segment| {
+        budget::prepare(s)
+            .ok()
+            .and_then(|p| budget::count(&p, options).ok())
+    };
+    match cpu {
+        Ok(t) => {
+            for (i, (s, r)) in segments.iter().zip(&t.segments).enumerate() {
+                if general(s) != Some((r.level, r.count)) {
+                    return Err(format!(
+                        "segment {i}: CPU (level, count) {:?}, the general path {:?}",
+                        (r.level, r.count),
+                        general(s)
+                    ));
+                }
+            }
+        }
+        Err(
+            casteljau::Error::Segment { segment, .. }
+            | casteljau::Error::ToleranceTooFine { segment, .. }
+            | casteljau::Error::LevelExceeded { segment, .. },
+        ) => {
+            let first = segments.iter().position(|s| general(s).is_none());
+            if first != Some(*segment) {
+                return Err(format!(
+                    "the CPU refused segment {segment}, the general path first refuses {first:?}"
+                ));
+            }
+        }
+        Err(_) => {}
+    }
+    Ok(())
 }
 
 fn main() {

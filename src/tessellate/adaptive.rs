@@ -290,7 +290,7 @@ fn distance_bound(v: &[DVec3], c: DVec3, unit_error: f64) -> f64 {
         // The hull's distance to the chord.
         return v_and_lambda
             .map(|(v, l)| (*v - l.clamp(0.0, 1.0) * c).length())
-            .fold(0.0, f64::max);
+            .fold(0.0, max);
     }
     let w0 = (v[0] - lambda[0] * c).length();
     if v.len() == 1 {
@@ -299,7 +299,21 @@ fn distance_bound(v: &[DVec3], c: DVec3, unit_error: f64) -> f64 {
     let w1 = (v[1] - lambda[1] * c).length();
     // max over t of 3t(1−t)((1−t)A + tB) is convex in (A, B) along any ray, so
     // at most 4/9·max + (3/4 − 4/9)·min.
-    4.0 / 9.0 * w0.max(w1) + 11.0 / 36.0 * w0.min(w1)
+    4.0 / 9.0 * max(w0, w1) + 11.0 / 36.0 * min(w0, w1)
+}
+
+/// `f64::max` without its branches (which pieces of random curves mispredict):
+/// the same value for every pair but ±0 (either is a maximum) — and the lengths
+/// here are never −0.
+#[inline(always)]
+fn max(a: f64, b: f64) -> f64 {
+    if a > b || b.is_nan() { a } else { b }
+}
+
+/// `f64::min` likewise.
+#[inline(always)]
+fn min(a: f64, b: f64) -> f64 {
+    if a < b || b.is_nan() { a } else { b }
 }
 
 /// The piece `[a, b]` (2^-24 units) against τ: its bound with the margin and the
@@ -314,6 +328,7 @@ fn piece_ratio(e: &[DVec3], largest: f64, a: u32, b: u32, tau: f64) -> f64 {
 
 /// `|Q''⊥(t)|`, the part of Q'' normal to the tangent (all of `|Q''|` where the
 /// tangent vanishes), for a quadratic or cubic.
+#[inline]
 fn normal_curvature(q: &[DVec3], t: f64) -> f64 {
     let s = 1.0 - t;
     let (d1, d2) = if q.len() == 3 {
@@ -345,7 +360,10 @@ fn quantize(c: &[f64; BINS + 1]) -> [u32; BINS + 1] {
         } else {
             (i as u32 * MASS) as f64 / BINS as f64
         };
-        t[i] = ((x + 0.5).floor() as u32).clamp(t[i - 1], MASS);
+        // (`as u32` truncates toward zero and saturates: for every f64 the same
+        // as through `floor`, a library call, for the non-negative values here
+        // and the rest alike.)
+        t[i] = ((x + 0.5) as u32).clamp(t[i - 1], MASS);
     }
     t[BINS] = MASS;
     t
@@ -374,11 +392,14 @@ pub(crate) fn structure(q: &[DVec3], tau: f64, uniform: u64) -> Option<(Placemen
     // The planned density, cumulative at the samples, in pieces.
     let mut table = [0.0f64; BINS + 1];
     let root = 1.0 / tau.sqrt();
-    let mut previous = (normal_curvature(q, 0.0) * 0.125).sqrt() * root;
+    // The densities first (independent samples, which the processor overlaps),
+    // then their running sum.
+    let mut rho = [0.0f64; BINS + 1];
+    for (i, rho) in rho.iter_mut().enumerate() {
+        *rho = (normal_curvature(q, i as f64 / BINS as f64) * 0.125).sqrt() * root;
+    }
     for i in 1..=BINS {
-        let rho = (normal_curvature(q, i as f64 / BINS as f64) * 0.125).sqrt() * root;
-        table[i] = table[i - 1] + 0.5 * (previous + rho) / BINS as f64;
-        previous = rho;
+        table[i] = table[i - 1] + 0.5 * (rho[i - 1] + rho[i]) / BINS as f64;
     }
     if !table[BINS].is_finite() {
         return None;

@@ -1,0 +1,744 @@
+//! The chunk logic of [`GpuTessellator`]: a call's batch split into chunks within
+//! the device's limits, each loaded, counted and scanned, checked against the
+//! vertex budget and the index range, emitted (speculatively in the count's
+//! submission, again into a larger buffer when it did not fit), and handed to the
+//! call's sink; the errors of refused segments, from the CPU mirror of the count.
+
+use super::*;
+
+impl GpuTessellator {
+    /// Splits the call's batch into chunks, counts each, and hands it to `sink`
+    /// with the index of its first vertex in the whole output.
+    pub(super) fn run(
+        &self,
+        call: &Call<'_>,
+        timings: &mut Timings,
+        sink: &mut Sink<'_>,
+    ) -> Result<()> {
+        call.options.validate()?;
+        self.ctx.check_health()?;
+        let mut workspace = self.workspace.lock().unwrap_or_else(|e| e.into_inner());
+        let chunks = match call.source {
+            Source::Host(s) => {
+                let max_points = (self.ctx.max_binding_bytes() / 16) as usize;
+                plan::plan_chunks(
+                    s.len(),
+                    |i| s.points_of(i),
+                    self.max_chunk_segments(),
+                    max_points,
+                )
+            }
+            Source::Batch(b) => b.chunks.iter().map(|c| c.range.clone()).collect(),
+        };
+        // The batch's total (against the vertex budget, and a u32 index where it is
+        // read back into one Vec) is known only once every chunk is counted: with
+        // several chunks, count them all before any is emitted.
+        let precounted = chunks.len() > 1;
+        if precounted {
+            let total = self.count_total(call, &chunks, &mut workspace, timings)?;
+            self.check_total(call, total, &mut workspace)?;
+        }
+        let mut base = 0u64;
+        for range in chunks {
+            base = self.run_chunk(
+                call,
+                range,
+                !precounted,
+                base,
+                &mut workspace,
+                timings,
+                sink,
+            )?;
+        }
+        Ok(())
+    }
+
+    /// The chunk `range` of the call's batch on the GPU: packed and written to the
+    /// workspace's input buffers (host), or the uploaded chunk's buffers.
+    pub(super) fn load(
+        &self,
+        call: &Call<'_>,
+        range: Range<usize>,
+        workspace: &mut Option<Workspace>,
+        timings: &mut Timings,
+    ) -> Result<Input> {
+        let n = range.len() as u64;
+        let fits = workspace.as_ref().is_some_and(|w| w.segment_capacity >= n);
+        if !fits {
+            let input = workspace.take().and_then(|w| w.input);
+            let mut ws = self.new_workspace(n);
+            ws.input = input;
+            *workspace = Some(ws);
+        }
+        let Some(ws) = workspace.as_mut() else {
+            unreachable!("workspace was just created");
+        };
+        match call.source {
+            Source::Batch(b) => {
+                let chunk = b.chunks.iter().find(|c| c.range == range).ok_or_else(|| {
+                    Error::LimitExceeded("no uploaded chunk for this range".into())
+                })?;
+                Ok(Input {
+                    segments: chunk.segments.clone(),
+                    points: chunk.points.clone(),
+                    n: n as u32,
+                    bounds: chunk.bounds.clone(),
+                })
+            }
+            Source::Host(s) => {
+                let t0 = Instant::now();
+                let points = layout::point_count(s, range.clone()) as u64;
+                let (segments, points_buffer) = self.host_input(ws, n, points);
+                let queue = self.ctx.queue();
+                let h_bytes = n * std::mem::size_of::<GpuSegment>() as u64;
+                let packed = self.ctx.scoped(|| {
+                    let (Some(hs), Some(ps)) = (
+                        wgpu::BufferSize::new(h_bytes),
+                        wgpu::BufferSize::new(points * 16),
+                    ) else {
+                        return Ok(());
+                    };
+                    match (
+                        queue.write_buffer_with(&segments, 0, hs),
+                        queue.write_buffer_with(&points_buffer, 0, ps),
+                    ) {
+                        (Some(mut h), Some(mut p)) => layout::pack_into(
+                            s,
+                            range.clone(),
+                            range.start,
+                            h.slice(..),
+                            p.slice(..),
+                        ),
+                        _ => Err(Error::Gpu("no staging memory for the upload".into())),
+                    }
+                })?;
+                if let Err(e) = packed {
+                    return Err(first_error(s, e, call.options, range));
+                }
+                timings.upload += t0.elapsed();
+                Ok(Input {
+                    segments,
+                    points: points_buffer,
+                    n: n as u32,
+                    bounds: None,
+                })
+            }
+        }
+    }
+
+    /// The vertex total of `chunks` of the batch, counted (and split where the scan
+    /// saturates) but not emitted.
+    pub(super) fn count_total(
+        &self,
+        call: &Call<'_>,
+        chunks: &[Range<usize>],
+        workspace: &mut Option<Workspace>,
+        timings: &mut Timings,
+    ) -> Result<u64> {
+        let mut total = 0u64;
+        let mut pending: Vec<Range<usize>> = chunks.iter().rev().cloned().collect();
+        while let Some(range) = pending.pop() {
+            let input = self.load(call, range.clone(), workspace, timings)?;
+            let (counted, failed, _) =
+                self.count_and_scan(&input, call, workspace, None, 0, timings)?;
+            if let Some((first, too_fine)) = failed {
+                return Err(self.refusal(call, range.start + first as usize, too_fine));
+            }
+            if counted.total >= SATURATE {
+                let mid = self.split(call, &range, counted.total)?;
+                pending.push(mid..range.end);
+                pending.push(range.start..mid);
+            } else {
+                total += counted.total as u64;
+            }
+        }
+        Ok(total)
+    }
+
+    /// Where to halve `range`, whose scan saturated: a host chunk is halved; one
+    /// segment, or an uploaded chunk, is an error (over the vertex budget when the
+    /// budget is below the saturation).
+    pub(super) fn split(&self, call: &Call<'_>, range: &Range<usize>, total: u32) -> Result<usize> {
+        if call.options.max_vertices < SATURATE as u64 {
+            // The budget decides first, with the figures of the host path.
+            if let Source::Host(s) = call.source {
+                return Err(over_budget(s, call.options, SATURATE as u64));
+            }
+            return Err(Error::VertexBudget {
+                vertices: SATURATE as u64,
+                max_vertices: call.options.max_vertices,
+                largest: Vec::new(),
+            });
+        }
+        match call.source {
+            Source::Host(_) if range.len() > 1 => Ok(range.start + range.len() / 2),
+            Source::Host(_) => Err(self.too_many_vertices(range.start, total as u64, call.layout)),
+            Source::Batch(_) => Err(Error::LimitExceeded(format!(
+                "the uploaded chunk of segments {}..{} needs at least {} vertices, more than \
+                 one pass counts: upload it in smaller batches",
+                range.start, range.end, SATURATE
+            ))),
+        }
+    }
+
+    /// The error for segment `index`, which the GPU's count refused: the CPU mirror
+    /// of the count gives the figures (for uploaded input, from the segment as
+    /// packed, read back). At a tie (the mirror, in f64, accepts what the GPU's f32
+    /// refused by a rounding), the GPU's reason stands with the mirror's figures.
+    pub(super) fn refusal(&self, call: &Call<'_>, index: usize, too_fine: bool) -> Error {
+        let options = call.options;
+        let prepared = match call.source {
+            Source::Host(s) => s
+                .segment(index)
+                .and_then(|seg| prepare_and_count(index, &seg, options).map(|(p, _, _)| p)),
+            Source::Batch(b) => self.read_prepared(b, index).and_then(|p| {
+                budget::count(&p, options)
+                    .map(|_| p)
+                    .map_err(|f| count_error(index, f, options))
+            }),
+        };
+        match prepared {
+            Err(e) => e,
+            Ok(p) => {
+                let failure = if too_fine {
+                    CountFailure::TooFine {
+                        finest: budget::bound(&p, options.subdivision).error,
+                    }
+                } else {
+                    let level = budget::count(&p, options).map_or(0, |(l, _)| l);
+                    CountFailure::Exceeded {
+                        needed: level.max(options.max_level + 1),
+                    }
+                };
+                count_error(index, failure, options)
+            }
+        }
+    }
+
+    /// Segment `index` of an uploaded batch as packed, read back.
+    pub(super) fn read_prepared(&self, batch: &GpuBatch, index: usize) -> Result<budget::Prepared> {
+        let chunk = batch
+            .chunks
+            .iter()
+            .find(|c| c.range.contains(&index))
+            .ok_or_else(|| Error::InvalidArgument(format!("no segment {index} in the batch")))?;
+        let size = std::mem::size_of::<GpuSegment>() as u64;
+        let local = (index - chunk.range.start) as u64;
+        let header: GpuSegment =
+            bytemuck::pod_read_unaligned(&self.read_buffer(&chunk.segments, local * size, size)?);
+        let degree = (header.info & 0xff) as usize;
+        if !(1..=crate::tessellate::MAX_DEGREE).contains(&degree) {
+            return Err(Error::Segment {
+                segment: index,
+                source: Box::new(Error::InvalidArgument(format!("packed degree {degree}"))),
+            });
+        }
+        let bytes = self.read_buffer(
+            &chunk.points,
+            header.first_point as u64 * 16,
+            (degree as u64 + 1) * 16,
+        )?;
+        let mut points = [[0.0f32; 3]; crate::tessellate::MAX_DEGREE + 1];
+        for (p, q) in points.iter_mut().zip(bytes.chunks_exact(16)) {
+            let q: [f32; 4] = bytemuck::pod_read_unaligned(q);
+            *p = [q[0], q[1], q[2]];
+        }
+        Ok(budget::Prepared {
+            degree,
+            origin: header.origin,
+            start: header.start,
+            end: header.end,
+            points,
+        })
+    }
+
+    /// The batch's total against the vertex budget, and against a u32 index where
+    /// the output is read back into one Vec — the same errors as the CPU's, in its
+    /// order.
+    pub(super) fn check_total(
+        &self,
+        call: &Call<'_>,
+        total: u64,
+        workspace: &mut Option<Workspace>,
+    ) -> Result<()> {
+        if total > call.options.max_vertices {
+            return Err(match call.source {
+                Source::Host(s) => over_budget(s, call.options, total),
+                Source::Batch(b) => self.batch_over_budget(call, b, total, workspace),
+            });
+        }
+        if call.index_limit && total > u32::MAX as u64 {
+            return Err(index_overflow(total));
+        }
+        Ok(())
+    }
+
+    /// The vertex-budget error of an uploaded batch, its largest segments counted
+    /// again on the GPU and read back (an error path only).
+    pub(super) fn batch_over_budget(
+        &self,
+        call: &Call<'_>,
+        batch: &GpuBatch,
+        total: u64,
+        workspace: &mut Option<Workspace>,
+    ) -> Error {
+        let mut all = Vec::new();
+        let mut timings = Timings::default();
+        for chunk in &batch.chunks {
+            let counts = self
+                .load(call, chunk.range.clone(), workspace, &mut timings)
+                .and_then(|input| {
+                    let (counted, _, _) =
+                        self.count_and_scan(&input, call, workspace, None, 0, &mut timings)?;
+                    self.read_buffer(&counted.counts, 0, input.n as u64 * 4)
+                });
+            if let Ok(bytes) = counts {
+                let counts: Vec<u32> = bytemuck::pod_collect_to_vec(&bytes);
+                all.extend(largest(
+                    counts
+                        .into_iter()
+                        .enumerate()
+                        .map(|(i, c)| (chunk.range.start + i, c)),
+                ));
+            }
+        }
+        Error::VertexBudget {
+            vertices: total,
+            max_vertices: call.options.max_vertices,
+            largest: largest(all.into_iter()),
+        }
+    }
+
+    /// Counts chunk `range` and hands it to `sink` whole (emitted in the count's
+    /// submission when the held output fits it), or in windows of whole segments
+    /// when its vertices do not fit one buffer (halving it only if the scan
+    /// saturated); returns the vertex index after it.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn run_chunk(
+        &self,
+        call: &Call<'_>,
+        range: Range<usize>,
+        unchecked: bool,
+        base: u64,
+        workspace: &mut Option<Workspace>,
+        timings: &mut Timings,
+        sink: &mut Sink<'_>,
+    ) -> Result<u64> {
+        let input = self.load(call, range.clone(), workspace, timings)?;
+        // Speculate only where the sink's vertex base is what the emit would use.
+        let vertex_base = if call.resident { 0 } else { base };
+        let target = match u32::try_from(vertex_base) {
+            Ok(_) => self.held_output(call, input.n),
+            Err(_) => None,
+        };
+        let counted = self.count_and_scan(
+            &input,
+            call,
+            workspace,
+            target.as_ref(),
+            vertex_base as u32,
+            timings,
+        );
+        let (counted, failed, emitted) = match counted {
+            Ok(c) => c,
+            Err(e) => {
+                if let Some(t) = target {
+                    self.give_back(t);
+                }
+                return Err(e);
+            }
+        };
+        let target = match (target, emitted) {
+            (Some(t), true) => Some(t),
+            (Some(t), false) => {
+                self.give_back(t);
+                None
+            }
+            (None, _) => None,
+        };
+        if let Some((first, too_fine)) = failed {
+            return Err(self.refusal(call, range.start + first as usize, too_fine));
+        }
+        let total = counted.total as u64;
+        if counted.total >= SATURATE {
+            // The scan saturated, so the offsets are not usable: halve the chunk —
+            // after counting the rest of the batch, where it is read back into one
+            // Vec and may not fit a u32 index.
+            let mid = self.split(call, &range, counted.total)?;
+            if unchecked {
+                let len = match call.source {
+                    Source::Host(s) => s.len(),
+                    Source::Batch(b) => b.len(),
+                };
+                let rest = self.count_total(
+                    call,
+                    std::slice::from_ref(&(range.start..len)),
+                    workspace,
+                    timings,
+                )?;
+                self.check_total(call, base + rest, workspace)?;
+            }
+            let base = self.run_chunk(
+                call,
+                range.start..mid,
+                false,
+                base,
+                workspace,
+                timings,
+                sink,
+            )?;
+            return self.run_chunk(call, mid..range.end, false, base, workspace, timings, sink);
+        }
+        if unchecked {
+            if let Err(e) = self.check_total(call, base + total, workspace) {
+                if let Some(t) = target {
+                    self.give_back(t);
+                }
+                return Err(e);
+            }
+        }
+        let capacity = self.vertex_capacity(call.layout);
+        if target.is_some() || total <= capacity {
+            if target.is_some() {
+                timings.fused += 1;
+            }
+            sink(self, counted, base, target, timings)?;
+            return Ok(base + total);
+        }
+        // More vertices than one buffer holds: emit in windows of whole segments,
+        // cut where the scanned offsets cross the capacity (no second count); a
+        // segment larger than a buffer is an error before anything is emitted.
+        let offsets: Vec<u32> = bytemuck::pod_collect_to_vec(&self.read_buffer(
+            &counted.offsets,
+            0,
+            counted.params.segment_count as u64 * 4,
+        )?);
+        let windows = plan::plan_windows(&offsets, total, capacity).map_err(|(s, vertices)| {
+            self.too_many_vertices(range.start + s, vertices, call.layout)
+        })?;
+        let mut base = base;
+        for w in windows {
+            let window = Counted {
+                params: GpuParams {
+                    segment_count: w.segments.len() as u32,
+                    segment_start: w.segments.start as u32,
+                    vertex_start: w.first_vertex as u32,
+                    ..counted.params
+                },
+                total: w.vertices as u32,
+                ..counted.clone()
+            };
+            sink(self, window, base, None, timings)?;
+            base += w.vertices;
+        }
+        Ok(base)
+    }
+
+    pub(super) fn too_many_vertices(
+        &self,
+        segment: usize,
+        vertices: u64,
+        layout: VertexLayout,
+    ) -> Error {
+        Error::LimitExceeded(format!(
+            "segment {segment} needs {vertices} vertices, more than one GPU buffer holds ({})",
+            self.vertex_capacity(layout)
+        ))
+    }
+
+    /// The output buffers held for a chunk of `n` segments, for the emit in the
+    /// count's submission: the read-back pool's (when it has any yet), or the
+    /// largest recycled resident pair.
+    pub(super) fn held_output(&self, call: &Call<'_>, n: u32) -> Option<Output> {
+        if self.mapping == EmitMapping::PerVertex || !self.fuse {
+            // Per vertex needs the total before dispatch.
+            return None;
+        }
+        let range_bytes = n as u64 * std::mem::size_of::<GpuRange>() as u64;
+        let mut pool = self.pool.lock().unwrap_or_else(|e| e.into_inner());
+        if call.resident {
+            return pool
+                .take(None, range_bytes)
+                .map(|(vertices, ranges)| Output {
+                    vertices,
+                    ranges,
+                    recycled: true,
+                });
+        }
+        let vertices = pool.vertices.clone()?;
+        let usage = self.readback_usages();
+        let ranges = self.pooled(&mut pool.ranges, "ranges", range_bytes, usage);
+        Some(Output {
+            vertices,
+            ranges,
+            recycled: false,
+        })
+    }
+
+    /// Returns unused held output to the pool.
+    pub(super) fn give_back(&self, output: Output) {
+        if output.recycled {
+            let mut pool = self.pool.lock().unwrap_or_else(|e| e.into_inner());
+            pool.keep(output.vertices, output.ranges);
+        }
+    }
+
+    /// Count and scan one chunk in one submission — and emit it there too into
+    /// `target` (whose vertex capacity bounds what each segment writes) when
+    /// given. Returns the buffers and the total; the index (within the chunk) of
+    /// the first segment the count refused, with whether it was for a tolerance too
+    /// fine for f32 (else: over `max_level`); and whether `target` now holds the
+    /// whole chunk's output.
+    pub(super) fn count_and_scan(
+        &self,
+        input: &Input,
+        call: &Call<'_>,
+        workspace: &mut Option<Workspace>,
+        target: Option<&Output>,
+        vertex_base: u32,
+        timings: &mut Timings,
+    ) -> Result<(Counted, Option<Refused>, bool)> {
+        let device = self.ctx.device();
+        let queue = self.ctx.queue();
+        let n = input.n as u64;
+        let t0 = Instant::now();
+        let capacity = target.map_or(0, |t| {
+            (t.vertices.size() / call.layout.stride()).min(self.vertex_capacity(call.layout)) as u32
+        });
+        let emit_kernel = match target {
+            Some(_) => Some(self.kernel(Kernel::Emit(call.layout, self.mapping))?),
+            None => None,
+        };
+        let count_kernel = match call.options.subdivision {
+            crate::Subdivision::Adaptive => self.kernel(Kernel::CountAdaptive)?,
+            _ => self.count.clone(),
+        };
+        let Some(ws) = workspace.as_mut() else {
+            unreachable!("loaded before counting");
+        };
+        let levels = self.levels(ws, call.options.subdivision == crate::Subdivision::Adaptive);
+        let placement_base = ws.segment_capacity as u32;
+        let ws = &*ws;
+        // Stored bounds are loaded once an earlier count stored them.
+        let (bounds_buffer, bounds_mode) = match &input.bounds {
+            Some((b, ready)) if ready.load(Ordering::Acquire) => (b, 2),
+            Some((b, _)) => (b, 1),
+            None => (&ws.no_bounds, 0),
+        };
+        let (counted, submission) = self.ctx.scoped(|| {
+            let params = GpuParams {
+                bounds: bounds_mode,
+                placement_base,
+                ..layout::params(call.options, n as u32, 0)
+            };
+            queue.write_buffer(&ws.params, 0, bytemuck::bytes_of(&params));
+            let status = GpuStatus {
+                total: 0,
+                first_exceeding: u32::MAX,
+                first_too_fine: u32::MAX,
+                max_count: 0,
+            };
+            queue.write_buffer(&ws.status, 0, bytemuck::bytes_of(&status));
+
+            let sizes = scan_level_sizes(n);
+            let scans = sizes.len() - 1;
+            let mut values = vec![&ws.offsets];
+            let mut uniforms = vec![&ws.scan_params];
+            for (u, sums) in &ws.scan_levels[..scans] {
+                values.push(sums);
+                uniforms.push(u);
+            }
+            for (k, u) in uniforms.iter().enumerate().take(scans) {
+                let p = ScanParams {
+                    n: sizes[k] as u32,
+                    ..ScanParams::zeroed()
+                };
+                queue.write_buffer(u, 0, bytemuck::bytes_of(&p));
+            }
+
+            let mut encoder = device.create_command_encoder(&Default::default());
+            self.encode_pass(
+                &mut encoder,
+                &count_kernel,
+                &[
+                    (0, &ws.params),
+                    (1, &input.segments),
+                    (2, &input.points),
+                    (3, &ws.counts),
+                    (4, &levels),
+                    (5, &ws.status),
+                    (6, bounds_buffer),
+                ],
+                n,
+            );
+            encoder.copy_buffer_to_buffer(&ws.counts, 0, &ws.offsets, 0, n.max(1) * 4);
+            self.encode_scan(&mut encoder, &sizes, &uniforms, &values);
+            // The top level's single block sum is the total.
+            encoder.copy_buffer_to_buffer(values[scans], 0, &ws.status, 0, 4);
+            if let (Some(t), Some(kernel)) = (target, &emit_kernel) {
+                let emit = GpuParams {
+                    vertex_base,
+                    vertex_capacity: capacity,
+                    speculative: 1,
+                    ..params
+                };
+                queue.write_buffer(&ws.emit_params, 0, bytemuck::bytes_of(&emit));
+                let invocations = match self.mapping {
+                    EmitMapping::Grouped => n * 8,
+                    _ => n,
+                };
+                self.encode_pass(
+                    &mut encoder,
+                    kernel,
+                    &[
+                        (0, &ws.emit_params),
+                        (1, &input.segments),
+                        (2, &input.points),
+                        (3, &ws.counts),
+                        (4, &levels),
+                        (5, &ws.offsets),
+                        (6, &t.vertices),
+                        (7, &t.ranges),
+                        (8, &ws.status),
+                    ],
+                    invocations,
+                );
+            }
+            encoder.copy_buffer_to_buffer(&ws.status, 0, &ws.status_staging, 0, 16);
+            let submission = queue.submit([encoder.finish()]);
+            (
+                Counted {
+                    segments: input.segments.clone(),
+                    points: input.points.clone(),
+                    counts: ws.counts.clone(),
+                    levels: levels.clone(),
+                    offsets: ws.offsets.clone(),
+                    emit_params: ws.emit_params.clone(),
+                    status: ws.status.clone(),
+                    params,
+                    total: 0,
+                    max_count: 0,
+                },
+                submission,
+            )
+        })?;
+        timings.submit += t0.elapsed();
+        let status: GpuStatus = self.ctx.read_mapped(
+            &ws.status_staging,
+            16,
+            submission,
+            bytemuck::pod_read_unaligned,
+        )?;
+        timings.count_scan += t0.elapsed();
+        if let (Some((_, ready)), 1) = (&input.bounds, bounds_mode) {
+            ready.store(true, Ordering::Release);
+        }
+        let first = status.first_exceeding.min(status.first_too_fine);
+        let failed = (first != u32::MAX).then_some((first, status.first_too_fine == first));
+        // The emit in the submission wrote everything if nothing was refused, the
+        // offsets are valid, the total fits, and no invocation's loop was cut short.
+        let emitted = target.is_some()
+            && failed.is_none()
+            && status.total < SATURATE
+            && status.total <= capacity
+            && status.max_count <= LOOP_VERTICES;
+        Ok((
+            Counted {
+                total: status.total,
+                max_count: status.max_count,
+                ..counted
+            },
+            failed,
+            emitted,
+        ))
+    }
+
+    /// Emit pass of a counted chunk (or window) in a submission of its own.
+    /// Resident output goes to recycled buffers large enough or new ones (the
+    /// caller keeps them); read-back output to the pooled ones.
+    pub(super) fn emit(
+        &self,
+        counted: &Counted,
+        vertex_base: u32,
+        call: &Call<'_>,
+        timings: &mut Timings,
+    ) -> Result<Output> {
+        let n = counted.params.segment_count as u64;
+        let t0 = Instant::now();
+        // lavapipe ends an invocation's loops after 65535 iterations in all: a
+        // chunk with a segment longer than LOOP_VERTICES is emitted per vertex.
+        let mapping = if counted.max_count > LOOP_VERTICES {
+            EmitMapping::PerVertex
+        } else {
+            self.mapping
+        };
+        let pipeline = self.kernel(Kernel::Emit(call.layout, mapping))?;
+        let (output, submission) = self.ctx.scoped(|| {
+            let params = GpuParams {
+                vertex_base,
+                vertex_total: counted.total,
+                vertex_capacity: counted.total,
+                ..counted.params
+            };
+            self.ctx
+                .queue()
+                .write_buffer(&counted.emit_params, 0, bytemuck::bytes_of(&params));
+            let vertex_bytes = counted.total as u64 * call.layout.stride();
+            let range_bytes = n * std::mem::size_of::<GpuRange>() as u64;
+            let vertex_usage = wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_SRC;
+            let mut pool = self.pool.lock().unwrap_or_else(|e| e.into_inner());
+            let output = if call.resident {
+                match pool.take(Some(vertex_bytes), range_bytes) {
+                    Some((vertices, ranges)) => Output {
+                        vertices,
+                        ranges,
+                        recycled: true,
+                    },
+                    None => Output {
+                        vertices: self.storage("vertices", vertex_bytes, vertex_usage),
+                        ranges: self.storage("ranges", range_bytes, wgpu::BufferUsages::COPY_SRC),
+                        recycled: false,
+                    },
+                }
+            } else {
+                let usage = self.readback_usages();
+                Output {
+                    vertices: self.pooled(
+                        &mut pool.vertices,
+                        "vertices",
+                        vertex_bytes,
+                        usage | wgpu::BufferUsages::VERTEX,
+                    ),
+                    ranges: self.pooled(&mut pool.ranges, "ranges", range_bytes, usage),
+                    recycled: false,
+                }
+            };
+            drop(pool);
+            let invocations = match mapping {
+                EmitMapping::PerSegment => n,
+                EmitMapping::Grouped => n * 8,
+                EmitMapping::PerVertex => counted.total as u64,
+            };
+            let submission = self.submit_pass(
+                &pipeline,
+                &[
+                    (0, &counted.emit_params),
+                    (1, &counted.segments),
+                    (2, &counted.points),
+                    (3, &counted.counts),
+                    (4, &counted.levels),
+                    (5, &counted.offsets),
+                    (6, &output.vertices),
+                    (7, &output.ranges),
+                    (8, &counted.status),
+                ],
+                invocations,
+            );
+            (output, submission)
+        })?;
+        self.ctx.wait(submission, "emitting vertices")?;
+        timings.emit += t0.elapsed();
+        timings.separate += 1;
+        Ok(output)
+    }
+}

@@ -388,6 +388,7 @@ fn run(target: &str, seconds: u64, gpu: Option<&GpuTessellator>) -> Result<u64, 
                         if !hausdorff {
                             same_as_general_count(&segments, &options, &cpu)?;
                         }
+                        same_from_f32(&segments, &options)?;
                         if let Some(g) = on_gpu {
                             let got = g.tessellate(&segments, &options);
                             match (&got, &cpu) {
@@ -474,6 +475,51 @@ fn same_as_general_count(
         Err(_) => {}
     }
     Ok(())
+}
+
+/// The CPU tessellator from f32 points (`tessellate_cpu_f32_into`, vec4) against
+/// the same from the `Segment`s of those points: the batch's cubic Béziers, their
+/// points rounded to f32 (batches with a point beyond f32 skipped); the same
+/// ranges and vertex bits, or the same error.
+fn same_from_f32(segments: &[Segment], options: &TessellationOptions) -> Result<(), String> {
+    let points: Vec<[f32; 3]> = segments
+        .iter()
+        .filter_map(|s| match s {
+            Segment::Bezier(b) if b.control_points().len() == 4 => Some(b.control_points()),
+            _ => None,
+        })
+        .flatten()
+        .map(|p| p.as_vec3().to_array())
+        .collect();
+    if points.iter().flatten().any(|c| !c.is_finite()) {
+        return Ok(());
+    }
+    let rebuilt: Vec<Segment> = points
+        .chunks(4)
+        .map(|c| {
+            let p = c
+                .iter()
+                .map(|p| DVec3::from_array(p.map(f64::from)))
+                .collect();
+            Bezier::new(p).expect("finite").into()
+        })
+        .collect();
+    let batch = casteljau::tessellate::BezierF32::new_3d(&points, 3).map_err(|e| e.to_string())?;
+    let (mut vertices, mut ranges) = (Vec::<[f32; 4]>::new(), Vec::new());
+    let layout = casteljau::tessellate::VertexLayout::Vec4;
+    let f32s =
+        casteljau::tessellate_cpu_f32_into(batch, options, layout, &mut vertices, &mut ranges);
+    let expected = tessellate_cpu(&rebuilt, options);
+    let bits = |v: &[[f32; 4]]| v.iter().map(|v| v.map(f32::to_bits)).collect::<Vec<_>>();
+    match (&f32s, &expected) {
+        (Ok(()), Ok(t)) if ranges == t.segments && bits(&vertices) == bits(&t.vertices) => Ok(()),
+        (Err(a), Err(b)) if a == b => Ok(()),
+        _ => Err(format!(
+            "from f32 points {:?}, from their Segments {:?}",
+            f32s.map(|()| vertices.len()),
+            expected.map(|t| t.vertices.len())
+        )),
+    }
 }
 
 fn main() {

@@ -6,7 +6,10 @@
 //!
 //! Every case must return `Ok` or a typed `Err` without panicking; a tessellation
 //! that succeeds must be finite, start and end at its end points, and keep every
-//! chord within the tolerance (sampled, exact curve in f64).
+//! chord within the tolerance (sampled, exact curve in f64). The CPU tessellator's
+//! counts must be the general path's (`budget::prepare` and `budget::count`,
+//! which its fused count for cubics mirrors), and its results from f32 points
+//! those from the `Segment`s of the same points.
 //!
 //! ```sh
 //! cargo run --release --features cli --example fuzz -- json 600     # target, seconds

@@ -855,10 +855,14 @@ fn cpu_threads_and_reused_buffers_change_nothing() {
         })
         .collect();
     let mut reused = casteljau::Tessellation::default();
+    // (Reused buffers of every size: none at first, then larger than needed,
+    // then smaller — emitted in part into the buffer held, the rest after it
+    // grows.)
     for (tolerance, mode) in [
         (0.05, Subdivision::Exact),
         (0.5, Subdivision::Pow2),
         (0.25, Subdivision::Adaptive),
+        (0.01, Subdivision::Exact),
     ] {
         let options = TessellationOptions::new(tolerance)
             .unwrap()

@@ -16,6 +16,8 @@ use super::gpu::layout::PackSource;
 use super::gpu::{BezierF32, VertexLayout, check_vertex_type};
 use super::{Segment, SegmentRange, Tessellation, TessellationOptions};
 use crate::error::{Error, Result};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Condvar, Mutex};
 
 /// The typed error for a segment the count pass refuses.
 pub(crate) fn count_error(
@@ -136,9 +138,10 @@ fn run_parallel<I: Send, R: Send>(items: Vec<I>, work: impl Fn(I) -> R + Sync) -
 /// re-tessellates every frame allocates, and faults in, its memory once). On an
 /// error `out` holds no result (its contents are unspecified).
 ///
-/// The count (prepare and count every segment) and the emit run on one thread per
-/// core for batches of more than 2 × 8,192 segments, each on a contiguous part of
-/// the batch; the scan between them is serial. The results do not depend on the
+/// The batch is counted (every segment prepared and counted) and emitted in
+/// chunks of 1,024 segments, on one thread per core for batches of more than
+/// 2 × 8,192 segments: each chunk is emitted right after its count, once the chunk
+/// before it has taken its run of the output. The results do not depend on the
 /// number of threads.
 pub fn tessellate_cpu_into(
     segments: &[Segment],
@@ -273,8 +276,23 @@ impl Source for BezierF32<'_> {
     }
 }
 
+/// Segments per chunk of the fused count and emit.
+const CHUNK: usize = 1024;
+
 /// The CPU tessellator, vertices of `C` f32 components (x, y, z, t, the first
 /// `C`) stored as `V` (of that size).
+///
+/// The batch goes in chunks of [`CHUNK`] segments, taken in order by one thread
+/// per core: each chunk is counted, then, once the chunk before it has taken its
+/// run of the output, takes the run after it and emits into it — while its
+/// segments are still in cache, and while the other thread counts (the emit of a
+/// large batch is bound by writing its output, the count by its arithmetic).
+/// The output is the buffer the caller holds, as long as it is: a chunk that does
+/// not fit ends the emitting, the rest of the batch is only counted, and the
+/// vertices from that chunk on are emitted after the buffer has grown to the
+/// total. The vertex budget and the u32 index are checked on the total, before
+/// the buffer grows; a call that fails them (or a segment's error) may have
+/// written part of the buffer it held.
 fn run<S: Source + ?Sized, V: bytemuck::Pod, const C: usize>(
     segments: &S,
     options: &TessellationOptions,
@@ -284,65 +302,126 @@ fn run<S: Source + ?Sized, V: bytemuck::Pod, const C: usize>(
     options.validate()?;
     let len = segments.len();
     let threads = thread_count(len);
-    let part = len.div_ceil(threads).max(1);
     // Every range is written by the count (or the call fails): a reused vector
     // of the right length is not cleared first (12 bytes a segment, written
     // once more for nothing).
     ranges.resize(len, SegmentRange::default());
     ranges.truncate(len);
     // Adaptive mode's placements, kept from the count for the emit (none kept in
-    // the other modes: every part's slice is then empty).
+    // the other modes: every chunk's slice is then empty).
     let adaptive = options.subdivision == super::Subdivision::Adaptive;
     let mut placements = vec![Placement::UNIFORM; if adaptive { len } else { 0 }];
-    // Count: each part's first failure; the first part's that has one is the
-    // batch's first.
-    let parts: Vec<_> = ranges
-        .chunks_mut(part)
-        .zip(
-            placements
-                .chunks_mut(part)
-                .chain(std::iter::repeat_with(Default::default)),
-        )
-        .enumerate()
-        .collect();
-    let cubic = budget::CubicCount::new(options);
-    let counted = run_parallel(parts, |(k, (ranges, placements))| {
-        // Cubics the fused count decides, a block at a time; the rest, and its
-        // refusals (for their errors), the general path.
-        let mut counts = [None; budget::BLOCK];
-        for (b, ranges) in ranges.chunks_mut(budget::BLOCK).enumerate() {
-            let first = k * part + b * budget::BLOCK;
-            if let Some(cubic) = &cubic {
-                cubic.block_of(
-                    ranges.len(),
-                    |j| segments.ratio(cubic, first + j),
-                    &mut counts,
-                );
-            }
-            for (j, r) in ranges.iter_mut().enumerate() {
-                if let Some((level, count)) = counts[j] {
-                    *r = SegmentRange {
-                        first: 0,
-                        count,
-                        level,
-                    };
-                    continue;
-                }
-                let c = segments.count(first + j, options)?;
-                *r = SegmentRange {
-                    first: 0,
-                    count: c.count,
-                    level: c.level,
-                };
-                if let Some(p) = placements.get_mut(b * budget::BLOCK + j) {
-                    *p = c.placement;
-                }
-            }
-        }
-        Ok(())
+    let held: &mut [[f32; C]] = bytemuck::try_cast_slice_mut(&mut vertices[..])
+        .map_err(|e| Error::InvalidArgument(format!("the vertex type given: {e}")))?;
+    let chunks = Mutex::new(
+        ranges
+            .chunks_mut(CHUNK)
+            .zip(
+                placements
+                    .chunks_mut(CHUNK)
+                    .chain(std::iter::repeat_with(Default::default)),
+            )
+            .enumerate(),
+    );
+    let output = Mutex::new(Output {
+        next: 0,
+        total: 0,
+        rest: held,
+        emitted: None,
+        failed: None,
     });
-    counted.into_iter().collect::<Result<()>>()?;
-    let total = scan(ranges);
+    let turn = Condvar::new();
+    // Set when a thread panics (its chunk's turn would never come) or a chunk
+    // fails (the chunks after it need not be counted).
+    let stop = AtomicBool::new(false);
+    // `Output::next`, readable without the lock.
+    let next = AtomicUsize::new(0);
+    let cubic = budget::CubicCount::new(options);
+    let work = || loop {
+        let _unwinding = Unwinding {
+            output: &output,
+            turn: &turn,
+            stop: &stop,
+        };
+        let Some((c, (ranges, placements))) = chunks.lock().ok().and_then(|mut c| c.next()) else {
+            return;
+        };
+        let first = c * CHUNK;
+        let counted = if stop.load(Ordering::Relaxed) {
+            Ok(0)
+        } else {
+            count_chunk(segments, options, cubic.as_ref(), first, ranges, placements)
+        };
+        // The chunk's turn: after the chunk before it. Usually it comes within
+        // microseconds (the other thread is finishing the chunk before): spun
+        // for, briefly, before sleeping on the condition variable.
+        for _ in 0..SPINS {
+            if next.load(Ordering::Acquire) == c || stop.load(Ordering::Relaxed) {
+                break;
+            }
+            std::hint::spin_loop();
+        }
+        let Ok(mut out) = output.lock() else { return };
+        while out.next != c {
+            if stop.load(Ordering::Relaxed) && out.failed.is_none() {
+                // A thread panicked: its panic ends the call.
+                return;
+            }
+            out = match turn.wait(out) {
+                Ok(out) => out,
+                Err(_) => return,
+            };
+        }
+        out.next += 1;
+        next.store(out.next, Ordering::Release);
+        turn.notify_all();
+        if out.failed.is_some() {
+            continue;
+        }
+        let chunk_total = match counted {
+            Ok(n) => n,
+            Err(e) => {
+                out.failed = Some(e);
+                stop.store(true, Ordering::Relaxed);
+                continue;
+            }
+        };
+        // Within the chunk the ranges start at 0; the chunk's vertices start at
+        // the total before it.
+        let base = out.total;
+        for r in ranges.iter_mut() {
+            r.first = r.first.wrapping_add(base as u32);
+        }
+        out.total += chunk_total;
+        if out.emitted.is_some() || chunk_total > out.rest.len() as u64 {
+            // Out of room: from this chunk on, emitted after the buffer grows.
+            out.emitted.get_or_insert(first);
+            continue;
+        }
+        let rest = std::mem::take(&mut out.rest);
+        let (mine, rest) = rest.split_at_mut(chunk_total as usize);
+        out.rest = rest;
+        drop(out);
+        emit_run(segments, first, ranges, placements, mine);
+    };
+    if threads > 1 {
+        std::thread::scope(|scope| {
+            let handles: Vec<_> = (0..threads).map(|_| scope.spawn(work)).collect();
+            for h in handles {
+                h.join().unwrap_or_else(|e| std::panic::resume_unwind(e));
+            }
+        });
+    } else {
+        work();
+    }
+    let out = output
+        .into_inner()
+        .map_err(|_| Error::InvalidArgument("a CPU tessellator thread failed".into()))?;
+    if let Some(e) = out.failed {
+        return Err(e);
+    }
+    let total = out.total;
+    let unemitted = out.emitted.unwrap_or(len);
     if total > options.max_vertices {
         return Err(Error::VertexBudget {
             vertices: total,
@@ -353,33 +432,136 @@ fn run<S: Source + ?Sized, V: bytemuck::Pod, const C: usize>(
     if total > u32::MAX as u64 {
         return Err(index_overflow(total));
     }
-    // Emit: every part into its own run of the vertices (only a grown buffer is
-    // filled first).
+    // The vertices that did not fit: into the grown buffer (only the growth is
+    // filled first), in one part per core.
     let total = total as usize;
     if vertices.len() < total {
         vertices.resize(total, V::zeroed());
     } else {
         vertices.truncate(total);
     }
-    let vertices: &mut [[f32; C]] = bytemuck::try_cast_slice_mut(&mut vertices[..])
-        .map_err(|e| Error::InvalidArgument(format!("the vertex type given: {e}")))?;
-    let mut rest = vertices;
-    let mut parts = Vec::with_capacity(threads);
-    let kept = placements.chunks(part).chain(std::iter::repeat(&[][..]));
-    for (k, (ranges, placements)) in ranges.chunks(part).zip(kept).enumerate() {
-        let n: usize = ranges.iter().map(|r| r.count as usize).sum();
-        let (mine, tail) = rest.split_at_mut(n);
-        rest = tail;
-        parts.push((k * part, ranges, placements, mine));
-    }
-    run_parallel(parts, |(first, ranges, placements, vertices)| {
-        let mut at = 0;
-        for (i, r) in ranges.iter().enumerate() {
-            let n = r.count as usize;
-            let placement = placements.get(i).unwrap_or(&Placement::UNIFORM);
-            segments.emit(first + i, placement, &mut vertices[at..at + n]);
-            at += n;
+    if unemitted < len {
+        let vertices: &mut [[f32; C]] = bytemuck::try_cast_slice_mut(&mut vertices[..])
+            .map_err(|e| Error::InvalidArgument(format!("the vertex type given: {e}")))?;
+        let start = ranges[unemitted].first as usize;
+        let mut rest = &mut vertices[start..];
+        let tail = &ranges[unemitted..];
+        let part = tail.len().div_ceil(threads).max(1);
+        let mut parts = Vec::with_capacity(threads);
+        let kept = placements[unemitted.min(placements.len())..]
+            .chunks(part)
+            .chain(std::iter::repeat(&[][..]));
+        for (k, (ranges, placements)) in tail.chunks(part).zip(kept).enumerate() {
+            let n: usize = ranges.iter().map(|r| r.count as usize).sum();
+            let (mine, tail) = rest.split_at_mut(n);
+            rest = tail;
+            parts.push((unemitted + k * part, ranges, placements, mine));
         }
-    });
+        run_parallel(parts, |(first, ranges, placements, vertices)| {
+            emit_run(segments, first, ranges, placements, vertices)
+        });
+    }
     Ok(())
+}
+
+/// Wakes the other threads when a thread of the fused count and emit unwinds
+/// from a panic, so that none waits for a turn that will not come.
+struct Unwinding<'a, 'b, const C: usize> {
+    output: &'a Mutex<Output<'b, C>>,
+    turn: &'a Condvar,
+    stop: &'a AtomicBool,
+}
+
+impl<const C: usize> Drop for Unwinding<'_, '_, C> {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            // Under the lock: a thread about to wait sees the flag, one waiting
+            // is woken.
+            let _held = self.output.lock();
+            self.stop.store(true, Ordering::Relaxed);
+            self.turn.notify_all();
+        }
+    }
+}
+
+/// How long a chunk spins for its turn before it sleeps (about 20 µs).
+const SPINS: usize = 4096;
+
+/// The output of the fused count and emit, taken chunk by chunk in order.
+struct Output<'a, const C: usize> {
+    /// The chunk whose turn it is.
+    next: usize,
+    /// The vertices of the chunks before it.
+    total: u64,
+    /// The buffer held, after the runs already taken.
+    rest: &'a mut [[f32; C]],
+    /// The first segment not emitted (its chunk did not fit), if any.
+    emitted: Option<usize>,
+    /// The batch's error: the first chunk's that has one (and within it the
+    /// first segment's).
+    failed: Option<Error>,
+}
+
+/// Counts the chunk of segments from `first` into `ranges` (each range's first
+/// vertex within the chunk) and, in adaptive mode, `placements`; returns its
+/// vertex total, or the first segment's error.
+fn count_chunk<S: Source + ?Sized>(
+    segments: &S,
+    options: &TessellationOptions,
+    cubic: Option<&budget::CubicCount>,
+    first: usize,
+    ranges: &mut [SegmentRange],
+    placements: &mut [Placement],
+) -> Result<u64> {
+    // Cubics the fused count decides, a block at a time; the rest, and its
+    // refusals (for their errors), the general path.
+    let mut counts = [None; budget::BLOCK];
+    for (b, ranges) in ranges.chunks_mut(budget::BLOCK).enumerate() {
+        let first = first + b * budget::BLOCK;
+        if let Some(cubic) = cubic {
+            cubic.block_of(
+                ranges.len(),
+                |j| segments.ratio(cubic, first + j),
+                &mut counts,
+            );
+        }
+        for (j, r) in ranges.iter_mut().enumerate() {
+            if let Some((level, count)) = counts[j] {
+                *r = SegmentRange {
+                    first: 0,
+                    count,
+                    level,
+                };
+                continue;
+            }
+            let c = segments.count(first + j, options)?;
+            *r = SegmentRange {
+                first: 0,
+                count: c.count,
+                level: c.level,
+            };
+            if let Some(p) = placements.get_mut(b * budget::BLOCK + j) {
+                *p = c.placement;
+            }
+        }
+    }
+    Ok(scan(ranges))
+}
+
+/// Emits the segments from `first`, whose `ranges` (and, in adaptive mode,
+/// `placements`) are given, one after another into `vertices`.
+fn emit_run<S: Source + ?Sized, const C: usize>(
+    segments: &S,
+    first: usize,
+    ranges: &[SegmentRange],
+    placements: &[Placement],
+    vertices: &mut [[f32; C]],
+) {
+    let mut at = 0;
+    for (i, r) in ranges.iter().enumerate() {
+        let n = r.count as usize;
+        let placement = placements.get(i).unwrap_or(&Placement::UNIFORM);
+        segments.emit(first + i, placement, &mut vertices[at..at + n]);
+        at += n;
+    }
 }

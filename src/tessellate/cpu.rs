@@ -139,9 +139,12 @@ fn run_parallel<I: Send, R: Send>(items: Vec<I>, work: impl Fn(I) -> R + Sync) -
 /// error `out` holds no result (its contents are unspecified).
 ///
 /// The batch is counted (every segment prepared and counted) and emitted in
-/// chunks of 1,024 segments, on one thread per core for batches of more than
-/// 2 × 8,192 segments: each chunk is emitted right after its count, once the chunk
-/// before it has taken its run of the output. The results do not depend on the
+/// chunks of 1,024 segments, on up to one thread per core (one per 8,192
+/// segments): as far as `out`'s vertices already reach, each chunk is emitted
+/// right after its count, once the chunk before it has taken its run of them;
+/// the vertices beyond (all of them, for an empty `out`) after `out` has grown to
+/// the total. A call that fails (a segment's error, the vertex budget) may have
+/// written part of the vertices `out` held. The results do not depend on the
 /// number of threads.
 pub fn tessellate_cpu_into(
     segments: &[Segment],
@@ -329,10 +332,12 @@ fn run<S: Source + ?Sized, V: bytemuck::Pod, const C: usize>(
         rest: held,
         emitted: None,
         failed: None,
+        panicked: false,
+        sleepers: 0,
     });
     let turn = Condvar::new();
-    // Set when a thread panics (its chunk's turn would never come) or a chunk
-    // fails (the chunks after it need not be counted).
+    // Set when a chunk fails or a thread panics: the chunks after it need not be
+    // counted.
     let stop = AtomicBool::new(false);
     // `Output::next`, readable without the lock.
     let next = AtomicUsize::new(0);
@@ -363,18 +368,23 @@ fn run<S: Source + ?Sized, V: bytemuck::Pod, const C: usize>(
         }
         let Ok(mut out) = output.lock() else { return };
         while out.next != c {
-            if stop.load(Ordering::Relaxed) && out.failed.is_none() {
+            if out.panicked {
                 // A thread panicked: its panic ends the call.
                 return;
             }
+            out.sleepers += 1;
             out = match turn.wait(out) {
                 Ok(out) => out,
                 Err(_) => return,
             };
+            out.sleepers -= 1;
         }
         out.next += 1;
         next.store(out.next, Ordering::Release);
-        turn.notify_all();
+        // (Waking costs a system call: only when a thread sleeps.)
+        if out.sleepers > 0 {
+            turn.notify_all();
+        }
         if out.failed.is_some() {
             continue;
         }
@@ -475,16 +485,18 @@ struct Unwinding<'a, 'b, const C: usize> {
 impl<const C: usize> Drop for Unwinding<'_, '_, C> {
     fn drop(&mut self) {
         if std::thread::panicking() {
-            // Under the lock: a thread about to wait sees the flag, one waiting
-            // is woken.
-            let _held = self.output.lock();
+            // Under the lock (poisoned or not): a thread about to wait sees the
+            // flag, one waiting is woken.
+            let mut out = self.output.lock().unwrap_or_else(|e| e.into_inner());
+            out.panicked = true;
             self.stop.store(true, Ordering::Relaxed);
             self.turn.notify_all();
         }
     }
 }
 
-/// How long a chunk spins for its turn before it sleeps (about 20 µs).
+/// How long a chunk spins for its turn before it sleeps (some microseconds, up
+/// to some hundred on processors with a slow spin hint).
 const SPINS: usize = 4096;
 
 /// The output of the fused count and emit, taken chunk by chunk in order.
@@ -500,6 +512,10 @@ struct Output<'a, const C: usize> {
     /// The batch's error: the first chunk's that has one (and within it the
     /// first segment's).
     failed: Option<Error>,
+    /// Whether a thread panicked (its chunk's turn will not come).
+    panicked: bool,
+    /// The threads asleep on the condition variable, waiting for their turn.
+    sleepers: usize,
 }
 
 /// Counts the chunk of segments from `first` into `ranges` (each range's first
@@ -563,5 +579,108 @@ fn emit_run<S: Source + ?Sized, const C: usize>(
         let placement = placements.get(i).unwrap_or(&Placement::UNIFORM);
         segments.emit(first + i, placement, &mut vertices[at..at + n]);
         at += n;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A batch of `len` two-vertex segments whose count fails at `error` and
+    /// panics at `panic`.
+    struct Faulty {
+        len: usize,
+        error: Option<usize>,
+        panic: Option<usize>,
+    }
+
+    impl Source for Faulty {
+        fn len(&self) -> usize {
+            self.len
+        }
+        fn ratio(&self, _: &budget::CubicCount, _: usize) -> Option<budget::Ratio> {
+            None
+        }
+        fn count(&self, i: usize, _: &TessellationOptions) -> Result<budget::Counted> {
+            if Some(i) == self.panic {
+                panic!("segment {i}");
+            }
+            if Some(i) == self.error {
+                return Err(Error::InvalidArgument(format!("segment {i}")));
+            }
+            Ok(budget::Counted {
+                level: 0,
+                count: 2,
+                placement: Placement::UNIFORM,
+            })
+        }
+        fn emit<const C: usize>(&self, i: usize, _: &Placement, out: &mut [[f32; C]]) {
+            out.fill([i as f32; C]);
+        }
+    }
+
+    /// `run` on `source` into a held buffer, on a thread of its own: its result,
+    /// or the panic it resumed; a hang fails the test after a minute.
+    fn run_watched(source: Faulty, held: usize) -> std::thread::Result<Result<Vec<[f32; 2]>>> {
+        let (send, receive) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let result = std::panic::catch_unwind(|| {
+                let options = TessellationOptions::new(0.25).unwrap();
+                let (mut vertices, mut ranges) = (vec![[0.0f32; 2]; held], Vec::new());
+                run::<_, [f32; 2], 2>(&source, &options, &mut vertices, &mut ranges)
+                    .map(|()| vertices)
+            });
+            let _ = send.send(result);
+        });
+        receive
+            .recv_timeout(std::time::Duration::from_secs(60))
+            .expect("the tessellator hung")
+    }
+
+    /// Chunks emitted as they are counted (the buffer held is large enough) or
+    /// after it grows, with an error, a panic, or both in different chunks and
+    /// threads: the first error in batch order, the panic resumed, never a hang.
+    #[test]
+    fn errors_and_panics_in_the_chunks_end_the_call() {
+        let len = 40_000;
+        for held in [0, 2 * len, len] {
+            let ok = run_watched(
+                Faulty {
+                    len,
+                    error: None,
+                    panic: None,
+                },
+                held,
+            );
+            let vertices = ok.expect("no panic").expect("no error");
+            assert_eq!(vertices.len(), 2 * len);
+            assert!((0..len).all(|i| vertices[2 * i] == [i as f32; 2]));
+            let failed = Faulty {
+                len,
+                error: Some(30_000),
+                panic: None,
+            };
+            let e = run_watched(failed, held).expect("no panic");
+            assert!(matches!(e, Err(Error::InvalidArgument(m)) if m == "segment 30000"));
+            // A panic ends the call (resumed); before it, or with an error before
+            // it in the batch (whose chunk the panic's may never be counted
+            // after), the error.
+            for (error, panic) in [(None, 3_000), (None, 39_000), (Some(39_000), 3_000)] {
+                let faulty = Faulty {
+                    len,
+                    error,
+                    panic: Some(panic),
+                };
+                assert!(run_watched(faulty, held).is_err(), "{error:?} {panic}");
+            }
+            let faulty = Faulty {
+                len,
+                error: Some(3_000),
+                panic: Some(39_000),
+            };
+            if let Ok(e) = run_watched(faulty, held) {
+                assert!(matches!(e, Err(Error::InvalidArgument(m)) if m == "segment 3000"));
+            }
+        }
     }
 }

@@ -330,7 +330,7 @@ fn run<S: Source + ?Sized, V: bytemuck::Pod, const C: usize>(
         next: 0,
         total: 0,
         rest: held,
-        emitted: None,
+        unemitted: None,
         failed: None,
         panicked: false,
         sleepers: 0,
@@ -403,9 +403,9 @@ fn run<S: Source + ?Sized, V: bytemuck::Pod, const C: usize>(
             r.first = r.first.wrapping_add(base as u32);
         }
         out.total += chunk_total;
-        if out.emitted.is_some() || chunk_total > out.rest.len() as u64 {
+        if out.unemitted.is_some() || chunk_total > out.rest.len() as u64 {
             // Out of room: from this chunk on, emitted after the buffer grows.
-            out.emitted.get_or_insert(first);
+            out.unemitted.get_or_insert(first);
             continue;
         }
         let rest = std::mem::take(&mut out.rest);
@@ -431,7 +431,7 @@ fn run<S: Source + ?Sized, V: bytemuck::Pod, const C: usize>(
         return Err(e);
     }
     let total = out.total;
-    let unemitted = out.emitted.unwrap_or(len);
+    let unemitted = out.unemitted.unwrap_or(len);
     if total > options.max_vertices {
         return Err(Error::VertexBudget {
             vertices: total,
@@ -508,7 +508,7 @@ struct Output<'a, const C: usize> {
     /// The buffer held, after the runs already taken.
     rest: &'a mut [[f32; C]],
     /// The first segment not emitted (its chunk did not fit), if any.
-    emitted: Option<usize>,
+    unemitted: Option<usize>,
     /// The batch's error: the first chunk's that has one (and within it the
     /// first segment's).
     failed: Option<Error>,

@@ -1,7 +1,9 @@
 //! The CPU tessellator in f64: the oracle for the GPU one. Its passes mirror the
 //! GPU's (count, scan, emit) with the same names and the same counts: the count
 //! from the same f32 form of each segment ([`budget::prepare`]) with the same
-//! bound, the scan in u64, the emit from the f64 curve rounded to f32 once.
+//! bound, the scan in u64 (within chunks of 1,024 segments, the chunks' totals
+//! added in order), the emit from the f64 curve rounded to f32 once. Each chunk is
+//! emitted right after its count where the output held reaches (see `run`).
 //!
 //! Cubics (Bézier and Hermite) in pow2 and exact mode are counted by
 //! [`budget::CubicCount`]: the general path's operations for four points, fused,
@@ -157,10 +159,10 @@ pub fn tessellate_cpu_into(
 /// [`tessellate_cpu_into`] with the vertices in `layout` — `[x, y, z, t]`,
 /// `[x, y, z]` or `[x, y]` — into `vertices` (`V` is `[f32; 4]`, `[f32; 3]` or
 /// `[f32; 2]`, or any Pod of that size aligned for f32) and one range per segment
-/// into `ranges`;
-/// both are reused, and hold the result alone (nothing, on an error). The same
-/// values as [`tessellate_cpu_into`]'s, fewer bytes: what a renderer that draws 2D
-/// lines wants, as from the GPU's `tessellate_vertices_into`.
+/// into `ranges`; both are reused, and hold the result alone (nothing, on an
+/// error). The same values as [`tessellate_cpu_into`]'s, fewer bytes: what a
+/// renderer that draws 2D lines wants, as from the GPU's
+/// `tessellate_vertices_into`.
 pub fn tessellate_cpu_vertices_into<V: bytemuck::Pod>(
     segments: &[Segment],
     options: &TessellationOptions,

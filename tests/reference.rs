@@ -992,7 +992,7 @@ fn cpu_threads_and_reused_buffers_change_nothing() {
     }
     // Not finite, or out of range: the segment's error, as upload_f32's; the
     // first in batch order, whichever thread counted it (5,000 and 15,000 lie in
-    // different parts for 2 to 4 threads).
+    // chunks far apart).
     let mut points = vec![1.0f32; 8 * 20_000];
     points[8 * 15_000 + 2] = f32::INFINITY;
     points[8 * 5_000 + 5] = f32::NAN;
@@ -1013,8 +1013,8 @@ fn cpu_threads_and_reused_buffers_change_nothing() {
     assert!(xy.is_empty() && ranges.is_empty());
 
     // The first failing segment in batch order is the error, whichever thread
-    // counted it: 5,000 and 39,000 lie in different parts for 2 to 4 threads
-    // (parts of 20,000 or 10,000 segments).
+    // counted it: 5,000 and 39,000 lie in chunks far apart (of 1,024 segments,
+    // taken in turn by the threads).
     let mut bad = segments.clone();
     bad[39_000] = Bezier::from_2d(&[[0.0, 0.0], [1e30, 0.0], [0.0, 1.0]])
         .unwrap()

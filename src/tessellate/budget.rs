@@ -160,6 +160,22 @@ pub fn bound(p: &Prepared, subdivision: Subdivision) -> Bound {
             d = d.max(((pts[i - 2] - 2.0 * pts[i - 1] + *v) * scale).length());
         }
     }
+    let origin = DVec3::from_array(p.origin.map(f64::from)).length();
+    bound_of(n, subdivision, exponent, r, d, origin)
+}
+
+/// [`bound`] from its measures: `R` and `D` in units of `2^exponent`, and
+/// `|origin|` (the fused cubic count computes them its own way, to the same
+/// values, and shares these formulas).
+#[inline]
+fn bound_of(
+    n: usize,
+    subdivision: Subdivision,
+    exponent: i32,
+    r: f64,
+    d: f64,
+    origin: f64,
+) -> Bound {
     let u = UNIT_ROUNDOFF;
     let second_derivative = (n * n.saturating_sub(1)) as f64 * (d * MARGIN + 16.0 * u * r);
     // Adaptive mode's parameters are on the grid, as pow2's; its piece check
@@ -170,7 +186,6 @@ pub fn bound(p: &Prepared, subdivision: Subdivision) -> Bound {
         0
     };
     let a = (2 * n + 3 + parameter) as f64;
-    let origin = DVec3::from_array(p.origin.map(f64::from)).length();
     let error = a * u * r * MARGIN * pow2(exponent) + 2.0 * u * origin * MARGIN + SLACK;
     Bound {
         exponent,
@@ -233,21 +248,13 @@ pub struct Counted {
 pub fn count_pieces(p: &Prepared, options: &TessellationOptions) -> Result<Counted, CountFailure> {
     let b = bound(p, options.subdivision);
     let tolerance = tolerance_f32(options.tolerance) as f64;
-    // Also refuses a NaN bound.
-    if b.error.is_nan() || tolerance <= b.error {
+    let Some(chord) = chord_ratio(&b, tolerance) else {
         return Err(CountFailure::TooFine { finest: b.error });
-    }
-    // In units of 2^e (as the GPU computes it). A scaled tolerance of 2^100 or
-    // more is level 0 whatever the curve (the scaled bound on max|Q''| is below
-    // 300), and is taken as such without computing the ratio.
-    let scaled = tolerance * pow2(-b.exponent);
-    let mut tau = 0.0;
-    let ratio = if b.second_derivative > 0.0 && scaled < pow2(100) {
-        tau = chord_tolerance(&b, tolerance);
-        (0.125 * b.second_derivative) / tau * (1.0 + RATIO_MARGIN)
-    } else {
-        0.0
     };
+    let ratio = chord.value();
+    // (τ for adaptive mode's placement; its 1 where the ratio is 0 is never
+    // used: one piece, the uniform count.)
+    let tau = chord.1;
     let level = super::level_for_ratio(ratio);
     let exceeded = || CountFailure::Exceeded {
         needed: level.max(options.max_level + 1),
@@ -300,9 +307,8 @@ pub fn count_pieces(p: &Prepared, options: &TessellationOptions) -> Result<Count
 pub(crate) struct CubicCount {
     /// The tolerance as the GPU sees it ([`tolerance_f32`]), in f64.
     tolerance: f64,
-    /// `(2n + 3 + parameter)·u` of [`bound`] for n = 3.
-    a_u: f64,
-    exact: bool,
+    /// Pow2 or exact.
+    subdivision: Subdivision,
     max_level: u32,
 }
 
@@ -314,19 +320,20 @@ pub(crate) const BLOCK: usize = 16;
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Ratio(pub(crate) f64, pub(crate) f64);
 
+impl Ratio {
+    /// The ratio, its margin applied (`0 / 1`: 0).
+    #[inline]
+    pub(crate) fn value(self) -> f64 {
+        self.0 / self.1 * (1.0 + RATIO_MARGIN)
+    }
+}
+
 impl CubicCount {
     /// The fast count for `options`, or `None` in adaptive mode.
     pub(crate) fn new(options: &TessellationOptions) -> Option<Self> {
-        let exact = match options.subdivision {
-            Subdivision::Pow2 => false,
-            Subdivision::Exact => true,
-            Subdivision::Adaptive => return None,
-        };
-        let parameter = if exact { 3 } else { 0 };
-        Some(CubicCount {
+        (options.subdivision != Subdivision::Adaptive).then(|| CubicCount {
             tolerance: tolerance_f32(options.tolerance) as f64,
-            a_u: (2 * 3 + 3 + parameter) as f64 * UNIT_ROUNDOFF,
-            exact,
+            subdivision: options.subdivision,
             max_level: options.max_level,
         })
     }
@@ -340,15 +347,11 @@ impl CubicCount {
                 [p0, p1, p2, p3] => self.ratio([p0, p1, p2, p3]),
                 _ => None,
             },
-            // `validate` checks the Hermite form's own values first, as here
-            // (finite, and finite in f32: a tangent beyond f32's range is refused
-            // even where its Bézier form is within it); then the Bézier form
-            // takes the range check below.
+            // `prepare` validates the Hermite form's own values first (a tangent
+            // beyond f32's range is refused even where its Bézier form is within
+            // it), as here; then the Bézier form takes the range check below.
             Segment::Hermite(h) => {
-                let valid = |v: &DVec3| v.is_finite() && v.as_vec3().is_finite();
-                if ![h.p0, h.p1, h.t0, h.t1].iter().all(valid) {
-                    return None;
-                }
+                segment.validate().ok()?;
                 self.ratio(h.to_cubic_bezier())
             }
         }
@@ -398,23 +401,10 @@ impl CubicCount {
             );
         }
         let (r, d) = (r2.sqrt() * scale, d2.sqrt() * scale);
-        let u = UNIT_ROUNDOFF;
-        let second_derivative = 6.0 * (d * MARGIN + 16.0 * u * r);
-        let error = self.a_u * r * MARGIN * pow2(exponent)
-            + 2.0 * u * origin.as_dvec3().length() * MARGIN
-            + SLACK;
-        // count_pieces.
-        let tolerance = self.tolerance;
-        if error.is_nan() || tolerance <= error {
-            return None;
-        }
-        let scaled = tolerance * scale;
-        if second_derivative > 0.0 && scaled < pow2(100) {
-            let tau = (tolerance * scale - error * scale) * (1.0 - RATIO_MARGIN);
-            Some(Ratio(0.125 * second_derivative, tau))
-        } else {
-            Some(Ratio(0.0, 1.0))
-        }
+        // bound's and count_pieces' own formulas from here.
+        let origin = origin.as_dvec3().length();
+        let b = bound_of(3, self.subdivision, exponent, r, d, origin);
+        chord_ratio(&b, self.tolerance)
     }
 
     /// The (level, vertex count) from the ratio, its root and the exact count's
@@ -422,7 +412,7 @@ impl CubicCount {
     #[inline]
     fn finish(&self, ratio: f64, s: f64, estimate: f64) -> Option<(u32, u32)> {
         let level = super::level_for_ratio(ratio);
-        if self.exact {
+        if self.subdivision == Subdivision::Exact {
             let pieces = exact_pieces_from(ratio, s, estimate)?;
             (pieces <= 1u64 << self.max_level).then_some((level, pieces as u32 + 1))
         } else {
@@ -465,7 +455,7 @@ impl CubicCount {
         }
         let mut ratio = [0.0; BLOCK];
         for ((r, n), d) in ratio.iter_mut().zip(&numerator).zip(&denominator) {
-            *r = n / d * (1.0 + RATIO_MARGIN);
+            *r = Ratio(*n, *d).value();
         }
         let root = ratio.map(f64::sqrt);
         let estimate = root.map(exact_estimate);
@@ -477,6 +467,25 @@ impl CubicCount {
             };
         }
     }
+}
+
+/// The count's ratio `max|Q''|/(8τ)` for bound `b` at the f32 `tolerance`, as
+/// [`Ratio`], or `None` where the tolerance is at or below the bound's error
+/// (also a NaN bound): the segment is refused.
+#[inline]
+pub(crate) fn chord_ratio(b: &Bound, tolerance: f64) -> Option<Ratio> {
+    if b.error.is_nan() || tolerance <= b.error {
+        return None;
+    }
+    // In units of 2^e (as the GPU computes it). A scaled tolerance of 2^100 or
+    // more is level 0 whatever the curve (the scaled bound on max|Q''| is below
+    // 300), and is taken as such without computing the ratio.
+    let scaled = tolerance * pow2(-b.exponent);
+    Some(if b.second_derivative > 0.0 && scaled < pow2(100) {
+        Ratio(0.125 * b.second_derivative, chord_tolerance(b, tolerance))
+    } else {
+        Ratio(0.0, 1.0)
+    })
 }
 
 /// τ, the tolerance left to the chords in units of `2^e`: the f32 tolerance less

@@ -57,7 +57,17 @@ pub(crate) fn prepare_and_count_pieces(
     segment: &Segment,
     options: &TessellationOptions,
 ) -> Result<(Prepared, budget::Counted)> {
-    let p = budget::prepare(segment).map_err(|e| Error::Segment {
+    count_prepared(index, budget::prepare(segment), options)
+}
+
+/// Counts segment `index` from its prepared form (or the error preparing it),
+/// the errors indexed by `index`.
+fn count_prepared(
+    index: usize,
+    prepared: Result<Prepared>,
+    options: &TessellationOptions,
+) -> Result<(Prepared, budget::Counted)> {
+    let p = prepared.map_err(|e| Error::Segment {
         segment: index,
         source: Box::new(e),
     })?;
@@ -262,11 +272,7 @@ impl Source for BezierF32<'_> {
         cubic.ratio(self.cubic(i)?)
     }
     fn count(&self, i: usize, options: &TessellationOptions) -> Result<budget::Counted> {
-        let p = PackSource::prepare(self, i).map_err(|e| Error::Segment {
-            segment: i,
-            source: Box::new(e),
-        })?;
-        budget::count_pieces(&p, options).map_err(|f| count_error(i, f, options))
+        count_prepared(i, PackSource::prepare(self, i), options).map(|(_, c)| c)
     }
     #[inline]
     fn emit<const C: usize>(&self, i: usize, placement: &Placement, out: &mut [[f32; C]]) {
@@ -316,8 +322,7 @@ fn run<S: Source + ?Sized, V: bytemuck::Pod, const C: usize>(
     // the other modes: every chunk's slice is then empty).
     let adaptive = options.subdivision == super::Subdivision::Adaptive;
     let mut placements = vec![Placement::UNIFORM; if adaptive { len } else { 0 }];
-    let held: &mut [[f32; C]] = bytemuck::try_cast_slice_mut(&mut vertices[..])
-        .map_err(|e| Error::InvalidArgument(format!("the vertex type given: {e}")))?;
+    let held = as_f32s::<V, C>(vertices)?;
     let chunks = Mutex::new(
         ranges
             .chunks_mut(CHUNK)
@@ -453,8 +458,7 @@ fn run<S: Source + ?Sized, V: bytemuck::Pod, const C: usize>(
         vertices.truncate(total);
     }
     if unemitted < len {
-        let vertices: &mut [[f32; C]] = bytemuck::try_cast_slice_mut(&mut vertices[..])
-            .map_err(|e| Error::InvalidArgument(format!("the vertex type given: {e}")))?;
+        let vertices = as_f32s::<V, C>(vertices)?;
         let start = ranges[unemitted].first as usize;
         let mut rest = &mut vertices[start..];
         let tail = &ranges[unemitted..];
@@ -474,6 +478,12 @@ fn run<S: Source + ?Sized, V: bytemuck::Pod, const C: usize>(
         });
     }
     Ok(())
+}
+
+/// The vertices as `C` f32 components each.
+fn as_f32s<V: bytemuck::Pod, const C: usize>(vertices: &mut [V]) -> Result<&mut [[f32; C]]> {
+    bytemuck::try_cast_slice_mut(vertices)
+        .map_err(|e| Error::InvalidArgument(format!("the vertex type given: {e}")))
 }
 
 /// Wakes the other threads when a thread of the fused count and emit unwinds

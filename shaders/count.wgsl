@@ -10,8 +10,9 @@ struct Status {
     first_exceeding: atomic<u32>,
     // least index of a segment whose error bound reaches the tolerance
     first_too_fine: atomic<u32>,
-    // the largest vertex count of one segment (the host picks the emit mapping:
-    // lavapipe ends an invocation's loops after 65535 iterations)
+    // the largest vertex count of one segment, written by the scan's first level
+    // (the host picks the emit mapping: lavapipe ends an invocation's loops after
+    // 65535 iterations)
     max_count: atomic<u32>,
 }
 
@@ -125,29 +126,20 @@ fn exact_pieces(r: f32) -> u32 {
     return n;
 }
 
-// The largest vertex count in the workgroup, for one global atomic per group
-// (1M invocations on one address serialize on a software rasterizer).
-var<workgroup> group_max: atomic<u32>;
-
+// No barrier and no atomic but on a refusal: the largest count is the scan's.
 @compute @workgroup_size(64)
 fn count(
     @builtin(global_invocation_id) gid: vec3<u32>,
     @builtin(num_workgroups) groups: vec3<u32>,
-    @builtin(local_invocation_index) lane: u32,
 ) {
     let index = linear_index(gid, groups);
     if index < params.segment_count {
-        atomicMax(&group_max, count_segment(index));
-    }
-    workgroupBarrier();
-    if lane == 0u {
-        atomicMax(&status.max_count, atomicLoad(&group_max));
+        count_segment(index);
     }
 }
 
-// Counts segment `index`: writes its level and count, notes a refusal; returns
-// the count (0 when refused).
-fn count_segment(index: u32) -> u32 {
+// Counts segment `index`: writes its level and count, notes a refusal.
+fn count_segment(index: u32) {
     var n = 0u;
     var e = 0;
     var r = 0.0;
@@ -204,7 +196,7 @@ fn count_segment(index: u32) -> u32 {
         atomicMin(&status.first_too_fine, index);
         levels[index] = 0u;
         counts[index] = 0u;
-        return 0u;
+        return;
     }
     // In units of 2^e from here on: every quantity scaled before any arithmetic,
     // so that no rearrangement by the shader compiler can leave the f32 range.
@@ -235,6 +227,5 @@ fn count_segment(index: u32) -> u32 {
         atomicMin(&status.first_exceeding, index);
     }
     counts[index] = vertices;
-    return vertices;
 }
 

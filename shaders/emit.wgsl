@@ -8,7 +8,11 @@
 // with two roundings: the error bound the count pass budgets. The first and last
 // vertex are the segment's end points as written (t = 0 and 1 exactly). Three
 // thread mappings; the tessellator uses `emit_per_segment` (the benches compare
-// them).
+// them). Adaptive mode's placed parameters come from shaders/emit_placed.wgsl,
+// appended for adaptive mode's pipelines only; the pow2/exact pipelines append
+// shaders/emit_uniform.wgsl, whose stubs keep the placement's function-local
+// arrays out of them (on lavapipe they cost every invocation, used or not: about
+// a third of the pass).
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> segments: array<Segment>;
@@ -23,31 +27,10 @@
 // over max_level and the first too fine for f32 (0xffffffff: none).
 @group(0) @binding(8) var<storage, read> status: array<u32>;
 
-// Adaptive mode: segment `index`'s placement (shaders/placement.wgsl).
-fn load_placement(index: u32) -> array<u32, 16> {
-    // Straight-line loads (no loop to count against lavapipe's cap).
-    let at = params.placement_base + index * PLACEMENT_WORDS;
-    return array<u32, 16>(
-        levels[at], levels[at + 1u], levels[at + 2u], levels[at + 3u],
-        levels[at + 4u], levels[at + 5u], levels[at + 6u], levels[at + 7u],
-        levels[at + 8u], levels[at + 9u], levels[at + 10u], levels[at + 11u],
-        levels[at + 12u], levels[at + 13u], levels[at + 14u], levels[at + 15u],
-    );
-}
-
-// Whether segment `index` has a placement (adaptive mode, not uniform): the flag
-// half of its last word.
-fn is_placed(index: u32) -> bool {
-    return params.mode == 2u
-        && (levels[params.placement_base + index * PLACEMENT_WORDS + 15u] >> 16u) == 0u;
-}
-
 // The written parameter of vertex k of `pieces` of segment `index` (2^-24 units).
 fn parameter_of(index: u32, k: u32, pieces: u32) -> u32 {
     if is_placed(index) {
-        var words = load_placement(index);
-        var bin = 0u;
-        return placed_parameter(&words, k, pieces, &bin);
+        return placed_parameter_of(index, k, pieces);
     }
     return uniform_parameter(k, pieces);
 }
@@ -198,8 +181,7 @@ fn emit_per_segment(
     store(first, vec4<f32>(segment.start, 0.0));
     store(first + pieces, vec4<f32>(segment.end, 1.0));
     if is_placed(index) {
-        var words = load_placement(index);
-        emit_placed(segment, first, pieces, &words);
+        emit_placed(segment, index, first, pieces);
         return;
     }
     let step_q = GRID_ONE / pieces;
@@ -236,15 +218,6 @@ fn emit_per_segment(
             r -= pieces;
             q += 1u;
         }
-    }
-}
-
-// The interior vertices of a placed segment (adaptive mode).
-fn emit_placed(segment: Segment, first: u32, pieces: u32, words: ptr<function, array<u32, 16>>) {
-    let c = load_curve(segment);
-    var bin = 0u;
-    for (var k = 1u; k < pieces; k += 1u) {
-        store(first + k, vertex(segment, c, k, pieces, placed_parameter(words, k, pieces, &bin)));
     }
 }
 

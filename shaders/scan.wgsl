@@ -5,11 +5,15 @@
 // scans 16 consecutive values serially, and one invocation scans the 64 partial
 // sums between two barriers: few barriers, which is what a software rasterizer's
 // compute (lavapipe runs a workgroup's invocations as loops split at barriers)
-// pays for most.
+// pays for most. The first level also finds the largest value (a segment's
+// vertex count) for the count's status: once per block, not per segment (one
+// atomic per segment, or a workgroup barrier in the count pass, costs lavapipe
+// about a sixth of count and scan together).
 
 struct ScanParams {
     n: u32,
-    _pad0: u32,
+    // 1: atomicMax the level's largest value into scan_status[3] (the first level)
+    track_max: u32,
     _pad1: u32,
     _pad2: u32,
 }
@@ -17,6 +21,8 @@ struct ScanParams {
 @group(0) @binding(0) var<uniform> scan_params: ScanParams;
 @group(0) @binding(1) var<storage, read_write> values: array<u32>;
 @group(0) @binding(2) var<storage, read_write> block_sums: array<u32>;
+// The count's status (shaders/count.wgsl `Status`); word 3 is max_count.
+@group(0) @binding(3) var<storage, read_write> scan_status: array<atomic<u32>, 4>;
 
 const BLOCK: u32 = 1024u;
 // values per invocation
@@ -40,6 +46,7 @@ fn add_saturating(a: u32, b: u32) -> u32 {
 }
 
 var<workgroup> sums: array<u32, 64>;
+var<workgroup> maxima: array<u32, 64>;
 
 @compute @workgroup_size(64)
 fn scan_blocks(
@@ -49,19 +56,28 @@ fn scan_blocks(
     let base = wid.x * BLOCK + lid.x * PER;
     let n = scan_params.n;
     var run = 0u;
+    var largest = 0u;
     for (var j = 0u; j < PER; j += 1u) {
         if base + j < n {
-            run = add_saturating(run, values[base + j]);
+            let v = values[base + j];
+            run = add_saturating(run, v);
+            largest = max(largest, v);
         }
     }
     sums[lid.x] = run;
+    maxima[lid.x] = largest;
     workgroupBarrier();
     if lid.x == 0u {
         var acc = 0u;
+        var m = 0u;
         for (var k = 0u; k < 64u; k += 1u) {
             let t = sums[k];
             sums[k] = acc;
             acc = add_saturating(acc, t);
+            m = max(m, maxima[k]);
+        }
+        if scan_params.track_max != 0u {
+            atomicMax(&scan_status[3], m);
         }
     }
     workgroupBarrier();

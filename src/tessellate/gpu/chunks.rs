@@ -506,7 +506,7 @@ impl GpuTessellator {
             (t.vertices.size() / call.layout.stride()).min(self.vertex_capacity(call.layout)) as u32
         });
         let emit_kernel = match target {
-            Some(_) => Some(self.kernel(Kernel::Emit(call.layout, self.mapping))?),
+            Some(_) => Some(self.kernel(Kernel::Emit(call.layout, self.mapping, call.placed()))?),
             None => None,
         };
         let count_kernel = match call.options.subdivision {
@@ -551,6 +551,7 @@ impl GpuTessellator {
             for (k, u) in uniforms.iter().enumerate().take(scans) {
                 let p = ScanParams {
                     n: sizes[k] as u32,
+                    track_max: u32::from(k == 0),
                     ..ScanParams::zeroed()
                 };
                 queue.write_buffer(u, 0, bytemuck::bytes_of(&p));
@@ -572,7 +573,7 @@ impl GpuTessellator {
                 n,
             );
             encoder.copy_buffer_to_buffer(&ws.counts, 0, &ws.offsets, 0, n.max(1) * 4);
-            self.encode_scan(&mut encoder, &sizes, &uniforms, &values);
+            self.encode_scan(&mut encoder, &sizes, &uniforms, &values, &ws.status);
             // The top level's single block sum is the total.
             encoder.copy_buffer_to_buffer(values[scans], 0, &ws.status, 0, 4);
             if let (Some(t), Some(kernel)) = (target, &emit_kernel) {
@@ -672,7 +673,7 @@ impl GpuTessellator {
         } else {
             self.mapping
         };
-        let pipeline = self.kernel(Kernel::Emit(call.layout, mapping))?;
+        let pipeline = self.kernel(Kernel::Emit(call.layout, mapping, call.placed()))?;
         let (output, submission) = self.ctx.scoped(|| {
             let params = GpuParams {
                 vertex_base,

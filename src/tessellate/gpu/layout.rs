@@ -129,8 +129,9 @@ pub struct GpuRange {
 pub struct ScanParams {
     /// Number of values in this level.
     pub n: u32,
-    /// Padding to 16 bytes (uniform buffers).
-    pub _pad0: u32,
+    /// 1: the level's largest value goes into the status' `max_count` (the first
+    /// level: the largest vertex count of one segment).
+    pub track_max: u32,
     /// Padding.
     pub _pad1: u32,
     /// Padding.
@@ -636,7 +637,7 @@ pub(crate) mod tests {
             ],
         );
         assert_layout(
-            &shaders::emit(VertexLayout::Vec4),
+            &shaders::emit(VertexLayout::Vec4, true),
             "Range",
             size_of::<GpuRange>(),
             &[
@@ -663,7 +664,7 @@ pub(crate) mod tests {
             size_of::<ScanParams>(),
             &[
                 ("n", offset_of!(ScanParams, n)),
-                ("_pad0", offset_of!(ScanParams, _pad0)),
+                ("track_max", offset_of!(ScanParams, track_max)),
                 ("_pad1", offset_of!(ScanParams, _pad1)),
                 ("_pad2", offset_of!(ScanParams, _pad2)),
             ],

@@ -36,7 +36,7 @@ use self::plan::{SATURATE, scan_level_sizes};
 use crate::error::{Error, Result};
 use crate::tessellate::budget::{self, CountFailure};
 use crate::tessellate::cpu::{count_error, index_overflow, largest, prepare_and_count};
-use crate::tessellate::{Segment, SegmentRange, Tessellation, TessellationOptions};
+use crate::tessellate::{Segment, SegmentRange, Subdivision, Tessellation, TessellationOptions};
 use bytemuck::Zeroable;
 
 /// WGSL sources, each pass with the shared snippet prepended.
@@ -70,6 +70,10 @@ pub mod shaders {
     /// Scan pass.
     pub const SCAN: &str = include_str!("../../../shaders/scan.wgsl");
     const EMIT: &str = include_str!("../../../shaders/emit.wgsl");
+    /// The emit's placed parameters (adaptive mode's pipelines).
+    const EMIT_PLACED: &str = include_str!("../../../shaders/emit_placed.wgsl");
+    /// The emit's stubs for them (pow2 and exact).
+    const EMIT_UNIFORM: &str = include_str!("../../../shaders/emit_uniform.wgsl");
     const FILL: &str = include_str!("../../../shaders/fill.wgsl");
 
     /// The `store` function and vertex binding of `layout`, at `binding`.
@@ -82,9 +86,11 @@ pub mod shaders {
         source.replace("VERTICES", &binding.to_string())
     }
 
-    /// Emit pass storing vertices in `layout` (binding 6).
-    pub fn emit(layout: VertexLayout) -> String {
-        format!("{COMMON}{}{PLACEMENT}{EMIT}", store(layout, 6))
+    /// Emit pass storing vertices in `layout` (binding 6), for adaptive mode
+    /// (`placed`: with the placed parameters) or for pow2 and exact.
+    pub fn emit(layout: VertexLayout, placed: bool) -> String {
+        let tail = if placed { EMIT_PLACED } else { EMIT_UNIFORM };
+        format!("{COMMON}{}{PLACEMENT}{EMIT}{tail}", store(layout, 6))
     }
 
     /// The store-only ceiling kernel in `layout` (benches; binding 3).
@@ -100,7 +106,11 @@ pub mod shaders {
             ("scan".to_string(), SCAN.to_string()),
         ];
         for layout in VertexLayout::ALL {
-            all.push((format!("emit {}", layout.name()), emit(layout)));
+            all.push((format!("emit {}", layout.name()), emit(layout, false)));
+            all.push((
+                format!("emit adaptive {}", layout.name()),
+                emit(layout, true),
+            ));
             all.push((format!("fill {}", layout.name()), fill(layout)));
         }
         all
@@ -407,6 +417,13 @@ struct Call<'a> {
     layout: VertexLayout,
 }
 
+impl Call<'_> {
+    /// Whether the emit needs adaptive mode's placed parameters.
+    fn placed(&self) -> bool {
+        self.options.subdivision == Subdivision::Adaptive
+    }
+}
+
 /// The index (within the chunk) of the first segment the count refused, and
 /// whether for a tolerance too fine for f32 (else: over `max_level`).
 type Refused = (u32, bool);
@@ -448,7 +465,11 @@ impl GpuTessellator {
             pool: Arc::new(Mutex::new(Pool::default())),
         };
         // The default emit kernels, so that a broken driver fails here.
-        tessellator.kernel(Kernel::Emit(VertexLayout::Vec4, EmitMapping::PerSegment))?;
+        tessellator.kernel(Kernel::Emit(
+            VertexLayout::Vec4,
+            EmitMapping::PerSegment,
+            false,
+        ))?;
         Ok(tessellator)
     }
 

@@ -14,8 +14,9 @@ use crate::error::{Error, Result};
 /// A kernel built on first use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub(super) enum Kernel {
-    /// The emit pass storing in a layout with a thread mapping.
-    Emit(VertexLayout, EmitMapping),
+    /// The emit pass storing in a layout with a thread mapping, for adaptive mode
+    /// (`true`: placed parameters) or for pow2 and exact.
+    Emit(VertexLayout, EmitMapping, bool),
     /// The store-only ceiling in a layout.
     Fill(VertexLayout),
     /// Adaptive mode's count.
@@ -120,13 +121,13 @@ impl GpuTessellator {
         }
         let device = self.ctx.device();
         let pipeline = self.ctx.scoped(|| match kernel {
-            Kernel::Emit(layout, mapping) => {
+            Kernel::Emit(layout, mapping, placed) => {
                 let entry = match mapping {
                     EmitMapping::PerSegment => "emit_per_segment",
                     EmitMapping::Grouped => "emit_grouped",
                     EmitMapping::PerVertex => "emit_per_vertex",
                 };
-                build_pipeline(device, "emit", &shaders::emit(layout), entry)
+                build_pipeline(device, "emit", &shaders::emit(layout, placed), entry)
             }
             Kernel::Fill(layout) => build_pipeline(device, "fill", &shaders::fill(layout), "fill"),
             Kernel::CountAdaptive => {
@@ -359,12 +360,16 @@ impl GpuTessellator {
         sizes: &[u64],
         uniforms: &[&wgpu::Buffer],
         values: &[&wgpu::Buffer],
+        status: &wgpu::Buffer,
     ) {
         let scans = sizes.len() - 1;
         let mut pass = encoder.begin_compute_pass(&Default::default());
         pass.set_pipeline(&self.scan_blocks);
         for k in 0..scans {
-            let group = self.bind(&self.scan_blocks, &[uniforms[k], values[k], values[k + 1]]);
+            let group = self.bind(
+                &self.scan_blocks,
+                &[uniforms[k], values[k], values[k + 1], status],
+            );
             pass.set_bind_group(0, &group, &[]);
             pass.dispatch_workgroups(sizes[k].div_ceil(SCAN_BLOCK) as u32, 1, 1);
         }
@@ -416,11 +421,14 @@ impl GpuTessellator {
                 .ctx
                 .device()
                 .create_command_encoder(&Default::default());
+            // The largest value goes here (not read: the tests check the sums).
+            let status = self.storage("scan status", 16, wgpu::BufferUsages::empty());
             self.encode_scan(
                 &mut encoder,
                 &sizes,
                 &uniforms.iter().collect::<Vec<_>>(),
                 &values.iter().collect::<Vec<_>>(),
+                &status,
             );
             let bytes = (n * 4).max(4);
             let staging = self.ctx.device().create_buffer(&wgpu::BufferDescriptor {

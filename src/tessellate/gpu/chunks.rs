@@ -91,27 +91,42 @@ impl GpuTessellator {
                 let (segments, points_buffer) = self.host_input(ws, n, points);
                 let queue = self.ctx.queue();
                 let h_bytes = n * std::mem::size_of::<GpuSegment>() as u64;
-                let packed = self.ctx.scoped(|| {
-                    let (Some(hs), Some(ps)) = (
-                        wgpu::BufferSize::new(h_bytes),
-                        wgpu::BufferSize::new(points * 16),
-                    ) else {
-                        return Ok(());
-                    };
-                    match (
-                        queue.write_buffer_with(&segments, 0, hs),
-                        queue.write_buffer_with(&points_buffer, 0, ps),
-                    ) {
-                        (Some(mut h), Some(mut p)) => layout::pack_into(
-                            s,
-                            range.clone(),
-                            range.start,
-                            h.slice(..),
-                            p.slice(..),
-                        ),
-                        _ => Err(Error::Gpu("no staging memory for the upload".into())),
-                    }
-                })?;
+                let in_place = segments.usage().contains(wgpu::BufferUsages::MAP_WRITE)
+                    && h_bytes > 0
+                    && points > 0;
+                let packed = if in_place {
+                    // Packed in place (a device that maps storage buffers).
+                    self.ctx.scoped(|| {
+                        self.ctx.write_mapped(
+                            (&segments, h_bytes),
+                            (&points_buffer, points * 16),
+                            |h, p| layout::pack_into(s, range.clone(), range.start, h, p),
+                        )
+                    })??
+                } else {
+                    // Through the queue's staging memory.
+                    self.ctx.scoped(|| {
+                        let (Some(hs), Some(ps)) = (
+                            wgpu::BufferSize::new(h_bytes),
+                            wgpu::BufferSize::new(points * 16),
+                        ) else {
+                            return Ok(());
+                        };
+                        match (
+                            queue.write_buffer_with(&segments, 0, hs),
+                            queue.write_buffer_with(&points_buffer, 0, ps),
+                        ) {
+                            (Some(mut h), Some(mut p)) => layout::pack_into(
+                                s,
+                                range.clone(),
+                                range.start,
+                                h.slice(..),
+                                p.slice(..),
+                            ),
+                            _ => Err(Error::Gpu("no staging memory for the upload".into())),
+                        }
+                    })?
+                };
                 if let Err(e) = packed {
                     return Err(first_error(s, e, call.options, range));
                 }

@@ -206,14 +206,66 @@ impl GpuContext {
         if size == 0 {
             return Ok(read(&[]));
         }
+        self.map(buffer, wgpu::MapMode::Read, size, Some(submission))?;
+        let value = {
+            let view = buffer
+                .get_mapped_range(..size)
+                .map_err(|e| Error::Gpu(format!("mapped range: {e}")));
+            match view {
+                Ok(view) => Ok(read(&view)),
+                Err(e) => Err(e),
+            }
+        };
+        buffer.unmap();
+        value
+    }
+
+    /// Maps the first `a_size` bytes of `a` and `b_size` of `b` (usage
+    /// `MAP_WRITE`, on a device with `MAPPABLE_PRIMARY_BUFFERS`) for writing,
+    /// waiting at most the timeout for the GPU to finish with them, and hands them
+    /// to `write`; unmaps both afterwards. Sizes must be non-zero.
+    pub(crate) fn write_mapped<T>(
+        &self,
+        (a, a_size): (&wgpu::Buffer, u64),
+        (b, b_size): (&wgpu::Buffer, u64),
+        write: impl FnOnce(wgpu::WriteOnly<'_, [u8]>, wgpu::WriteOnly<'_, [u8]>) -> T,
+    ) -> Result<T> {
+        self.map(a, wgpu::MapMode::Write, a_size, None)?;
+        if let Err(e) = self.map(b, wgpu::MapMode::Write, b_size, None) {
+            a.unmap();
+            return Err(e);
+        }
+        let views = a
+            .get_mapped_range_mut(..a_size)
+            .and_then(|va| b.get_mapped_range_mut(..b_size).map(|vb| (va, vb)))
+            .map_err(|e| Error::Gpu(format!("mapped range: {e}")));
+        let value = views.map(|(mut va, mut vb)| write(va.slice(..), vb.slice(..)));
+        a.unmap();
+        b.unmap();
+        value
+    }
+
+    /// Maps `..size` of `buffer` in `mode`, waiting at most the timeout (for
+    /// `submission`, else for the queue); on an error the buffer is not mapped.
+    fn map(
+        &self,
+        buffer: &wgpu::Buffer,
+        mode: wgpu::MapMode,
+        size: u64,
+        submission: Option<wgpu::SubmissionIndex>,
+    ) -> Result<()> {
         let result = Arc::new(Mutex::new(None));
         let slot = result.clone();
-        buffer.map_async(wgpu::MapMode::Read, ..size, move |r| {
+        buffer.map_async(mode, ..size, move |r| {
             if let Ok(mut s) = slot.lock() {
                 *s = Some(r);
             }
         });
-        if let Err(e) = self.wait(submission, "reading results back") {
+        let waited = match submission {
+            Some(submission) => self.wait(submission, "reading results back"),
+            None => Ok(()),
+        };
+        if let Err(e) = waited {
             buffer.unmap();
             return Err(e);
         }
@@ -241,25 +293,17 @@ impl GpuContext {
             std::thread::yield_now();
         };
         match status {
-            Some(Ok(())) => {}
-            Some(Err(e)) => return Err(Error::Gpu(format!("buffer map failed: {e}"))),
+            Some(Ok(())) => Ok(()),
+            Some(Err(e)) => Err(Error::Gpu(format!("buffer map failed: {e}"))),
             None => {
                 // Cancel the pending map: the buffer must not stay mapped for the
                 // next call.
                 buffer.unmap();
-                return Err(Error::Timeout {
+                Err(Error::Timeout {
                     during: "mapping a buffer",
                     seconds: self.timeout.as_secs_f64(),
-                });
+                })
             }
         }
-        let value = {
-            let view = buffer
-                .get_mapped_range(..size)
-                .map_err(|e| Error::Gpu(format!("mapped range: {e}")))?;
-            read(&view)
-        };
-        buffer.unmap();
-        Ok(value)
     }
 }

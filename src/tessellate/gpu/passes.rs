@@ -344,7 +344,14 @@ impl GpuTessellator {
             .min(max / segment_bytes)
             .max(segments);
         let pc = (points + points / 2).min(max / 16).max(points);
-        let usage = wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC;
+        // Where the device maps its storage buffers (lavapipe), they are packed in
+        // place: no staging memory, fresh pages to fault in and copy each call.
+        let mappable = if self.ctx.maps_primary_buffers() {
+            wgpu::BufferUsages::MAP_WRITE
+        } else {
+            wgpu::BufferUsages::empty()
+        };
+        let usage = wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC | mappable;
         let s = self.storage("segments", sc * segment_bytes, usage);
         let p = self.storage("points", pc * 16, usage);
         ws.input = Some((s.clone(), p.clone(), sc, pc));

@@ -8,7 +8,11 @@
 // with two roundings: the error bound the count pass budgets. The first and last
 // vertex are the segment's end points as written (t = 0 and 1 exactly). Three
 // thread mappings; the tessellator uses `emit_per_segment` (the benches compare
-// them). Adaptive mode's placed parameters come from shaders/emit_placed.wgsl,
+// them). Segments of other degrees than 3 take `emit_other_degrees`, from
+// shaders/emit_degrees_any.wgsl, or from emit_degrees_low.wgsl (lines and
+// quadratics only, no function-local arrays) for batches of degree 3 at most,
+// which is all that SVG and fonts hold. Adaptive mode's placed parameters come
+// from shaders/emit_placed.wgsl,
 // appended for adaptive mode's pipelines only; the pow2/exact pipelines append
 // shaders/emit_uniform.wgsl, whose stubs keep the placement's function-local
 // arrays out of them (on lavapipe they cost every invocation, used or not: about
@@ -184,13 +188,16 @@ fn emit_per_segment(
         emit_placed(segment, index, first, pieces);
         return;
     }
+    if (segment.info & 0xffu) != 3u {
+        emit_other_degrees(segment, first, pieces);
+        return;
+    }
+    // Cubics, the common case: the points in registers, the triangle inline.
     let step_q = GRID_ONE / pieces;
     let step_r = GRID_ONE % pieces;
     var q = step_q;
     var r = step_r;
-    let n = segment.info & 0xffu;
-    if n == 3u {
-        // Cubics, the common case: the points in registers, the triangle inline.
+    {
         let b = segment.first_point;
         let p0 = points[b].xyz;
         let p1 = points[b + 1u].xyz;
@@ -205,18 +212,6 @@ fn emit_per_segment(
                 r -= pieces;
                 q += 1u;
             }
-        }
-        return;
-    }
-    let c = load_curve(segment);
-    for (var k = 1u; k < pieces; k += 1u) {
-        let t = f32(q + select(0u, 1u, 2u * r >= pieces)) * GRID;
-        store(first + k, vec4<f32>(c.origin + de_casteljau(c, t), t));
-        q += step_q;
-        r += step_r;
-        if r >= pieces {
-            r -= pieces;
-            q += 1u;
         }
     }
 }

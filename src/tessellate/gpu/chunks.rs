@@ -83,11 +83,13 @@ impl GpuTessellator {
                     points: chunk.points.clone(),
                     n: n as u32,
                     bounds: chunk.bounds.clone(),
+                    low_degree: chunk.low_degree,
                 })
             }
             Source::Host(s) => {
                 let t0 = Instant::now();
-                let points = layout::point_count(s, range.clone()) as u64;
+                let (points, most) = layout::point_count_and_most(s, range.clone());
+                let points = points as u64;
                 let (segments, points_buffer) = self.host_input(ws, n, points);
                 let queue = self.ctx.queue();
                 let h_bytes = n * std::mem::size_of::<GpuSegment>() as u64;
@@ -136,6 +138,7 @@ impl GpuTessellator {
                     points: points_buffer,
                     n: n as u32,
                     bounds: None,
+                    low_degree: most <= 4,
                 })
             }
         }
@@ -521,7 +524,12 @@ impl GpuTessellator {
             (t.vertices.size() / call.layout.stride()).min(self.vertex_capacity(call.layout)) as u32
         });
         let emit_kernel = match target {
-            Some(_) => Some(self.kernel(Kernel::Emit(call.layout, self.mapping, call.placed()))?),
+            Some(_) => Some(self.kernel(Kernel::Emit(
+                call.layout,
+                self.mapping,
+                call.placed(),
+                input.low_degree,
+            ))?),
             None => None,
         };
         let count_kernel = match call.options.subdivision {
@@ -634,6 +642,7 @@ impl GpuTessellator {
                     params,
                     total: 0,
                     max_count: 0,
+                    low_degree: input.low_degree,
                 },
                 submission,
             )
@@ -688,7 +697,12 @@ impl GpuTessellator {
         } else {
             self.mapping
         };
-        let pipeline = self.kernel(Kernel::Emit(call.layout, mapping, call.placed()))?;
+        let pipeline = self.kernel(Kernel::Emit(
+            call.layout,
+            mapping,
+            call.placed(),
+            counted.low_degree,
+        ))?;
         let (output, submission) = self.ctx.scoped(|| {
             let params = GpuParams {
                 vertex_base,

@@ -348,6 +348,18 @@ pub(crate) fn point_count<S: PackSource + ?Sized>(
     range.map(|i| segments.points_of(i)).sum()
 }
 
+/// [`point_count`], and the most points one segment of `range` takes (0 for an
+/// empty range; at most 4: every segment has degree 3 at most).
+pub(crate) fn point_count_and_most<S: PackSource + ?Sized>(
+    segments: &S,
+    range: std::ops::Range<usize>,
+) -> (usize, usize) {
+    range.fold((0, 0), |(sum, most), i| {
+        let k = segments.points_of(i);
+        (sum + k, most.max(k))
+    })
+}
+
 /// Segments packed at a time into a small buffer, then copied into the mapped
 /// memory (written, never read).
 const PACK_BLOCK: usize = 1024;
@@ -637,7 +649,7 @@ pub(crate) mod tests {
             ],
         );
         assert_layout(
-            &shaders::emit(VertexLayout::Vec4, true),
+            &shaders::emit(VertexLayout::Vec4, true, false),
             "Range",
             size_of::<GpuRange>(),
             &[

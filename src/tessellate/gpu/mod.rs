@@ -74,6 +74,10 @@ pub mod shaders {
     const EMIT_PLACED: &str = include_str!("../../../shaders/emit_placed.wgsl");
     /// The emit's stubs for them (pow2 and exact).
     const EMIT_UNIFORM: &str = include_str!("../../../shaders/emit_uniform.wgsl");
+    /// The per-segment emit's other degrees than 3: any.
+    const EMIT_DEGREES_ANY: &str = include_str!("../../../shaders/emit_degrees_any.wgsl");
+    /// The same for batches of degree 3 at most: lines and quadratics.
+    const EMIT_DEGREES_LOW: &str = include_str!("../../../shaders/emit_degrees_low.wgsl");
     const FILL: &str = include_str!("../../../shaders/fill.wgsl");
 
     /// The `store` function and vertex binding of `layout`, at `binding`.
@@ -87,10 +91,19 @@ pub mod shaders {
     }
 
     /// Emit pass storing vertices in `layout` (binding 6), for adaptive mode
-    /// (`placed`: with the placed parameters) or for pow2 and exact.
-    pub fn emit(layout: VertexLayout, placed: bool) -> String {
-        let tail = if placed { EMIT_PLACED } else { EMIT_UNIFORM };
-        format!("{COMMON}{}{PLACEMENT}{EMIT}{tail}", store(layout, 6))
+    /// (`placed`: with the placed parameters) or for pow2 and exact; `low`: for
+    /// batches of degree 3 at most (its per-segment mapping takes no others).
+    pub fn emit(layout: VertexLayout, placed: bool, low: bool) -> String {
+        let placement = if placed { EMIT_PLACED } else { EMIT_UNIFORM };
+        let degrees = if low {
+            EMIT_DEGREES_LOW
+        } else {
+            EMIT_DEGREES_ANY
+        };
+        format!(
+            "{COMMON}{}{PLACEMENT}{EMIT}{placement}{degrees}",
+            store(layout, 6)
+        )
     }
 
     /// The store-only ceiling kernel in `layout` (benches; binding 3).
@@ -106,11 +119,15 @@ pub mod shaders {
             ("scan".to_string(), SCAN.to_string()),
         ];
         for layout in VertexLayout::ALL {
-            all.push((format!("emit {}", layout.name()), emit(layout, false)));
-            all.push((
-                format!("emit adaptive {}", layout.name()),
-                emit(layout, true),
-            ));
+            for (placed, low) in [(false, false), (false, true), (true, false), (true, true)] {
+                let name = format!(
+                    "emit {}{}{}",
+                    layout.name(),
+                    if placed { " adaptive" } else { "" },
+                    if low { " degree ≤ 3" } else { "" }
+                );
+                all.push((name, emit(layout, placed, low)));
+            }
             all.push((format!("fill {}", layout.name()), fill(layout)));
         }
         all
@@ -241,6 +258,9 @@ struct BatchChunk {
     /// count and loaded by the later ones; `None` for the caller's buffers, whose
     /// geometry may change between calls (counted in full every time).
     bounds: Option<(wgpu::Buffer, Arc<AtomicBool>)>,
+    /// Whether every segment has degree 3 at most (false for the caller's
+    /// buffers, whose contents may change).
+    low_degree: bool,
 }
 
 impl GpuBatch {
@@ -309,6 +329,7 @@ impl GpuBatch {
                 points,
                 range: 0..segment_count,
                 bounds: None,
+                low_degree: false,
             }],
             segment_count,
         })
@@ -376,6 +397,8 @@ struct Counted {
     total: u32,
     /// The largest vertex count of one segment in the chunk.
     max_count: u32,
+    /// Whether every segment of the chunk has degree 3 at most.
+    low_degree: bool,
 }
 
 /// A chunk's input on the GPU.
@@ -385,6 +408,8 @@ struct Input {
     n: u32,
     /// The stored bounds of an uploaded chunk, and whether they are stored yet.
     bounds: Option<(wgpu::Buffer, Arc<AtomicBool>)>,
+    /// Whether every segment has degree 3 at most (the emit's lighter pipeline).
+    low_degree: bool,
 }
 
 /// Output buffers: (vertices, ranges), and whether they came from the recycled
@@ -468,6 +493,7 @@ impl GpuTessellator {
         tessellator.kernel(Kernel::Emit(
             VertexLayout::Vec4,
             EmitMapping::PerSegment,
+            false,
             false,
         ))?;
         Ok(tessellator)
@@ -624,7 +650,8 @@ impl GpuTessellator {
         );
         let mut chunks = Vec::with_capacity(ranges.len());
         for range in ranges {
-            let points = layout::point_count(source, range.clone()) as u64;
+            let (points, most) = layout::point_count_and_most(source, range.clone());
+            let points = points as u64;
             let (segments, points_buffer, bounds) = self.ctx.scoped(|| {
                 let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC;
                 let create = |label, size: u64| {
@@ -673,6 +700,7 @@ impl GpuTessellator {
                 points: points_buffer,
                 range,
                 bounds: Some((bounds, Arc::new(AtomicBool::new(false)))),
+                low_degree: most <= 4,
             });
         }
         Ok(GpuBatch {

@@ -15,8 +15,9 @@ use crate::error::{Error, Result};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub(super) enum Kernel {
     /// The emit pass storing in a layout with a thread mapping, for adaptive mode
-    /// (`true`: placed parameters) or for pow2 and exact.
-    Emit(VertexLayout, EmitMapping, bool),
+    /// (first `true`: placed parameters) or for pow2 and exact, for batches of
+    /// degree 3 at most (second `true`) or of any.
+    Emit(VertexLayout, EmitMapping, bool, bool),
     /// The store-only ceiling in a layout.
     Fill(VertexLayout),
     /// Adaptive mode's count.
@@ -121,13 +122,13 @@ impl GpuTessellator {
         }
         let device = self.ctx.device();
         let pipeline = self.ctx.scoped(|| match kernel {
-            Kernel::Emit(layout, mapping, placed) => {
+            Kernel::Emit(layout, mapping, placed, low) => {
                 let entry = match mapping {
                     EmitMapping::PerSegment => "emit_per_segment",
                     EmitMapping::Grouped => "emit_grouped",
                     EmitMapping::PerVertex => "emit_per_vertex",
                 };
-                build_pipeline(device, "emit", &shaders::emit(layout, placed), entry)
+                build_pipeline(device, "emit", &shaders::emit(layout, placed, low), entry)
             }
             Kernel::Fill(layout) => build_pipeline(device, "fill", &shaders::fill(layout), "fill"),
             Kernel::CountAdaptive => {

@@ -795,6 +795,75 @@ mod tests {
     }
 
     #[test]
+    fn the_bound_covers_the_f64_curve_where_f32_rounding_hides_its_bend() {
+        // Straight segments whose points relative to the box centre are exact in
+        // f32 and evenly spaced (D = 0 there), each interior point moved by less
+        // than half the f32 spacing at its coordinates: rounded to f32 they are
+        // the straight segment again, but the curve the caller gave bends. The
+        // bound must still cover that curve's n(n−1)·max|P(i) − 2P(i+1) + P(i+2)|
+        // (≥ max|Q''|), as DESIGN.md §5 requires of the count: it is the 16u·R
+        // term that does (without it this fails at once).
+        let mut x = 0x2545_F491_4F6C_DD1Du64;
+        let mut next = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        let mut unit = move || (next() >> 11) as f64 / (1u64 << 53) as f64;
+        // Half the f32 spacing at |c| (above it, if |c| is a power of two), 0 at 0.
+        let half_ulp = |c: f64| {
+            if c == 0.0 {
+                0.0
+            } else {
+                pow2(frexp_exponent(c.abs()) - 25)
+            }
+        };
+        for k in 0..20_000 {
+            // (Degree 2 has only the middle point inside, at the centre: none moves.)
+            let n = 3 + k % 5;
+            let h = 2f64.powi((unit() * 80.0) as i32 - 40);
+            let mut int = || (((unit() * 14.0) as i32 - 7) | 1) as f64;
+            let dir = DVec3::new(int(), int(), if k % 3 == 0 { int() } else { 0.0 });
+            // The box centre: exact in f32, at most 2^20 times the segment's size away.
+            let far = h * 2f64.powi((unit() * 20.0) as i32);
+            let origin = (DVec3::new(unit() - 0.5, unit() - 0.5, 0.0) * far)
+                .as_vec3()
+                .as_dvec3();
+            let g: Vec<DVec3> = (0..=n)
+                .map(|i| {
+                    let q = dir * h * (2 * i) as f64 - dir * h * n as f64;
+                    let mut wobble = DVec3::ZERO;
+                    if i > 0 && i < n {
+                        for c in 0..3 {
+                            // (Within half the spacing below |q| too.)
+                            wobble[c] = (unit() - 0.5) * 0.9 * half_ulp(q[c]);
+                        }
+                    }
+                    origin + (q + wobble)
+                })
+                .collect();
+            let p = prepare_points(&g, |i| format!("{i}")).unwrap();
+            assert_eq!(p.origin.map(f64::from), origin.to_array(), "{g:?}");
+            let pts: Vec<DVec3> = p.points[..=n]
+                .iter()
+                .map(|q| DVec3::from_array(q.map(f64::from)))
+                .collect();
+            let second = |w: &[DVec3]| (w[0] - 2.0 * w[1] + w[2]).length();
+            // Straight in f32 …
+            assert_eq!(pts.windows(3).map(second).fold(0.0, f64::max), 0.0, "{g:?}");
+            // … but not as given, and the bound covers the curve as given.
+            let needed = (n * (n - 1)) as f64 * g.windows(3).map(second).fold(0.0, f64::max);
+            let bd = bound(&p, Subdivision::Pow2);
+            let bound_m2 = bd.second_derivative * pow2(bd.exponent);
+            assert!(
+                needed > 0.0 && bound_m2 >= needed,
+                "degree {n}: bound {bound_m2:e}, needed {needed:e} ({g:?})"
+            );
+        }
+    }
+
+    #[test]
     fn too_fine_and_exceeded_are_told_apart() {
         // f32 spacing at 1e7 is 1: no tolerance of 0.25 can be kept there.
         let far =

@@ -77,6 +77,12 @@ fn norm(v: vec3<f32>) -> f32 {
     return scale(length(scale3(v, -e)), e);
 }
 
+// The largest |coordinate| of p.
+fn largest(p: vec3<f32>) -> f32 {
+    let a = abs(p);
+    return max(max(a.x, a.y), a.z);
+}
+
 // The least L ≥ 0 with 4^L ≥ r, compared against exact powers of two.
 fn level_for(r: f32) -> u32 {
     if !(r > 1.0) {
@@ -159,26 +165,44 @@ fn count_segment(index: u32) {
 
         // Scale 2^e: the least power of two at or above the largest relative
         // coordinate, so that the norms below neither overflow nor underflow.
-        var m = 0.0;
-        for (var i = 0u; i <= n; i += 1u) {
-            let p = abs(points[base + i].xyz);
-            m = max(m, max(max(p.x, p.y), p.z));
-        }
-        if m > 0.0 {
-            e = exponent_of(m);
-        }
-        // R: the largest |q_i|; D: the largest second difference.
+        // R: the largest |q_i|; D: the largest second difference. Cubics (and
+        // Hermites), the common case, in straight-line code: the loop's operations
+        // (the same bits), without its per-lane trip counts.
         var d = 0.0;
-        var q1 = vec3<f32>(0.0);
-        var q2 = vec3<f32>(0.0);
-        for (var i = 0u; i <= n; i += 1u) {
-            let q = scale3(points[base + i].xyz, -e);
-            r = max(r, length(q));
-            if i >= 2u {
-                d = max(d, length(q2 - 2.0 * q1 + q));
+        if n == 3u {
+            let p0 = points[base].xyz;
+            let p1 = points[base + 1u].xyz;
+            let p2 = points[base + 2u].xyz;
+            let p3 = points[base + 3u].xyz;
+            let m = max(max(max(largest(p0), largest(p1)), largest(p2)), largest(p3));
+            if m > 0.0 {
+                e = exponent_of(m);
             }
-            q2 = q1;
-            q1 = q;
+            let q0 = scale3(p0, -e);
+            let q1 = scale3(p1, -e);
+            let q2 = scale3(p2, -e);
+            let q3 = scale3(p3, -e);
+            r = max(max(max(length(q0), length(q1)), length(q2)), length(q3));
+            d = max(length(q0 - 2.0 * q1 + q2), length(q1 - 2.0 * q2 + q3));
+        } else {
+            var m = 0.0;
+            for (var i = 0u; i <= n; i += 1u) {
+                m = max(m, largest(points[base + i].xyz));
+            }
+            if m > 0.0 {
+                e = exponent_of(m);
+            }
+            var q1 = vec3<f32>(0.0);
+            var q2 = vec3<f32>(0.0);
+            for (var i = 0u; i <= n; i += 1u) {
+                let q = scale3(points[base + i].xyz, -e);
+                r = max(r, length(q));
+                if i >= 2u {
+                    d = max(d, length(q2 - 2.0 * q1 + q));
+                }
+                q2 = q1;
+                q1 = q;
+            }
         }
         m2 = f32(n * (n - 1u)) * (d * MARGIN + 16.0 * U * r);
         origin_term = 2.0 * norm(segment.origin * U) * MARGIN;

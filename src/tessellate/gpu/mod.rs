@@ -161,8 +161,9 @@ const MAX_GROUPS: u32 = 65535;
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Timings {
     /// Packing the segments for the GPU (f64 to f32, relative to the centre of each
-    /// segment's control-point box) straight into the upload's staging memory, on
-    /// the host; zero for an uploaded [`GpuBatch`].
+    /// segment's control-point box) on the host: in place, into the input buffers
+    /// mapped, where the device maps storage buffers (lavapipe), else straight into
+    /// the upload's staging memory; zero for an uploaded [`GpuBatch`].
     pub upload: Duration,
     /// The one submission of count, scan and (when the output buffer held is large
     /// enough) emit, and the read-back of the 16-byte status.

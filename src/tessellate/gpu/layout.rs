@@ -349,7 +349,7 @@ pub(crate) fn point_count<S: PackSource + ?Sized>(
 }
 
 /// [`point_count`], and the most points one segment of `range` takes (0 for an
-/// empty range; at most 4: every segment has degree 3 at most).
+/// empty range): 4 or fewer when every segment has degree 3 at most.
 pub(crate) fn point_count_and_most<S: PackSource + ?Sized>(
     segments: &S,
     range: std::ops::Range<usize>,

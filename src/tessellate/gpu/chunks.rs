@@ -24,6 +24,7 @@ impl GpuTessellator {
                 plan::plan_chunks(
                     s.len(),
                     |i| s.points_of(i),
+                    crate::tessellate::MAX_DEGREE + 1,
                     self.max_chunk_segments(),
                     max_points,
                 )
@@ -88,8 +89,8 @@ impl GpuTessellator {
             }
             Source::Host(s) => {
                 let t0 = Instant::now();
-                let (points, most) = layout::point_count_and_most(s, range.clone());
-                let points = points as u64;
+                let plan = layout::PackPlan::new(s, range.clone());
+                let points = plan.points as u64;
                 let (segments, points_buffer) = self.host_input(ws, n, points);
                 let queue = self.ctx.queue();
                 let h_bytes = n * std::mem::size_of::<GpuSegment>() as u64;
@@ -102,7 +103,7 @@ impl GpuTessellator {
                         self.ctx.write_mapped(
                             (&segments, h_bytes),
                             (&points_buffer, points * 16),
-                            |h, p| layout::pack_into(s, range.clone(), range.start, h, p),
+                            |h, p| layout::pack_into(s, &plan, range.start, h, p),
                         )
                     })??
                 } else {
@@ -118,13 +119,9 @@ impl GpuTessellator {
                             queue.write_buffer_with(&segments, 0, hs),
                             queue.write_buffer_with(&points_buffer, 0, ps),
                         ) {
-                            (Some(mut h), Some(mut p)) => layout::pack_into(
-                                s,
-                                range.clone(),
-                                range.start,
-                                h.slice(..),
-                                p.slice(..),
-                            ),
+                            (Some(mut h), Some(mut p)) => {
+                                layout::pack_into(s, &plan, range.start, h.slice(..), p.slice(..))
+                            }
                             _ => Err(Error::Gpu("no staging memory for the upload".into())),
                         }
                     })?
@@ -138,7 +135,7 @@ impl GpuTessellator {
                     points: points_buffer,
                     n: n as u32,
                     bounds: None,
-                    low_degree: most <= 4,
+                    low_degree: plan.most <= 4,
                 })
             }
         }

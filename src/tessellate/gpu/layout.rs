@@ -326,64 +326,106 @@ impl PackSource for BezierF32<'_> {
 ///
 /// [`budget::prepare`]: crate::tessellate::budget::prepare
 pub fn pack(segments: &[Segment], index_base: usize, out: &mut Packed) -> Result<()> {
-    let points = point_count(&segments, 0..segments.len());
+    let plan = PackPlan::new(&segments, 0..segments.len());
     out.segments.clear();
     out.points.clear();
     out.segments.resize(segments.len(), GpuSegment::zeroed());
-    out.points.resize(points, [0.0; 4]);
+    out.points.resize(plan.points, [0.0; 4]);
     pack_into(
         &segments,
-        0..segments.len(),
+        &plan,
         index_base,
         bytemuck::cast_slice_mut::<GpuSegment, u8>(&mut out.segments).into(),
         bytemuck::cast_slice_mut::<[f32; 4], u8>(&mut out.points).into(),
     )
 }
 
-/// Control points `range` of the batch takes in the points array.
-pub(crate) fn point_count<S: PackSource + ?Sized>(
-    segments: &S,
-    range: std::ops::Range<usize>,
-) -> usize {
-    range.map(|i| segments.points_of(i)).sum()
+/// How a range of the batch is packed: its parts (one per thread, for large
+/// ranges), each with the index of its first point, and the range's point total.
+/// Counting the points reads every segment (about 15 ms for 1M `Segment`s on one
+/// core): done once, on all cores, for both the buffer's size and the parts.
+pub(crate) struct PackPlan {
+    /// The range of the batch.
+    pub range: std::ops::Range<usize>,
+    /// The parts in order: segments, and the index of the first point.
+    parts: Vec<(std::ops::Range<usize>, usize)>,
+    /// Control points the range takes in the points array.
+    pub points: usize,
+    /// The most points one segment takes (0 for an empty range): 4 or fewer when
+    /// every segment has degree 3 at most.
+    pub most: usize,
 }
 
-/// [`point_count`], and the most points one segment of `range` takes (0 for an
-/// empty range): 4 or fewer when every segment has degree 3 at most.
-pub(crate) fn point_count_and_most<S: PackSource + ?Sized>(
-    segments: &S,
-    range: std::ops::Range<usize>,
-) -> (usize, usize) {
-    range.fold((0, 0), |(sum, most), i| {
-        let k = segments.points_of(i);
-        (sum + k, most.max(k))
-    })
+impl PackPlan {
+    pub(crate) fn new<S: PackSource + ?Sized>(segments: &S, range: std::ops::Range<usize>) -> Self {
+        let n = range.len();
+        let threads = if n >= 1 << 16 {
+            std::thread::available_parallelism().map_or(1, |t| t.get().min(8))
+        } else {
+            1
+        };
+        let part = n.div_ceil(threads).max(1);
+        let ranges: Vec<std::ops::Range<usize>> = (range.start..range.end)
+            .step_by(part)
+            .map(|start| start..(start + part).min(range.end))
+            .collect();
+        let count = |r: std::ops::Range<usize>| {
+            r.fold((0usize, 0usize), |(sum, most), i| {
+                let k = segments.points_of(i);
+                (sum + k, most.max(k))
+            })
+        };
+        let counts: Vec<(usize, usize)> = if ranges.len() > 1 {
+            std::thread::scope(|scope| {
+                let handles: Vec<_> = ranges
+                    .iter()
+                    .map(|r| scope.spawn(move || count(r.clone())))
+                    .collect();
+                handles
+                    .into_iter()
+                    .map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+                    .collect()
+            })
+        } else {
+            ranges.iter().map(|r| count(r.clone())).collect()
+        };
+        let mut points = 0;
+        let mut most = 0;
+        let mut parts = Vec::with_capacity(ranges.len());
+        for (r, (sum, m)) in ranges.into_iter().zip(counts) {
+            parts.push((r, points));
+            points += sum;
+            most = most.max(m);
+        }
+        PackPlan {
+            range,
+            parts,
+            points,
+            most,
+        }
+    }
 }
 
 /// Segments packed at a time into a small buffer, then copied into the mapped
 /// memory (written, never read).
 const PACK_BLOCK: usize = 1024;
 
-/// Packs `range` of `segments` into `headers` (one [`GpuSegment`] each) and
-/// `points` (their control points, `point_count` of them, the first at index 0),
-/// on all cores for large ranges. `index_base + i` names segment `range.start + i`
-/// in errors; on invalid segments the error is the first in batch order.
+/// Packs `plan.range` of `segments` into `headers` (one [`GpuSegment`] each) and
+/// `points` (their control points, `plan.points` of them, the first at index 0),
+/// on all cores for large ranges (the plan's parts). `index_base + i` names
+/// segment `range.start + i` in errors; on invalid segments the error is the first
+/// in batch order.
 pub(crate) fn pack_into<S: PackSource + ?Sized>(
     segments: &S,
-    range: std::ops::Range<usize>,
+    plan: &PackPlan,
     index_base: usize,
     mut headers: wgpu::WriteOnly<'_, [u8]>,
     mut points: wgpu::WriteOnly<'_, [u8]>,
 ) -> Result<()> {
-    let n = range.len();
-    let threads = if n >= 1 << 16 {
-        std::thread::available_parallelism().map_or(1, |t| t.get().min(8))
-    } else {
-        1
-    };
+    let range = plan.range.clone();
     let base = range.start;
     let name = |i: usize| index_base + (i - base);
-    if threads == 1 {
+    if plan.parts.len() <= 1 {
         let mut block = Block::default();
         let mut start = range.start;
         let mut next = 0usize;
@@ -398,23 +440,14 @@ pub(crate) fn pack_into<S: PackSource + ?Sized>(
     }
     // Worker threads prepare blocks (each knows where its points start); this
     // thread copies them into the (write-only, not shareable) mapped memory.
-    let part = n.div_ceil(threads).max(1);
-    let mut parts = Vec::new();
-    let mut first_point = 0usize;
-    let mut start = range.start;
-    while start < range.end {
-        let end = (start + part).min(range.end);
-        parts.push((start..end, first_point));
-        first_point += point_count(segments, start..end);
-        start = end;
-    }
+    let threads = plan.parts.len();
     let (send, receive) =
         std::sync::mpsc::sync_channel::<(usize, usize, Result<Block>)>(2 * threads);
     // Blocks go round: filled by a worker, copied here, handed back for reuse
     // (no fresh allocation, and its page faults, per block).
     let spare = std::sync::Mutex::new(Vec::<Block>::new());
     std::thread::scope(|scope| {
-        for (r, first) in parts {
+        for (r, first) in plan.parts.iter().cloned() {
             let send = send.clone();
             let name = &name;
             let spare = &spare;

@@ -646,13 +646,14 @@ impl GpuTessellator {
         let ranges = plan::plan_chunks(
             source.len(),
             |i| source.points_of(i),
+            crate::tessellate::MAX_DEGREE + 1,
             max_segments,
             max_points,
         );
         let mut chunks = Vec::with_capacity(ranges.len());
         for range in ranges {
-            let (points, most) = layout::point_count_and_most(source, range.clone());
-            let points = points as u64;
+            let plan = layout::PackPlan::new(source, range.clone());
+            let points = plan.points as u64;
             let (segments, points_buffer, bounds) = self.ctx.scoped(|| {
                 let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC;
                 let create = |label, size: u64| {
@@ -687,7 +688,7 @@ impl GpuTessellator {
                 let p_bytes = points as usize * 16;
                 layout::pack_into(
                     source,
-                    range.clone(),
+                    &plan,
                     range.start,
                     h.slice(..h_bytes),
                     p.slice(..p_bytes),
@@ -701,7 +702,7 @@ impl GpuTessellator {
                 points: points_buffer,
                 range,
                 bounds: Some((bounds, Arc::new(AtomicBool::new(false)))),
-                low_degree: most <= 4,
+                low_degree: plan.most <= 4,
             });
         }
         Ok(GpuBatch {

@@ -52,19 +52,30 @@ pub fn scan_mirror(counts: &[u32]) -> (Vec<u32>, u32) {
 }
 
 /// The chunks of a batch: consecutive ranges of at most `max_segments` segments
-/// whose control points (`points(i)` for segment i) fit `max_points`.
+/// whose control points (`points(i)` for segment i, at most `most` each) fit
+/// `max_points`. When `max_segments` of the most points fit, every chunk but the
+/// last has `max_segments` and no segment is read (a pass over a large batch costs
+/// milliseconds).
 pub fn plan_chunks(
     len: usize,
     points: impl Fn(usize) -> usize,
+    most: usize,
     max_segments: usize,
     max_points: usize,
 ) -> Vec<Range<usize>> {
+    let max_segments = max_segments.max(1);
+    if max_segments.saturating_mul(most) <= max_points {
+        return (0..len)
+            .step_by(max_segments)
+            .map(|start| start..(start + max_segments).min(len))
+            .collect();
+    }
     let mut chunks = Vec::new();
     let mut start = 0;
     while start < len {
         let mut end = start;
         let mut used = 0;
-        while end < len && end - start < max_segments.max(1) {
+        while end < len && end - start < max_segments {
             let n = points(end);
             if used + n > max_points && end > start {
                 break;
@@ -186,17 +197,27 @@ mod tests {
     #[test]
     fn chunks_respect_both_limits() {
         let points = |i: usize| 2 + i % 7;
-        let chunks = plan_chunks(1000, points, 100, 300);
-        assert_eq!(chunks[0].start, 0);
-        assert_eq!(chunks.last().unwrap().end, 1000);
-        for w in chunks.windows(2) {
-            assert_eq!(w[0].end, w[1].start);
+        // 100 segments of up to 8 points do not always fit 300: walked; 800 always
+        // do: the shortcut, the same chunks as the walk gives.
+        for (max_points, walked) in [(300, true), (800, false)] {
+            let chunks = plan_chunks(1000, points, 8, 100, max_points);
+            assert_eq!(chunks[0].start, 0);
+            assert_eq!(chunks.last().unwrap().end, 1000);
+            for w in chunks.windows(2) {
+                assert_eq!(w[0].end, w[1].start);
+            }
+            for c in &chunks {
+                assert!(c.len() <= 100 && !c.is_empty());
+                assert!(c.clone().map(points).sum::<usize>() <= max_points);
+            }
+            assert_eq!(chunks.len() > 10, walked);
+            if !walked {
+                let walk = plan_chunks(1000, points, usize::MAX, 100, max_points);
+                assert_eq!(chunks, walk);
+            }
         }
-        for c in &chunks {
-            assert!(c.len() <= 100 && !c.is_empty());
-            assert!(c.clone().map(points).sum::<usize>() <= 300);
-        }
-        assert!(plan_chunks(0, points, 10, 10).is_empty());
+        assert!(plan_chunks(0, points, 8, 10, 10).is_empty());
+        assert!(plan_chunks(0, points, 8, 10, 1000).is_empty());
     }
 
     #[test]

@@ -49,6 +49,39 @@ fn gives_up() -> bool {
 const GRID_ONE: u32 = 16777216u;
 const GRID: f32 = 0x1p-24f;
 
+// The uniform parameters of `pieces` pieces, vertex by vertex from k = 1: k·2^24 /
+// pieces as its whole part q and its remainder r (exactly, in integers), written
+// rounded to nearest, halves up (src/tessellate/budget.rs `parameter`).
+struct Steps {
+    q: u32,
+    r: u32,
+    step_q: u32,
+    step_r: u32,
+    pieces: u32,
+}
+
+fn first_step(pieces: u32) -> Steps {
+    let step_q = GRID_ONE / pieces;
+    let step_r = GRID_ONE % pieces;
+    return Steps(step_q, step_r, step_q, step_r, pieces);
+}
+
+// The current vertex's parameter.
+fn step_t(s: Steps) -> f32 {
+    return f32(s.q + select(0u, 1u, 2u * s.r >= s.pieces)) * GRID;
+}
+
+fn next_step(s: Steps) -> Steps {
+    var n = s;
+    n.q += s.step_q;
+    n.r += s.step_r;
+    if n.r >= s.pieces {
+        n.r -= s.pieces;
+        n.q += 1u;
+    }
+    return n;
+}
+
 // A segment's control points (relative), in registers for the cubic path.
 struct Curve {
     p: array<vec3<f32>, 8>,
@@ -193,26 +226,16 @@ fn emit_per_segment(
         return;
     }
     // Cubics, the common case: the points in registers, the triangle inline.
-    let step_q = GRID_ONE / pieces;
-    let step_r = GRID_ONE % pieces;
-    var q = step_q;
-    var r = step_r;
-    {
-        let b = segment.first_point;
-        let p0 = points[b].xyz;
-        let p1 = points[b + 1u].xyz;
-        let p2 = points[b + 2u].xyz;
-        let p3 = points[b + 3u].xyz;
-        for (var k = 1u; k < pieces; k += 1u) {
-            let t = f32(q + select(0u, 1u, 2u * r >= pieces)) * GRID;
-            store(first + k, vec4<f32>(cubic_point(segment.origin, p0, p1, p2, p3, t), t));
-            q += step_q;
-            r += step_r;
-            if r >= pieces {
-                r -= pieces;
-                q += 1u;
-            }
-        }
+    let b = segment.first_point;
+    let p0 = points[b].xyz;
+    let p1 = points[b + 1u].xyz;
+    let p2 = points[b + 2u].xyz;
+    let p3 = points[b + 3u].xyz;
+    var steps = first_step(pieces);
+    for (var k = 1u; k < pieces; k += 1u) {
+        let t = step_t(steps);
+        store(first + k, vec4<f32>(cubic_point(segment.origin, p0, p1, p2, p3, t), t));
+        steps = next_step(steps);
     }
 }
 

@@ -14,12 +14,9 @@ fn emit_other_degrees(segment: Segment, first: u32, pieces: u32) {
     if quadratic {
         p2 = points[b + 2u].xyz;
     }
-    let step_q = GRID_ONE / pieces;
-    let step_r = GRID_ONE % pieces;
-    var q = step_q;
-    var r = step_r;
+    var steps = first_step(pieces);
     for (var k = 1u; k < pieces; k += 1u) {
-        let t = f32(q + select(0u, 1u, 2u * r >= pieces)) * GRID;
+        let t = step_t(steps);
         let s = 1.0 - t;
         // The line's point, or the quadratic's first row.
         var v = s * p0 + t * p1;
@@ -28,11 +25,6 @@ fn emit_other_degrees(segment: Segment, first: u32, pieces: u32) {
             v = s * v + t * m;
         }
         store(first + k, vec4<f32>(segment.origin + v, t));
-        q += step_q;
-        r += step_r;
-        if r >= pieces {
-            r -= pieces;
-            q += 1u;
-        }
+        steps = next_step(steps);
     }
 }

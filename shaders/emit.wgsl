@@ -12,11 +12,10 @@
 // shaders/emit_degrees_any.wgsl, or from emit_degrees_low.wgsl (lines and
 // quadratics only, no function-local arrays) for batches of degree 3 at most,
 // which is all that SVG and fonts hold. Adaptive mode's placed parameters come
-// from shaders/emit_placed.wgsl,
-// appended for adaptive mode's pipelines only; the pow2/exact pipelines append
-// shaders/emit_uniform.wgsl, whose stubs keep the placement's function-local
-// arrays out of them (on lavapipe they cost every invocation, used or not: about
-// a third of the pass).
+// from shaders/emit_placed.wgsl, appended for adaptive mode's pipelines only; the
+// pow2/exact pipelines append shaders/emit_uniform.wgsl, whose stubs keep the
+// placement's function-local arrays out of them (on lavapipe they cost every
+// invocation, used or not: about a third of the pass).
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> segments: array<Segment>;

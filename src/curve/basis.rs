@@ -352,13 +352,8 @@ mod tests {
 
     #[test]
     fn the_power_form_is_the_matrix_product_bit_for_bit() {
-        let mut x = 0x2545_f491_4f6c_dd1du64;
-        let mut next = || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x >> 11) as f64 / (1u64 << 53) as f64 * 2e3 - 1e3
-        };
+        let mut unit = crate::tessellate::unit_numbers(0x2545_f491_4f6c_dd1d);
+        let mut next = || unit() * 2e3 - 1e3;
         for basis in [BEZIER_BASIS, HERMITE_BASIS] {
             for _ in 0..1000 {
                 let g = [(); 4].map(|_| DVec3::new(next(), next(), next()));

@@ -496,17 +496,7 @@ fn spread(bins: &mut [f64; BINS], a: u32, b: u32, mass: f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// A small deterministic generator (xorshift).
-    fn numbers(seed: u64) -> impl FnMut() -> u64 {
-        let mut x = seed;
-        move || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            x
-        }
-    }
+    use crate::tessellate::xorshift as numbers;
 
     #[test]
     fn within_is_the_exact_floor() {

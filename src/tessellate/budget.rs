@@ -715,6 +715,7 @@ fn vertex<const C: usize>(v: [f32; 4]) -> [f32; C] {
 mod tests {
     use super::*;
     use crate::curve::Curve;
+    use crate::tessellate::{unit_numbers, xorshift};
     use crate::{Bezier, Hermite};
 
     #[test]
@@ -803,14 +804,7 @@ mod tests {
         // bound must still cover that curve's n(n−1)·max|P(i) − 2P(i+1) + P(i+2)|
         // (≥ max|Q''|), as DESIGN.md §5 requires of the count: it is the 16u·R
         // term that does (without it this fails at once).
-        let mut x = 0x2545_F491_4F6C_DD1Du64;
-        let mut next = move || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            x
-        };
-        let mut unit = move || (next() >> 11) as f64 / (1u64 << 53) as f64;
+        let mut unit = unit_numbers(0x2545_F491_4F6C_DD1D);
         // Half the f32 spacing at |c| (above it, if |c| is a power of two), 0 at 0.
         let half_ulp = |c: f64| {
             if c == 0.0 {
@@ -942,14 +936,7 @@ mod tests {
     /// the same level and count, and leaves to it everything it refuses.
     #[test]
     fn the_fused_cubic_count_is_the_general_count() {
-        let mut x = 0x9E37_79B9_7F4A_7C15u64;
-        let mut next = move || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            x
-        };
-        let mut unit = move || (next() >> 11) as f64 / (1u64 << 53) as f64;
+        let mut unit = unit_numbers(0x9E37_79B9_7F4A_7C15);
         let mut decided = 0;
         for k in 0..20_000 {
             // Positions and sizes over many binades, a few coincident points, some
@@ -1123,7 +1110,7 @@ mod tests {
         for n in 1..=2_500 {
             (0..=n).for_each(|k| check(n, k));
         }
-        let mut x = 0x2545_F491_4F6C_DD1Du64;
+        let mut next = xorshift(0x2545_F491_4F6C_DD1D);
         for e in 12..=24 {
             for n in [
                 (1u32 << e) - 1,
@@ -1139,10 +1126,7 @@ mod tests {
                     check(n, k);
                 }
                 for _ in 0..2_000 {
-                    x ^= x << 13;
-                    x ^= x >> 7;
-                    x ^= x << 17;
-                    check(n, (x % (n as u64 + 1)) as u32);
+                    check(n, (next() % (n as u64 + 1)) as u32);
                 }
             }
         }

@@ -331,3 +331,22 @@ impl Tessellation {
         &self.vertices[r.first as usize..(r.first + r.count) as usize]
     }
 }
+
+/// A small deterministic generator for the unit tests (xorshift).
+#[cfg(test)]
+pub(crate) fn xorshift(seed: u64) -> impl FnMut() -> u64 {
+    let mut x = seed;
+    move || {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        x
+    }
+}
+
+/// Uniform numbers in [0, 1) from [`xorshift`]'s top 53 bits.
+#[cfg(test)]
+pub(crate) fn unit_numbers(seed: u64) -> impl FnMut() -> f64 {
+    let mut next = xorshift(seed);
+    move || (next() >> 11) as f64 / (1u64 << 53) as f64
+}

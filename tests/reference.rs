@@ -3,6 +3,7 @@
 //! hand-derived continuity, extension and bridge examples (§4).
 
 use casteljau::curve::continuity::{bridge, bridge_at, classify_joint, extend};
+use casteljau::tessellate::gpu::{BezierF32, VertexLayout};
 use casteljau::{Bezier, Continuity, Curve, Error, Hermite};
 use glam::{DMat3, DVec3};
 use proptest::prelude::*;
@@ -882,7 +883,6 @@ fn cpu_threads_and_reused_buffers_change_nothing() {
             assert_eq!(reused.segments[i].level, alone.segments[0].level);
         }
         // Every layout: the same positions, the same ranges.
-        use casteljau::tessellate::gpu::VertexLayout;
         let (mut xyz, mut xy) = (vec![[9.0f32; 3]; 5], Vec::<[f32; 2]>::new());
         let mut ranges = Vec::new();
         casteljau::tessellate_cpu_vertices_into(
@@ -943,7 +943,6 @@ fn cpu_threads_and_reused_buffers_change_nothing() {
     }
     // From f32 points: the same as from the Segments of the same points, cubics
     // (the fused count and emit) and quadratics (the general path), 2D and 3D.
-    use casteljau::tessellate::gpu::{BezierF32, VertexLayout};
     for (degree, dimension) in [(3, 2), (3, 3), (2, 2)] {
         let points: Vec<f32> = (0..30_000 * (degree + 1) * dimension)
             .map(|i| {

@@ -317,7 +317,6 @@ fn run<S: Source + ?Sized, V: bytemuck::Pod, const C: usize>(
     // of the right length is not cleared first (12 bytes a segment, written
     // once more for nothing).
     ranges.resize(len, SegmentRange::default());
-    ranges.truncate(len);
     // Adaptive mode's placements, kept from the count for the emit (none kept in
     // the other modes: every chunk's slice is then empty).
     let adaptive = options.subdivision == super::Subdivision::Adaptive;
@@ -452,11 +451,8 @@ fn run<S: Source + ?Sized, V: bytemuck::Pod, const C: usize>(
     // The vertices that did not fit: into the grown buffer (only the growth is
     // filled first), in one part per core.
     let total = total as usize;
-    if vertices.len() < total {
-        vertices.resize(total, V::zeroed());
-    } else {
-        vertices.truncate(total);
-    }
+    // (Growth is zero-filled; a longer buffer is cut to the total.)
+    vertices.resize(total, V::zeroed());
     if unemitted < len {
         let vertices = as_f32s::<V, C>(vertices)?;
         let start = ranges[unemitted].first as usize;

@@ -490,7 +490,9 @@ fn caller_supplied_device() {
     let (device, queue) =
         pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor::default())).unwrap();
     let mine = GpuTessellator::new(GpuContext::from_device(device, queue)).unwrap();
-    let segments = random_batch(21, 300);
+    // Over 2^16 segments: packed by one thread per core, each part into staging
+    // memory of its own (this device does not map storage buffers).
+    let segments = random_batch(21, 70_000);
     let opts = options(0.25, Subdivision::Pow2);
     assert_eq!(
         mine.tessellate(&segments, &opts).unwrap(),

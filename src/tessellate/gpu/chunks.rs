@@ -103,27 +103,26 @@ impl GpuTessellator {
                         self.ctx.write_mapped(
                             (&segments, h_bytes),
                             (&points_buffer, points * 16),
-                            |h, p| layout::pack_into(s, &plan, range.start, h, p),
+                            || {
+                                layout::pack_into(s, &plan, range.start, |h, p| {
+                                    layout::mapped_views((&segments, h), (&points_buffer, p))
+                                })
+                            },
                         )
                     })??
                 } else {
-                    // Through the queue's staging memory.
+                    // Through the queue's staging memory, a view per part.
                     self.ctx.scoped(|| {
-                        let (Some(hs), Some(ps)) = (
-                            wgpu::BufferSize::new(h_bytes),
-                            wgpu::BufferSize::new(points * 16),
-                        ) else {
-                            return Ok(());
-                        };
-                        match (
-                            queue.write_buffer_with(&segments, 0, hs),
-                            queue.write_buffer_with(&points_buffer, 0, ps),
-                        ) {
-                            (Some(mut h), Some(mut p)) => {
-                                layout::pack_into(s, &plan, range.start, h.slice(..), p.slice(..))
-                            }
-                            _ => Err(Error::Gpu("no staging memory for the upload".into())),
-                        }
+                        layout::pack_into(s, &plan, range.start, |h, p| {
+                            let view = |b, r: Range<u64>| {
+                                wgpu::BufferSize::new(r.end - r.start)
+                                    .and_then(|size| queue.write_buffer_with(b, r.start, size))
+                                    .ok_or_else(|| {
+                                        Error::Gpu("no staging memory for the upload".into())
+                                    })
+                            };
+                            Ok((view(&segments, h)?, view(&points_buffer, p)?))
+                        })
                     })?
                 };
                 if let Err(e) = packed {

@@ -222,27 +222,24 @@ impl GpuContext {
 
     /// Maps the first `a_size` bytes of `a` and `b_size` of `b` (usage
     /// `MAP_WRITE`, on a device with `MAPPABLE_PRIMARY_BUFFERS`) for writing,
-    /// waiting at most the timeout for the GPU to finish with them, and hands them
-    /// to `write`; unmaps both afterwards. Sizes must be non-zero.
+    /// waiting at most the timeout for the GPU to finish with them, and runs
+    /// `write`, which takes views of them (`get_mapped_range_mut`); unmaps both
+    /// afterwards. Sizes must be non-zero.
     pub(crate) fn write_mapped<T>(
         &self,
         (a, a_size): (&wgpu::Buffer, u64),
         (b, b_size): (&wgpu::Buffer, u64),
-        write: impl FnOnce(wgpu::WriteOnly<'_, [u8]>, wgpu::WriteOnly<'_, [u8]>) -> T,
+        write: impl FnOnce() -> T,
     ) -> Result<T> {
         self.map(a, wgpu::MapMode::Write, a_size, None)?;
         if let Err(e) = self.map(b, wgpu::MapMode::Write, b_size, None) {
             a.unmap();
             return Err(e);
         }
-        let views = a
-            .get_mapped_range_mut(..a_size)
-            .and_then(|va| b.get_mapped_range_mut(..b_size).map(|vb| (va, vb)))
-            .map_err(|e| Error::Gpu(format!("mapped range: {e}")));
-        let value = views.map(|(mut va, mut vb)| write(va.slice(..), vb.slice(..)));
+        let value = write();
         a.unmap();
         b.unmap();
-        value
+        Ok(value)
     }
 
     /// Maps `..size` of `buffer` in `mode`, waiting at most the timeout (for

@@ -331,13 +331,17 @@ pub fn pack(segments: &[Segment], index_base: usize, out: &mut Packed) -> Result
     out.points.clear();
     out.segments.resize(segments.len(), GpuSegment::zeroed());
     out.points.resize(plan.points, [0.0; 4]);
-    pack_into(
-        &segments,
-        &plan,
-        index_base,
-        bytemuck::cast_slice_mut::<GpuSegment, u8>(&mut out.segments).into(),
-        bytemuck::cast_slice_mut::<[f32; 4], u8>(&mut out.points).into(),
-    )
+    // The parts' views, split off in order.
+    let mut headers = bytemuck::cast_slice_mut::<GpuSegment, u8>(&mut out.segments);
+    let mut points = bytemuck::cast_slice_mut::<[f32; 4], u8>(&mut out.points);
+    pack_into(&segments, &plan, index_base, |h, p| {
+        let (part, rest) = std::mem::take(&mut headers).split_at_mut((h.end - h.start) as usize);
+        headers = rest;
+        let (points_part, rest) =
+            std::mem::take(&mut points).split_at_mut((p.end - p.start) as usize);
+        points = rest;
+        Ok((part, points_part))
+    })
 }
 
 /// How a range of the batch is packed: its parts (one per thread, for large
@@ -410,93 +414,114 @@ impl PackPlan {
 /// memory (written, never read).
 const PACK_BLOCK: usize = 1024;
 
-/// Packs `plan.range` of `segments` into `headers` (one [`GpuSegment`] each) and
-/// `points` (their control points, `plan.points` of them, the first at index 0),
-/// on all cores for large ranges (the plan's parts). `index_base + i` names
+/// Write-only views of one part's headers and points, owned by the thread that
+/// packs the part (`wgpu::WriteOnly` itself cannot be sent).
+pub(crate) trait PartViews: Send {
+    fn views(&mut self) -> (wgpu::WriteOnly<'_, [u8]>, wgpu::WriteOnly<'_, [u8]>);
+}
+
+/// Mapped buffer ranges.
+impl PartViews for (wgpu::BufferViewMut, wgpu::BufferViewMut) {
+    fn views(&mut self) -> (wgpu::WriteOnly<'_, [u8]>, wgpu::WriteOnly<'_, [u8]>) {
+        (self.0.slice(..), self.1.slice(..))
+    }
+}
+
+/// Views of the ranges `h` of `headers` and `p` of `points`, both mapped for
+/// writing.
+pub(crate) fn mapped_views(
+    (headers, h): (&wgpu::Buffer, std::ops::Range<u64>),
+    (points, p): (&wgpu::Buffer, std::ops::Range<u64>),
+) -> Result<(wgpu::BufferViewMut, wgpu::BufferViewMut)> {
+    let view = |b: &wgpu::Buffer, r| {
+        b.get_mapped_range_mut(r)
+            .map_err(|e| Error::Gpu(format!("mapped range: {e}")))
+    };
+    Ok((view(headers, h)?, view(points, p)?))
+}
+
+/// The queue's staging memory.
+impl PartViews for (wgpu::QueueWriteBufferView, wgpu::QueueWriteBufferView) {
+    fn views(&mut self) -> (wgpu::WriteOnly<'_, [u8]>, wgpu::WriteOnly<'_, [u8]>) {
+        (self.0.slice(..), self.1.slice(..))
+    }
+}
+
+/// Host memory.
+impl PartViews for (&mut [u8], &mut [u8]) {
+    fn views(&mut self) -> (wgpu::WriteOnly<'_, [u8]>, wgpu::WriteOnly<'_, [u8]>) {
+        ((&mut *self.0).into(), (&mut *self.1).into())
+    }
+}
+
+/// Packs `plan.range` of `segments`: one [`GpuSegment`] each into the headers,
+/// and their control points (`plan.points` of them) into the points. Each of the
+/// plan's parts (one per core for large ranges) is packed by its own thread,
+/// straight into the views that `views(header bytes, point bytes)` gives for it
+/// (asked for in order: the ranges are contiguous, from 0). `index_base + i` names
 /// segment `range.start + i` in errors; on invalid segments the error is the first
 /// in batch order.
-pub(crate) fn pack_into<S: PackSource + ?Sized>(
+pub(crate) fn pack_into<S: PackSource + ?Sized, V: PartViews>(
     segments: &S,
     plan: &PackPlan,
     index_base: usize,
-    mut headers: wgpu::WriteOnly<'_, [u8]>,
-    mut points: wgpu::WriteOnly<'_, [u8]>,
+    mut views: impl FnMut(std::ops::Range<u64>, std::ops::Range<u64>) -> Result<V>,
 ) -> Result<()> {
-    let range = plan.range.clone();
-    let base = range.start;
-    let name = |i: usize| index_base + (i - base);
-    if plan.parts.len() <= 1 {
-        let mut block = Block::default();
-        let mut start = range.start;
-        let mut next = 0usize;
-        while start < range.end {
-            let end = (start + PACK_BLOCK).min(range.end);
-            block.fill(segments, start..end, next, &name)?;
-            block.write(start - base, next, &mut headers, &mut points);
-            next += block.points.len();
-            start = end;
+    let base = plan.range.start;
+    let name = move |i: usize| index_base + (i - base);
+    let header = std::mem::size_of::<GpuSegment>() as u64;
+    let mut parts = Vec::with_capacity(plan.parts.len());
+    for (k, (r, first)) in plan.parts.iter().enumerate() {
+        if r.is_empty() {
+            continue;
         }
-        return Ok(());
+        let end = plan.parts.get(k + 1).map_or(plan.points, |(_, next)| *next);
+        let h = (r.start - base) as u64 * header..(r.end - base) as u64 * header;
+        let p = *first as u64 * 16..end as u64 * 16;
+        parts.push((r.clone(), *first, views(h, p)?));
     }
-    // Worker threads prepare blocks (each knows where its points start); this
-    // thread copies them into the (write-only, not shareable) mapped memory.
-    let threads = plan.parts.len();
-    let (send, receive) =
-        std::sync::mpsc::sync_channel::<(usize, usize, Result<Block>)>(2 * threads);
-    // Blocks go round: filled by a worker, copied here, handed back for reuse
-    // (no fresh allocation, and its page faults, per block).
-    let spare = std::sync::Mutex::new(Vec::<Block>::new());
+    if parts.len() <= 1 {
+        return parts.pop().map_or(Ok(()), |(r, first, mut v)| {
+            pack_part(segments, r, first, &name, v.views())
+        });
+    }
     std::thread::scope(|scope| {
-        for (r, first) in plan.parts.iter().cloned() {
-            let send = send.clone();
-            let name = &name;
-            let spare = &spare;
-            scope.spawn(move || {
-                let mut next = first;
-                let mut start = r.start;
-                while start < r.end {
-                    let end = (start + PACK_BLOCK).min(r.end);
-                    let mut block = spare
-                        .lock()
-                        .ok()
-                        .and_then(|mut s| s.pop())
-                        .unwrap_or_default();
-                    let result = block.fill(segments, start..end, next, name).map(|()| block);
-                    let failed = result.is_err();
-                    let points = result.as_ref().map_or(0, |b| b.points.len());
-                    if send.send((start, next, result)).is_err() || failed {
-                        return;
-                    }
-                    next += points;
-                    start = end;
-                }
-            });
+        let name = &name;
+        let handles: Vec<_> = parts
+            .into_iter()
+            .map(|(r, first, mut v)| {
+                scope.spawn(move || pack_part(segments, r, first, name, v.views()))
+            })
+            .collect();
+        // The parts are in batch order, and each stops at its first error (the
+        // scope joins the rest).
+        for h in handles {
+            h.join().unwrap_or_else(|p| std::panic::resume_unwind(p))?;
         }
-        drop(send);
-        // The first error in batch order.
-        let mut first: Option<(usize, Error)> = None;
-        for (start, next, block) in receive {
-            match block {
-                Ok(block) => {
-                    if first.is_none() {
-                        block.write(start - base, next, &mut headers, &mut points);
-                    }
-                    if let Ok(mut s) = spare.lock() {
-                        s.push(block);
-                    }
-                }
-                Err(e) => {
-                    if first.as_ref().is_none_or(|(at, _)| start < *at) {
-                        first = Some((start, e));
-                    }
-                }
-            }
-        }
-        match first {
-            Some((_, e)) => Err(e),
-            None => Ok(()),
-        }
+        Ok(())
     })
+}
+
+/// Packs the segments `range`, whose first point is `first` of the packed range,
+/// into views that start at that segment and that point.
+fn pack_part<S: PackSource + ?Sized>(
+    segments: &S,
+    range: std::ops::Range<usize>,
+    first: usize,
+    name: &(dyn Fn(usize) -> usize + Sync),
+    (mut headers, mut points): (wgpu::WriteOnly<'_, [u8]>, wgpu::WriteOnly<'_, [u8]>),
+) -> Result<()> {
+    let mut block = Block::default();
+    let mut start = range.start;
+    let mut next = first;
+    while start < range.end {
+        let end = (start + PACK_BLOCK).min(range.end);
+        block.fill(segments, start..end, next, name)?;
+        block.write(start - range.start, next - first, &mut headers, &mut points);
+        next += block.points.len();
+        start = end;
+    }
+    Ok(())
 }
 
 /// Up to [`PACK_BLOCK`] packed segments and their points.
@@ -541,7 +566,7 @@ impl Block {
     }
 
     /// Copies the block into the mapped memory: its first segment is `segment`
-    /// and its first point `point` of the packed range.
+    /// and its first point `point` of the views.
     fn write(
         &self,
         segment: usize,
@@ -779,6 +804,15 @@ pub(crate) mod tests {
             pack(&segments, 5, &mut p),
             Err(Error::Segment {
                 segment: 70_005,
+                ..
+            })
+        ));
+        // And across the parts (threads): an error in an earlier part comes first.
+        segments[20_000] = far();
+        assert!(matches!(
+            pack(&segments, 5, &mut p),
+            Err(Error::Segment {
+                segment: 20_005,
                 ..
             })
         ));

@@ -677,23 +677,9 @@ impl GpuTessellator {
                     ),
                 )
             })?;
-            let packed = {
-                let mut h = segments
-                    .get_mapped_range_mut(..)
-                    .map_err(|e| Error::Gpu(format!("mapped range: {e}")))?;
-                let mut p = points_buffer
-                    .get_mapped_range_mut(..)
-                    .map_err(|e| Error::Gpu(format!("mapped range: {e}")))?;
-                let h_bytes = range.len() * std::mem::size_of::<GpuSegment>();
-                let p_bytes = points as usize * 16;
-                layout::pack_into(
-                    source,
-                    &plan,
-                    range.start,
-                    h.slice(..h_bytes),
-                    p.slice(..p_bytes),
-                )
-            };
+            let packed = layout::pack_into(source, &plan, range.start, |h, p| {
+                layout::mapped_views((&segments, h), (&points_buffer, p))
+            });
             segments.unmap();
             points_buffer.unmap();
             packed?;

@@ -1,6 +1,7 @@
 // Emit pass: vertices (x, y, z, t), stored by `store` in the output layout
-// (shaders/store_vec4.wgsl, store_vec3.wgsl or store_vec2.wgsl, prepended; and
-// shaders/placement.wgsl for adaptive mode) by de Casteljau's algorithm in f32 on the
+// (shaders/store_vec4.wgsl, store_vec3.wgsl or store_vec2.wgsl, prepended, with
+// the control points' `point` from shaders/points_xyz.wgsl, or points_xy.wgsl for
+// vec2; and shaders/placement.wgsl) by de Casteljau's algorithm in f32 on the
 // control points relative to the segment's origin, plus each segment's range
 // (DESIGN.md §6.4). The parameters are k/N rounded to the nearest multiple of
 // 2^-24 in integer arithmetic (src/tessellate/budget.rs `parameter` mirrors it),
@@ -19,13 +20,14 @@
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> segments: array<Segment>;
-@group(0) @binding(2) var<storage, read> points: array<vec4<f32>>;
+// Binding 2, the control points (`point`): shaders/points_xyz.wgsl or points_xy.wgsl.
 @group(0) @binding(3) var<storage, read> counts: array<u32>;
 // Each segment's level; in adaptive mode also, from params.placement_base, its
 // placement (written by the count; shaders/placement.wgsl).
 @group(0) @binding(4) var<storage, read> levels: array<u32>;
 @group(0) @binding(5) var<storage, read> offsets: array<u32>;
-@group(0) @binding(7) var<storage, read_write> ranges: array<Range>;
+// Each segment's `Range`, stored as one vec4 (one store, not four).
+@group(0) @binding(7) var<storage, read_write> ranges: array<vec4<u32>>;
 // The count's status: the chunk's scanned vertex total, then the first segment
 // over max_level and the first too fine for f32 (0xffffffff: none).
 @group(0) @binding(8) var<storage, read> status: array<u32>;
@@ -94,25 +96,25 @@ fn load_curve(segment: Segment) -> Curve {
     c.origin = segment.origin;
     // Straight-line loads (no loop: see de_casteljau); slots past the degree zero.
     let b = segment.first_point;
-    c.p[0] = points[b].xyz;
-    c.p[1] = points[b + 1u].xyz;
+    c.p[0] = point(b);
+    c.p[1] = point(b + 1u);
     if c.n >= 2u {
-        c.p[2] = points[b + 2u].xyz;
+        c.p[2] = point(b + 2u);
     }
     if c.n >= 3u {
-        c.p[3] = points[b + 3u].xyz;
+        c.p[3] = point(b + 3u);
     }
     if c.n >= 4u {
-        c.p[4] = points[b + 4u].xyz;
+        c.p[4] = point(b + 4u);
     }
     if c.n >= 5u {
-        c.p[5] = points[b + 5u].xyz;
+        c.p[5] = point(b + 5u);
     }
     if c.n >= 6u {
-        c.p[6] = points[b + 6u].xyz;
+        c.p[6] = point(b + 6u);
     }
     if c.n >= 7u {
-        c.p[7] = points[b + 7u].xyz;
+        c.p[7] = point(b + 7u);
     }
     return c;
 }
@@ -187,7 +189,7 @@ fn vertex(segment: Segment, c: Curve, k: u32, pieces: u32, fixed: u32) -> vec4<f
 
 // Ranges are indexed within the window; `first` is the window-local first vertex.
 fn write_range(local: u32, index: u32, first: u32, count: u32) {
-    ranges[local] = Range(params.vertex_base + first, count, levels[index], 0u);
+    ranges[local] = vec4<u32>(params.vertex_base + first, count, levels[index], 0u);
 }
 
 // One invocation per segment, looping over its vertices; the parameter advances
@@ -226,10 +228,10 @@ fn emit_per_segment(
     }
     // Cubics, the common case: the points in registers, the triangle inline.
     let b = segment.first_point;
-    let p0 = points[b].xyz;
-    let p1 = points[b + 1u].xyz;
-    let p2 = points[b + 2u].xyz;
-    let p3 = points[b + 3u].xyz;
+    let p0 = point(b);
+    let p1 = point(b + 1u);
+    let p2 = point(b + 2u);
+    let p3 = point(b + 3u);
     var steps = first_step(pieces);
     for (var k = 1u; k < pieces; k += 1u) {
         let t = step_t(steps);

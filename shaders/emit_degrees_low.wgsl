@@ -8,11 +8,11 @@
 fn emit_other_degrees(segment: Segment, first: u32, pieces: u32) {
     let b = segment.first_point;
     let quadratic = (segment.info & 0xffu) == 2u;
-    let p0 = points[b].xyz;
-    let p1 = points[b + 1u].xyz;
+    let p0 = point(b);
+    let p1 = point(b + 1u);
     var p2 = vec3<f32>(0.0);
     if quadratic {
-        p2 = points[b + 2u].xyz;
+        p2 = point(b + 2u);
     }
     var steps = first_step(pieces);
     for (var k = 1u; k < pieces; k += 1u) {

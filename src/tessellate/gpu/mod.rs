@@ -79,6 +79,10 @@ pub mod shaders {
     /// The same for batches of degree 3 at most: lines and quadratics.
     const EMIT_DEGREES_LOW: &str = include_str!("../../../shaders/emit_degrees_low.wgsl");
     const FILL: &str = include_str!("../../../shaders/fill.wgsl");
+    /// The emit's control points: x, y and z.
+    const POINTS_XYZ: &str = include_str!("../../../shaders/points_xyz.wgsl");
+    /// x and y only (output layout vec2).
+    const POINTS_XY: &str = include_str!("../../../shaders/points_xy.wgsl");
 
     /// The `store` function and vertex binding of `layout`, at `binding`.
     fn store(layout: VertexLayout, binding: u32) -> String {
@@ -100,8 +104,12 @@ pub mod shaders {
         } else {
             EMIT_DEGREES_ANY
         };
+        let points = match layout {
+            VertexLayout::Vec2 => POINTS_XY,
+            VertexLayout::Vec3 | VertexLayout::Vec4 => POINTS_XYZ,
+        };
         format!(
-            "{COMMON}{}{PLACEMENT}{EMIT}{placement}{degrees}",
+            "{COMMON}{}{points}{PLACEMENT}{EMIT}{placement}{degrees}",
             store(layout, 6)
         )
     }

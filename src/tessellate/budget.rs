@@ -201,8 +201,17 @@ pub(crate) fn pow2(e: i32) -> f64 {
     if (-1022..=1023).contains(&e) {
         f64::from_bits(((e + 1023) as u64) << 52)
     } else {
-        2f64.powi(e)
+        pow2_far(e)
     }
+}
+
+/// [`pow2`] outside the normal range, out of line: inlined, `powi` (an
+/// intrinsic the compiler may compute ahead of the branch) ran for every call of
+/// the fused cubic count, about a twentieth of its time.
+#[cold]
+#[inline(never)]
+fn pow2_far(e: i32) -> f64 {
+    2f64.powi(e)
 }
 
 /// The exponent `e` of `frexp`: `m = f·2^e`, `f ∈ [0.5, 1)`, for finite `m > 0`.

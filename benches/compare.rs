@@ -73,25 +73,26 @@ fn drawing_cubics(file: &str) -> Vec<Segment> {
         .collect()
 }
 
-/// Runs `f` and returns its first result with the median wall time. The first run
-/// is a warm-up unless it took over half a second (then it counts, and two more
-/// follow); otherwise runs repeat until at least 3 and a second in all, at most 10.
+/// Runs `f` once untimed (the warm-up: the first call allocates buffers, pools
+/// and pipelines), then timed until at least 3 runs and a second in all, at most
+/// 10; returns the last result with the median time. Each result is dropped
+/// before the next call (inside its timing), so a pooled output goes back to the
+/// pool as a caller's would: a result held across the timed calls made every
+/// pooled row allocate afresh once more, and a warm-up over half a second was
+/// counted as a sample, which put 1M cubics' windowed vec4 re-tessellation at
+/// 0.84 s for 0.15 s calls.
 fn measure<T>(mut f: impl FnMut() -> T) -> (T, Duration) {
-    let t = Instant::now();
-    let first = f();
-    let first_time = t.elapsed();
+    let mut last = f();
     let mut samples = Vec::new();
-    if first_time > Duration::from_millis(500) {
-        samples.push(first_time);
-    }
     let start = Instant::now();
     while samples.len() < 3 || (samples.len() < 10 && start.elapsed() < Duration::from_secs(1)) {
         let t = Instant::now();
-        std::hint::black_box(f());
+        drop(last);
+        last = std::hint::black_box(f());
         samples.push(t.elapsed());
     }
     samples.sort();
-    (first, samples[samples.len() / 2])
+    (last, samples[samples.len() / 2])
 }
 
 /// Largest distance from the curve to its polyline: the curve sampled at
@@ -471,10 +472,10 @@ fn main() {
                         .expect("pipelines")
                         .with_layout(layout);
                     let batch = tess.upload(segments).expect("upload");
-                    let (first, d) =
+                    let (result, d) =
                         measure(|| tess.tessellate_batch(&batch, &options).expect("gpu"));
-                    assert_eq!(first.vertex_count as usize, vertices);
-                    drop(first);
+                    assert_eq!(result.vertex_count as usize, vertices);
+                    drop(result);
                     push(
                         "casteljau-gpu-retessellate",
                         layout,

@@ -1065,6 +1065,45 @@ fn every_layout_stores_the_same_positions() {
 }
 
 #[test]
+fn reused_vectors_are_overwritten_and_cut_to_the_result() {
+    use casteljau::tessellate::gpu::VertexLayout;
+    let Some(gpu) = gpu() else { return };
+    let vec2 = GpuTessellator::new(gpu.context().clone())
+        .unwrap()
+        .with_layout(VertexLayout::Vec2);
+    let opts = options(0.25, Subdivision::Exact);
+    let big = random_batch(41, 60_000);
+    let small = &big[..1000];
+    let fresh = |segments: &[Segment]| {
+        let (mut v, mut r) = (Vec::<[f32; 2]>::new(), Vec::new());
+        vec2.tessellate_vertices_into(segments, &opts, &mut v, &mut r)
+            .unwrap();
+        (v, r)
+    };
+    let (big_v, big_r) = fresh(&big);
+    let (small_v, small_r) = fresh(small);
+    // Large enough for the copy that is split over the cores.
+    assert!(big_v.len() * 8 > 1 << 22, "{}", big_v.len());
+    // Held vectors longer than the result and full of other values, then shorter
+    // ones, then as long: the same result each time.
+    let (mut v, mut r) = (vec![[f32::NAN; 2]; 2 * big_v.len()], Vec::new());
+    for (segments, want_v, want_r) in [
+        (&big[..], &big_v, &big_r),
+        (small, &small_v, &small_r),
+        (&big[..], &big_v, &big_r),
+        (&big[..], &big_v, &big_r),
+    ] {
+        vec2.tessellate_vertices_into(segments, &opts, &mut v, &mut r)
+            .unwrap();
+        assert!(v == *want_v && r == *want_r);
+    }
+    let resident = vec2.tessellate_resident(&big, &opts).unwrap();
+    let mut back = vec![[1.0f32; 2]; big_v.len() + 7];
+    vec2.read_into(&resident, &mut back, &mut r).unwrap();
+    assert!(back == big_v && r == big_r);
+}
+
+#[test]
 fn f32_input_packs_as_the_f64_segments_do() {
     use casteljau::tessellate::gpu::BezierF32;
     let Some(gpu) = gpu() else { return };

@@ -31,7 +31,7 @@ use std::sync::{Arc, Mutex, Weak};
 use std::time::{Duration, Instant};
 
 use self::layout::{GpuParams, GpuRange, GpuSegment, GpuStatus, PackSource, ScanParams};
-use self::passes::{Kernel, Kernels, Pool, Workspace, append_pod, bad_buffer, build_pipeline};
+use self::passes::{Kernel, Kernels, Pool, Workspace, bad_buffer, build_pipeline, write_pod_at};
 use self::plan::{SATURATE, scan_level_sizes};
 use crate::error::{Error, Result};
 use crate::tessellate::budget::{self, CountFailure};
@@ -772,22 +772,30 @@ impl GpuTessellator {
         ranges: &mut Vec<SegmentRange>,
     ) -> Result<()> {
         check_vertex_type::<V>(resident.layout)?;
-        vertices.clear();
         ranges.clear();
         if u32::try_from(resident.vertex_count).is_err() {
+            vertices.clear();
             return Err(index_overflow(resident.vertex_count));
         }
+        // The vertices overwrite what `vertices` holds (cut to the total after).
+        let mut written = 0;
         for chunk in &resident.chunks {
             let base = chunk.first_vertex as u32;
-            self.read_back(
+            let read = self.read_back(
                 (&chunk.vertices, &chunk.ranges),
                 chunk.vertex_count,
                 chunk.segment_count as u32,
                 resident.layout,
-                &mut |b| append_pod(vertices, b),
+                &mut |b| written = write_pod_at(vertices, written, b),
                 &mut |r| ranges.extend(r.iter().map(|g| range_of(g, base))),
-            )?;
+            );
+            if let Err(e) = read {
+                vertices.clear();
+                ranges.clear();
+                return Err(e);
+            }
         }
+        vertices.truncate(written);
         Ok(())
     }
 
@@ -823,7 +831,6 @@ impl GpuTessellator {
         ranges: &mut Vec<SegmentRange>,
     ) -> Result<Timings> {
         check_vertex_type::<V>(layout)?;
-        vertices.clear();
         ranges.clear();
         let call = Call {
             source,
@@ -833,6 +840,8 @@ impl GpuTessellator {
             layout,
         };
         let mut timings = Timings::default();
+        // The vertices overwrite what `vertices` holds (cut to the total after).
+        let mut written = 0;
         let result = self.run(
             &call,
             &mut timings,
@@ -849,7 +858,7 @@ impl GpuTessellator {
                     counted.total,
                     counted.params.segment_count,
                     layout,
-                    &mut |b| append_pod(vertices, b),
+                    &mut |b| written = write_pod_at(vertices, written, b),
                     &mut |r| ranges.extend(r.iter().map(|g| range_of(g, 0))),
                 )?;
                 timings.readback += start.elapsed();
@@ -861,6 +870,7 @@ impl GpuTessellator {
             ranges.clear();
             return Err(e);
         }
+        vertices.truncate(written);
         Ok(timings)
     }
 

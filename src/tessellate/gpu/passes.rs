@@ -555,16 +555,43 @@ impl GpuTessellator {
     }
 }
 
-/// Appends the Pod values in `bytes` to `out` (cast in place when aligned).
-pub(super) fn append_pod<V: bytemuck::Pod>(out: &mut Vec<V>, bytes: &[u8]) {
-    match bytemuck::try_cast_slice::<u8, V>(bytes) {
+/// Writes the Pod values in `bytes` into `out` from index `at` on (cast in place
+/// when aligned), and returns the index after them. What `out` already holds
+/// there is overwritten, on all cores for a large copy (a reused vector is not
+/// cleared and filled again: one pass over its memory instead of two); past its
+/// length the values are appended. The caller truncates `out` to the last index
+/// returned.
+pub(super) fn write_pod_at<V: bytemuck::Pod>(out: &mut Vec<V>, at: usize, bytes: &[u8]) -> usize {
+    let size = std::mem::size_of::<V>();
+    let n = bytes.len() / size;
+    let held = out.len().saturating_sub(at).min(n);
+    let (over, past) = bytes.split_at(held * size);
+    copy_parallel(bytemuck::cast_slice_mut(&mut out[at..at + held]), over);
+    match bytemuck::try_cast_slice::<u8, V>(past) {
         Ok(v) => out.extend_from_slice(v),
         Err(_) => out.extend(
-            bytes
-                .chunks_exact(std::mem::size_of::<V>())
+            past.chunks_exact(size)
                 .map(bytemuck::pod_read_unaligned::<V>),
         ),
     }
+    at + n
+}
+
+/// Copies `src` into `dst` (the same length), split over the cores when large.
+fn copy_parallel(dst: &mut [u8], src: &[u8]) {
+    /// Below this a copy stays on the calling thread.
+    const PARALLEL_BYTES: usize = 1 << 22;
+    let threads = std::thread::available_parallelism().map_or(1, |t| t.get().min(8));
+    if threads < 2 || src.len() < PARALLEL_BYTES {
+        dst.copy_from_slice(src);
+        return;
+    }
+    let part = src.len().div_ceil(threads);
+    std::thread::scope(|scope| {
+        for (d, s) in dst.chunks_mut(part).zip(src.chunks(part)) {
+            scope.spawn(move || d.copy_from_slice(s));
+        }
+    });
 }
 
 /// Dispatches `invocations` 64-wide invocations over a 2D grid within the

@@ -83,7 +83,10 @@ fn largest(p: vec3<f32>) -> f32 {
     return max(max(a.x, a.y), a.z);
 }
 
-// The least L ≥ 0 with 4^L ≥ r, compared against exact powers of two.
+// The least L ≥ 0 with 4^L ≥ r, from the bits (no log2, no loops): r ∈ (1,
+// 2^120] is normal, r = (1 + m/2^23)·2^b, so the least k with 2^k ≥ r is b for
+// m = 0 and b + 1 otherwise, and 4^L ≥ r exactly when 2L ≥ k
+// (src/tessellate/mod.rs `level_for_ratio`).
 fn level_for(r: f32) -> u32 {
     if !(r > 1.0) {
         return 0u;
@@ -91,14 +94,9 @@ fn level_for(r: f32) -> u32 {
     if r > pow2(120u) {
         return 64u;
     }
-    var level = u32(max(ceil(0.5 * log2(r)), 0.0));
-    while pow2(2u * level) < r {
-        level += 1u;
-    }
-    while level > 0u && pow2(2u * (level - 1u)) >= r {
-        level -= 1u;
-    }
-    return level;
+    let bits = bitcast<u32>(r);
+    let k = ((bits >> 23u) & 0xffu) - 127u + select(0u, 1u, (bits & 0x7fffffu) != 0u);
+    return (k + 1u) / 2u;
 }
 
 // Whether N pieces fit: with parameters rounded to the 2^-24 grid a piece is at

@@ -1222,6 +1222,98 @@ fn a_batch_in_the_callers_buffers() {
     assert!(short.to_string().contains("segments buffer"), "{short}");
 }
 
+#[test]
+fn the_count_shaders_level_is_exact_at_the_powers_of_four() {
+    use casteljau::tessellate::gpu::shaders;
+    use wgpu::util::DeviceExt;
+    let Some(gpu) = gpu() else { return };
+    // Every power of two the count can meet, and the f32 values either side of
+    // it, where the level steps (4^L ≥ r: L at r = 4^L, L + 1 just above it).
+    let mut ratios = vec![0.0f32, 0.5, 1.0, 1.5];
+    for e in 0..=120 {
+        let p = 2f32.powi(e);
+        ratios.extend([
+            f32::from_bits(p.to_bits() - 1),
+            p,
+            f32::from_bits(p.to_bits() + 1),
+            p * 1.5,
+        ]);
+    }
+    ratios.retain(|r| *r <= 2f32.powi(120));
+    // The count shader's own level_for, run over the ratios.
+    let source = format!(
+        "{}\n@group(0) @binding(10) var<storage, read> level_in: array<f32>;\n\
+         @group(0) @binding(11) var<storage, read_write> level_out: array<u32>;\n\
+         @compute @workgroup_size(64) fn level_test(@builtin(global_invocation_id) gid: vec3<u32>) {{\n\
+         if gid.x < arrayLength(&level_in) {{ level_out[gid.x] = level_for(level_in[gid.x]); }}\n}}",
+        shaders::COUNT
+    );
+    let device = gpu.context().device();
+    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some("level test"),
+        source: wgpu::ShaderSource::Wgsl(source.into()),
+    });
+    let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some("level test"),
+        layout: None,
+        module: &module,
+        entry_point: Some("level_test"),
+        compilation_options: Default::default(),
+        cache: None,
+    });
+    let input = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some("ratios"),
+        contents: bytemuck::cast_slice(&ratios),
+        usage: wgpu::BufferUsages::STORAGE,
+    });
+    let size = ratios.len() as u64 * 4;
+    let output = device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("levels"),
+        size,
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+        mapped_at_creation: false,
+    });
+    let staging = device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("levels read back"),
+        size,
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: None,
+        layout: &pipeline.get_bind_group_layout(0),
+        entries: &[
+            wgpu::BindGroupEntry {
+                binding: 10,
+                resource: input.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 11,
+                resource: output.as_entire_binding(),
+            },
+        ],
+    });
+    let mut encoder = device.create_command_encoder(&Default::default());
+    {
+        let mut pass = encoder.begin_compute_pass(&Default::default());
+        pass.set_pipeline(&pipeline);
+        pass.set_bind_group(0, &bind, &[]);
+        pass.dispatch_workgroups((ratios.len() as u32).div_ceil(64), 1, 1);
+    }
+    encoder.copy_buffer_to_buffer(&output, 0, &staging, 0, size);
+    gpu.context().queue().submit([encoder.finish()]);
+    staging.map_async(wgpu::MapMode::Read, .., |r| r.unwrap());
+    device.poll(wgpu::PollType::wait_indefinitely()).unwrap();
+    let levels: Vec<u32> = bytemuck::cast_slice(&staging.get_mapped_range(..).unwrap()).to_vec();
+    for (r, level) in ratios.iter().zip(&levels) {
+        assert_eq!(
+            *level,
+            casteljau::tessellate::level_for_ratio(*r as f64),
+            "ratio {r:e}"
+        );
+    }
+}
+
 // ---------------------------------------------------------------- rendering
 
 mod rendering {

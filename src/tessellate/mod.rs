@@ -272,18 +272,25 @@ impl Segment {
     /// Checks what the tessellators need: degree ≤ 7, and geometry that is finite
     /// and within the f32 range of the output vertices.
     pub fn validate(&self) -> Result<()> {
-        if let Segment::Bezier(b) = self {
-            if b.degree() > MAX_DEGREE {
-                return Err(Error::DegreeTooHigh {
-                    operation: "tessellation",
-                    max: MAX_DEGREE,
-                    got: b.degree(),
-                });
+        // The geometry where it is (no copy: this runs for every segment packed).
+        let hermite;
+        let geometry: &[DVec3] = match self {
+            Segment::Bezier(b) => {
+                if b.degree() > MAX_DEGREE {
+                    return Err(Error::DegreeTooHigh {
+                        operation: "tessellation",
+                        max: MAX_DEGREE,
+                        got: b.degree(),
+                    });
+                }
+                b.control_points()
             }
-        }
-        let mut geometry = [DVec3::ZERO; MAX_DEGREE + 1];
-        let n = self.geometry_into(&mut geometry);
-        for (i, v) in geometry[..n].iter().enumerate() {
+            Segment::Hermite(h) => {
+                hermite = h.geometry();
+                &hermite
+            }
+        };
+        for (i, v) in geometry.iter().enumerate() {
             let what = || match self {
                 Segment::Bezier(_) => format!("control point {i}"),
                 Segment::Hermite(_) => format!("Hermite {}", ["p0", "p1", "t0", "t1"][i]),

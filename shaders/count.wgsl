@@ -54,22 +54,19 @@ fn exponent_of(m: f32) -> i32 {
     return max(i32((bitcast<u32>(m) >> 23u) & 0xffu), 1) - 126;
 }
 
-// 2^k exactly, for −126 ≤ k ≤ 127, from the exponent bits.
-fn pow2i(k: i32) -> f32 {
-    return bitcast<f32>(u32(127 + k) << 23u);
-}
-
-// x·2^e in two exact steps, each a product with a normal power of two (the
-// half-steps of the scales here, |e| ≤ 130, stay normal; ldexp itself is x·2^e
-// with 2^e in f32 on some implementations, which flushes 2^-128 to zero).
+// x·2^e in two exact steps: some implementations compute ldexp as x·2^e with 2^e
+// itself in f32, which flushes 2^-128 to zero; each half-step stays normal. (Not
+// as x·2^h·2^(e−h) with the powers built from bits, though that is faster on
+// lavapipe: a compiler allowed fast math, as Metal's default is, may regroup the
+// product to x·2^e and flush 2^e.)
 fn scale(x: f32, e: i32) -> f32 {
     let h = e / 2;
-    return x * pow2i(h) * pow2i(e - h);
+    return ldexp(ldexp(x, h), e - h);
 }
 
 fn scale3(v: vec3<f32>, e: i32) -> vec3<f32> {
     let h = e / 2;
-    return v * pow2i(h) * pow2i(e - h);
+    return ldexp(ldexp(v, vec3<i32>(h)), vec3<i32>(e - h));
 }
 
 // The Euclidean norm without overflow or underflow in the squares (scaled by a

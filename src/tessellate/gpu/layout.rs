@@ -109,7 +109,8 @@ impl VertexLayout {
     }
 }
 
-/// WGSL `Range`: first vertex, count, level, padding.
+/// WGSL `Range` (the emit stores it as a `vec4<u32>` of the same words): first
+/// vertex, count, level, padding.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Pod, Zeroable)]
 pub struct GpuRange {
@@ -414,8 +415,9 @@ impl PackPlan {
 /// memory (written, never read).
 const PACK_BLOCK: usize = 1024;
 
-/// Write-only views of one part's headers and points, owned by the thread that
-/// packs the part (`wgpu::WriteOnly` itself cannot be sent).
+/// Write-only views of one part's headers and points, lent to the thread that
+/// packs the part (`wgpu::WriteOnly` itself cannot be sent) and dropped on the
+/// calling thread.
 pub(crate) trait PartViews: Send {
     fn views(&mut self) -> (wgpu::WriteOnly<'_, [u8]>, wgpu::WriteOnly<'_, [u8]>);
 }
@@ -490,15 +492,24 @@ pub(crate) fn pack_into<S: PackSource + ?Sized, V: PartViews>(
         let handles: Vec<_> = parts
             .into_iter()
             .map(|(r, first, mut v)| {
-                scope.spawn(move || pack_part(segments, r, first, name, v.views()))
+                scope.spawn(move || (pack_part(segments, r, first, name, v.views()), v))
             })
             .collect();
-        // The parts are in batch order, and each stops at its first error (the
-        // scope joins the rest).
-        for h in handles {
-            h.join().unwrap_or_else(|p| std::panic::resume_unwind(p))?;
+        // The views come back to be dropped here: a staging view's drop submits
+        // its write, whose errors the caller's error scopes (this thread's) catch.
+        let done: Vec<_> = handles
+            .into_iter()
+            .map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+            .collect();
+        // The parts are in batch order, and each stops at its first error.
+        let mut first = Ok(());
+        for (result, views) in done {
+            drop(views);
+            if first.is_ok() {
+                first = result;
+            }
         }
-        Ok(())
+        first
     })
 }
 

@@ -568,8 +568,10 @@ impl GpuTessellator {
         Ok(out)
     }
 
-    /// [`GpuTessellator::tessellate`] into `out`, whose vectors are cleared and
-    /// reused (no page faults of fresh memory when it is reused call after call).
+    /// [`GpuTessellator::tessellate`] into `out`, whose vectors are reused: their
+    /// contents are replaced (the vertices written over in place, on all cores),
+    /// so there are no page faults of fresh memory when it is reused call after
+    /// call.
     /// On an error `out` is left empty.
     pub fn tessellate_into(
         &self,
@@ -594,7 +596,7 @@ impl GpuTessellator {
     /// Tessellates a batch and reads the vertices back in the tessellator's
     /// [`VertexLayout`] into `vertices` (`V` is `[f32; 4]`, `[f32; 3]` or `[f32;
     /// 2]`, or any Pod of that size) and one range per segment into `ranges`; both
-    /// are cleared and reused.
+    /// are reused, their contents replaced (on an error both are left empty).
     pub fn tessellate_vertices_into<V: bytemuck::Pod>(
         &self,
         segments: &[Segment],
@@ -726,8 +728,8 @@ impl GpuTessellator {
         self.resident_call(Source::Batch(batch), options)
     }
 
-    /// Tessellates an uploaded batch and reads it back into `out` (cleared and
-    /// reused; vertices `[x, y, z, t]`).
+    /// Tessellates an uploaded batch and reads it back into `out` (reused, its
+    /// contents replaced; vertices `[x, y, z, t]`).
     pub fn tessellate_batch_into(
         &self,
         batch: &GpuBatch,
@@ -764,7 +766,8 @@ impl GpuTessellator {
     }
 
     /// Copies a resident tessellation back into `vertices` (`V` the size of its
-    /// layout's vertex) and `ranges` (made global), both cleared and reused.
+    /// layout's vertex) and `ranges` (made global), both reused, their contents
+    /// replaced (on an error both are left empty).
     pub fn read_into<V: bytemuck::Pod>(
         &self,
         resident: &GpuTessellation,

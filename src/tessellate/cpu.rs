@@ -16,7 +16,7 @@ use super::adaptive::Placement;
 use super::budget::{self, CountFailure, Prepared};
 use super::gpu::layout::PackSource;
 use super::gpu::{BezierF32, VertexLayout, check_vertex_type};
-use super::{Segment, SegmentRange, Tessellation, TessellationOptions};
+use super::{Segment, SegmentRange, Tessellation, TessellationOptions, run_parallel};
 use crate::error::{Error, Result};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Condvar, Mutex};
@@ -124,26 +124,7 @@ const SEGMENTS_PER_THREAD: usize = 1 << 13;
 /// The threads for a batch of `segments`: one per available core, each with at
 /// least [`SEGMENTS_PER_THREAD`] segments.
 fn thread_count(segments: usize) -> usize {
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    cores.min(segments / SEGMENTS_PER_THREAD).max(1)
-}
-
-/// Runs `work` on each item, on scoped threads when there is more than one,
-/// results in item order; a panic in a thread is resumed here.
-fn run_parallel<I: Send, R: Send>(items: Vec<I>, work: impl Fn(I) -> R + Sync) -> Vec<R> {
-    if items.len() <= 1 {
-        return items.into_iter().map(&work).collect();
-    }
-    std::thread::scope(|scope| {
-        let handles: Vec<_> = items
-            .into_iter()
-            .map(|item| scope.spawn(|| work(item)))
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
-            .collect()
-    })
+    super::cores().min(segments / SEGMENTS_PER_THREAD).max(1)
 }
 
 /// [`tessellate_cpu`] into `out`, reusing its buffers (a renderer that

@@ -309,6 +309,32 @@ impl Segment {
     }
 }
 
+/// The cores available to this process (1 where it cannot be told).
+pub(crate) fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// Runs `work` on each item, on scoped threads when there is more than one,
+/// results in item order; a panic in a thread is resumed here.
+pub(crate) fn run_parallel<I: Send, R: Send>(
+    items: Vec<I>,
+    work: impl Fn(I) -> R + Sync,
+) -> Vec<R> {
+    if items.len() <= 1 {
+        return items.into_iter().map(&work).collect();
+    }
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = items
+            .into_iter()
+            .map(|item| scope.spawn(|| work(item)))
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
+            .collect()
+    })
+}
+
 /// Where one segment's vertices are in [`Tessellation::vertices`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(C)]

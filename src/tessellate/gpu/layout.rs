@@ -3,7 +3,9 @@
 
 use crate::curve::Curve;
 use crate::error::{Error, Result};
-use crate::tessellate::{MAX_DEGREE, Segment, Subdivision, TessellationOptions, budget};
+use crate::tessellate::{
+    MAX_DEGREE, Segment, Subdivision, TessellationOptions, budget, run_parallel,
+};
 use bytemuck::{Pod, Zeroable};
 
 /// WGSL `Segment`: a prepared segment's header ([`budget::Prepared`]): the origin
@@ -365,7 +367,7 @@ impl PackPlan {
     pub(crate) fn new<S: PackSource + ?Sized>(segments: &S, range: std::ops::Range<usize>) -> Self {
         let n = range.len();
         let threads = if n >= 1 << 16 {
-            std::thread::available_parallelism().map_or(1, |t| t.get().min(8))
+            crate::tessellate::cores().min(8)
         } else {
             1
         };
@@ -380,20 +382,7 @@ impl PackPlan {
                 (sum + k, most.max(k))
             })
         };
-        let counts: Vec<(usize, usize)> = if ranges.len() > 1 {
-            std::thread::scope(|scope| {
-                let handles: Vec<_> = ranges
-                    .iter()
-                    .map(|r| scope.spawn(move || count(r.clone())))
-                    .collect();
-                handles
-                    .into_iter()
-                    .map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
-                    .collect()
-            })
-        } else {
-            ranges.iter().map(|r| count(r.clone())).collect()
-        };
+        let counts = run_parallel(ranges.clone(), count);
         let mut points = 0;
         let mut most = 0;
         let mut parts = Vec::with_capacity(ranges.len());
@@ -482,35 +471,20 @@ pub(crate) fn pack_into<S: PackSource + ?Sized, V: PartViews>(
         let p = *first as u64 * 16..end as u64 * 16;
         parts.push((r.clone(), *first, views(h, p)?));
     }
-    if parts.len() <= 1 {
-        return parts.pop().map_or(Ok(()), |(r, first, mut v)| {
-            pack_part(segments, r, first, &name, v.views())
-        });
-    }
-    std::thread::scope(|scope| {
-        let name = &name;
-        let handles: Vec<_> = parts
-            .into_iter()
-            .map(|(r, first, mut v)| {
-                scope.spawn(move || (pack_part(segments, r, first, name, v.views()), v))
-            })
-            .collect();
-        // The views come back to be dropped here: a staging view's drop submits
-        // its write, whose errors the caller's error scopes (this thread's) catch.
-        let done: Vec<_> = handles
-            .into_iter()
-            .map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
-            .collect();
-        // The parts are in batch order, and each stops at its first error.
-        let mut first = Ok(());
-        for (result, views) in done {
-            drop(views);
-            if first.is_ok() {
-                first = result;
-            }
+    let done = run_parallel(parts, |(r, first, mut v)| {
+        (pack_part(segments, r, first, &name, v.views()), v)
+    });
+    // The parts are in batch order, and each stops at its first error. The views
+    // are dropped here, on the calling thread: a staging view's drop submits its
+    // write, whose errors the caller's error scopes (this thread's) catch.
+    let mut first = Ok(());
+    for (result, views) in done {
+        drop(views);
+        if first.is_ok() {
+            first = result;
         }
-        first
-    })
+    }
+    first
 }
 
 /// Packs the segments `range`, whose first point is `first` of the packed range,

@@ -581,17 +581,14 @@ pub(super) fn write_pod_at<V: bytemuck::Pod>(out: &mut Vec<V>, at: usize, bytes:
 fn copy_parallel(dst: &mut [u8], src: &[u8]) {
     /// Below this a copy stays on the calling thread.
     const PARALLEL_BYTES: usize = 1 << 22;
-    let threads = std::thread::available_parallelism().map_or(1, |t| t.get().min(8));
+    let threads = crate::tessellate::cores().min(8);
     if threads < 2 || src.len() < PARALLEL_BYTES {
         dst.copy_from_slice(src);
         return;
     }
     let part = src.len().div_ceil(threads);
-    std::thread::scope(|scope| {
-        for (d, s) in dst.chunks_mut(part).zip(src.chunks(part)) {
-            scope.spawn(move || d.copy_from_slice(s));
-        }
-    });
+    let parts = dst.chunks_mut(part).zip(src.chunks(part)).collect();
+    crate::tessellate::run_parallel(parts, |(d, s): (&mut [u8], &[u8])| d.copy_from_slice(s));
 }
 
 /// Dispatches `invocations` 64-wide invocations over a 2D grid within the

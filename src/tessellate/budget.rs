@@ -59,6 +59,16 @@ pub struct Prepared {
 /// Checks a segment (degree ≤ 7, finite, every coordinate within
 /// [`MAX_COORDINATE`]) and puts it in the form the tessellators count from.
 pub fn prepare(segment: &Segment) -> Result<Prepared> {
+    // Nearly every segment is a Bézier of degree ≤ 7 with every coordinate within
+    // MAX_COORDINATE (< f32::MAX; NaN fails the test): one pass over its points
+    // then implies `validate`'s checks (finite, finite in f32) and
+    // `prepare_points`' range check, which run only for the rest, for its error.
+    if let Segment::Bezier(b) = segment {
+        let g = b.control_points();
+        if g.len() <= MAX_DEGREE + 1 && g.iter().all(|p| in_range(*p)) {
+            return Ok(prepare_in_range(g));
+        }
+    }
     segment.validate()?;
     match segment {
         Segment::Bezier(b) => prepare_points(b.control_points(), |i| format!("control point {i}")),
@@ -77,10 +87,7 @@ pub(crate) fn prepare_points(
     geometry: &[DVec3],
     what: impl Fn(usize) -> String,
 ) -> Result<Prepared> {
-    let n = geometry.len();
-    debug_assert!((2..=MAX_DEGREE + 1).contains(&n));
-    let mut lo = DVec3::splat(f64::INFINITY);
-    let mut hi = DVec3::splat(f64::NEG_INFINITY);
+    debug_assert!((2..=MAX_DEGREE + 1).contains(&geometry.len()));
     for (i, g) in geometry.iter().enumerate() {
         if g.abs().max_element() > MAX_COORDINATE {
             return Err(Error::InvalidArgument(format!(
@@ -88,6 +95,24 @@ pub(crate) fn prepare_points(
                 what(i)
             )));
         }
+    }
+    Ok(prepare_in_range(geometry))
+}
+
+/// Whether every coordinate of `p` is within [`MAX_COORDINATE`] (false for NaN).
+#[inline(always)]
+fn in_range(p: DVec3) -> bool {
+    p.x.abs() <= MAX_COORDINATE && p.y.abs() <= MAX_COORDINATE && p.z.abs() <= MAX_COORDINATE
+}
+
+/// [`prepare_points`] for points already checked: 2 to `MAX_DEGREE + 1` of them,
+/// every coordinate within [`MAX_COORDINATE`].
+#[inline]
+fn prepare_in_range(geometry: &[DVec3]) -> Prepared {
+    let n = geometry.len();
+    let mut lo = DVec3::splat(f64::INFINITY);
+    let mut hi = DVec3::splat(f64::NEG_INFINITY);
+    for g in geometry {
         lo = lo.min(*g);
         hi = hi.max(*g);
     }
@@ -97,13 +122,13 @@ pub(crate) fn prepare_points(
     for (p, g) in points.iter_mut().zip(geometry) {
         *p = (*g - origin64).as_vec3().to_array();
     }
-    Ok(Prepared {
+    Prepared {
         degree: n - 1,
         origin: origin.to_array(),
         start: geometry[0].as_vec3().to_array(),
         end: geometry[n - 1].as_vec3().to_array(),
         points,
-    })
+    }
 }
 
 /// The tolerance as the GPU sees it: the largest f32 not above `tolerance`.
@@ -781,6 +806,54 @@ mod tests {
             prepare(&huge.into()),
             Err(Error::InvalidArgument(_))
         ));
+    }
+
+    #[test]
+    fn prepare_refuses_every_coordinate_the_checks_refuse() {
+        // The fast path's one range test against `validate` then `prepare_points`
+        // (the long way), for a bad value in every coordinate of every point, and
+        // for the range's ends: the same errors, the same prepared forms.
+        let long_way = |s: &Segment| -> Result<Prepared> {
+            s.validate()?;
+            match s {
+                Segment::Bezier(b) => {
+                    prepare_points(b.control_points(), |i| format!("control point {i}"))
+                }
+                Segment::Hermite(_) => unreachable!(),
+            }
+        };
+        let above = f64::from_bits(MAX_COORDINATE.to_bits() + 1);
+        for points in [2usize, 3, 4, 8, 9] {
+            for i in 0..points {
+                for c in 0..3 {
+                    for value in [
+                        f64::NAN,
+                        f64::INFINITY,
+                        -1e39,
+                        above,
+                        -above,
+                        MAX_COORDINATE,
+                        -MAX_COORDINATE,
+                    ] {
+                        let mut g: Vec<DVec3> = (0..points)
+                            .map(|k| DVec3::new(k as f64, 1.0, -2.0))
+                            .collect();
+                        g[i][c] = value;
+                        let s: Segment = Bezier::from_points_unchecked(g).into();
+                        let (fast, slow) = (prepare(&s), long_way(&s));
+                        let bad = !(value.abs() <= MAX_COORDINATE) || points > MAX_DEGREE + 1;
+                        assert_eq!(fast.is_err(), bad, "{points} points, {i}.{c} = {value}");
+                        match (fast, slow) {
+                            (Ok(a), Ok(b)) => assert_eq!(a, b),
+                            (Err(a), Err(b)) => assert_eq!(a.to_string(), b.to_string()),
+                            (a, b) => {
+                                panic!("{points} points, {i}.{c} = {value}: {a:?} against {b:?}")
+                            }
+                        }
+                    }
+                }
+            }
+        }
     }
 
     #[test]

@@ -400,10 +400,6 @@ impl PackPlan {
     }
 }
 
-/// Segments packed at a time into a small buffer, then copied into the mapped
-/// memory (written, never read).
-const PACK_BLOCK: usize = 1024;
-
 /// Write-only views of one part's headers and points, lent to the thread that
 /// packs the part (`wgpu::WriteOnly` itself cannot be sent) and dropped on the
 /// calling thread.
@@ -488,85 +484,41 @@ pub(crate) fn pack_into<S: PackSource + ?Sized, V: PartViews>(
 }
 
 /// Packs the segments `range`, whose first point is `first` of the packed range,
-/// into views that start at that segment and that point.
+/// into views that start at that segment and that point: each header and point
+/// written where it goes, as it is made.
 fn pack_part<S: PackSource + ?Sized>(
     segments: &S,
     range: std::ops::Range<usize>,
     first: usize,
     name: &(dyn Fn(usize) -> usize + Sync),
-    (mut headers, mut points): (wgpu::WriteOnly<'_, [u8]>, wgpu::WriteOnly<'_, [u8]>),
+    (headers, points): (wgpu::WriteOnly<'_, [u8]>, wgpu::WriteOnly<'_, [u8]>),
 ) -> Result<()> {
-    let mut block = Block::default();
-    let mut start = range.start;
+    const HEADER: usize = std::mem::size_of::<GpuSegment>();
+    let mut headers = headers.into_chunks::<HEADER>().0.into_iter();
+    let mut points = points.into_chunks::<16>().0.into_iter();
     let mut next = first;
-    while start < range.end {
-        let end = (start + PACK_BLOCK).min(range.end);
-        block.fill(segments, start..end, next, name)?;
-        block.write(start - range.start, next - first, &mut headers, &mut points);
-        next += block.points.len();
-        start = end;
+    for i in range {
+        let p = segments.prepare(i).map_err(|e| Error::Segment {
+            segment: name(i),
+            source: Box::new(e),
+        })?;
+        let k = p.degree + 1;
+        for q in &p.points[..k] {
+            let point = points.next().expect("the plan's points");
+            point.write(bytemuck::cast([q[0], q[1], q[2], 0.0f32]));
+        }
+        let header = headers.next().expect("the plan's segments");
+        header.write(bytemuck::cast(GpuSegment {
+            origin: p.origin,
+            first_point: next as u32,
+            start: p.start,
+            info: p.degree as u32,
+            end: p.end,
+            _pad: 0,
+        }));
+        next += k;
     }
     Ok(())
-}
-
-/// Up to [`PACK_BLOCK`] packed segments and their points.
-#[derive(Default)]
-struct Block {
-    headers: Vec<GpuSegment>,
-    points: Vec<[f32; 4]>,
-}
-
-impl Block {
-    /// Packs `range`, whose first point goes at `first_point`; `name(i)` is
-    /// segment `i`'s index in errors.
-    fn fill<S: PackSource + ?Sized>(
-        &mut self,
-        segments: &S,
-        range: std::ops::Range<usize>,
-        first_point: usize,
-        name: &dyn Fn(usize) -> usize,
-    ) -> Result<()> {
-        self.headers.clear();
-        self.points.clear();
-        let mut next = first_point;
-        for i in range {
-            let p = segments.prepare(i).map_err(|e| Error::Segment {
-                segment: name(i),
-                source: Box::new(e),
-            })?;
-            let k = p.degree + 1;
-            self.points
-                .extend(p.points[..k].iter().map(|q| [q[0], q[1], q[2], 0.0f32]));
-            self.headers.push(GpuSegment {
-                origin: p.origin,
-                first_point: next as u32,
-                start: p.start,
-                info: p.degree as u32,
-                end: p.end,
-                _pad: 0,
-            });
-            next += k;
-        }
-        Ok(())
-    }
-
-    /// Copies the block into the mapped memory: its first segment is `segment`
-    /// and its first point `point` of the views.
-    fn write(
-        &self,
-        segment: usize,
-        point: usize,
-        headers: &mut wgpu::WriteOnly<'_, [u8]>,
-        points: &mut wgpu::WriteOnly<'_, [u8]>,
-    ) {
-        let h = bytemuck::cast_slice::<GpuSegment, u8>(&self.headers);
-        let q = bytemuck::cast_slice::<[f32; 4], u8>(&self.points);
-        let at = segment * std::mem::size_of::<GpuSegment>();
-        headers.slice(at..at + h.len()).copy_from_slice(h);
-        points
-            .slice(point * 16..point * 16 + q.len())
-            .copy_from_slice(q);
-    }
 }
 
 /// How many control points a segment takes in the points array.

@@ -841,7 +841,9 @@ mod tests {
                         g[i][c] = value;
                         let s: Segment = Bezier::from_points_unchecked(g).into();
                         let (fast, slow) = (prepare(&s), long_way(&s));
-                        let bad = !(value.abs() <= MAX_COORDINATE) || points > MAX_DEGREE + 1;
+                        let bad = value.is_nan()
+                            || value.abs() > MAX_COORDINATE
+                            || points > MAX_DEGREE + 1;
                         assert_eq!(fast.is_err(), bad, "{points} points, {i}.{c} = {value}");
                         match (fast, slow) {
                             (Ok(a), Ok(b)) => assert_eq!(a, b),

@@ -349,6 +349,41 @@ fn normal_curvature(q: &[DVec3], t: f64) -> f64 {
     }
 }
 
+/// The density at the bin edges, `sqrt(|Q''⊥(i/BINS)| / 8)·root`. A cubic's
+/// samples come from [`cubic_densities`], the same values side by side.
+fn densities(q: &[DVec3], root: f64) -> [f64; BINS + 1] {
+    if q.len() == 4 {
+        return cubic_densities([q[0], q[1], q[2], q[3]], root);
+    }
+    std::array::from_fn(|i| (normal_curvature(q, i as f64 / BINS as f64) * 0.125).sqrt() * root)
+}
+
+/// [`densities`] of a cubic: [`normal_curvature`]'s operations in its order, one
+/// coordinate at a time and its branch as a choice of values, so that the compiler
+/// computes two samples at once (the divisions and roots are most of the
+/// placement's time) — the same values, bit for bit.
+#[inline(never)]
+fn cubic_densities(q: [DVec3; 4], root: f64) -> [f64; BINS + 1] {
+    let e = [q[1] - q[0], q[2] - q[1], q[3] - q[2]].map(|v| v.to_array());
+    let f = [q[2] - q[1] - (q[1] - q[0]), q[3] - q[2] - (q[2] - q[1])].map(|v| v.to_array());
+    let mut rho = [0.0f64; BINS + 1];
+    for (i, rho) in rho.iter_mut().enumerate() {
+        let t = i as f64 / BINS as f64;
+        let s = 1.0 - t;
+        let (a, b, c) = (s * s, 2.0 * s * t, t * t);
+        let d1: [f64; 3] = std::array::from_fn(|k| 3.0 * (a * e[0][k] + b * e[1][k] + c * e[2][k]));
+        let d2: [f64; 3] = std::array::from_fn(|k| 6.0 * (s * f[0][k] + t * f[1][k]));
+        let tt = d1[0] * d1[0] + d1[1] * d1[1] + d1[2] * d1[2];
+        let along = (d2[0] * d1[0] + d2[1] * d1[1] + d2[2] * d1[2]) / tt;
+        let normal = tt > 1e-20;
+        let w: [f64; 3] =
+            std::array::from_fn(|k| if normal { d2[k] - along * d1[k] } else { d2[k] });
+        let curvature = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
+        *rho = (curvature * 0.125).sqrt() * root;
+    }
+    rho
+}
+
 /// The placement table of a cumulative mass `c` (`c[0] = 0`):
 /// `floor(c[i]/c[BINS]·MASS + 1/2)`, non-decreasing (uniform for no mass).
 fn quantize(c: &[f64; BINS + 1]) -> [u32; BINS + 1] {
@@ -394,12 +429,13 @@ pub(crate) fn structure(q: &[DVec3], tau: f64, uniform: u64) -> Option<(Placemen
     let root = 1.0 / tau.sqrt();
     // The densities first (independent samples, which the processor overlaps),
     // then their running sum.
-    let mut rho = [0.0f64; BINS + 1];
-    for (i, rho) in rho.iter_mut().enumerate() {
-        *rho = (normal_curvature(q, i as f64 / BINS as f64) * 0.125).sqrt() * root;
-    }
+    let rho = densities(q, root);
+    // (The running sum in a register: through the table, each step waited on
+    // the store before it.)
+    let mut sum = 0.0;
     for i in 1..=BINS {
-        table[i] = table[i - 1] + 0.5 * (rho[i - 1] + rho[i]) / BINS as f64;
+        sum += 0.5 * (rho[i - 1] + rho[i]) / BINS as f64;
+        table[i] = sum;
     }
     if !table[BINS].is_finite() {
         return None;
@@ -439,8 +475,10 @@ pub(crate) fn structure(q: &[DVec3], tau: f64, uniform: u64) -> Option<(Placemen
             );
         }
         table[0] = 0.0;
-        for i in 0..BINS {
-            table[i + 1] = table[i] + bins[i];
+        let mut sum = 0.0;
+        for (t, b) in table[1..].iter_mut().zip(bins) {
+            sum += b;
+            *t = sum;
         }
         if !table[BINS].is_finite() {
             return None;
@@ -563,6 +601,44 @@ mod tests {
         let mut u = Vec::new();
         Placement::UNIFORM.for_each_parameter(2, |p| u.push(p));
         assert_eq!(u, vec![0, 1 << 23, ONE]);
+    }
+
+    #[test]
+    fn the_cubic_densities_are_the_normal_curvature_bit_for_bit() {
+        // Random cubics in 2D and 3D, and degenerate ones (coincident points, a
+        // vanishing tangent at an end or in the middle, a line): each sample equal
+        // to the one-at-a-time formula's, bits and all.
+        let mut next = numbers(5);
+        // Full mantissas, so that every rounding shows.
+        let mut coordinate = || (next() >> 11) as f64 / (1u64 << 53) as f64 * 62.0 - 31.0;
+        let mut cubics: Vec<[DVec3; 4]> = (0..2000)
+            .map(|k| {
+                std::array::from_fn(|_| {
+                    let z = if k % 2 == 0 { 0.0 } else { coordinate() };
+                    DVec3::new(coordinate(), coordinate(), z)
+                })
+            })
+            .collect();
+        let (a, b) = (DVec3::new(1.0, 2.0, 0.0), DVec3::new(-3.0, 0.5, 0.0));
+        cubics.extend([
+            [a, a, b, b],
+            [a, a, a, b],
+            [a, b, b, a],
+            [a, a, a, a],
+            [a, b, a, b],
+        ]);
+        for q in cubics {
+            let root = 0.75;
+            let rho = cubic_densities(q, root);
+            for (i, r) in rho.iter().enumerate() {
+                let one = (normal_curvature(&q, i as f64 / BINS as f64) * 0.125).sqrt() * root;
+                assert_eq!(
+                    r.to_bits(),
+                    one.to_bits(),
+                    "{q:?} at {i}: {r} against {one}"
+                );
+            }
+        }
     }
 
     #[test]

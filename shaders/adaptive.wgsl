@@ -30,9 +30,46 @@ fn lerp3(x: vec3<f32>, y: vec3<f32>, t: f32) -> vec3<f32> {
     return (1.0 - t) * x + t * y;
 }
 
+// The segments the first count deferred (their first placement failed its check),
+// for the second: the count of them, then their indices (in no particular order).
+// Counted apart, each in full, they run side by side with others that also need
+// more rounds, instead of holding up the lanes beside them that passed at once.
+struct Retries {
+    count: atomic<u32>,
+    list: array<u32>,
+}
+@group(0) @binding(7) var<storage, read_write> retries: Retries;
+
+// The second count's workgroups, for its indirect dispatch: as many as the list
+// needs, over a 2D grid as `dispatch_linear` lays them out (an invocation past
+// the list costs lavapipe the zeroing of this code's function-local arrays).
+@group(0) @binding(8) var<storage, read_write> retry_groups: array<u32, 4>;
+
+@compute @workgroup_size(1)
+fn retry_dispatch() {
+    let groups = (min(atomicLoad(&retries.count), params.segment_count) + 63u) / 64u;
+    retry_groups[0] = min(groups, 65535u);
+    retry_groups[1] = (groups + 65534u) / 65535u;
+    retry_groups[2] = 1u;
+}
+
+// The second count: every segment the first deferred, counted in full (the same
+// rounds, from the first, as a count without deferring).
+@compute @workgroup_size(64)
+fn count_retry(
+    @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(num_workgroups) groups: vec3<u32>,
+) {
+    let i = linear_index(gid, groups);
+    if i < min(atomicLoad(&retries.count), params.segment_count) {
+        count_segment(retries.list[i], false);
+    }
+}
+
 // The vertex count of segment `index` in adaptive mode (0: over max_level), its
-// placement written.
-fn adaptive_count(index: u32, n: u32, e: i32, tau: f32, ratio: f32) -> u32 {
+// placement written; DEFERRED (nothing written) where `deferring` and its first
+// placement fails the check: the segment is listed for the second count.
+fn adaptive_count(index: u32, n: u32, e: i32, tau: f32, ratio: f32, deferring: bool) -> u32 {
     let pieces = exact_pieces(ratio);
     var total = pieces;
     var placed = 0u;
@@ -49,7 +86,11 @@ fn adaptive_count(index: u32, n: u32, e: i32, tau: f32, ratio: f32) -> u32 {
             h.e2 = scale3(points[base + 3u].xyz, -e) - q2;
         }
         h.largest = max(max(length(h.e0), length(h.e1)), length(h.e2));
-        placed = adaptive_placement(index, h, tau, pieces);
+        placed = adaptive_placement(index, h, tau, pieces, deferring);
+        if placed == DEFERRED {
+            retries.list[atomicAdd(&retries.count, 1u)] = index;
+            return DEFERRED;
+        }
     }
     if placed != 0u {
         total = placed;
@@ -219,8 +260,9 @@ fn spread(bins: ptr<function, array<f32, 32>>, a: u32, b: u32, mass: f32) {
 
 // The placement of segment `index` with hodograph h for the scaled tolerance tau
 // and the uniform count `uniform` (> 1): its pieces, the placement written; 0
-// where it takes the uniform count (nothing written).
-fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32) -> u32 {
+// where it takes the uniform count (nothing written); DEFERRED where `deferring`
+// and the first placement fails the check (nothing written).
+fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32, deferring: bool) -> u32 {
     var table: array<f32, 33>;
     let root = 1.0 / sqrt(tau);
     var previous = sqrt(normal_curvature(h, 0.0) * 0.125) * root;
@@ -257,6 +299,9 @@ fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32) -> u32 {
         if all && k == pieces + 1u {
             write_placement(index, words);
             return pieces;
+        }
+        if deferring {
+            return DEFERRED;
         }
         least = select(pieces, pieces + 1u, least == pieces);
         // Measure every piece's mass (the square root of its ratio: the pieces it

@@ -133,7 +133,12 @@ fn exact_pieces(r: f32) -> u32 {
     return n;
 }
 
+// What adaptive mode's first count returns for a segment it leaves to the second
+// (shaders/adaptive.wgsl): nothing is written for it but its level.
+const DEFERRED: u32 = 0xffffffffu;
+
 // No barrier and no atomic but on a refusal: the largest count is the scan's.
+// (In adaptive mode, also one atomic per segment deferred to the second count.)
 @compute @workgroup_size(64)
 fn count(
     @builtin(global_invocation_id) gid: vec3<u32>,
@@ -141,12 +146,14 @@ fn count(
 ) {
     let index = linear_index(gid, groups);
     if index < params.segment_count {
-        count_segment(index);
+        count_segment(index, true);
     }
 }
 
-// Counts segment `index`: writes its level and count, notes a refusal.
-fn count_segment(index: u32) {
+// Counts segment `index`: writes its level and count, notes a refusal. In
+// adaptive mode, `deferring` leaves a segment whose first placement fails its
+// check to the second count (`count_retry`), which counts it again in full.
+fn count_segment(index: u32, deferring: bool) {
     var n = 0u;
     var e = 0;
     var r = 0.0;
@@ -246,7 +253,10 @@ fn count_segment(index: u32) {
             vertices = pieces + 1u;
         }
     } else {
-        vertices = adaptive_count(index, n, e, tau, ratio);
+        vertices = adaptive_count(index, n, e, tau, ratio, deferring);
+        if vertices == DEFERRED {
+            return;
+        }
     }
     if vertices == 0u {
         atomicMin(&status.first_exceeding, index);

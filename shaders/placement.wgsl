@@ -58,12 +58,15 @@ fn placed_parameter(words: ptr<function, array<u32, 16>>, k: u32, pieces: u32, b
         return 0u;
     }
     let y = (2u * k * MASS + pieces) / (2u * pieces);
+    // (The bounds carried along the search: each mass read once.)
     var i = *bin;
-    while i + 1u < BINS && placement_mass(words, i + 1u) <= y {
+    var lo = placement_mass(words, i);
+    var hi = placement_mass(words, i + 1u);
+    while i + 1u < BINS && hi <= y {
         i += 1u;
+        lo = hi;
+        hi = placement_mass(words, i + 1u);
     }
     *bin = i;
-    let lo = placement_mass(words, i);
-    let hi = placement_mass(words, i + 1u);
     return i * BIN + placement_within(y - lo, hi - lo);
 }

@@ -535,7 +535,19 @@ impl GpuTessellator {
         let Some(ws) = workspace.as_mut() else {
             unreachable!("loaded before counting");
         };
-        let levels = self.levels(ws, call.options.subdivision == crate::Subdivision::Adaptive);
+        let adaptive = call.options.subdivision == crate::Subdivision::Adaptive;
+        let levels = self.levels(ws, adaptive);
+        // Adaptive mode counts in two passes: the segments whose first placement
+        // fails go to a list, and the second pass counts them in full.
+        let retry = if adaptive {
+            Some((
+                self.kernel(Kernel::CountAdaptiveDispatch)?,
+                self.kernel(Kernel::CountAdaptiveRetry)?,
+                self.retries(ws),
+            ))
+        } else {
+            None
+        };
         let placement_base = ws.segment_capacity as u32;
         let ws = &*ws;
         // Stored bounds are loaded once an earlier count stored them.
@@ -577,20 +589,34 @@ impl GpuTessellator {
             }
 
             let mut encoder = device.create_command_encoder(&Default::default());
-            self.encode_pass(
-                &mut encoder,
-                &count_kernel,
-                &[
-                    (0, &ws.params),
-                    (1, &input.segments),
-                    (2, &input.points),
-                    (3, &ws.counts),
-                    (4, &levels),
-                    (5, &ws.status),
-                    (6, bounds_buffer),
-                ],
-                n,
-            );
+            let mut bindings = vec![
+                (0, &ws.params),
+                (1, &input.segments),
+                (2, &input.points),
+                (3, &ws.counts),
+                (4, &levels),
+                (5, &ws.status),
+                (6, bounds_buffer),
+            ];
+            if let Some((_, _, (retries, _))) = &retry {
+                encoder.clear_buffer(retries, 0, Some(4));
+                bindings.push((7, retries));
+            }
+            self.encode_pass(&mut encoder, &count_kernel, &bindings, n);
+            if let Some((dispatch, kernel, (retries, groups))) = &retry {
+                // The second count, over the deferred segments alone.
+                self.encode_pass(
+                    &mut encoder,
+                    dispatch,
+                    &[(0, &ws.params), (7, retries), (8, groups)],
+                    1,
+                );
+                let group = self.bind_at(kernel, &bindings);
+                let mut pass = encoder.begin_compute_pass(&Default::default());
+                pass.set_pipeline(kernel);
+                pass.set_bind_group(0, &group, &[]);
+                pass.dispatch_workgroups_indirect(groups, 0);
+            }
             encoder.copy_buffer_to_buffer(&ws.counts, 0, &ws.offsets, 0, n.max(1) * 4);
             self.encode_scan(&mut encoder, &sizes, &uniforms, &values, &ws.status);
             // The top level's single block sum is the total.

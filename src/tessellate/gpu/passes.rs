@@ -22,6 +22,10 @@ pub(super) enum Kernel {
     Fill(VertexLayout),
     /// Adaptive mode's count.
     CountAdaptive,
+    /// Adaptive mode's second count, of the segments the first deferred.
+    CountAdaptiveRetry,
+    /// The workgroups of adaptive mode's second count.
+    CountAdaptiveDispatch,
 }
 
 /// Builds the compute pipeline of `entry` in WGSL `source`.
@@ -65,6 +69,10 @@ pub(super) struct Workspace {
     pub input: Option<(wgpu::Buffer, wgpu::Buffer, u64, u64)>,
     /// Bound to the count's stored bounds where none are kept.
     pub no_bounds: wgpu::Buffer,
+    /// Adaptive mode's list of the segments its first count deferred to the
+    /// second (a count, then one index per segment), and the second count's
+    /// indirect dispatch; made on first use.
+    pub retries: Option<(wgpu::Buffer, wgpu::Buffer)>,
 }
 
 /// Bytes of one segment's placement.
@@ -134,6 +142,18 @@ impl GpuTessellator {
             Kernel::CountAdaptive => {
                 build_pipeline(device, "count adaptive", shaders::COUNT_ADAPTIVE, "count")
             }
+            Kernel::CountAdaptiveRetry => build_pipeline(
+                device,
+                "count adaptive retry",
+                shaders::COUNT_ADAPTIVE,
+                "count_retry",
+            ),
+            Kernel::CountAdaptiveDispatch => build_pipeline(
+                device,
+                "count adaptive dispatch",
+                shaders::COUNT_ADAPTIVE,
+                "retry_dispatch",
+            ),
         })?;
         kernels.insert(kernel, pipeline.clone());
         Ok(pipeline)
@@ -313,7 +333,22 @@ impl GpuTessellator {
             scan_params: self.uniform("scan params", std::mem::size_of::<ScanParams>() as u64),
             input: None,
             no_bounds: self.storage("no bounds", 16, wgpu::BufferUsages::empty()),
+            retries: None,
         }
+    }
+
+    /// Adaptive mode's list of deferred segments and the second count's dispatch
+    /// ([`Workspace::retries`]).
+    pub(super) fn retries(&self, ws: &mut Workspace) -> (wgpu::Buffer, wgpu::Buffer) {
+        let bytes = 4 + ws.segment_capacity * 4;
+        ws.retries
+            .get_or_insert_with(|| {
+                (
+                    self.storage("retries", bytes, wgpu::BufferUsages::COPY_DST),
+                    self.storage("retry dispatch", 16, wgpu::BufferUsages::INDIRECT),
+                )
+            })
+            .clone()
     }
 
     /// The levels buffer, grown on adaptive mode's first use to hold the

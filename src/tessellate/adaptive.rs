@@ -83,7 +83,11 @@
 //! # The two backends
 //!
 //! Both run the same rounds, the GPU in f32 and the CPU in f64 from the same f32
-//! form of the segment. They agree but at ties: a piece's bound within the rounding
+//! form of the segment. (The GPU counts in two passes: the first stops at each
+//! segment's first placement and lists the segments whose first placement fails;
+//! the second, dispatched over the list alone, counts those in full from the
+//! first round — the same result as one pass, without a group of lanes waiting on
+//! the one among them that needs more rounds.) They agree but at ties: a piece's bound within the rounding
 //! of the threshold, or a table value within it of a rounding boundary (one unit of
 //! the u16 table moves a breakpoint by about N/65,534 of a piece), can send the rounds
 //! down another path — usually a piece or two apart, rarely to a segment that finds

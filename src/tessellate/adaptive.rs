@@ -87,14 +87,16 @@
 //! segment's first placement and lists the segments whose first placement fails;
 //! the second, dispatched over the list alone, counts those in full from the
 //! first round — the same result as one pass, without a group of lanes waiting on
-//! the one among them that needs more rounds.) They agree but at ties: a piece's bound within the rounding
-//! of the threshold, or a table value within it of a rounding boundary (one unit of
-//! the u16 table moves a breakpoint by about N/65,534 of a piece), can send the rounds
-//! down another path — usually a piece or two apart, rarely to a segment that finds
-//! no placement within its rounds on one backend and takes the uniform count there.
-//! Measured (BENCHMARKS.md): 1 of 10,411 segments of `nehab_waves.svg` at 0.01 and
-//! none of the tiger's; of a million random cubics, 4 at 0.25 and 37 at 0.01. Each backend's pieces pass its own check, so the guarantee
-//! holds for both; the breakpoints may differ by a rounding.
+//! the one among them that needs more rounds.) They agree but at ties: a piece's
+//! bound within the rounding of the threshold, or a table value within it of a
+//! rounding boundary (one unit of the u16 table moves a breakpoint by about
+//! N/65,534 of a piece), can send the rounds down another path — usually a piece
+//! or two apart, rarely to a segment that finds no placement within its rounds on
+//! one backend and takes the uniform count there. Measured (BENCHMARKS.md): 1 of
+//! 10,411 segments of `nehab_waves.svg` at 0.01 and none of the tiger's; of a
+//! million random cubics, 4 at 0.25 and 37 at 0.01. Each backend's pieces pass its
+//! own check, so the guarantee holds for both; the breakpoints may differ by a
+//! rounding.
 
 use glam::DVec3;
 

@@ -285,13 +285,14 @@ fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32, deferrin
         }
         let pieces = u32(want);
         var words = quantize(&table);
+        let w = words_of(&words);
         // Check every piece, stopping at the first that fails.
         var all = true;
         var a = 0u;
         var bin = 0u;
         var k = 1u;
         for (; k <= pieces && all; k += 1u) {
-            let b = placed_parameter(&words, k, pieces, &bin);
+            let b = placed_parameter(w, k, pieces, &bin);
             all = piece_ratio(h, a, b, tau) <= 1.0;
             a = b;
         }
@@ -310,7 +311,7 @@ fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32, deferrin
         a = 0u;
         bin = 0u;
         for (var k = 1u; k <= pieces; k += 1u) {
-            let b = placed_parameter(&words, k, pieces, &bin);
+            let b = placed_parameter(w, k, pieces, &bin);
             spread(&bins, a, b, sqrt(piece_ratio(h, a, b, tau)));
             a = b;
         }

@@ -3,14 +3,14 @@
 // placement the count wrote (shaders/placement.wgsl).
 
 // Segment `index`'s placement.
-fn load_placement(index: u32) -> array<u32, 16> {
+fn load_placement(index: u32) -> Words {
     // Straight-line loads (no loop to count against lavapipe's cap).
     let at = params.placement_base + index * PLACEMENT_WORDS;
-    return array<u32, 16>(
-        levels[at], levels[at + 1u], levels[at + 2u], levels[at + 3u],
-        levels[at + 4u], levels[at + 5u], levels[at + 6u], levels[at + 7u],
-        levels[at + 8u], levels[at + 9u], levels[at + 10u], levels[at + 11u],
-        levels[at + 12u], levels[at + 13u], levels[at + 14u], levels[at + 15u],
+    return Words(
+        vec4<u32>(levels[at], levels[at + 1u], levels[at + 2u], levels[at + 3u]),
+        vec4<u32>(levels[at + 4u], levels[at + 5u], levels[at + 6u], levels[at + 7u]),
+        vec4<u32>(levels[at + 8u], levels[at + 9u], levels[at + 10u], levels[at + 11u]),
+        vec4<u32>(levels[at + 12u], levels[at + 13u], levels[at + 14u], levels[at + 15u]),
     );
 }
 
@@ -23,17 +23,16 @@ fn is_placed(index: u32) -> bool {
 
 // The written parameter of vertex k of `pieces` of placed segment `index`.
 fn placed_parameter_of(index: u32, k: u32, pieces: u32) -> u32 {
-    var words = load_placement(index);
     var bin = 0u;
-    return placed_parameter(&words, k, pieces, &bin);
+    return placed_parameter(load_placement(index), k, pieces, &bin);
 }
 
 // The interior vertices of placed segment `index`.
 fn emit_placed(segment: Segment, index: u32, first: u32, pieces: u32) {
-    var words = load_placement(index);
+    let words = load_placement(index);
     let c = load_curve(segment);
     var bin = 0u;
     for (var k = 1u; k < pieces; k += 1u) {
-        store(first + k, vertex(segment, c, k, pieces, placed_parameter(&words, k, pieces, &bin)));
+        store(first + k, vertex(segment, c, k, pieces, placed_parameter(words, k, pieces, &bin)));
     }
 }

@@ -10,15 +10,37 @@ const MASS: u32 = 65534u;
 const BIN: u32 = 524288u;
 const PLACEMENT_WORDS: u32 = 16u;
 
+// A placement's 16 words in four vectors, for the bin searches: a function-local
+// array indexed at run time lavapipe keeps in memory (through one, adaptive mode's
+// emit took 8–9 % longer and its count 6–7 %).
+struct Words {
+    a: vec4<u32>,
+    b: vec4<u32>,
+    c: vec4<u32>,
+    d: vec4<u32>,
+}
+
+// The words of a placement built in a function-local array (constant indices).
+fn words_of(words: ptr<function, array<u32, 16>>) -> Words {
+    return Words(
+        vec4<u32>((*words)[0], (*words)[1], (*words)[2], (*words)[3]),
+        vec4<u32>((*words)[4], (*words)[5], (*words)[6], (*words)[7]),
+        vec4<u32>((*words)[8], (*words)[9], (*words)[10], (*words)[11]),
+        vec4<u32>((*words)[12], (*words)[13], (*words)[14], (*words)[15]),
+    );
+}
+
 // T[i], 0 ≤ i ≤ BINS.
-fn placement_mass(words: ptr<function, array<u32, 16>>, i: u32) -> u32 {
+fn placement_mass(w: Words, i: u32) -> u32 {
     if i == 0u {
         return 0u;
     }
     if i >= BINS {
         return MASS;
     }
-    return ((*words)[(i - 1u) / 2u] >> (16u * ((i - 1u) % 2u))) & 0xffffu;
+    let j = (i - 1u) / 2u;
+    let v = select(select(w.a, w.b, j >= 4u), select(w.c, w.d, j >= 12u), j >= 8u);
+    return (v[j % 4u] >> (16u * ((i - 1u) % 2u))) & 0xffffu;
 }
 
 // floor(d·BIN / w) for d < w ≤ 2^16, in two u32 steps.
@@ -50,7 +72,7 @@ fn uniform_parameter(k: u32, pieces: u32) -> u32 {
 
 // Breakpoint k of `pieces` (2^-24 units) of a placed (non-uniform) segment, the
 // bin search starting at *bin (a bin at or before k's) and left at k's.
-fn placed_parameter(words: ptr<function, array<u32, 16>>, k: u32, pieces: u32, bin: ptr<function, u32>) -> u32 {
+fn placed_parameter(words: Words, k: u32, pieces: u32, bin: ptr<function, u32>) -> u32 {
     if k >= pieces {
         return 16777216u;
     }

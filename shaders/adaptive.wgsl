@@ -230,20 +230,37 @@ fn is_finite(x: f32) -> bool {
 // The placement of a cumulative mass table: floor(T[i]/T[BINS]·MASS + 1/2),
 // non-decreasing (uniform for no mass).
 fn quantize(table: ptr<function, array<f32, 33>>) -> array<u32, 16> {
-    var words: array<u32, 16>;
-    let total = (*table)[BINS];
-    let to_mass = f32(MASS) / total;
+    // Straight-line code: each T[i] read at a constant index once inlined (a
+    // loop's run-time index keeps the arrays in memory on lavapipe).
     var previous = 0u;
-    for (var i = 1u; i < BINS; i += 1u) {
-        var x = f32(i * MASS) / f32(BINS);
-        if total > 0.0 {
-            x = (*table)[i] * to_mass;
-        }
-        let m = clamp(u32(floor(x + 0.5)), previous, MASS);
-        words[(i - 1u) / 2u] |= m << (16u * ((i - 1u) % 2u));
-        previous = m;
+    return array<u32, 16>(
+        quantized_pair(table, 1u, &previous), quantized_pair(table, 3u, &previous),
+        quantized_pair(table, 5u, &previous), quantized_pair(table, 7u, &previous),
+        quantized_pair(table, 9u, &previous), quantized_pair(table, 11u, &previous),
+        quantized_pair(table, 13u, &previous), quantized_pair(table, 15u, &previous),
+        quantized_pair(table, 17u, &previous), quantized_pair(table, 19u, &previous),
+        quantized_pair(table, 21u, &previous), quantized_pair(table, 23u, &previous),
+        quantized_pair(table, 25u, &previous), quantized_pair(table, 27u, &previous),
+        quantized_pair(table, 29u, &previous), quantized_mass(table, 31u, &previous),
+    );
+}
+
+// The placement's T[i] of the table, at least *previous, which it becomes.
+fn quantized_mass(table: ptr<function, array<f32, 33>>, i: u32, previous: ptr<function, u32>) -> u32 {
+    let total = (*table)[BINS];
+    var x = f32(i * MASS) / f32(BINS);
+    if total > 0.0 {
+        x = (*table)[i] * (f32(MASS) / total);
     }
-    return words;
+    let m = clamp(u32(floor(x + 0.5)), *previous, MASS);
+    *previous = m;
+    return m;
+}
+
+// T[i] and T[i + 1] in one word (low half first).
+fn quantized_pair(table: ptr<function, array<f32, 33>>, i: u32, previous: ptr<function, u32>) -> u32 {
+    let low = quantized_mass(table, i, previous);
+    return low | (quantized_mass(table, i + 1u, previous) << 16u);
 }
 
 // Adds `mass`, spread evenly over [a, b] (2^-24 units), to the bins.

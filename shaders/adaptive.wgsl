@@ -6,9 +6,10 @@
 
 // The placement is tried when the uniform count is at most this (and more than
 // one). lavapipe ends an invocation's loops after 65535 iterations in all (each
-// loop entry costs its iterations plus one); a round of P pieces costs about
-// 6P + 160 (the check and its bin searches, the measuring pass with its searches
-// and spreads, the tables), so ten rounds of at most 512 pieces stay near 32,000.
+// loop entry costs its iterations plus one); a round of P pieces costs at most
+// about 6P + 160 (the check and its bin searches, the measuring pass with its
+// searches and spreads, the tables), so ten rounds of at most 512 pieces stay near
+// 32,000.
 // A check loop that did not reach its end is never taken as a pass.
 const ADAPTIVE_PIECES: u32 = 512u;
 const ROUNDS: u32 = 10u;
@@ -95,11 +96,8 @@ fn adaptive_count(index: u32, n: u32, e: i32, tau: f32, ratio: f32, deferring: b
     if placed != 0u {
         total = placed;
     } else {
-        write_placement(index, array<u32, 16>(
-            0xffffffffu, 0xffffffffu, 0xffffffffu, 0xffffffffu, 0xffffffffu, 0xffffffffu,
-            0xffffffffu, 0xffffffffu, 0xffffffffu, 0xffffffffu, 0xffffffffu, 0xffffffffu,
-            0xffffffffu, 0xffffffffu, 0xffffffffu, 0xffffffffu,
-        ));
+        let all_ones = vec4<u32>(0xffffffffu);
+        write_placement(index, Words(all_ones, all_ones, all_ones, all_ones));
     }
     if total == 0u || total > (1u << params.max_level) {
         return 0u;
@@ -108,24 +106,24 @@ fn adaptive_count(index: u32, n: u32, e: i32, tau: f32, ratio: f32, deferring: b
 }
 
 // Segment `index`'s placement, in straight-line stores (no loop to be cut short).
-fn write_placement(index: u32, w: array<u32, 16>) {
+fn write_placement(index: u32, w: Words) {
     let at = params.placement_base + index * PLACEMENT_WORDS;
-    levels[at] = w[0];
-    levels[at + 1u] = w[1];
-    levels[at + 2u] = w[2];
-    levels[at + 3u] = w[3];
-    levels[at + 4u] = w[4];
-    levels[at + 5u] = w[5];
-    levels[at + 6u] = w[6];
-    levels[at + 7u] = w[7];
-    levels[at + 8u] = w[8];
-    levels[at + 9u] = w[9];
-    levels[at + 10u] = w[10];
-    levels[at + 11u] = w[11];
-    levels[at + 12u] = w[12];
-    levels[at + 13u] = w[13];
-    levels[at + 14u] = w[14];
-    levels[at + 15u] = w[15];
+    levels[at] = w.a.x;
+    levels[at + 1u] = w.a.y;
+    levels[at + 2u] = w.a.z;
+    levels[at + 3u] = w.a.w;
+    levels[at + 4u] = w.b.x;
+    levels[at + 5u] = w.b.y;
+    levels[at + 6u] = w.b.z;
+    levels[at + 7u] = w.b.w;
+    levels[at + 8u] = w.c.x;
+    levels[at + 9u] = w.c.y;
+    levels[at + 10u] = w.c.z;
+    levels[at + 11u] = w.c.w;
+    levels[at + 12u] = w.d.x;
+    levels[at + 13u] = w.d.y;
+    levels[at + 14u] = w.d.z;
+    levels[at + 15u] = w.d.w;
 }
 
 // |Q''⊥(t)|: the part of Q'' normal to the tangent (all of |Q''| where the
@@ -229,19 +227,28 @@ fn is_finite(x: f32) -> bool {
 
 // The placement of a cumulative mass table: floor(T[i]/T[BINS]·MASS + 1/2),
 // non-decreasing (uniform for no mass).
-fn quantize(table: ptr<function, array<f32, 33>>) -> array<u32, 16> {
+fn quantize(table: ptr<function, array<f32, 33>>) -> Words {
     // Straight-line code: each T[i] read at a constant index once inlined (a
-    // loop's run-time index keeps the arrays in memory on lavapipe).
+    // loop's run-time index keeps the arrays in memory on lavapipe). The
+    // arguments are evaluated in order, T[1] first.
     var previous = 0u;
-    return array<u32, 16>(
-        quantized_pair(table, 1u, &previous), quantized_pair(table, 3u, &previous),
-        quantized_pair(table, 5u, &previous), quantized_pair(table, 7u, &previous),
-        quantized_pair(table, 9u, &previous), quantized_pair(table, 11u, &previous),
-        quantized_pair(table, 13u, &previous), quantized_pair(table, 15u, &previous),
-        quantized_pair(table, 17u, &previous), quantized_pair(table, 19u, &previous),
-        quantized_pair(table, 21u, &previous), quantized_pair(table, 23u, &previous),
-        quantized_pair(table, 25u, &previous), quantized_pair(table, 27u, &previous),
-        quantized_pair(table, 29u, &previous), quantized_mass(table, 31u, &previous),
+    return Words(
+        vec4<u32>(
+            quantized_pair(table, 1u, &previous), quantized_pair(table, 3u, &previous),
+            quantized_pair(table, 5u, &previous), quantized_pair(table, 7u, &previous),
+        ),
+        vec4<u32>(
+            quantized_pair(table, 9u, &previous), quantized_pair(table, 11u, &previous),
+            quantized_pair(table, 13u, &previous), quantized_pair(table, 15u, &previous),
+        ),
+        vec4<u32>(
+            quantized_pair(table, 17u, &previous), quantized_pair(table, 19u, &previous),
+            quantized_pair(table, 21u, &previous), quantized_pair(table, 23u, &previous),
+        ),
+        vec4<u32>(
+            quantized_pair(table, 25u, &previous), quantized_pair(table, 27u, &previous),
+            quantized_pair(table, 29u, &previous), quantized_mass(table, 31u, &previous),
+        ),
     );
 }
 
@@ -301,8 +308,7 @@ fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32, deferrin
             return 0u;
         }
         let pieces = u32(want);
-        var words = quantize(&table);
-        let w = words_of(&words);
+        let w = quantize(&table);
         // Check every piece, stopping at the first that fails.
         var all = true;
         var a = 0u;
@@ -315,7 +321,7 @@ fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32, deferrin
         }
         // Passed only if every piece was checked (a loop cut short is a failure).
         if all && k == pieces + 1u {
-            write_placement(index, words);
+            write_placement(index, w);
             return pieces;
         }
         if deferring {

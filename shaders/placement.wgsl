@@ -20,16 +20,6 @@ struct Words {
     d: vec4<u32>,
 }
 
-// The words of a placement built in a function-local array (constant indices).
-fn words_of(words: ptr<function, array<u32, 16>>) -> Words {
-    return Words(
-        vec4<u32>((*words)[0], (*words)[1], (*words)[2], (*words)[3]),
-        vec4<u32>((*words)[4], (*words)[5], (*words)[6], (*words)[7]),
-        vec4<u32>((*words)[8], (*words)[9], (*words)[10], (*words)[11]),
-        vec4<u32>((*words)[12], (*words)[13], (*words)[14], (*words)[15]),
-    );
-}
-
 // T[i], 0 ≤ i ≤ BINS.
 fn placement_mass(w: Words, i: u32) -> u32 {
     if i == 0u {

@@ -16,6 +16,16 @@ struct Status {
     max_count: atomic<u32>,
 }
 
+// The pipeline's specialization, pipeline-overridable constants set when the host
+// builds it (src/tessellate/gpu/passes.rs `Kernel::Count`): the subdivision mode
+// (0 pow2, 1 exact, 2 adaptive) and what the count does with the bounds below (0
+// computes them, 1 computes and stores them, 2 loads what an earlier count
+// stored). As constants, the other cases' branches are not in the pipeline:
+// lavapipe (Mesa 22) runs both sides of a branch for every invocation, masked, so
+// that a count over stored bounds cost what a count computing them did.
+override MODE: u32 = 1u;
+override BOUNDS: u32 = 0u;
+
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> segments: array<Segment>;
 @group(0) @binding(2) var<storage, read> points: array<vec4<f32>>;
@@ -27,8 +37,9 @@ struct Status {
 // Per segment, the tolerance-independent part of the bound, as u32 words (the
 // packed word would be a subnormal f32, which an implementation may flush): the
 // scale exponent e + 1024 and the degree << 16; then as f32 bits the bound on
-// max|Q''| in units of 2^e, R in units of 2^e, and the origin's rounding term. params.bounds: 0 computes it, 1 computes and stores
-// it, 2 loads what an earlier count stored (an uploaded batch, re-tessellated).
+// max|Q''| in units of 2^e, R in units of 2^e, and the origin's rounding term
+// (BOUNDS: stored by an uploaded batch's first count, loaded when it is
+// re-tessellated).
 @group(0) @binding(6) var<storage, read_write> bounds: array<vec4<u32>>;
 
 // Unit roundoff of f32.
@@ -159,7 +170,7 @@ fn count_segment(index: u32, deferring: bool) {
     var r = 0.0;
     var m2 = 0.0;
     var origin_term = 0.0;
-    if params.bounds == 2u {
+    if BOUNDS == 2u {
         let b = bounds[index];
         e = i32(b.x & 0xffffu) - 1024;
         n = b.x >> 16u;
@@ -214,13 +225,13 @@ fn count_segment(index: u32, deferring: bool) {
         }
         m2 = f32(n * (n - 1u)) * (d * MARGIN + 16.0 * U * r);
         origin_term = 2.0 * norm(segment.origin * U) * MARGIN;
-        if params.bounds == 1u {
+        if BOUNDS == 1u {
             let packed = u32(e + 1024) | (n << 16u);
             bounds[index] = vec4<u32>(packed, bitcast<u32>(m2), bitcast<u32>(r), bitcast<u32>(origin_term));
         }
     }
     var a = f32(2u * n + 3u);
-    if params.mode == 1u {
+    if MODE == 1u {
         a += f32(n);
     }
     let error = scale(a * U * r * MARGIN, e) + origin_term + SLACK;
@@ -243,11 +254,11 @@ fn count_segment(index: u32, deferring: bool) {
     let level = level_for(ratio);
     levels[index] = level;
     var vertices = 0u;
-    if params.mode == 0u {
+    if MODE == 0u {
         if level <= params.max_level {
             vertices = (1u << level) + 1u;
         }
-    } else if params.mode == 1u {
+    } else if MODE == 1u {
         let pieces = exact_pieces(ratio);
         if pieces != 0u && pieces <= (1u << params.max_level) {
             vertices = pieces + 1u;

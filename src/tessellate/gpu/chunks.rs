@@ -528,13 +528,19 @@ impl GpuTessellator {
             ))?),
             None => None,
         };
-        let count_kernel = match call.options.subdivision {
-            crate::Subdivision::Adaptive => self.kernel(Kernel::CountAdaptive)?,
-            _ => self.count.clone(),
-        };
         let Some(ws) = workspace.as_mut() else {
             unreachable!("loaded before counting");
         };
+        // Stored bounds are loaded once an earlier count stored them.
+        let bounds_mode = match &input.bounds {
+            Some((_, ready)) if ready.load(Ordering::Acquire) => 2,
+            Some(_) => 1,
+            None => 0,
+        };
+        let count_kernel = self.kernel(Kernel::Count {
+            mode: layout::mode(call.options.subdivision),
+            bounds: bounds_mode,
+        })?;
         let adaptive = call.options.subdivision == crate::Subdivision::Adaptive;
         let levels = self.levels(ws, adaptive);
         // Adaptive mode counts in two passes: the segments whose first placement
@@ -542,7 +548,9 @@ impl GpuTessellator {
         let retry = if adaptive {
             Some((
                 self.kernel(Kernel::CountAdaptiveDispatch)?,
-                self.kernel(Kernel::CountAdaptiveRetry)?,
+                self.kernel(Kernel::CountAdaptiveRetry {
+                    bounds: bounds_mode,
+                })?,
                 self.retries(ws),
             ))
         } else {
@@ -550,12 +558,7 @@ impl GpuTessellator {
         };
         let placement_base = ws.segment_capacity as u32;
         let ws = &*ws;
-        // Stored bounds are loaded once an earlier count stored them.
-        let (bounds_buffer, bounds_mode) = match &input.bounds {
-            Some((b, ready)) if ready.load(Ordering::Acquire) => (b, 2),
-            Some((b, _)) => (b, 1),
-            None => (&ws.no_bounds, 0),
-        };
+        let bounds_buffer = input.bounds.as_ref().map_or(&ws.no_bounds, |(b, _)| b);
         let (counted, submission) = self.ctx.scoped(|| {
             let params = GpuParams {
                 bounds: bounds_mode,

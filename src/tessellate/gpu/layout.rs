@@ -529,16 +529,22 @@ pub fn packed_points(segment: &Segment) -> usize {
     }
 }
 
+/// A subdivision mode's number in the shaders (`Params::mode`, the count's
+/// `MODE`).
+pub fn mode(subdivision: Subdivision) -> u32 {
+    match subdivision {
+        Subdivision::Pow2 => 0,
+        Subdivision::Exact => 1,
+        Subdivision::Adaptive => 2,
+    }
+}
+
 /// The uniform parameters of one chunk.
 pub fn params(options: &TessellationOptions, segment_count: u32, vertex_base: u32) -> GpuParams {
     GpuParams {
         segment_count,
         vertex_base,
-        mode: match options.subdivision {
-            Subdivision::Pow2 => 0,
-            Subdivision::Exact => 1,
-            Subdivision::Adaptive => 2,
-        },
+        mode: mode(options.subdivision),
         max_level: options.max_level,
         tolerance: budget::tolerance_f32(options.tolerance),
         vertex_total: 0,

@@ -371,10 +371,9 @@ impl GpuBatch {
 #[derive(Debug)]
 pub struct GpuTessellator {
     ctx: GpuContext,
-    count: wgpu::ComputePipeline,
     scan_blocks: wgpu::ComputePipeline,
     add_block_offsets: wgpu::ComputePipeline,
-    /// Emit and fill kernels, built on first use.
+    /// Count, emit and fill kernels, built on first use.
     kernels: Kernels,
     mapping: EmitMapping,
     layout: VertexLayout,
@@ -477,16 +476,14 @@ impl GpuTessellator {
     /// for your own device); emit pipelines are built on first use.
     pub fn new(ctx: GpuContext) -> Result<Self> {
         let device = ctx.device().clone();
-        let [count, scan_blocks, add_block_offsets] = ctx.scoped(|| {
+        let [scan_blocks, add_block_offsets] = ctx.scoped(|| {
             [
-                build_pipeline(&device, "count", shaders::COUNT, "count"),
                 build_pipeline(&device, "scan", shaders::SCAN, "scan_blocks"),
                 build_pipeline(&device, "scan", shaders::SCAN, "add_block_offsets"),
             ]
         })?;
         let tessellator = GpuTessellator {
             ctx,
-            count,
             scan_blocks,
             add_block_offsets,
             kernels: Default::default(),
@@ -498,7 +495,12 @@ impl GpuTessellator {
             workspace: Mutex::new(None),
             pool: Arc::new(Mutex::new(Pool::default())),
         };
-        // The default emit kernels, so that a broken driver fails here.
+        // The default options' count and emit kernels, so that a broken driver
+        // fails here.
+        tessellator.kernel(Kernel::Count {
+            mode: layout::mode(Subdivision::default()),
+            bounds: 0,
+        })?;
         tessellator.kernel(Kernel::Emit(
             VertexLayout::Vec4,
             EmitMapping::PerSegment,

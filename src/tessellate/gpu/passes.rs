@@ -20,10 +20,13 @@ pub(super) enum Kernel {
     Emit(VertexLayout, EmitMapping, bool, bool),
     /// The store-only ceiling in a layout.
     Fill(VertexLayout),
-    /// Adaptive mode's count.
-    CountAdaptive,
-    /// Adaptive mode's second count, of the segments the first deferred.
-    CountAdaptiveRetry,
+    /// The count of a subdivision mode (shaders/count.wgsl `MODE`: 0 pow2, 1
+    /// exact, 2 adaptive) doing `BOUNDS` with the stored bounds (0 computes, 1
+    /// computes and stores, 2 loads them).
+    Count { mode: u32, bounds: u32 },
+    /// Adaptive mode's second count, of the segments the first deferred (`BOUNDS`
+    /// as the first's).
+    CountAdaptiveRetry { bounds: u32 },
     /// The workgroups of adaptive mode's second count.
     CountAdaptiveDispatch,
 }
@@ -35,6 +38,18 @@ pub(crate) fn build_pipeline(
     source: &str,
     entry: &str,
 ) -> wgpu::ComputePipeline {
+    build_specialized(device, label, source, entry, &[])
+}
+
+/// [`build_pipeline`] with values for the source's pipeline-overridable
+/// constants.
+pub(crate) fn build_specialized(
+    device: &wgpu::Device,
+    label: &str,
+    source: &str,
+    entry: &str,
+    constants: &[(&str, f64)],
+) -> wgpu::ComputePipeline {
     let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some(label),
         source: wgpu::ShaderSource::Wgsl(source.into()),
@@ -44,7 +59,10 @@ pub(crate) fn build_pipeline(
         layout: None,
         module: &module,
         entry_point: Some(entry),
-        compilation_options: Default::default(),
+        compilation_options: wgpu::PipelineCompilationOptions {
+            constants,
+            ..Default::default()
+        },
         cache: None,
     })
 }
@@ -139,14 +157,23 @@ impl GpuTessellator {
                 build_pipeline(device, "emit", &shaders::emit(layout, placed, low), entry)
             }
             Kernel::Fill(layout) => build_pipeline(device, "fill", &shaders::fill(layout), "fill"),
-            Kernel::CountAdaptive => {
-                build_pipeline(device, "count adaptive", shaders::COUNT_ADAPTIVE, "count")
-            }
-            Kernel::CountAdaptiveRetry => build_pipeline(
+            Kernel::Count { mode, bounds } => build_specialized(
+                device,
+                "count",
+                if mode == 2 {
+                    shaders::COUNT_ADAPTIVE
+                } else {
+                    shaders::COUNT
+                },
+                "count",
+                &[("MODE", mode.into()), ("BOUNDS", bounds.into())],
+            ),
+            Kernel::CountAdaptiveRetry { bounds } => build_specialized(
                 device,
                 "count adaptive retry",
                 shaders::COUNT_ADAPTIVE,
                 "count_retry",
+                &[("MODE", 2.0), ("BOUNDS", bounds.into())],
             ),
             Kernel::CountAdaptiveDispatch => build_pipeline(
                 device,

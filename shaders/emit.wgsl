@@ -12,7 +12,8 @@
 // them). Segments of other degrees than 3 take `emit_other_degrees`, from
 // shaders/emit_degrees_any.wgsl, or from emit_degrees_low.wgsl (lines and
 // quadratics only, no function-local arrays) for batches of degree 3 at most,
-// which is all that SVG and fonts hold. Adaptive mode's placed parameters come
+// which is all that SVG and fonts hold, or from emit_degrees_cubic.wgsl (none)
+// for batches of cubics alone. Adaptive mode's placed parameters come
 // from shaders/emit_placed.wgsl, appended for adaptive mode's pipelines only; the
 // pow2/exact pipelines append shaders/emit_uniform.wgsl, whose stubs keep the
 // placement's function-local arrays out of them (on lavapipe they cost every

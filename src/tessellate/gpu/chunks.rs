@@ -84,7 +84,7 @@ impl GpuTessellator {
                     points: chunk.points.clone(),
                     n: n as u32,
                     bounds: chunk.bounds.clone(),
-                    low_degree: chunk.low_degree,
+                    degrees: chunk.degrees,
                 })
             }
             Source::Host(s) => {
@@ -134,7 +134,7 @@ impl GpuTessellator {
                     points: points_buffer,
                     n: n as u32,
                     bounds: None,
-                    low_degree: plan.most <= 4,
+                    degrees: plan.degrees(),
                 })
             }
         }
@@ -524,7 +524,7 @@ impl GpuTessellator {
                 call.layout,
                 self.mapping,
                 call.placed(),
-                input.low_degree,
+                input.degrees,
             ))?),
             None => None,
         };
@@ -667,7 +667,7 @@ impl GpuTessellator {
                     params,
                     total: 0,
                     max_count: 0,
-                    low_degree: input.low_degree,
+                    degrees: input.degrees,
                 },
                 submission,
             )
@@ -726,7 +726,7 @@ impl GpuTessellator {
             call.layout,
             mapping,
             call.placed(),
-            counted.low_degree,
+            counted.degrees,
         ))?;
         let (output, submission) = self.ctx.scoped(|| {
             let params = GpuParams {

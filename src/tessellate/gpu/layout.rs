@@ -361,6 +361,8 @@ pub(crate) struct PackPlan {
     /// The most points one segment takes (0 for an empty range): 4 or fewer when
     /// every segment has degree 3 at most.
     pub most: usize,
+    /// The fewest (`usize::MAX` for an empty range).
+    pub least: usize,
 }
 
 impl PackPlan {
@@ -377,26 +379,34 @@ impl PackPlan {
             .map(|start| start..(start + part).min(range.end))
             .collect();
         let count = |r: std::ops::Range<usize>| {
-            r.fold((0usize, 0usize), |(sum, most), i| {
+            r.fold((0usize, 0usize, usize::MAX), |(sum, most, least), i| {
                 let k = segments.points_of(i);
-                (sum + k, most.max(k))
+                (sum + k, most.max(k), least.min(k))
             })
         };
         let counts = run_parallel(ranges.clone(), count);
         let mut points = 0;
         let mut most = 0;
+        let mut least = usize::MAX;
         let mut parts = Vec::with_capacity(ranges.len());
-        for (r, (sum, m)) in ranges.into_iter().zip(counts) {
+        for (r, (sum, m, l)) in ranges.into_iter().zip(counts) {
             parts.push((r, points));
             points += sum;
             most = most.max(m);
+            least = least.min(l);
         }
         PackPlan {
             range,
             parts,
             points,
             most,
+            least,
         }
+    }
+
+    /// The degrees the range holds.
+    pub(crate) fn degrees(&self) -> super::shaders::Degrees {
+        super::shaders::Degrees::of_points(self.least, self.most)
     }
 }
 
@@ -615,6 +625,20 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn a_batch_of_cubics_alone_takes_the_cubic_emit() {
+        use shaders::Degrees;
+        assert_eq!(Degrees::of_points(4, 4), Degrees::Cubic);
+        // A line or a quadratic among the cubics.
+        assert_eq!(Degrees::of_points(2, 4), Degrees::Low);
+        assert_eq!(Degrees::of_points(3, 4), Degrees::Low);
+        assert_eq!(Degrees::of_points(2, 3), Degrees::Low);
+        assert_eq!(Degrees::of_points(4, 5), Degrees::Any);
+        assert_eq!(Degrees::of_points(4, 8), Degrees::Any);
+        // An empty range.
+        assert_eq!(Degrees::of_points(usize::MAX, 0), Degrees::Low);
+    }
+
+    #[test]
     fn rust_structs_match_wgsl_layout_field_by_field() {
         use std::mem::{offset_of, size_of};
         assert_layout(
@@ -650,7 +674,7 @@ pub(crate) mod tests {
             ],
         );
         assert_layout(
-            &shaders::emit(VertexLayout::Vec4, true, false),
+            &shaders::emit(VertexLayout::Vec4, true, shaders::Degrees::Any),
             "Range",
             size_of::<GpuRange>(),
             &[

@@ -78,6 +78,37 @@ pub mod shaders {
     const EMIT_DEGREES_ANY: &str = include_str!("../../../shaders/emit_degrees_any.wgsl");
     /// The same for batches of degree 3 at most: lines and quadratics.
     const EMIT_DEGREES_LOW: &str = include_str!("../../../shaders/emit_degrees_low.wgsl");
+    /// The same for batches of cubics alone: none.
+    const EMIT_DEGREES_CUBIC: &str = include_str!("../../../shaders/emit_degrees_cubic.wgsl");
+
+    /// The degrees a batch (or chunk) holds, for the emit's pipeline: its
+    /// per-segment mapping leaves out the code of the others (on lavapipe an
+    /// untaken branch's code costs every invocation).
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+    pub enum Degrees {
+        /// Cubics alone (Bézier or Hermite).
+        Cubic,
+        /// Degree 3 at most: lines, quadratics and cubics.
+        Low,
+        /// Any degree, 1 to 7.
+        Any,
+    }
+
+    impl Degrees {
+        /// Every kind, the widest last.
+        pub const ALL: [Degrees; 3] = [Degrees::Cubic, Degrees::Low, Degrees::Any];
+
+        /// The degrees of segments taking `least` to `most` control points.
+        pub fn of_points(least: usize, most: usize) -> Degrees {
+            if least == 4 && most == 4 {
+                Degrees::Cubic
+            } else if most <= 4 {
+                Degrees::Low
+            } else {
+                Degrees::Any
+            }
+        }
+    }
     const FILL: &str = include_str!("../../../shaders/fill.wgsl");
     /// The emit's control points: x, y and z.
     const POINTS_XYZ: &str = include_str!("../../../shaders/points_xyz.wgsl");
@@ -95,14 +126,14 @@ pub mod shaders {
     }
 
     /// Emit pass storing vertices in `layout` (binding 6), for adaptive mode
-    /// (`placed`: with the placed parameters) or for pow2 and exact; `low`: for
-    /// batches of degree 3 at most (its per-segment mapping takes no others).
-    pub fn emit(layout: VertexLayout, placed: bool, low: bool) -> String {
+    /// (`placed`: with the placed parameters) or for pow2 and exact, for batches
+    /// of `degrees` (its per-segment mapping takes no others).
+    pub fn emit(layout: VertexLayout, placed: bool, degrees: Degrees) -> String {
         let placement = if placed { EMIT_PLACED } else { EMIT_UNIFORM };
-        let degrees = if low {
-            EMIT_DEGREES_LOW
-        } else {
-            EMIT_DEGREES_ANY
+        let degrees = match degrees {
+            Degrees::Cubic => EMIT_DEGREES_CUBIC,
+            Degrees::Low => EMIT_DEGREES_LOW,
+            Degrees::Any => EMIT_DEGREES_ANY,
         };
         let points = match layout {
             VertexLayout::Vec2 => POINTS_XY,
@@ -127,14 +158,20 @@ pub mod shaders {
             ("scan".to_string(), SCAN.to_string()),
         ];
         for layout in VertexLayout::ALL {
-            for (placed, low) in [(false, false), (false, true), (true, false), (true, true)] {
-                let name = format!(
-                    "emit {}{}{}",
-                    layout.name(),
-                    if placed { " adaptive" } else { "" },
-                    if low { " degree ≤ 3" } else { "" }
-                );
-                all.push((name, emit(layout, placed, low)));
+            for placed in [false, true] {
+                for degrees in Degrees::ALL {
+                    let name = format!(
+                        "emit {}{}{}",
+                        layout.name(),
+                        if placed { " adaptive" } else { "" },
+                        match degrees {
+                            Degrees::Cubic => " cubics",
+                            Degrees::Low => " degree ≤ 3",
+                            Degrees::Any => "",
+                        }
+                    );
+                    all.push((name, emit(layout, placed, degrees)));
+                }
             }
             all.push((format!("fill {}", layout.name()), fill(layout)));
         }
@@ -267,9 +304,9 @@ struct BatchChunk {
     /// count and loaded by the later ones; `None` for the caller's buffers, whose
     /// geometry may change between calls (counted in full every time).
     bounds: Option<(wgpu::Buffer, Arc<AtomicBool>)>,
-    /// Whether every segment has degree 3 at most (false for the caller's
-    /// buffers, whose contents may change).
-    low_degree: bool,
+    /// The degrees its segments have (any, for the caller's buffers, whose
+    /// contents may change).
+    degrees: shaders::Degrees,
 }
 
 impl GpuBatch {
@@ -338,7 +375,7 @@ impl GpuBatch {
                 points,
                 range: 0..segment_count,
                 bounds: None,
-                low_degree: false,
+                degrees: shaders::Degrees::Any,
             }],
             segment_count,
         })
@@ -405,8 +442,8 @@ struct Counted {
     total: u32,
     /// The largest vertex count of one segment in the chunk.
     max_count: u32,
-    /// Whether every segment of the chunk has degree 3 at most.
-    low_degree: bool,
+    /// The degrees of the chunk's segments.
+    degrees: shaders::Degrees,
 }
 
 /// A chunk's input on the GPU.
@@ -416,8 +453,8 @@ struct Input {
     n: u32,
     /// The stored bounds of an uploaded chunk, and whether they are stored yet.
     bounds: Option<(wgpu::Buffer, Arc<AtomicBool>)>,
-    /// Whether every segment has degree 3 at most (the emit's lighter pipeline).
-    low_degree: bool,
+    /// The degrees of its segments (the emit's lighter pipelines).
+    degrees: shaders::Degrees,
 }
 
 /// Output buffers: (vertices, ranges), and whether they came from the recycled
@@ -505,7 +542,7 @@ impl GpuTessellator {
             VertexLayout::Vec4,
             EmitMapping::PerSegment,
             false,
-            false,
+            shaders::Degrees::Any,
         ))?;
         Ok(tessellator)
     }
@@ -700,7 +737,7 @@ impl GpuTessellator {
                 points: points_buffer,
                 range,
                 bounds: Some((bounds, Arc::new(AtomicBool::new(false)))),
-                low_degree: plan.most <= 4,
+                degrees: plan.degrees(),
             });
         }
         Ok(GpuBatch {

@@ -15,9 +15,9 @@ use crate::error::{Error, Result};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub(super) enum Kernel {
     /// The emit pass storing in a layout with a thread mapping, for adaptive mode
-    /// (first `true`: placed parameters) or for pow2 and exact, for batches of
-    /// degree 3 at most (second `true`) or of any.
-    Emit(VertexLayout, EmitMapping, bool, bool),
+    /// (`true`: placed parameters) or for pow2 and exact, for batches of some
+    /// degrees.
+    Emit(VertexLayout, EmitMapping, bool, shaders::Degrees),
     /// The store-only ceiling in a layout.
     Fill(VertexLayout),
     /// The count of a subdivision mode (shaders/count.wgsl `MODE`: 0 pow2, 1
@@ -148,13 +148,18 @@ impl GpuTessellator {
         }
         let device = self.ctx.device();
         let pipeline = self.ctx.scoped(|| match kernel {
-            Kernel::Emit(layout, mapping, placed, low) => {
+            Kernel::Emit(layout, mapping, placed, degrees) => {
                 let entry = match mapping {
                     EmitMapping::PerSegment => "emit_per_segment",
                     EmitMapping::Grouped => "emit_grouped",
                     EmitMapping::PerVertex => "emit_per_vertex",
                 };
-                build_pipeline(device, "emit", &shaders::emit(layout, placed, low), entry)
+                build_pipeline(
+                    device,
+                    "emit",
+                    &shaders::emit(layout, placed, degrees),
+                    entry,
+                )
             }
             Kernel::Fill(layout) => build_pipeline(device, "fill", &shaders::fill(layout), "fill"),
             Kernel::Count { mode, bounds } => build_specialized(

@@ -74,7 +74,7 @@ fn adaptive_count(index: u32, n: u32, e: i32, tau: f32, ratio: f32, deferring: b
     let pieces = exact_pieces(ratio);
     var total = pieces;
     var placed = 0u;
-    if (n == 2u || n == 3u) && pieces >= 2u && pieces <= ADAPTIVE_PIECES {
+    if (n == 2u || is_cubic(n)) && pieces >= 2u && pieces <= ADAPTIVE_PIECES {
         let base = segments[index].first_point;
         let q0 = scale3(points[base].xyz, -e);
         let q1 = scale3(points[base + 1u].xyz, -e);
@@ -82,7 +82,7 @@ fn adaptive_count(index: u32, n: u32, e: i32, tau: f32, ratio: f32, deferring: b
         var h: Hodograph;
         h.e0 = q1 - q0;
         h.e1 = q2 - q1;
-        h.cubic = n == 3u;
+        h.cubic = is_cubic(n);
         if h.cubic {
             h.e2 = scale3(points[base + 3u].xyz, -e) - q2;
         }

@@ -25,6 +25,15 @@ struct Status {
 // that a count over stored bounds cost what a count computing them did.
 override MODE: u32 = 1u;
 override BOUNDS: u32 = 0u;
+// And the degrees the chunk holds (0 cubics alone, 1 degree 3 at most, 2 any:
+// src/tessellate/gpu/mod.rs `Degrees`): for cubics alone, the general degree's
+// loops (and in adaptive mode the quadratics' arithmetic) are not in it either.
+override DEGREES: u32 = 2u;
+
+// Whether a segment of degree n is taken as a cubic.
+fn is_cubic(n: u32) -> bool {
+    return DEGREES == 0u || n == 3u;
+}
 
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> segments: array<Segment>;
@@ -188,7 +197,7 @@ fn count_segment(index: u32, deferring: bool) {
         // Hermites), the common case, in straight-line code: the loop's operations
         // (the same bits), without its per-lane trip counts.
         var d = 0.0;
-        if n == 3u {
+        if is_cubic(n) {
             let p0 = points[base].xyz;
             let p1 = points[base + 1u].xyz;
             let p2 = points[base + 2u].xyz;

@@ -540,6 +540,7 @@ impl GpuTessellator {
         let count_kernel = self.kernel(Kernel::Count {
             mode: layout::mode(call.options.subdivision),
             bounds: bounds_mode,
+            degrees: input.degrees,
         })?;
         let adaptive = call.options.subdivision == crate::Subdivision::Adaptive;
         let levels = self.levels(ws, adaptive);
@@ -550,6 +551,7 @@ impl GpuTessellator {
                 self.kernel(Kernel::CountAdaptiveDispatch)?,
                 self.kernel(Kernel::CountAdaptiveRetry {
                     bounds: bounds_mode,
+                    degrees: input.degrees,
                 })?,
                 self.retries(ws),
             ))

@@ -81,9 +81,9 @@ pub mod shaders {
     /// The same for batches of cubics alone: none.
     const EMIT_DEGREES_CUBIC: &str = include_str!("../../../shaders/emit_degrees_cubic.wgsl");
 
-    /// The degrees a batch (or chunk) holds, for the emit's pipeline: its
-    /// per-segment mapping leaves out the code of the others (on lavapipe an
-    /// untaken branch's code costs every invocation).
+    /// The degrees a batch (or chunk) holds, for the count's and emit's
+    /// pipelines: they leave out the code of the others (on lavapipe an untaken
+    /// branch's code costs every invocation).
     #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
     pub enum Degrees {
         /// Cubics alone (Bézier or Hermite).
@@ -97,6 +97,15 @@ pub mod shaders {
     impl Degrees {
         /// Every kind, the widest last.
         pub const ALL: [Degrees; 3] = [Degrees::Cubic, Degrees::Low, Degrees::Any];
+
+        /// The count's `DEGREES` constant (shaders/count.wgsl).
+        pub(crate) fn constant(self) -> f64 {
+            match self {
+                Degrees::Cubic => 0.0,
+                Degrees::Low => 1.0,
+                Degrees::Any => 2.0,
+            }
+        }
 
         /// The degrees of segments taking `least` to `most` control points.
         pub fn of_points(least: usize, most: usize) -> Degrees {
@@ -537,6 +546,7 @@ impl GpuTessellator {
         tessellator.kernel(Kernel::Count {
             mode: layout::mode(Subdivision::default()),
             bounds: 0,
+            degrees: shaders::Degrees::Any,
         })?;
         tessellator.kernel(Kernel::Emit(
             VertexLayout::Vec4,

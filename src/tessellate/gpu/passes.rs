@@ -22,11 +22,18 @@ pub(super) enum Kernel {
     Fill(VertexLayout),
     /// The count of a subdivision mode (shaders/count.wgsl `MODE`: 0 pow2, 1
     /// exact, 2 adaptive) doing `BOUNDS` with the stored bounds (0 computes, 1
-    /// computes and stores, 2 loads them).
-    Count { mode: u32, bounds: u32 },
-    /// Adaptive mode's second count, of the segments the first deferred (`BOUNDS`
-    /// as the first's).
-    CountAdaptiveRetry { bounds: u32 },
+    /// computes and stores, 2 loads them), for a chunk of some degrees.
+    Count {
+        mode: u32,
+        bounds: u32,
+        degrees: shaders::Degrees,
+    },
+    /// Adaptive mode's second count, of the segments the first deferred (its
+    /// constants as the first's).
+    CountAdaptiveRetry {
+        bounds: u32,
+        degrees: shaders::Degrees,
+    },
     /// The workgroups of adaptive mode's second count.
     CountAdaptiveDispatch,
 }
@@ -162,7 +169,11 @@ impl GpuTessellator {
                 )
             }
             Kernel::Fill(layout) => build_pipeline(device, "fill", &shaders::fill(layout), "fill"),
-            Kernel::Count { mode, bounds } => build_specialized(
+            Kernel::Count {
+                mode,
+                bounds,
+                degrees,
+            } => build_specialized(
                 device,
                 "count",
                 if mode == 2 {
@@ -171,14 +182,22 @@ impl GpuTessellator {
                     shaders::COUNT
                 },
                 "count",
-                &[("MODE", mode.into()), ("BOUNDS", bounds.into())],
+                &[
+                    ("MODE", mode.into()),
+                    ("BOUNDS", bounds.into()),
+                    ("DEGREES", degrees.constant()),
+                ],
             ),
-            Kernel::CountAdaptiveRetry { bounds } => build_specialized(
+            Kernel::CountAdaptiveRetry { bounds, degrees } => build_specialized(
                 device,
                 "count adaptive retry",
                 shaders::COUNT_ADAPTIVE,
                 "count_retry",
-                &[("MODE", 2.0), ("BOUNDS", bounds.into())],
+                &[
+                    ("MODE", 2.0),
+                    ("BOUNDS", bounds.into()),
+                    ("DEGREES", degrees.constant()),
+                ],
             ),
             Kernel::CountAdaptiveDispatch => build_pipeline(
                 device,

@@ -2,6 +2,9 @@
 // (appended to shaders/emit.wgsl; emit_degrees_low.wgsl instead for batches of
 // degree 3 at most).
 
+// Whether the batch holds cubics alone (shaders/emit_degrees_cubic.wgsl).
+const CUBICS_ONLY: bool = false;
+
 fn emit_other_degrees(segment: Segment, first: u32, pieces: u32) {
     let c = load_curve(segment);
     var steps = first_step(pieces);

@@ -4,4 +4,6 @@
 // pipeline — lavapipe runs it, masked, for every cubic too (about 8 % of the
 // pass on 1M cubics).
 
+const CUBICS_ONLY: bool = true;
+
 fn emit_other_degrees(segment: Segment, first: u32, pieces: u32) {}

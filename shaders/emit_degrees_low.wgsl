@@ -5,6 +5,9 @@
 // operations as de_casteljau, in the same order. (The count gives a line one
 // piece, so its loop is empty; it is kept for the day it is not.)
 
+// Whether the batch holds cubics alone (shaders/emit_degrees_cubic.wgsl).
+const CUBICS_ONLY: bool = false;
+
 fn emit_other_degrees(segment: Segment, first: u32, pieces: u32) {
     let b = segment.first_point;
     let quadratic = (segment.info & 0xffu) == 2u;

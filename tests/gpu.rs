@@ -386,6 +386,73 @@ fn adaptive_mode_on_both_backends() {
     eprintln!("ties: {ties}");
 }
 
+/// A batch of cubics alone takes pipelines without the other degrees' code (the
+/// count's and the emit's): its vertices are, bit for bit, those the general
+/// pipelines give the same cubics in a batch that also holds a line and a
+/// quadratic, on the host path and uploaded (counted with its bounds stored, then
+/// re-tessellated from them); and the counts are the CPU reference's.
+#[test]
+fn a_batch_of_cubics_alone_tessellates_as_in_a_mixed_batch() {
+    let Some(gpu) = gpu() else { return };
+    let cubics: Vec<Segment> = random_batch(35, 8000)
+        .into_iter()
+        .filter(|s| common::bezier_points(s).len() == 4)
+        .collect();
+    // Where the first `n` segments of `a` and `b` differ: the first range, else
+    // the first vertex (bits, so that -0 is not +0), with both sides.
+    let first_difference = |a: &casteljau::Tessellation, b: &casteljau::Tessellation, n: usize| {
+        if let Some(i) = (0..n).find(|&i| a.segments[i] != b.segments[i]) {
+            return Some(format!(
+                "range {i}: {:?} against {:?}",
+                a.segments[i], b.segments[i]
+            ));
+        }
+        let end: usize = a.segments[..n].iter().map(|r| r.count as usize).sum();
+        let same = |x: &[f32; 4], y: &[f32; 4]| x.map(f32::to_bits) == y.map(f32::to_bits);
+        (0..end)
+            .find(|&k| !same(&a.vertices[k], &b.vertices[k]))
+            .map(|k| {
+                format!(
+                    "vertex {k}: {:?} against {:?}",
+                    a.vertices[k], b.vertices[k]
+                )
+            })
+    };
+    for subdivision in [Subdivision::Pow2, Subdivision::Exact, Subdivision::Adaptive] {
+        for tolerance in [0.25, 0.01] {
+            let opts = options(tolerance, subdivision);
+            let (kept, _) = honourable(cubics.clone(), &opts.with_subdivision(Subdivision::Exact));
+            assert!(kept.len() > 1000, "{} cubics kept", kept.len());
+            let n = kept.len();
+            let mut mixed = kept.clone();
+            mixed.push(bezier(&[[0.0, 0.0], [5.0, 1.0]]));
+            mixed.push(bezier(&[[0.0, 0.0], [5.0, 9.0], [10.0, 0.0]]));
+            let alone = gpu.tessellate(&kept, &opts).unwrap();
+            let general = gpu.tessellate(&mixed, &opts).unwrap();
+            let what = format!("{subdivision:?} at {tolerance}");
+            assert_eq!(alone.segments.len(), n);
+            assert_eq!(
+                first_difference(&alone, &general, n),
+                None,
+                "{what}: alone against in a mixed batch"
+            );
+            let batch = gpu.upload(&kept).unwrap();
+            for pass in ["first", "second"] {
+                let resident = gpu.tessellate_batch(&batch, &opts).unwrap();
+                let read = gpu.read_resident(&resident).unwrap();
+                assert_eq!(read.vertices.len(), alone.vertices.len());
+                assert_eq!(
+                    first_difference(&read, &alone, n),
+                    None,
+                    "{what}: uploaded ({pass} count) against the host path"
+                );
+            }
+            let cpu = tessellate_cpu(&kept, &opts).unwrap();
+            assert_matches(&kept, &opts, &alone, &cpu);
+        }
+    }
+}
+
 /// The drawings of the corpus in adaptive mode: the GPU's counts are the CPU's.
 #[cfg(feature = "svg")]
 #[test]

@@ -282,6 +282,14 @@ fn spread(bins: ptr<function, array<f32, 32>>, a: u32, b: u32, mass: f32) {
     }
 }
 
+// T[i] of the density table from T[i − 1]: the trapezoid between sample i − 1's
+// density `previous` and sample i's, which it returns.
+fn add_sample(table: ptr<function, array<f32, 33>>, h: Hodograph, i: u32, previous: f32, root: f32) -> f32 {
+    let rho = sqrt(normal_curvature(h, f32(i) / f32(BINS)) * 0.125) * root;
+    (*table)[i] = (*table)[i - 1u] + 0.5 * (previous + rho) / f32(BINS);
+    return rho;
+}
+
 // The placement of segment `index` with hodograph h for the scaled tolerance tau
 // and the uniform count `uniform` (> 1): its pieces, the placement written; 0
 // where it takes the uniform count (nothing written); DEFERRED where `deferring`
@@ -289,12 +297,43 @@ fn spread(bins: ptr<function, array<f32, 32>>, a: u32, b: u32, mass: f32) {
 fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32, deferring: bool) -> u32 {
     var table: array<f32, 33>;
     let root = 1.0 / sqrt(tau);
-    var previous = sqrt(normal_curvature(h, 0.0) * 0.125) * root;
-    for (var i = 1u; i <= BINS; i += 1u) {
-        let rho = sqrt(normal_curvature(h, f32(i) / f32(BINS)) * 0.125) * root;
-        table[i] = table[i - 1u] + 0.5 * (previous + rho) / f32(BINS);
-        previous = rho;
-    }
+    // The density at the BINS + 1 sample points, summed into the table by the
+    // trapezoid rule, in straight-line code: each sample's t is a constant and
+    // each T[i] written at a constant index once inlined (as a loop, the samples
+    // took lavapipe a sixth more of the count).
+    var rho = sqrt(normal_curvature(h, 0.0) * 0.125) * root;
+    rho = add_sample(&table, h, 1u, rho, root);
+    rho = add_sample(&table, h, 2u, rho, root);
+    rho = add_sample(&table, h, 3u, rho, root);
+    rho = add_sample(&table, h, 4u, rho, root);
+    rho = add_sample(&table, h, 5u, rho, root);
+    rho = add_sample(&table, h, 6u, rho, root);
+    rho = add_sample(&table, h, 7u, rho, root);
+    rho = add_sample(&table, h, 8u, rho, root);
+    rho = add_sample(&table, h, 9u, rho, root);
+    rho = add_sample(&table, h, 10u, rho, root);
+    rho = add_sample(&table, h, 11u, rho, root);
+    rho = add_sample(&table, h, 12u, rho, root);
+    rho = add_sample(&table, h, 13u, rho, root);
+    rho = add_sample(&table, h, 14u, rho, root);
+    rho = add_sample(&table, h, 15u, rho, root);
+    rho = add_sample(&table, h, 16u, rho, root);
+    rho = add_sample(&table, h, 17u, rho, root);
+    rho = add_sample(&table, h, 18u, rho, root);
+    rho = add_sample(&table, h, 19u, rho, root);
+    rho = add_sample(&table, h, 20u, rho, root);
+    rho = add_sample(&table, h, 21u, rho, root);
+    rho = add_sample(&table, h, 22u, rho, root);
+    rho = add_sample(&table, h, 23u, rho, root);
+    rho = add_sample(&table, h, 24u, rho, root);
+    rho = add_sample(&table, h, 25u, rho, root);
+    rho = add_sample(&table, h, 26u, rho, root);
+    rho = add_sample(&table, h, 27u, rho, root);
+    rho = add_sample(&table, h, 28u, rho, root);
+    rho = add_sample(&table, h, 29u, rho, root);
+    rho = add_sample(&table, h, 30u, rho, root);
+    rho = add_sample(&table, h, 31u, rho, root);
+    rho = add_sample(&table, h, 32u, rho, root);
     if !is_finite(table[BINS]) {
         return 0u;
     }

@@ -7,9 +7,9 @@
 // The placement is tried when the uniform count is at most this (and more than
 // one). lavapipe ends an invocation's loops after 65535 iterations in all (each
 // loop entry costs its iterations plus one); a round of P pieces costs at most
-// about 6P + 160 (the check and its bin searches, the measuring pass with its
-// searches and spreads, the tables), so ten rounds of at most 512 pieces stay near
-// 32,000.
+// about 6P + 160 (the pass that checks and measures the pieces, with its bin
+// searches and spreads, and the tables), so ten rounds of at most 512 pieces stay
+// below 32,000.
 // A check loop that did not reach its end is never taken as a pass.
 const ADAPTIVE_PIECES: u32 = 512u;
 const ROUNDS: u32 = 10u;
@@ -348,14 +348,35 @@ fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32, deferrin
         }
         let pieces = u32(want);
         let w = quantize(&table);
-        // Check every piece, stopping at the first that fails.
         var all = true;
         var a = 0u;
         var bin = 0u;
         var k = 1u;
-        for (; k <= pieces && all; k += 1u) {
+        if deferring {
+            // Check every piece, stopping at the first that fails.
+            for (; k <= pieces && all; k += 1u) {
+                let b = placed_parameter(w, k, pieces, &bin);
+                all = piece_ratio(h, a, b, tau) <= 1.0;
+                a = b;
+            }
+            // Passed only if every piece was checked (a loop cut short is a
+            // failure).
+            if all && k == pieces + 1u {
+                write_placement(index, w);
+                return pieces;
+            }
+            return DEFERRED;
+        }
+        // Check every piece and measure its mass (the square root of its ratio:
+        // the pieces it would need) into the next table, in one pass: each ratio
+        // computed once (the same values as a check that stops at the first
+        // failure and a measuring pass after it).
+        var bins: array<f32, 32>;
+        for (; k <= pieces; k += 1u) {
             let b = placed_parameter(w, k, pieces, &bin);
-            all = piece_ratio(h, a, b, tau) <= 1.0;
+            let ratio = piece_ratio(h, a, b, tau);
+            all = all && ratio <= 1.0;
+            spread(&bins, a, b, sqrt(ratio));
             a = b;
         }
         // Passed only if every piece was checked (a loop cut short is a failure).
@@ -363,20 +384,7 @@ fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32, deferrin
             write_placement(index, w);
             return pieces;
         }
-        if deferring {
-            return DEFERRED;
-        }
         least = select(pieces, pieces + 1u, least == pieces);
-        // Measure every piece's mass (the square root of its ratio: the pieces it
-        // would need) into the next table.
-        var bins: array<f32, 32>;
-        a = 0u;
-        bin = 0u;
-        for (var k = 1u; k <= pieces; k += 1u) {
-            let b = placed_parameter(w, k, pieces, &bin);
-            spread(&bins, a, b, sqrt(piece_ratio(h, a, b, tau)));
-            a = b;
-        }
         table[0] = 0.0;
         for (var i = 0u; i < BINS; i += 1u) {
             table[i + 1u] = table[i] + bins[i];

@@ -9,7 +9,7 @@
 // loop entry costs its iterations plus one); a round of P pieces costs at most
 // about 6P + 160 (the pass that checks and measures the pieces, with its bin
 // searches and spreads, and the tables), so ten rounds of at most 512 pieces stay
-// below 32,000.
+// near 32,000.
 // A check loop that did not reach its end is never taken as a pass.
 const ADAPTIVE_PIECES: u32 = 512u;
 const ROUNDS: u32 = 10u;

@@ -422,6 +422,10 @@ fn hodograph(q: &[DVec3]) -> ([DVec3; 3], f64) {
     (e, largest)
 }
 
+/// The piece ratios a failed check keeps for the measuring after it (the rest are
+/// computed again): enough for most rounds, little to zero.
+const KEPT_RATIOS: usize = 32;
+
 /// The placement of a quadratic or cubic with scaled relative control points `q`,
 /// for the scaled tolerance `tau` left to the chords and the segment's uniform piece
 /// count `uniform` (> 1), with its piece count: `None` where it takes the uniform
@@ -464,21 +468,31 @@ pub(crate) fn structure(q: &[DVec3], tau: f64, uniform: u64) -> Option<(Placemen
             k += 1;
         });
         let pieces_of = || breakpoints[..=pieces as usize].windows(2);
-        // Check every piece, stopping at the first that fails.
-        if pieces_of().all(|w| piece_ratio(e, largest, w[0], w[1], tau) <= 1.0) {
+        // Check every piece, stopping at the first that fails; the first
+        // KEPT_RATIOS ratios are kept for the measuring below.
+        let mut kept = [0.0f64; KEPT_RATIOS];
+        let mut checked = 0;
+        let passed = pieces_of().all(|w| {
+            let ratio = piece_ratio(e, largest, w[0], w[1], tau);
+            if let Some(r) = kept.get_mut(checked) {
+                *r = ratio;
+            }
+            checked += 1;
+            ratio <= 1.0
+        });
+        if passed {
             return Some((placement, pieces));
         }
         least = if least == pieces { pieces + 1 } else { pieces };
         // Measure every piece's mass (the square root of its ratio: the pieces it
         // would need) into the next table.
         let mut bins = [0.0f64; BINS];
-        for w in pieces_of() {
-            spread(
-                &mut bins,
-                w[0],
-                w[1],
-                piece_ratio(e, largest, w[0], w[1], tau).sqrt(),
-            );
+        for (k, w) in pieces_of().enumerate() {
+            let ratio = match kept.get(k) {
+                Some(&r) if k < checked => r,
+                _ => piece_ratio(e, largest, w[0], w[1], tau),
+            };
+            spread(&mut bins, w[0], w[1], ratio.sqrt());
         }
         table[0] = 0.0;
         let mut sum = 0.0;

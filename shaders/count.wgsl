@@ -21,7 +21,7 @@ struct Status {
 // (0 pow2, 1 exact, 2 adaptive) and what the count does with the bounds below (0
 // computes them, 1 computes and stores them, 2 loads what an earlier count
 // stored). As constants, the other cases' branches are not in the pipeline:
-// lavapipe (Mesa 22) runs both sides of a branch for every invocation, masked, so
+// lavapipe (Mesa 22) behaves as if it runs both sides of every branch, masked, so
 // that a count over stored bounds cost what a count computing them did.
 override MODE: u32 = 1u;
 override BOUNDS: u32 = 0u;

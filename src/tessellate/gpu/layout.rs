@@ -57,7 +57,8 @@ pub struct GpuParams {
     /// nothing).
     pub speculative: u32,
     /// Count: 0 computes each segment's tolerance-independent bound, 1 also
-    /// stores it, 2 loads the stored one.
+    /// stores it, 2 loads the stored one. (The count's pipeline is built with
+    /// this as its `BOUNDS` constant and reads that; the field records it.)
     pub bounds: u32,
     /// Adaptive mode: where the placements start in the levels buffer (its
     /// segment capacity: one level per segment, then 16 words per segment).

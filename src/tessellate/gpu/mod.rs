@@ -518,8 +518,10 @@ impl GpuTessellator {
         Self::new(GpuContext::from_env()?)
     }
 
-    /// Builds the count and scan pipelines on `ctx` (use [`GpuContext::from_device`]
-    /// for your own device); emit pipelines are built on first use.
+    /// Builds the scan pipelines, and the default options' count and emit, on `ctx`
+    /// (use [`GpuContext::from_device`] for your own device); the other count and
+    /// emit pipelines (one per mode, kind of stored bounds, degrees, layout and
+    /// mapping) are built on first use.
     pub fn new(ctx: GpuContext) -> Result<Self> {
         let device = ctx.device().clone();
         let [scan_blocks, add_block_offsets] = ctx.scoped(|| {

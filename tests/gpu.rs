@@ -390,7 +390,8 @@ fn adaptive_mode_on_both_backends() {
 /// count's and the emit's): its vertices are, bit for bit, those the general
 /// pipelines give the same cubics in a batch that also holds a line and a
 /// quadratic, on the host path and uploaded (counted with its bounds stored, then
-/// re-tessellated from them); and the counts are the CPU reference's.
+/// re-tessellated from them), and in 2D positions; and the counts are the CPU
+/// reference's.
 #[test]
 fn a_batch_of_cubics_alone_tessellates_as_in_a_mixed_batch() {
     let Some(gpu) = gpu() else { return };
@@ -398,6 +399,9 @@ fn a_batch_of_cubics_alone_tessellates_as_in_a_mixed_batch() {
         .into_iter()
         .filter(|s| common::bezier_points(s).len() == 4)
         .collect();
+    let vec2 = GpuTessellator::new(gpu.context().clone())
+        .unwrap()
+        .with_layout(casteljau::tessellate::gpu::VertexLayout::Vec2);
     // Where the first `n` segments of `a` and `b` differ: the first range, else
     // the first vertex (bits, so that -0 is not +0), with both sides.
     let first_difference = |a: &casteljau::Tessellation, b: &casteljau::Tessellation, n: usize| {
@@ -447,6 +451,19 @@ fn a_batch_of_cubics_alone_tessellates_as_in_a_mixed_batch() {
                     "{what}: uploaded ({pass} count) against the host path"
                 );
             }
+            // In 2D positions too (the vec2 pipelines' own cubic emit).
+            let mut xy: Vec<[f32; 2]> = Vec::new();
+            let mut ranges = Vec::new();
+            vec2.tessellate_vertices_into(&kept, &opts, &mut xy, &mut ranges)
+                .unwrap();
+            assert_eq!(ranges, alone.segments, "{what}: vec2 ranges");
+            let want: Vec<[u32; 2]> = alone
+                .vertices
+                .iter()
+                .map(|v| [v[0].to_bits(), v[1].to_bits()])
+                .collect();
+            let got: Vec<[u32; 2]> = xy.iter().map(|v| v.map(f32::to_bits)).collect();
+            assert!(got == want, "{what}: vec2 positions differ from vec4's");
             let cpu = tessellate_cpu(&kept, &opts).unwrap();
             assert_matches(&kept, &opts, &alone, &cpu);
         }

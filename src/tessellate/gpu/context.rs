@@ -17,6 +17,8 @@ pub struct GpuContext {
     device: wgpu::Device,
     queue: wgpu::Queue,
     adapter_info: Option<wgpu::AdapterInfo>,
+    /// [`GpuContext::maps_primary_buffers`].
+    maps_primary: bool,
     uncaptured: Arc<Mutex<Option<String>>>,
     lost: Arc<Mutex<Option<String>>>,
     timeout: Duration,
@@ -29,6 +31,18 @@ pub fn list_adapters() -> Vec<wgpu::AdapterInfo> {
         .iter()
         .map(|a| a.get_info())
         .collect()
+}
+
+/// Whether an adapter of this type works in the host's own memory (a CPU
+/// adapter such as lavapipe, or an integrated GPU), so that mapping the buffers
+/// its shaders use costs nothing on their side. wgpu's `MAPPABLE_PRIMARY_BUFFERS`
+/// is "only beneficial on systems that share memory between CPU and GPU" and
+/// "can severely hinder performance" elsewhere (its documentation).
+pub(crate) fn shares_host_memory(device_type: wgpu::DeviceType) -> bool {
+    matches!(
+        device_type,
+        wgpu::DeviceType::Cpu | wgpu::DeviceType::IntegratedGpu
+    )
 }
 
 fn backends_from_env() -> wgpu::Backends {
@@ -69,9 +83,16 @@ impl GpuContext {
         let info = adapter.get_info();
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("casteljau"),
-            // Where offered (lavapipe does), results are mapped in place instead of
-            // copied to a staging buffer first (DESIGN.md §6).
-            required_features: adapter.features() & wgpu::Features::MAPPABLE_PRIMARY_BUFFERS,
+            // Where the adapter's memory is the host's (lavapipe, an integrated
+            // GPU), buffers the shaders use are mapped in place instead of going
+            // through staging memory (DESIGN.md §6). wgpu offers the feature on
+            // every Vulkan adapter; on a discrete GPU it would put those buffers
+            // in host memory, which the shaders then read across the bus.
+            required_features: if shares_host_memory(info.device_type) {
+                adapter.features() & wgpu::Features::MAPPABLE_PRIMARY_BUFFERS
+            } else {
+                wgpu::Features::empty()
+            },
             required_limits: adapter.limits(),
             ..Default::default()
         }))
@@ -81,15 +102,20 @@ impl GpuContext {
         Ok(ctx)
     }
 
-    /// Whether buffers the shaders write can also be mapped for reading.
+    /// Whether the buffers the shaders use are mapped for writing and reading
+    /// themselves: where the device has `MAPPABLE_PRIMARY_BUFFERS` and its memory
+    /// is the host's ([`shares_host_memory`]; a caller's discrete GPU with the
+    /// feature on goes through staging memory all the same).
     pub(crate) fn maps_primary_buffers(&self) -> bool {
-        self.device
-            .features()
-            .contains(wgpu::Features::MAPPABLE_PRIMARY_BUFFERS)
+        self.maps_primary
     }
 
     /// Uses the caller's device and queue. casteljau installs its own uncaptured-error
     /// handler and device-lost callback on it (replacing any the caller set).
+    /// Input and output go through staging memory unless the device was opened
+    /// with `Features::MAPPABLE_PRIMARY_BUFFERS` and its adapter works in the
+    /// host's memory (a CPU adapter or an integrated GPU): then the buffers
+    /// themselves are mapped.
     pub fn from_device(device: wgpu::Device, queue: wgpu::Queue) -> Self {
         let uncaptured = Arc::new(Mutex::new(None));
         let sink = uncaptured.clone();
@@ -105,9 +131,14 @@ impl GpuContext {
                 slot.get_or_insert_with(|| format!("{reason:?}: {message}"));
             }
         });
+        let maps_primary = device
+            .features()
+            .contains(wgpu::Features::MAPPABLE_PRIMARY_BUFFERS)
+            && shares_host_memory(device.adapter_info().device_type);
         GpuContext {
             device,
             queue,
+            maps_primary,
             adapter_info: None,
             uncaptured,
             lost,
@@ -301,6 +332,21 @@ impl GpuContext {
                     seconds: self.timeout.as_secs_f64(),
                 })
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::shares_host_memory;
+
+    #[test]
+    fn only_adapters_in_host_memory_map_the_shaders_buffers() {
+        use wgpu::DeviceType::*;
+        assert!(shares_host_memory(Cpu));
+        assert!(shares_host_memory(IntegratedGpu));
+        for other in [DiscreteGpu, VirtualGpu, Other] {
+            assert!(!shares_host_memory(other), "{other:?}");
         }
     }
 }

@@ -5,7 +5,10 @@
 //! segments and tolerances, in one process and one run.
 //!
 //! `cargo bench --features svg --bench compare` prints a markdown table and writes
-//! `target/bench/compare.json`. `COMPARE_QUICK=1` runs the small workloads only.
+//! `target/bench/compare.json` (`$CARGO_TARGET_DIR/bench/compare.json` where that
+//! is set). `COMPARE_QUICK=1` runs the small workloads only; `CASTELJAU_DATA`
+//! names the folder of the drawings (default: the repository's `data/`);
+//! `COMPARE_ADAPTER_ONLY=1` prints the adapter and its driver, and stops.
 
 use std::time::{Duration, Instant};
 
@@ -58,7 +61,11 @@ fn random_hermites(count: usize, seed: u64) -> Vec<Segment> {
 /// same curve), lines left out; path data as written (no transforms), as the
 /// published counts of DESIGN.md §8 are taken.
 fn drawing_cubics(file: &str) -> Vec<Segment> {
-    let path = format!("{}/data/{file}", env!("CARGO_MANIFEST_DIR"));
+    // `CASTELJAU_DATA` where the binary runs away from its checkout (the real-GPU
+    // script, scripts/real-gpu-bench.sh); else the repository's `data/`.
+    let dir = std::env::var("CASTELJAU_DATA")
+        .unwrap_or_else(|_| format!("{}/data", env!("CARGO_MANIFEST_DIR")));
+    let path = format!("{dir}/{file}");
     let bytes = std::fs::read(&path).expect("drawing");
     read_svg(&bytes, false)
         .expect("svg")
@@ -246,6 +253,16 @@ fn main() {
         .as_ref()
         .and_then(|g| g.context().adapter_info().map(|i| i.name.clone()))
         .unwrap_or_else(|| "none".into());
+    let driver = gpu
+        .as_ref()
+        .and_then(|g| g.context().adapter_info())
+        .map(|i| format!("{:?}, {} {}", i.device_type, i.driver, i.driver_info))
+        .unwrap_or_else(|| "none".into());
+    // The adapter alone (scripts/real-gpu-bench.sh checks it before the run).
+    if std::env::var("COMPARE_ADAPTER_ONLY").is_ok() {
+        println!("adapter: {adapter}\ndriver: {driver}");
+        return;
+    }
     let mut workloads: Vec<(&str, Vec<Segment>, bool)> = vec![
         ("random-cubics-100k", random_cubics(100_000, 0x5eed), true),
         ("tiger", drawing_cubics("tiger.svg"), true),
@@ -658,7 +675,7 @@ fn main() {
         }
     }
 
-    println!("\nadapter: {adapter}\n");
+    println!("\nadapter: {adapter}\ndriver: {driver}\n");
     println!(
         "| workload | tol | impl | mode | layout | segments | vertices | median s | segments/s | vertices/s | max error |"
     );

@@ -395,48 +395,63 @@ impl CubicCount {
     /// Bézier control points, if this path decides them.
     #[inline]
     pub(crate) fn ratio(&self, g: [DVec3; 4]) -> Option<Ratio> {
+        // In the plane z = 0 the z terms are all zeros: a box of zero depth, a
+        // zero coordinate after the centre is taken away, zero squares added to
+        // non-negative sums, none larger than a maximum. So x and y alone give the
+        // same bits, with a third less of the work.
+        if g.iter().all(|p| p.z == 0.0) {
+            self.ratio_in(g.map(|p| [p.x, p.y]))
+        } else {
+            self.ratio_in(g.map(|p| p.to_array()))
+        }
+    }
+
+    /// [`CubicCount::ratio`] in `D` coordinates.
+    #[inline(always)]
+    fn ratio_in<const D: usize>(&self, g: [[f64; D]; 4]) -> Option<Ratio> {
         // prepare_points: the range check (NaN fails it), the box, its centre.
-        let mut lo = DVec3::splat(f64::INFINITY);
-        let mut hi = DVec3::splat(f64::NEG_INFINITY);
+        let mut lo = [f64::INFINITY; D];
+        let mut hi = [f64::NEG_INFINITY; D];
         for p in &g {
-            if !(p.x.abs() <= MAX_COORDINATE
-                && p.y.abs() <= MAX_COORDINATE
-                && p.z.abs() <= MAX_COORDINATE)
-            {
+            let mut within = true;
+            for c in p {
+                within &= c.abs() <= MAX_COORDINATE;
+            }
+            if !within {
                 return None;
             }
-            lo = lo.min(*p);
-            hi = hi.max(*p);
+            for i in 0..D {
+                lo[i] = lo[i].min(p[i]);
+                hi[i] = hi[i].max(p[i]);
+            }
         }
-        let origin = (lo * 0.5 + hi * 0.5).as_vec3();
-        let origin64 = origin.as_dvec3();
-        let mut pts = [DVec3::ZERO; 4];
-        for (q, p) in pts.iter_mut().zip(&g) {
-            *q = (*p - origin64).as_vec3().as_dvec3();
-        }
+        let origin: [f32; D] = std::array::from_fn(|i| (lo[i] * 0.5 + hi[i] * 0.5) as f32);
+        let pts: [[f64; D]; 4] =
+            g.map(|p| std::array::from_fn(|i| (p[i] - f64::from(origin[i])) as f32 as f64));
         // (Maxima without f64::max, which compiles to branches on which value is
         // larger that random curves mispredict; for the finite values here, none
         // a negative zero, the same maxima.)
         let max = |a: f64, b: f64| if a > b { a } else { b };
         let m = pts.iter().fold(0.0f64, |m, q| {
-            max(max(m, q.x.abs()), max(q.y.abs(), q.z.abs()))
+            let rest = q[1..].iter().fold(0.0f64, |r, c| max(r, c.abs()));
+            max(max(m, q[0].abs()), rest)
         });
         let exponent = if m > 0.0 { frexp_exponent(m) } else { 0 };
         let scale = pow2(-exponent);
+        // Squared lengths summed from the first coordinate on, as glam's are.
+        let length_squared = |v: [f64; D]| v[1..].iter().fold(v[0] * v[0], |s, c| s + c * c);
         let mut r2 = 0.0f64;
         for v in &pts {
-            r2 = max(r2, v.length_squared());
+            r2 = max(r2, length_squared(*v));
         }
         let mut d2 = 0.0f64;
         for i in 2..4 {
-            d2 = max(
-                d2,
-                (pts[i - 2] - 2.0 * pts[i - 1] + pts[i]).length_squared(),
-            );
+            let second = std::array::from_fn(|c| pts[i - 2][c] - 2.0 * pts[i - 1][c] + pts[i][c]);
+            d2 = max(d2, length_squared(second));
         }
         let (r, d) = (r2.sqrt() * scale, d2.sqrt() * scale);
         // bound's and count_pieces' own formulas from here.
-        let origin = origin.as_dvec3().length();
+        let origin = length_squared(origin.map(f64::from)).sqrt();
         let b = bound_of(3, self.subdivision, exponent, r, d, origin);
         chord_ratio(&b, self.tolerance)
     }
@@ -1029,9 +1044,13 @@ mod tests {
             let far = 2f64.powi((unit() * 60.0) as i32 - 20);
             let base = DVec3::new(unit() - 0.5, unit() - 0.5, 0.0) * far;
             let mut g = [DVec3::ZERO; 4];
-            for p in &mut g {
+            for (i, p) in g.iter_mut().enumerate() {
                 let z = if k % 3 == 0 { unit() - 0.5 } else { 0.0 };
                 *p = base + DVec3::new(unit() - 0.5, unit() - 0.5, z) * size;
+                // Planar with negative zeros too (the fused count's plane test).
+                if k % 3 == 1 && (k / 3 + i) % 2 == 0 {
+                    p.z = -0.0;
+                }
             }
             if k % 7 == 0 {
                 g[2] = g[1];

@@ -393,7 +393,7 @@ impl CubicCount {
 
     /// The ratio `max|Q''|/(8τ)` of the count (with its margin) for the four
     /// Bézier control points, if this path decides them.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn ratio(&self, g: [DVec3; 4]) -> Option<Ratio> {
         // In the plane z = 0 the z terms are all zeros: a box of zero depth, a
         // zero coordinate after the centre is taken away, zero squares added to

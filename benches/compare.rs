@@ -240,6 +240,52 @@ struct Row {
     max_error: Option<f64>,
 }
 
+/// Writes the rows so far to `$CARGO_TARGET_DIR/bench/compare.json` (default
+/// `target/`): after each workload and tolerance with `"complete": false`, so
+/// that a run stopped early (scripts/real-gpu-bench.sh's time limit) keeps what
+/// it measured, and at the end with `true`.
+fn write_json(
+    adapter: &str,
+    driver: &str,
+    rows: &[Row],
+    complete: bool,
+) -> std::io::Result<std::path::PathBuf> {
+    let json_rows: Vec<_> = rows
+        .iter()
+        .map(|r| {
+            json!({
+                "workload": r.workload,
+                "tolerance": r.tolerance,
+                "impl": r.implementation,
+                "mode": r.mode,
+                "layout": r.layout,
+                "segments": r.segments,
+                "vertices": r.vertices,
+                "seconds": r.seconds,
+                "segments_per_s": r.segments as f64 / r.seconds,
+                "vertices_per_s": r.vertices as f64 / r.seconds,
+                "max_error": r.max_error,
+            })
+        })
+        .collect();
+    let target = std::env::var("CARGO_TARGET_DIR")
+        .unwrap_or_else(|_| format!("{}/target", env!("CARGO_MANIFEST_DIR")));
+    let dir = std::path::Path::new(&target).join("bench");
+    std::fs::create_dir_all(&dir)?;
+    let path = dir.join("compare.json");
+    let document = json!({
+        "adapter": adapter,
+        "driver": driver,
+        "complete": complete,
+        "rows": json_rows,
+    });
+    std::fs::write(
+        &path,
+        serde_json::to_string_pretty(&document).unwrap_or_default(),
+    )?;
+    Ok(path)
+}
+
 fn main() {
     let quick = std::env::var("COMPARE_QUICK").is_ok();
     let gpu = match GpuTessellator::from_env() {
@@ -612,6 +658,9 @@ fn main() {
                 "{name} at {tolerance}: done after {:.1} s",
                 bench_start.elapsed().as_secs_f64()
             );
+            if let Err(e) = write_json(&adapter, &driver, &rows, false) {
+                eprintln!("could not write compare.json: {e}");
+            }
         }
     }
 
@@ -706,36 +755,9 @@ fn main() {
             println!("{line}");
         }
     }
-    let json_rows: Vec<_> = rows
-        .iter()
-        .map(|r| {
-            json!({
-                "workload": r.workload,
-                "tolerance": r.tolerance,
-                "impl": r.implementation,
-                "mode": r.mode,
-                "layout": r.layout,
-                "segments": r.segments,
-                "vertices": r.vertices,
-                "seconds": r.seconds,
-                "segments_per_s": r.segments as f64 / r.seconds,
-                "vertices_per_s": r.vertices as f64 / r.seconds,
-                "max_error": r.max_error,
-            })
-        })
-        .collect();
-    let target = std::env::var("CARGO_TARGET_DIR")
-        .unwrap_or_else(|_| format!("{}/target", env!("CARGO_MANIFEST_DIR")));
-    let dir = std::path::Path::new(&target).join("bench");
-    let written = std::fs::create_dir_all(&dir).and_then(|_| {
-        std::fs::write(
-            dir.join("compare.json"),
-            serde_json::to_string_pretty(&json!({ "adapter": adapter, "rows": json_rows }))
-                .unwrap_or_default(),
-        )
-    });
+    let written = write_json(&adapter, &driver, &rows, true);
     match written {
-        Ok(()) => println!("\nwrote {}", dir.join("compare.json").display()),
+        Ok(path) => println!("\nwrote {}", path.display()),
         Err(e) => eprintln!("could not write compare.json: {e}"),
     }
     println!(

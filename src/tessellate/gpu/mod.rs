@@ -240,8 +240,10 @@ pub struct Timings {
 #[derive(Debug)]
 pub struct GpuChunk {
     /// The vertices in the tessellation's [`VertexLayout`] (`vec4<f32>` `(x, y, z,
-    /// t)` by default); usages `VERTEX | STORAGE | COPY_SRC`. The buffer may be
-    /// larger than `vertex_count` vertices (pooled).
+    /// t)` by default); usages `VERTEX | STORAGE | COPY_SRC`, and `MAP_READ` on a
+    /// device whose buffers are mapped in place (a CPU adapter or an integrated
+    /// GPU with `MAPPABLE_PRIMARY_BUFFERS`). The buffer may be larger than
+    /// `vertex_count` vertices (pooled).
     pub vertices: wgpu::Buffer,
     /// One `GpuRange` (first, count, level, pad: 4 × u32) per segment of the chunk;
     /// `first` counts from the start of this chunk's vertex buffer. Usages

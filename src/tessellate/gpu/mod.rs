@@ -760,6 +760,45 @@ impl GpuTessellator {
         })
     }
 
+    /// Builds now the pipelines that [`GpuTessellator::tessellate_batch`] and
+    /// [`GpuTessellator::tessellate_batch_into`] use for `batch` with `options`,
+    /// in this tessellator's layout and mapping: for its first call and the later
+    /// ones (an uploaded batch's first count stores each segment's bound, the
+    /// later ones load it). Otherwise each is compiled on first use, inside that
+    /// call: on lavapipe about 6 ms a count pipeline, and about 200 ms for the
+    /// first call in adaptive mode. A renderer calls this at load time, so that no
+    /// frame pays for it. Nothing is submitted and the batch is not changed; a
+    /// pipeline already built is not built again. (A chunk with a segment of over
+    /// 65,535 vertices is emitted per vertex, by a pipeline built when needed.)
+    pub fn prepare_pipelines(&self, batch: &GpuBatch, options: &TessellationOptions) -> Result<()> {
+        let mode = layout::mode(options.subdivision);
+        let adaptive = options.subdivision == Subdivision::Adaptive;
+        for chunk in &batch.chunks {
+            let degrees = chunk.degrees;
+            // Computed every time (the caller's buffers), or stored then loaded.
+            let bounds: &[u32] = if chunk.bounds.is_some() {
+                &[1, 2]
+            } else {
+                &[0]
+            };
+            for &bounds in bounds {
+                self.kernel(Kernel::Count {
+                    mode,
+                    bounds,
+                    degrees,
+                })?;
+                if adaptive {
+                    self.kernel(Kernel::CountAdaptiveRetry { bounds, degrees })?;
+                }
+            }
+            if adaptive {
+                self.kernel(Kernel::CountAdaptiveDispatch)?;
+            }
+            self.kernel(Kernel::Emit(self.layout, self.mapping, adaptive, degrees))?;
+        }
+        Ok(())
+    }
+
     /// Tessellates an uploaded batch and leaves the result on the GPU, in the
     /// tessellator's [`VertexLayout`]: per chunk, uniform writes, one submission and
     /// a 16-byte status read (a second submission only when the output buffers held
@@ -1108,5 +1147,85 @@ fn over_budget(segments: &dyn PackSource, options: &TessellationOptions, vertice
                 .and_then(|p| budget::count(&p, options).ok())
                 .map(|(_, c)| (i, c))
         })),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Bezier;
+
+    /// After `prepare_pipelines`, a batch's calls build no pipeline of their own:
+    /// every mode, a batch of cubics alone and a mixed one, uploaded (first and
+    /// later counts) and in the caller's buffers, each layout.
+    #[test]
+    fn prepared_pipelines_are_all_that_a_batch_uses() {
+        let ctx = match GpuContext::from_env() {
+            Ok(ctx) => ctx,
+            Err(e) if std::env::var("CI").is_ok_and(|v| v == "true") => {
+                panic!("CI=true but no GPU adapter works: {e}")
+            }
+            Err(e) => {
+                eprintln!("skipping: {e}");
+                return;
+            }
+        };
+        let cubic = |x: f64| -> Segment {
+            Bezier::from_2d(&[[x, 0.0], [x + 3.0, 9.0], [x + 6.0, -9.0], [x + 9.0, 0.0]])
+                .unwrap()
+                .into()
+        };
+        let cubics: Vec<Segment> = (0..40).map(|i| cubic(i as f64)).collect();
+        let mut mixed = cubics.clone();
+        mixed.push(Bezier::from_2d(&[[0.0, 0.0], [5.0, 5.0]]).unwrap().into());
+        mixed.push(
+            Bezier::from_2d(&[[0.0, 0.0], [5.0, 9.0], [9.0, 0.0]])
+                .unwrap()
+                .into(),
+        );
+        for subdivision in [Subdivision::Pow2, Subdivision::Exact, Subdivision::Adaptive] {
+            let options = TessellationOptions::new(0.05)
+                .unwrap()
+                .with_subdivision(subdivision);
+            for layout in [VertexLayout::Vec4, VertexLayout::Vec2] {
+                for (name, segments) in [("cubics", &cubics), ("mixed", &mixed)] {
+                    let tess = GpuTessellator::new(ctx.clone())
+                        .unwrap()
+                        .with_layout(layout);
+                    let uploaded = tess.upload(segments).unwrap();
+                    let mut packed = layout::Packed::default();
+                    layout::pack(segments, 0, &mut packed).unwrap();
+                    let theirs = GpuBatch::from_buffers(
+                        buffer(&ctx, bytemuck::cast_slice(&packed.segments)),
+                        buffer(&ctx, bytemuck::cast_slice(&packed.points)),
+                        segments.len(),
+                    )
+                    .unwrap();
+                    for batch in [&uploaded, &theirs] {
+                        tess.prepare_pipelines(batch, &options).unwrap();
+                        let built = tess.kernels.lock().unwrap().len();
+                        for _ in 0..2 {
+                            drop(tess.tessellate_batch(batch, &options).unwrap());
+                        }
+                        assert_eq!(
+                            tess.kernels.lock().unwrap().len(),
+                            built,
+                            "{subdivision:?} {layout:?} {name}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    /// A storage buffer holding `bytes`.
+    fn buffer(ctx: &GpuContext, bytes: &[u8]) -> wgpu::Buffer {
+        use wgpu::util::DeviceExt;
+        ctx.device()
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("test input"),
+                contents: bytes,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+            })
     }
 }

@@ -582,6 +582,40 @@ fn caller_supplied_device() {
         mine.tessellate(&segments, &opts).unwrap(),
         gpu.tessellate(&segments, &opts).unwrap()
     );
+    // The paths of a device that maps none of the shaders' buffers, as on a
+    // discrete GPU: an uploaded batch re-tessellated (its first count storing
+    // the bounds, the second loading them) and read back through staging memory,
+    // and the host path into 2D positions, against the shared device's.
+    let layout = |g: &GpuTessellator| {
+        GpuTessellator::new(g.context().clone())
+            .unwrap()
+            .with_layout(casteljau::tessellate::gpu::VertexLayout::Vec2)
+    };
+    let (mine, theirs) = (layout(&mine), layout(gpu));
+    let segments = &segments[..20_000];
+    for subdivision in [Subdivision::Exact, Subdivision::Adaptive] {
+        let opts = options(0.25, subdivision);
+        let (a, b) = (
+            mine.upload(segments).unwrap(),
+            theirs.upload(segments).unwrap(),
+        );
+        for _ in 0..2 {
+            let read = |g: &GpuTessellator, batch| {
+                let resident = g.tessellate_batch(batch, &opts).unwrap();
+                let (mut vertices, mut ranges) = (Vec::<[f32; 2]>::new(), Vec::new());
+                g.read_into(&resident, &mut vertices, &mut ranges).unwrap();
+                (vertices, ranges)
+            };
+            assert!(read(&mine, &a) == read(&theirs, &b), "{subdivision:?}");
+        }
+        let direct = |g: &GpuTessellator| {
+            let (mut vertices, mut ranges) = (Vec::<[f32; 2]>::new(), Vec::new());
+            g.tessellate_vertices_into(segments, &opts, &mut vertices, &mut ranges)
+                .unwrap();
+            (vertices, ranges)
+        };
+        assert!(direct(&mine) == direct(&theirs), "{subdivision:?}");
+    }
 }
 
 #[test]

@@ -478,6 +478,38 @@ fn error_paths() {
         "{ \"segments\": [\n  { \"bezier\": [[0, 0], [1, 1]] },\n  { \"bezier\": [[0, 0] [1, 1]] }\n] }",
     );
     assert_fails(&["tessellate", &syntax], 2, "syntax.json: line 3, column");
+    // Input refused at its start writes nothing, to stdout either (the output's
+    // header waits for the first slice).
+    assert!(run(&["tessellate", &syntax]).stdout.is_empty());
+    assert_fails(
+        &["tessellate", &syntax, "-o", ""],
+        2,
+        "the output path is empty",
+    );
+    let not_a_folder = write("not-a-folder", "");
+    assert_fails(
+        &["demo", "--out", &not_a_folder, "--backend", "cpu"],
+        2,
+        "exists and is not a directory",
+    );
+    // Drawing's errors name the input, and the tolerance in pixels as given.
+    let fine = run(&[
+        "render",
+        &data("nehab_spiral.svg"),
+        "-o",
+        scratch("fine.png").to_str().unwrap(),
+        "--tolerance",
+        "1e-9",
+    ]);
+    if fine.status.code() != Some(3) || in_ci() {
+        let err = String::from_utf8_lossy(&fine.stderr);
+        assert_eq!(fine.status.code(), Some(2), "{err}");
+        assert!(
+            err.contains("nehab_spiral.svg: segment 0: --tolerance 1e-9 pixels ("),
+            "{err}"
+        );
+        assert!(!scratch("fine.png").exists());
+    }
     let mixed = write(
         "mixed.json",
         r#"{"segments":[{"bezier":[[0,0],[1,1]]},{"bezier":[[0,0],[1,2,3]]}]}"#,

@@ -132,7 +132,7 @@ struct RenderArgs {
 
 #[derive(clap::Args)]
 struct TessellateArgs {
-    /// Input file (.svg or .json), or `-` for stdin (JSON, or SVG when it starts with `<`)
+    /// Input file (.svg, .svgz or .json), or `-` for stdin (JSON, or SVG when it starts with `<` or is gzipped)
     #[arg(default_value = "-")]
     input: String,
     /// Output file, or `-` for stdout
@@ -144,7 +144,7 @@ struct TessellateArgs {
     /// Pieces per segment
     #[arg(long, value_enum, default_value_t = Mode::Pow2)]
     subdivision: Mode,
-    /// Highest subdivision level (pow2: 2^L pieces; exact and adaptive: at most 2^L); a segment needing more is an error
+    /// Highest subdivision level, 0 to 24 (pow2: 2^L pieces; exact and adaptive: at most 2^L); a segment needing more is an error
     #[arg(long, default_value_t = casteljau::DEFAULT_MAX_LEVEL)]
     max_level: u32,
     /// The most vertices the output may have (2^28 = 4 GiB of vec4): checked after counting, before any output is allocated; more is an error (exit 2) naming the total and the largest segments
@@ -193,7 +193,7 @@ enum Command {
         after_help = "Example:\n  casteljau analyze drawing.svg\n\nSegments are taken on consecutive unit parameter intervals."
     )]
     Analyze {
-        /// Input file (.svg or .json), or `-` for stdin
+        /// Input file (.svg, .svgz or .json), or `-` for stdin
         input: String,
         /// Relative tolerance of the comparisons (positions to the segments' size,
         /// derivatives to their magnitude, angles in radians); SVG coordinates are f32,
@@ -675,17 +675,30 @@ fn tessellate(args: &TessellateArgs, quiet: bool) -> Result<(), Failure> {
     let mut write_time = Duration::ZERO;
     let seek = io::Writer::<output::Out>::needs_seek(format, &header);
     output::write_to(&args.output, seek, |w| {
-        let t = Instant::now();
-        let mut writer = io::Writer::new(w, format, &header)?;
-        write_time += t.elapsed();
+        // The writer (and its header) starts with the first slice tessellated, so
+        // that input refused at its start writes nothing, to stdout too.
+        let mut sink = Some(w);
+        let mut writer = None;
+        macro_rules! opened {
+            () => {
+                if let Some(w) = sink.take() {
+                    let t = Instant::now();
+                    writer = Some(io::Writer::new(w, format, &header)?);
+                    write_time += t.elapsed();
+                }
+            };
+        }
         match input {
             Input::Scene(scene) => {
                 bar.set_length(scene.segments.len() as u64);
                 for (segments, paths) in scene.segments.chunks(SLICE).zip(scene.paths.chunks(SLICE))
                 {
                     let tess = run.tessellate(segments, paths)?;
+                    opened!();
                     let t = Instant::now();
-                    writer.write_slice(segments, paths, &tess)?;
+                    if let Some(writer) = writer.as_mut() {
+                        writer.write_slice(segments, paths, &tess)?;
+                    }
                     write_time += t.elapsed();
                     progress(run.segments as u64);
                 }
@@ -710,8 +723,11 @@ fn tessellate(args: &TessellateArgs, quiet: bool) -> Result<(), Failure> {
                 });
                 for part in rx {
                     let tess = run.tessellate(&part.segments, &part.paths)?;
+                    opened!();
                     let t = Instant::now();
-                    writer.write_slice(&part.segments, &part.paths, &tess)?;
+                    if let Some(writer) = writer.as_mut() {
+                        writer.write_slice(&part.segments, &part.paths, &tess)?;
+                    }
                     write_time += t.elapsed();
                     progress(consumed.load(Ordering::Relaxed));
                 }
@@ -723,11 +739,15 @@ fn tessellate(args: &TessellateArgs, quiet: bool) -> Result<(), Failure> {
             }
         }
         bar.finish_and_clear();
+        // (An input of no segments opens it here.)
+        opened!();
         let t = Instant::now();
-        writer.finish(&io::Trailer {
-            backend: run.backend(),
-            adapter: run.adapter(),
-        })?;
+        if let Some(writer) = writer {
+            writer.finish(&io::Trailer {
+                backend: run.backend(),
+                adapter: run.adapter(),
+            })?;
+        }
         write_time += t.elapsed();
         Ok(())
     })?;
@@ -765,8 +785,13 @@ fn tessellate_png(
         options: *options,
         color_by_level: false,
     };
-    let image = drawing.render(&gpu, &scene)?;
+    let image = drawing.render(&gpu, &scene, input_name(&args.input))?;
     write_png(&args.output, &image)
+}
+
+/// How messages name an input: its path, or stdin for `-`.
+fn input_name(input: &str) -> &str {
+    if input == "-" { "stdin" } else { input }
 }
 
 /// The GPU for drawing: exit code 3 without one.
@@ -794,10 +819,12 @@ struct Drawing {
 const MAX_SIDE: u32 = 16384;
 
 impl Drawing {
+    /// Draws `scene`; errors name the input (`name`).
     fn render(
         &self,
         gpu: &GpuTessellator,
         scene: &Scene,
+        name: &str,
     ) -> Result<casteljau::render::Image, Failure> {
         use casteljau::render::{RenderOptions, Renderer, StrokeStyle, Transform, joins};
         // What fills the image: the viewBox, else the curves' control-point bounds
@@ -859,8 +886,8 @@ impl Drawing {
             ),
         };
         let mut options = self.options;
+        let scale = transform.scale[0] as f64;
         if let Some(px) = self.pixel_tolerance {
-            let scale = transform.scale[0] as f64;
             options = TessellationOptions::new(px / scale)
                 .map_err(|e| bad_input(format!("--tolerance {px} pixels at scale {scale}: {e}")))?
                 .with_subdivision(options.subdivision)
@@ -874,8 +901,17 @@ impl Drawing {
             | casteljau::Error::GpuOutOfMemory(_)
             | casteljau::Error::GpuValidation(_)
             | casteljau::Error::Gpu(_)
-            | casteljau::Error::Timeout { .. } => other(format!("drawing: {e}")),
-            e => bad_input(e.to_string()),
+            | casteljau::Error::Timeout { .. } => other(format!("{name}: drawing: {e}")),
+            // The tolerance as the user gave it, in pixels, where it was.
+            casteljau::Error::ToleranceTooFine {
+                segment, finest, ..
+            } if self.pixel_tolerance.is_some() => bad_input(format!(
+                "{name}: segment {segment}: --tolerance {:?} pixels ({:e} in the drawing's units, at {scale} pixels a unit) cannot be kept in f32 output; the finest this segment allows is just above {:e} pixels",
+                self.pixel_tolerance.unwrap_or_default(),
+                options.tolerance,
+                finest * scale
+            )),
+            e => bad_input(format!("{name}: {e}")),
         };
         let resident = gpu
             .tessellate_resident(&scene.segments, &options)
@@ -933,7 +969,7 @@ fn render(args: &RenderArgs, quiet: bool) -> Result<(), Failure> {
             .with_subdivision(args.subdivision.subdivision()),
         color_by_level: args.color_by == ColorBy::Level,
     };
-    let image = drawing.render(&gpu, &scene)?;
+    let image = drawing.render(&gpu, &scene, input_name(&args.input))?;
     write_png(&args.output, &image)?;
     if !quiet && args.output != "-" {
         eprintln!(
@@ -1070,7 +1106,15 @@ fn demo(out: &Path, backend: Backend, quiet: bool) -> Result<(), Failure> {
     );
     let tess = run.tessellate(&scene.segments, &scene.paths)?;
     let compute = start.elapsed();
-    std::fs::create_dir_all(out).map_err(|e| other(format!("{}: {e}", out.display())))?;
+    // A folder that cannot be made is a bad output path (exit 2), as for files.
+    if out.exists() && !out.is_dir() {
+        return Err(bad_input(format!(
+            "{}: exists and is not a directory (--out names the folder to write into)",
+            out.display()
+        )));
+    }
+    std::fs::create_dir_all(out)
+        .map_err(|e| bad_input(format!("{}: cannot make this folder: {e}", out.display())))?;
     let header = io::Header {
         options: &options,
         join: true,
@@ -1116,7 +1160,7 @@ fn demo(out: &Path, backend: Backend, quiet: bool) -> Result<(), Failure> {
                 options,
                 color_by_level: true,
             };
-            match drawing.render(&g, &scene) {
+            match drawing.render(&g, &scene, "the demo scene") {
                 Ok(image) => {
                     let path = out.join("demo.png");
                     let path_str = path.to_string_lossy().to_string();

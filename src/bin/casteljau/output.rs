@@ -167,6 +167,11 @@ pub fn write_to(
     seek: bool,
     write: impl FnOnce(&mut Out) -> Result<(), Stop>,
 ) -> Result<(), WriteFailure> {
+    if path.is_empty() {
+        return Err(bad_path(
+            "the output path is empty (-o - writes to stdout)".into(),
+        ));
+    }
     if path == "-" {
         let fd = STDOUT
             .get()

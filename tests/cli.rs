@@ -492,6 +492,20 @@ fn error_paths() {
         2,
         "exists and is not a directory",
     );
+    // A tolerance too fine: the first segment's bound, and the one that does for
+    // all of them (here the whole input).
+    assert_fails(
+        &[
+            "tessellate",
+            &data("nehab_spiral.svg"),
+            "--backend",
+            "cpu",
+            "--tolerance",
+            "1e-12",
+        ],
+        2,
+        "; segments 0 to ",
+    );
     // Drawing's errors name the input, and the tolerance in pixels as given.
     let fine = run(&[
         "render",

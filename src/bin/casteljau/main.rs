@@ -512,9 +512,21 @@ impl<'a> Runner<'a> {
             other_result => other_result,
         };
         let tess = result.map_err(|e| match e {
+            // The tolerance that would do for the whole slice (the whole input
+            // when it is one slice), not only for its first segment that fails.
+            E::ToleranceTooFine { .. } => {
+                let finest = segments
+                    .iter()
+                    .filter_map(|s| casteljau::finest_tolerance(s, self.options.subdivision).ok())
+                    .fold(0.0, f64::max);
+                let (first, last) = (self.segments, self.segments + segments.len() - 1);
+                bad_input(format!(
+                    "{}: {e}; segments {first} to {last} all allow tolerances just above {finest:e}",
+                    self.name
+                ))
+            }
             E::Segment { .. }
             | E::LevelExceeded { .. }
-            | E::ToleranceTooFine { .. }
             | E::VertexBudget { .. }
             | E::InvalidArgument(_) => bad_input(format!("{}: {e}", self.name)),
             other_error => other(format!("{}: {other_error}", self.name)),
@@ -608,7 +620,7 @@ fn options_from(args: &TessellateArgs) -> Result<TessellationOptions, Failure> {
 }
 
 /// The output format; `None` for PNG.
-fn output_format(args: &TessellateArgs) -> Option<Format> {
+fn output_format(args: &TessellateArgs, quiet: bool) -> Option<Format> {
     match args.format {
         Some(FormatArg::Json) => Some(Format::Json),
         Some(FormatArg::Obj) => Some(Format::Obj),
@@ -623,12 +635,14 @@ fn output_format(args: &TessellateArgs) -> Option<Format> {
             if extension.as_deref() == Some("png") {
                 return None;
             }
-            Some(
-                extension
-                    .as_deref()
-                    .and_then(Format::from_extension)
-                    .unwrap_or(Format::Json),
-            )
+            let format = extension.as_deref().and_then(Format::from_extension);
+            if let (None, Some(e), false) = (format, &extension, quiet) {
+                eprintln!(
+                    "casteljau: {}: unknown extension .{e}, writing JSON (--format names another)",
+                    args.output
+                );
+            }
+            Some(format.unwrap_or(Format::Json))
         }
     }
 }
@@ -637,7 +651,7 @@ fn tessellate(args: &TessellateArgs, quiet: bool) -> Result<(), Failure> {
     use std::sync::Arc;
     use std::sync::atomic::{AtomicU64, Ordering};
     let options = options_from(args)?;
-    let Some(format) = output_format(args) else {
+    let Some(format) = output_format(args, quiet) else {
         return tessellate_png(args, &options, quiet);
     };
     let t_read = Instant::now();

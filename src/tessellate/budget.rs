@@ -420,6 +420,9 @@ impl CubicCount {
             if !within {
                 return None;
             }
+            // (f64's min and max; glam's, which the general path takes, agree
+            // with them here but for the sign of a zero, which nothing below sees:
+            // it is taken away from a zero and then only squared or made absolute.)
             for i in 0..D {
                 lo[i] = lo[i].min(p[i]);
                 hi[i] = hi[i].max(p[i]);

@@ -769,7 +769,7 @@ impl GpuTessellator {
     /// first call in adaptive mode. A renderer calls this at load time, so that no
     /// frame pays for it. Nothing is submitted and the batch is not changed; a
     /// pipeline already built is not built again. (A chunk with a segment of over
-    /// 65,535 vertices is emitted per vertex, by a pipeline built when needed.)
+    /// 32,768 vertices is emitted per vertex, by a pipeline built when needed.)
     pub fn prepare_pipelines(&self, batch: &GpuBatch, options: &TessellationOptions) -> Result<()> {
         let mode = layout::mode(options.subdivision);
         let adaptive = options.subdivision == Subdivision::Adaptive;

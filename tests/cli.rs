@@ -506,6 +506,32 @@ fn error_paths() {
         2,
         "; segments 0 to ",
     );
+    // Binary output is not written to a terminal (script(1) gives the child one,
+    // where the machine can make a pseudo-terminal).
+    let script = |line: &str| {
+        Command::new("/usr/bin/script")
+            .args(["-qec", line, "/dev/null"])
+            .output()
+    };
+    if script("test -t 1").is_ok_and(|o| o.status.success()) {
+        for (command, what) in [
+            ("render", "PNG output"),
+            ("tessellate --format bin", "the binary format"),
+        ] {
+            let line = format!(
+                "{} {command} {} -o -",
+                env!("CARGO_BIN_EXE_casteljau"),
+                data("nehab_spiral.svg")
+            );
+            let out = script(&line).unwrap();
+            let text = String::from_utf8_lossy(&out.stdout);
+            assert_eq!(out.status.code(), Some(2), "{line}: {text}");
+            assert!(
+                text.contains(&format!("{what} is not written to a terminal")),
+                "{text}"
+            );
+        }
+    }
     // Drawing's errors name the input, and the tolerance in pixels as given.
     let fine = run(&[
         "render",

@@ -652,8 +652,12 @@ fn tessellate(args: &TessellateArgs, quiet: bool) -> Result<(), Failure> {
     use std::sync::atomic::{AtomicU64, Ordering};
     let options = options_from(args)?;
     let Some(format) = output_format(args, quiet) else {
+        output::refuse_binary_on_terminal(&args.output, "PNG output")?;
         return tessellate_png(args, &options, quiet);
     };
+    if format == Format::Bin {
+        output::refuse_binary_on_terminal(&args.output, "the binary format")?;
+    }
     let t_read = Instant::now();
     let consumed = Arc::new(AtomicU64::new(0));
     let (name, input, size) = open_input(&args.input, args.strict, quiet, consumed.clone())?;
@@ -965,6 +969,7 @@ fn write_png(path: &str, image: &casteljau::render::Image) -> Result<(), Failure
 }
 
 fn render(args: &RenderArgs, quiet: bool) -> Result<(), Failure> {
+    output::refuse_binary_on_terminal(&args.output, "PNG output")?;
     if !(args.tolerance.is_finite() && args.tolerance > 0.0) {
         return Err(bad_input(format!(
             "--tolerance {}: must be a positive number of pixels",

@@ -25,6 +25,22 @@ pub fn capture_stdout() {
     let _ = STDOUT.set(fd);
 }
 
+/// Refuses to write `what` (binary) to stdout when it is a terminal, as gzip
+/// does: bytes there help no one and can garble the terminal.
+pub fn refuse_binary_on_terminal(path: &str, what: &str) -> Result<(), WriteFailure> {
+    use std::io::IsTerminal;
+    let terminal = STDOUT
+        .get()
+        .and_then(|fd| fd.as_ref())
+        .is_some_and(|fd| fd.is_terminal());
+    if path == "-" && terminal {
+        return Err(bad_path(format!(
+            "{what} is not written to a terminal: name a file with -o, or redirect stdout"
+        )));
+    }
+    Ok(())
+}
+
 /// Whether fd 1 was closed when the process started. Rust's runtime then opens
 /// `/dev/null` read-write in its place (a shell's `> /dev/null` opens it
 /// write-only), which Linux shows in `/proc/self/fdinfo/1`.

@@ -273,6 +273,8 @@ fn write_json(
     let dir = std::path::Path::new(&target).join("bench");
     std::fs::create_dir_all(&dir)?;
     let path = dir.join("compare.json");
+    // Written beside it and renamed: a run stopped mid-write keeps the last copy.
+    let partial = dir.join("compare.json.partial");
     let document = json!({
         "adapter": adapter,
         "driver": driver,
@@ -280,9 +282,10 @@ fn write_json(
         "rows": json_rows,
     });
     std::fs::write(
-        &path,
+        &partial,
         serde_json::to_string_pretty(&document).unwrap_or_default(),
     )?;
+    std::fs::rename(&partial, &path)?;
     Ok(path)
 }
 

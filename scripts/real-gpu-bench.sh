@@ -33,7 +33,9 @@ dir="$here/.gpu-bench"
 
 prepare() {
     cd "$here"
-    command -v cargo >/dev/null || { echo "real-gpu-bench: cargo not found" >&2; exit 1; }
+    for tool in cargo python3 ldconfig; do
+        command -v "$tool" >/dev/null || { echo "real-gpu-bench: $tool not found" >&2; exit 1; }
+    done
     local json binary
     json="$(cargo bench --features svg --bench compare --no-run --message-format=json)"
     binary="$(printf '%s\n' "$json" | python3 -c '

@@ -508,10 +508,19 @@ fn error_paths() {
     );
     // Binary output is not written to a terminal (script(1) gives the child one,
     // where the machine can make a pseudo-terminal).
-    let script = |line: &str| {
-        Command::new("/usr/bin/script")
+    // (Its stdin held open until the command ends: some versions end the session
+    // at end of input.)
+    let script = |line: &str| -> std::io::Result<Output> {
+        let mut child = Command::new("/usr/bin/script")
             .args(["-qec", line, "/dev/null"])
-            .output()
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()?;
+        let stdin = child.stdin.take();
+        let out = child.wait_with_output();
+        drop(stdin);
+        out
     };
     if script("test -t 1").is_ok_and(|o| o.status.success()) {
         for (command, what) in [
@@ -519,7 +528,7 @@ fn error_paths() {
             ("tessellate --format bin", "the binary format"),
         ] {
             let line = format!(
-                "{} {command} {} -o -",
+                "'{}' {command} '{}' -o -",
                 env!("CARGO_BIN_EXE_casteljau"),
                 data("nehab_spiral.svg")
             );

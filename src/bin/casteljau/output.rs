@@ -26,9 +26,16 @@ pub fn capture_stdout() {
 }
 
 /// Refuses to write `what` (binary) to stdout when it is a terminal, as gzip
-/// does: bytes there help no one and can garble the terminal.
+/// does: bytes there help no one and can garble the terminal. Called before the
+/// work, as is the empty path's refusal.
 pub fn refuse_binary_on_terminal(path: &str, what: &str) -> Result<(), WriteFailure> {
     use std::io::IsTerminal;
+    // (And an empty path, checked here too, before the work that PNG output does.)
+    if path.is_empty() {
+        return Err(bad_path(
+            "the output path is empty (-o - writes to stdout)".into(),
+        ));
+    }
     let terminal = STDOUT
         .get()
         .and_then(|fd| fd.as_ref())

@@ -760,11 +760,12 @@ impl GpuTessellator {
         })
     }
 
-    /// Builds now the pipelines that [`GpuTessellator::tessellate_batch`] and
-    /// [`GpuTessellator::tessellate_batch_into`] use for `batch` with `options`,
-    /// in this tessellator's layout and mapping: for its first call and the later
-    /// ones (an uploaded batch's first count stores each segment's bound, the
-    /// later ones load it). Otherwise each is compiled on first use, inside that
+    /// Builds now the pipelines that [`GpuTessellator::tessellate_batch`] (in this
+    /// tessellator's layout) and [`GpuTessellator::tessellate_batch_into`] (in
+    /// vec4, the layout of a [`Tessellation`]) use for `batch` with `options`,
+    /// with this tessellator's mapping: for its first call and the later ones (an
+    /// uploaded batch's first count stores each segment's bound, the later ones
+    /// load it). Otherwise each is compiled on first use, inside that
     /// call: on lavapipe about 6 ms a count pipeline, and about 200 ms for the
     /// first call in adaptive mode. A renderer calls this at load time, so that no
     /// frame pays for it. Nothing is submitted and the batch is not changed; a
@@ -775,11 +776,12 @@ impl GpuTessellator {
         let adaptive = options.subdivision == Subdivision::Adaptive;
         for chunk in &batch.chunks {
             let degrees = chunk.degrees;
-            // Computed every time (the caller's buffers), or stored then loaded.
-            let bounds: &[u32] = if chunk.bounds.is_some() {
-                &[1, 2]
-            } else {
-                &[0]
+            // Computed every time (the caller's buffers), or stored (unless an
+            // earlier count did) then loaded.
+            let bounds: &[u32] = match &chunk.bounds {
+                None => &[0],
+                Some((_, ready)) if ready.load(Ordering::Acquire) => &[2],
+                Some(_) => &[1, 2],
             };
             for &bounds in bounds {
                 self.kernel(Kernel::Count {
@@ -794,7 +796,9 @@ impl GpuTessellator {
             if adaptive {
                 self.kernel(Kernel::CountAdaptiveDispatch)?;
             }
-            self.kernel(Kernel::Emit(self.layout, self.mapping, adaptive, degrees))?;
+            for layout in [self.layout, VertexLayout::Vec4] {
+                self.kernel(Kernel::Emit(layout, self.mapping, adaptive, degrees))?;
+            }
         }
         Ok(())
     }
@@ -1206,6 +1210,9 @@ mod tests {
                         let built = tess.kernels.lock().unwrap().len();
                         for _ in 0..2 {
                             drop(tess.tessellate_batch(batch, &options).unwrap());
+                            let mut out = Tessellation::default();
+                            tess.tessellate_batch_into(batch, &options, &mut out)
+                                .unwrap();
                         }
                         assert_eq!(
                             tess.kernels.lock().unwrap().len(),

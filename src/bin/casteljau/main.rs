@@ -287,7 +287,7 @@ fn open_input(
     consumed: std::sync::Arc<std::sync::atomic::AtomicU64>,
 ) -> Result<(String, Input, Option<u64>), Failure> {
     let (name, raw, size): (String, Box<dyn Read + Send>, Option<u64>) = if input == "-" {
-        ("stdin".into(), Box::new(std::io::stdin()), None)
+        (input_name(input).into(), Box::new(std::io::stdin()), None)
     } else {
         let file = std::fs::File::open(input).map_err(|e| bad_input(format!("{input}: {e}")))?;
         let meta = file

@@ -30,12 +30,8 @@ pub fn capture_stdout() {
 /// work, as is the empty path's refusal.
 pub fn refuse_binary_on_terminal(path: &str, what: &str) -> Result<(), WriteFailure> {
     use std::io::IsTerminal;
-    // (And an empty path, checked here too, before the work that PNG output does.)
-    if path.is_empty() {
-        return Err(bad_path(
-            "the output path is empty (-o - writes to stdout)".into(),
-        ));
-    }
+    // (And an empty path, before the work that PNG output does.)
+    not_empty(path)?;
     let terminal = STDOUT
         .get()
         .and_then(|fd| fd.as_ref())
@@ -44,6 +40,16 @@ pub fn refuse_binary_on_terminal(path: &str, what: &str) -> Result<(), WriteFail
         return Err(bad_path(format!(
             "{what} is not written to a terminal: name a file with -o, or redirect stdout"
         )));
+    }
+    Ok(())
+}
+
+/// An empty output path is refused, naming what `-` does.
+fn not_empty(path: &str) -> Result<(), WriteFailure> {
+    if path.is_empty() {
+        return Err(bad_path(
+            "the output path is empty (-o - writes to stdout)".into(),
+        ));
     }
     Ok(())
 }
@@ -190,11 +196,7 @@ pub fn write_to(
     seek: bool,
     write: impl FnOnce(&mut Out) -> Result<(), Stop>,
 ) -> Result<(), WriteFailure> {
-    if path.is_empty() {
-        return Err(bad_path(
-            "the output path is empty (-o - writes to stdout)".into(),
-        ));
-    }
+    not_empty(path)?;
     if path == "-" {
         let fd = STDOUT
             .get()

@@ -532,11 +532,7 @@ impl GpuTessellator {
             unreachable!("loaded before counting");
         };
         // Stored bounds are loaded once an earlier count stored them.
-        let bounds_mode = match &input.bounds {
-            Some((_, ready)) if ready.load(Ordering::Acquire) => 2,
-            Some(_) => 1,
-            None => 0,
-        };
+        let bounds_mode = super::bounds_mode(input.bounds.as_ref());
         let count_kernel = self.kernel(Kernel::Count {
             mode: layout::mode(call.options.subdivision),
             bounds: bounds_mode,

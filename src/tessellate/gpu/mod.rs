@@ -468,6 +468,18 @@ struct Input {
     degrees: shaders::Degrees,
 }
 
+/// What the count does with a chunk's stored bounds (its `BOUNDS` constant): 0
+/// computes them (none are kept: the caller's buffers, or the host path), 1
+/// computes and stores them (an uploaded batch's first count), 2 loads what an
+/// earlier count stored.
+fn bounds_mode(bounds: Option<&(wgpu::Buffer, Arc<AtomicBool>)>) -> u32 {
+    match bounds {
+        None => 0,
+        Some((_, ready)) if ready.load(Ordering::Acquire) => 2,
+        Some(_) => 1,
+    }
+}
+
 /// Output buffers: (vertices, ranges), and whether they came from the recycled
 /// pool (to go back there unused).
 struct Output {
@@ -776,12 +788,10 @@ impl GpuTessellator {
         let adaptive = options.subdivision == Subdivision::Adaptive;
         for chunk in &batch.chunks {
             let degrees = chunk.degrees;
-            // Computed every time (the caller's buffers), or stored (unless an
-            // earlier count did) then loaded.
-            let bounds: &[u32] = match &chunk.bounds {
-                None => &[0],
-                Some((_, ready)) if ready.load(Ordering::Acquire) => &[2],
-                Some(_) => &[1, 2],
+            // A first count that stores the bounds is followed by ones that load them.
+            let bounds: &[u32] = match bounds_mode(chunk.bounds.as_ref()) {
+                1 => &[1, 2],
+                mode => &[mode],
             };
             for &bounds in bounds {
                 self.kernel(Kernel::Count {

@@ -89,54 +89,74 @@ impl GpuTessellator {
             }
             Source::Host(s) => {
                 let t0 = Instant::now();
-                let plan = layout::PackPlan::new(s, range.clone());
-                let points = plan.points as u64;
-                let (segments, points_buffer) = self.host_input(ws, n, points);
-                let queue = self.ctx.queue();
-                let h_bytes = n * std::mem::size_of::<GpuSegment>() as u64;
-                let in_place = segments.usage().contains(wgpu::BufferUsages::MAP_WRITE)
-                    && h_bytes > 0
-                    && points > 0;
-                let packed = if in_place {
-                    // Packed in place (a device that maps storage buffers).
-                    self.ctx.scoped(|| {
-                        self.ctx.write_mapped(
-                            (&segments, h_bytes),
-                            (&points_buffer, points * 16),
-                            || {
-                                layout::pack_into(s, &plan, range.start, |h, p| {
-                                    layout::mapped_views((&segments, h), (&points_buffer, p))
-                                })
-                            },
-                        )
-                    })??
-                } else {
-                    // Through the queue's staging memory, a view per part.
-                    self.ctx.scoped(|| {
-                        layout::pack_into(s, &plan, range.start, |h, p| {
-                            let view = |b, r: Range<u64>| {
-                                wgpu::BufferSize::new(r.end - r.start)
-                                    .and_then(|size| queue.write_buffer_with(b, r.start, size))
-                                    .ok_or_else(|| {
-                                        Error::Gpu("no staging memory for the upload".into())
-                                    })
-                            };
-                            Ok((view(&segments, h)?, view(&points_buffer, p)?))
-                        })
-                    })?
-                };
-                if let Err(e) = packed {
-                    return Err(first_error(s, e, call.options, range));
+                // Room for a cubic's points per segment first (no pass over the
+                // segments to count theirs); packed again, back to back, as
+                // counted, when a segment has more.
+                let mut plan = layout::PackPlan::strided(range.clone());
+                loop {
+                    let points = plan.points as u64;
+                    let (segments, points_buffer) = self.host_input(ws, n, points);
+                    let packed = self.pack_host(s, &plan, (&segments, &points_buffer), n);
+                    let degrees = match packed {
+                        Ok(Some(degrees)) => degrees,
+                        Ok(None) => {
+                            plan = layout::PackPlan::new(s, range.clone());
+                            continue;
+                        }
+                        Err(e) => return Err(first_error(s, e, call.options, range)),
+                    };
+                    timings.upload += t0.elapsed();
+                    return Ok(Input {
+                        segments,
+                        points: points_buffer,
+                        n: n as u32,
+                        bounds: None,
+                        degrees,
+                    });
                 }
-                timings.upload += t0.elapsed();
-                Ok(Input {
-                    segments,
-                    points: points_buffer,
-                    n: n as u32,
-                    bounds: None,
-                    degrees: plan.degrees(),
-                })
             }
+        }
+    }
+
+    /// Packs `plan` of the host's `s` into the input buffers `(segments, points)`
+    /// of `n` segments: in place where the device maps them, else through the
+    /// queue's staging memory, a view per part. What [`layout::pack_into`]
+    /// returns.
+    fn pack_host(
+        &self,
+        s: &dyn PackSource,
+        plan: &layout::PackPlan,
+        (segments, points): (&wgpu::Buffer, &wgpu::Buffer),
+        n: u64,
+    ) -> Result<Option<shaders::Degrees>> {
+        let queue = self.ctx.queue();
+        let h_bytes = n * std::mem::size_of::<GpuSegment>() as u64;
+        let p_bytes = plan.points as u64 * 16;
+        let in_place =
+            segments.usage().contains(wgpu::BufferUsages::MAP_WRITE) && h_bytes > 0 && p_bytes > 0;
+        let start = plan.range.start;
+        if in_place {
+            // Packed in place (a device that maps storage buffers).
+            self.ctx.scoped(|| {
+                self.ctx
+                    .write_mapped((segments, h_bytes), (points, p_bytes), || {
+                        layout::pack_into(s, plan, start, |h, p| {
+                            layout::mapped_views((segments, h), (points, p))
+                        })
+                    })
+            })??
+        } else {
+            // Through the queue's staging memory, a view per part.
+            self.ctx.scoped(|| {
+                layout::pack_into(s, plan, start, |h, p| {
+                    let view = |b, r: Range<u64>| {
+                        wgpu::BufferSize::new(r.end - r.start)
+                            .and_then(|size| queue.write_buffer_with(b, r.start, size))
+                            .ok_or_else(|| Error::Gpu("no staging memory for the upload".into()))
+                    };
+                    Ok((view(segments, h)?, view(points, p)?))
+                })
+            })?
         }
     }
 

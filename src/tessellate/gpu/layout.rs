@@ -1,6 +1,7 @@
 //! GPU-side structs (mirrors of `shaders/common.wgsl`) and the packing of a batch
 //! into them.
 
+use super::shaders::Degrees;
 use crate::curve::Curve;
 use crate::error::{Error, Result};
 use crate::tessellate::{
@@ -331,6 +332,16 @@ impl PackSource for BezierF32<'_> {
 /// [`budget::prepare`]: crate::tessellate::budget::prepare
 pub fn pack(segments: &[Segment], index_base: usize, out: &mut Packed) -> Result<()> {
     let plan = PackPlan::new(&segments, 0..segments.len());
+    pack_host(segments, &plan, index_base, out).map(|_| ())
+}
+
+/// [`pack_into`] with `plan` into `out`, resized to the plan.
+fn pack_host(
+    segments: &[Segment],
+    plan: &PackPlan,
+    index_base: usize,
+    out: &mut Packed,
+) -> Result<Option<Degrees>> {
     out.segments.clear();
     out.points.clear();
     out.segments.resize(segments.len(), GpuSegment::zeroed());
@@ -338,7 +349,7 @@ pub fn pack(segments: &[Segment], index_base: usize, out: &mut Packed) -> Result
     // The parts' views, split off in order.
     let mut headers = bytemuck::cast_slice_mut::<GpuSegment, u8>(&mut out.segments);
     let mut points = bytemuck::cast_slice_mut::<[f32; 4], u8>(&mut out.points);
-    pack_into(&segments, &plan, index_base, |h, p| {
+    pack_into(&segments, plan, index_base, |h, p| {
         let (part, rest) = std::mem::take(&mut headers).split_at_mut((h.end - h.start) as usize);
         headers = rest;
         let (points_part, rest) =
@@ -350,24 +361,71 @@ pub fn pack(segments: &[Segment], index_base: usize, out: &mut Packed) -> Result
 
 /// How a range of the batch is packed: its parts (one per thread, for large
 /// ranges), each with the index of its first point, and the range's point total.
-/// Counting the points reads every segment (about 15 ms for 1M `Segment`s on one
-/// core): done once, on all cores, for both the buffer's size and the parts.
+/// A plan from [`PackPlan::new`] packs the points back to back; counting them
+/// reads every segment (about 15 ms for 1M `Segment`s on one core), done once, on
+/// all cores, for both the buffer's size and the parts. One from
+/// [`PackPlan::strided`] reads nothing: it gives every segment the room of a
+/// cubic's points.
 pub(crate) struct PackPlan {
     /// The range of the batch.
     pub range: std::ops::Range<usize>,
     /// The parts in order: segments, and the index of the first point.
     parts: Vec<(std::ops::Range<usize>, usize)>,
-    /// Control points the range takes in the points array.
+    /// Control points the range takes in the points array (room for them, for a
+    /// strided plan).
     pub points: usize,
-    /// The most points one segment takes (0 for an empty range): 4 or fewer when
-    /// every segment has degree 3 at most.
-    pub most: usize,
-    /// The fewest (`usize::MAX` for an empty range).
-    pub least: usize,
+    /// `Some(k)`: room for `k` points per segment, segment `i`'s (of the range)
+    /// from point `k·i` on, the slots past its degree zero.
+    stride: Option<usize>,
 }
+
+/// The room a strided plan gives each segment: a cubic's points.
+pub(crate) const STRIDE: usize = 4;
 
 impl PackPlan {
     pub(crate) fn new<S: PackSource + ?Sized>(segments: &S, range: std::ops::Range<usize>) -> Self {
+        let ranges = Self::part_ranges(&range);
+        let count = |r: std::ops::Range<usize>| r.map(|i| segments.points_of(i)).sum::<usize>();
+        let counts = run_parallel(ranges.clone(), count);
+        let mut points = 0;
+        let mut parts = Vec::with_capacity(ranges.len());
+        for (r, sum) in ranges.into_iter().zip(counts) {
+            parts.push((r, points));
+            points += sum;
+        }
+        PackPlan {
+            range,
+            parts,
+            points,
+            stride: None,
+        }
+    }
+
+    /// A plan that reads no segment: [`STRIDE`] points' room for each. Packing
+    /// with it stops at a segment of more points (degree 4 or above), and the
+    /// caller packs again with [`PackPlan::new`]. For the calls that pack a batch
+    /// from the host every time (the plan's pass over the segments cost about a
+    /// fifth of the packing), not for an upload kept on the GPU, whose lines and
+    /// quadratics would keep the room they do not use.
+    pub(crate) fn strided(range: std::ops::Range<usize>) -> Self {
+        let parts = Self::part_ranges(&range)
+            .into_iter()
+            .map(|r| {
+                let first = (r.start - range.start) * STRIDE;
+                (r, first)
+            })
+            .collect();
+        PackPlan {
+            points: range.len() * STRIDE,
+            range,
+            parts,
+            stride: Some(STRIDE),
+        }
+    }
+
+    /// The parts of `range`: one per core (at most 8) for 65,536 segments and
+    /// above, else one.
+    fn part_ranges(range: &std::ops::Range<usize>) -> Vec<std::ops::Range<usize>> {
         let n = range.len();
         let threads = if n >= 1 << 16 {
             crate::tessellate::cores().min(8)
@@ -375,39 +433,10 @@ impl PackPlan {
             1
         };
         let part = n.div_ceil(threads).max(1);
-        let ranges: Vec<std::ops::Range<usize>> = (range.start..range.end)
+        (range.start..range.end)
             .step_by(part)
             .map(|start| start..(start + part).min(range.end))
-            .collect();
-        let count = |r: std::ops::Range<usize>| {
-            r.fold((0usize, 0usize, usize::MAX), |(sum, most, least), i| {
-                let k = segments.points_of(i);
-                (sum + k, most.max(k), least.min(k))
-            })
-        };
-        let counts = run_parallel(ranges.clone(), count);
-        let mut points = 0;
-        let mut most = 0;
-        let mut least = usize::MAX;
-        let mut parts = Vec::with_capacity(ranges.len());
-        for (r, (sum, m, l)) in ranges.into_iter().zip(counts) {
-            parts.push((r, points));
-            points += sum;
-            most = most.max(m);
-            least = least.min(l);
-        }
-        PackPlan {
-            range,
-            parts,
-            points,
-            most,
-            least,
-        }
-    }
-
-    /// The degrees the range holds.
-    pub(crate) fn degrees(&self) -> super::shaders::Degrees {
-        super::shaders::Degrees::of_points(self.least, self.most)
+            .collect()
     }
 }
 
@@ -458,13 +487,15 @@ impl PartViews for (&mut [u8], &mut [u8]) {
 /// straight into the views that `views(header bytes, point bytes)` gives for it
 /// (asked for in order: the ranges are contiguous, from 0). `index_base + i` names
 /// segment `range.start + i` in errors; on invalid segments the error is the first
-/// in batch order.
+/// in batch order. Returns the degrees that the range holds, or `None` where a
+/// strided plan met a segment of more points than its room (what was written is
+/// then of no use).
 pub(crate) fn pack_into<S: PackSource + ?Sized, V: PartViews>(
     segments: &S,
     plan: &PackPlan,
     index_base: usize,
     mut views: impl FnMut(std::ops::Range<u64>, std::ops::Range<u64>) -> Result<V>,
-) -> Result<()> {
+) -> Result<Option<Degrees>> {
     let base = plan.range.start;
     let name = move |i: usize| index_base + (i - base);
     let header = std::mem::size_of::<GpuSegment>() as u64;
@@ -478,43 +509,58 @@ pub(crate) fn pack_into<S: PackSource + ?Sized, V: PartViews>(
         let p = *first as u64 * 16..end as u64 * 16;
         parts.push((r.clone(), *first, views(h, p)?));
     }
+    let stride = plan.stride;
     let done = run_parallel(parts, |(r, first, mut v)| {
-        (pack_part(segments, r, first, &name, v.views()), v)
+        (pack_part(segments, r, first, stride, &name, v.views()), v)
     });
-    // The parts are in batch order, and each stops at its first error. The views
-    // are dropped here, on the calling thread: a staging view's drop submits its
-    // write, whose errors the caller's error scopes (this thread's) catch.
-    let mut first = Ok(());
+    // The parts are in batch order, and each stops at its first error (or
+    // segment too wide for a strided plan): the first part that stopped decides.
+    // The views are dropped here, on the calling thread: a staging view's drop
+    // submits its write, whose errors the caller's error scopes (this thread's)
+    // catch.
+    let mut packed = Ok(Some((usize::MAX, 0)));
     for (result, views) in done {
         drop(views);
-        if first.is_ok() {
-            first = result;
+        if let Ok(Some((least, most))) = packed {
+            packed = result.map(|r| r.map(|(l, m)| (least.min(l), most.max(m))));
         }
     }
-    first
+    packed.map(|r| r.map(|(least, most)| Degrees::of_points(least, most)))
 }
 
 /// Packs the segments `range`, whose first point is `first` of the packed range,
 /// into views that start at that segment and that point: each header and point
-/// written where it goes, as it is made.
+/// written where it goes, as it is made; `stride`, each segment's room (`None`:
+/// its own points). Returns the fewest and the most points of a segment
+/// (`usize::MAX` and 0 for none), or `None` at the first segment of more points
+/// than its room.
 fn pack_part<S: PackSource + ?Sized>(
     segments: &S,
     range: std::ops::Range<usize>,
     first: usize,
+    stride: Option<usize>,
     name: &(dyn Fn(usize) -> usize + Sync),
     (headers, points): (wgpu::WriteOnly<'_, [u8]>, wgpu::WriteOnly<'_, [u8]>),
-) -> Result<()> {
+) -> Result<Option<(usize, usize)>> {
     const HEADER: usize = std::mem::size_of::<GpuSegment>();
     let mut headers = headers.into_chunks::<HEADER>().0.into_iter();
     let mut points = points.into_chunks::<16>().0.into_iter();
     let mut next = first;
+    let (mut least, mut most) = (usize::MAX, 0);
     for i in range {
         let p = segments.prepare(i).map_err(|e| Error::Segment {
             segment: name(i),
             source: Box::new(e),
         })?;
         let k = p.degree + 1;
-        for q in &p.points[..k] {
+        least = least.min(k);
+        most = most.max(k);
+        // The slots past the degree are written too (`Prepared` zeroes them).
+        let room = stride.unwrap_or(k);
+        if k > room {
+            return Ok(None);
+        }
+        for q in &p.points[..room] {
             let point = points.next().expect("the plan's points");
             point.write(bytemuck::cast([q[0], q[1], q[2], 0.0f32]));
         }
@@ -527,9 +573,9 @@ fn pack_part<S: PackSource + ?Sized>(
             end: p.end,
             _pad: 0,
         }));
-        next += k;
+        next += room;
     }
-    Ok(())
+    Ok(Some((least, most)))
 }
 
 /// How many control points a segment takes in the points array.
@@ -779,6 +825,58 @@ pub(crate) mod tests {
         segments[20_000] = far();
         assert!(matches!(
             pack(&segments, 5, &mut p),
+            Err(Error::Segment {
+                segment: 20_005,
+                ..
+            })
+        ));
+    }
+
+    #[test]
+    fn strided_packing_gives_each_segment_a_cubics_room() {
+        use crate::Bezier;
+        use glam::DVec3;
+        let bezier = |i: usize, n: usize| -> Segment {
+            let pts = (0..=n)
+                .map(|k| DVec3::new(i as f64, k as f64, 0.5))
+                .collect();
+            Bezier::new(pts).unwrap().into()
+        };
+        // Degrees 1 to 3, enough segments for several parts (threads).
+        let mut segments: Vec<Segment> = (0..100_000).map(|i| bezier(i, 1 + i % 3)).collect();
+        let strided =
+            |s: &[Segment], out: &mut Packed| pack_host(s, &PackPlan::strided(0..s.len()), 5, out);
+        let (mut dense, mut p) = (Packed::default(), Packed::default());
+        pack(&segments, 0, &mut dense).unwrap();
+        assert_eq!(strided(&segments, &mut p).unwrap(), Some(Degrees::Low));
+        assert_eq!(p.points.len(), 4 * segments.len());
+        for (i, (h, d)) in p.segments.iter().zip(&dense.segments).enumerate() {
+            assert_eq!(h.first_point as usize, 4 * i, "segment {i}");
+            assert_eq!(
+                (h.origin, h.start, h.end, h.info),
+                (d.origin, d.start, d.end, d.info)
+            );
+            let k = h.info as usize + 1;
+            let at = d.first_point as usize;
+            assert_eq!(p.points[4 * i..4 * i + k], dense.points[at..at + k]);
+            assert!(
+                p.points[4 * i + k..4 * i + 4]
+                    .iter()
+                    .all(|q| *q == [0.0; 4])
+            );
+        }
+        let cubics: Vec<Segment> = (0..100).map(|i| bezier(i, 3)).collect();
+        assert_eq!(strided(&cubics, &mut p).unwrap(), Some(Degrees::Cubic));
+        // A segment of more points stops it (in any part), unless an error comes
+        // first in batch order.
+        segments[70_000] = bezier(70_000, 5);
+        assert_eq!(strided(&segments, &mut p).unwrap(), None);
+        let far = || -> Segment { Bezier::from_2d(&[[0.0, 0.0], [1e300, 0.0]]).unwrap().into() };
+        segments[90_000] = far();
+        assert_eq!(strided(&segments, &mut p).unwrap(), None);
+        segments[20_000] = far();
+        assert!(matches!(
+            strided(&segments, &mut p),
             Err(Error::Segment {
                 segment: 20_005,
                 ..

@@ -757,13 +757,13 @@ impl GpuTessellator {
             });
             segments.unmap();
             points_buffer.unmap();
-            packed?;
+            let degrees = packed?.expect("a plan with each segment's own points");
             chunks.push(BatchChunk {
                 segments,
                 points: points_buffer,
                 range,
                 bounds: Some((bounds, Arc::new(AtomicBool::new(false)))),
-                degrees: plan.degrees(),
+                degrees,
             });
         }
         Ok(GpuBatch {

@@ -33,12 +33,33 @@ fn placement_mass(w: Words, i: u32) -> u32 {
     return (v[j % 4u] >> (16u * ((i - 1u) % 2u))) & 0xffffu;
 }
 
-// floor(d·BIN / w) for d < w ≤ 2^16, in two u32 steps.
+// floor(x / w) from q, within one of it, and r = x − q·w computed modulo 2^32
+// (exact as an i32: it lies in [−w, 2w), w < 2^30).
+//
+// The quotients below are estimated in f32 and corrected so, in place of integer
+// division: a vector of u32 divisions is eight scalar ones on a CPU (lavapipe),
+// which took most of adaptive mode's emit. The estimates' errors: f32 conversions
+// of values below 2^27 (relative 2^-24 each) and a division (2.5 ulp in Vulkan,
+// also as a reciprocal and a product), under 2^-20 in all relative to quotients
+// below 2^19: less than one unit, so floor(estimate) is within one of the floor.
+fn corrected(q: u32, r: i32, w: u32) -> u32 {
+    return q - select(0u, 1u, r < 0) + select(0u, 1u, r >= i32(w));
+}
+
+// floor(d·BIN / w) for d < w ≤ 2^16 (d·BIN below 2^35: its product with the
+// estimate's difference taken modulo 2^32).
 fn placement_within(d: u32, w: u32) -> u32 {
-    let x = d << 16u;
-    let q1 = x / w;
-    let r1 = x % w;
-    return (q1 << 3u) + (r1 << 3u) / w;
+    let q = u32(f32(d) / f32(w) * f32(BIN));
+    return corrected(q, bitcast<i32>((d << 19u) - q * w), w);
+}
+
+// floor((2k·MASS + pieces) / (2·pieces)) = round(k·MASS / pieces), halves up, for
+// k ≤ pieces ≤ 512.
+fn placement_mass_of(k: u32, pieces: u32) -> u32 {
+    let x = 2u * k * MASS + pieces;
+    let w = 2u * pieces;
+    let q = u32(f32(x) / f32(w));
+    return corrected(q, bitcast<i32>(x - q * w), w);
 }
 
 // round(k·2^24 / pieces) (halves up) for k ≤ pieces ≤ 2^24, by long division:
@@ -69,7 +90,7 @@ fn placed_parameter(words: Words, k: u32, pieces: u32, bin: ptr<function, u32>) 
     if k == 0u {
         return 0u;
     }
-    let y = (2u * k * MASS + pieces) / (2u * pieces);
+    let y = placement_mass_of(k, pieces);
     // (The bounds carried along the search: each mass read once.)
     var i = *bin;
     var lo = placement_mass(words, i);

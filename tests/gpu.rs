@@ -1343,8 +1343,7 @@ fn a_batch_in_the_callers_buffers() {
 #[test]
 fn the_count_shaders_level_is_exact_at_the_powers_of_four() {
     use casteljau::tessellate::gpu::shaders;
-    use wgpu::util::DeviceExt;
-    let Some(gpu) = gpu() else { return };
+    let Some(_) = gpu() else { return };
     // Every power of two the count can meet, and the f32 values either side of
     // it, where the level steps (4^L ≥ r: L at r = 4^L, L + 1 just above it).
     let mut ratios = vec![0.0f32, 0.5, 1.0, 1.5];
@@ -1359,40 +1358,63 @@ fn the_count_shaders_level_is_exact_at_the_powers_of_four() {
     }
     ratios.retain(|r| *r <= 2f32.powi(120));
     // The count shader's own level_for, run over the ratios.
+    let bits: Vec<u32> = ratios.iter().map(|r| r.to_bits()).collect();
+    let levels = run_words(
+        shaders::COUNT,
+        "words_out[i] = level_for(bitcast<f32>(words_in[i]));",
+        &bits,
+        ratios.len(),
+    );
+    for (r, level) in ratios.iter().zip(&levels) {
+        assert_eq!(
+            *level,
+            casteljau::tessellate::level_for_ratio(*r as f64),
+            "ratio {r:e}"
+        );
+    }
+}
+
+/// Runs `body` (WGSL statements over `i`, the invocation, the input words
+/// `words_in` and the outputs `words_out`) once per output word, appended to
+/// `prefix`, on the GPU: the output words.
+fn run_words(prefix: &str, body: &str, input: &[u32], outputs: usize) -> Vec<u32> {
+    use wgpu::util::DeviceExt;
+    let gpu = gpu().expect("a GPU");
     let source = format!(
-        "{}\n@group(0) @binding(10) var<storage, read> level_in: array<f32>;\n\
-         @group(0) @binding(11) var<storage, read_write> level_out: array<u32>;\n\
-         @compute @workgroup_size(64) fn level_test(@builtin(global_invocation_id) gid: vec3<u32>) {{\n\
-         if gid.x < arrayLength(&level_in) {{ level_out[gid.x] = level_for(level_in[gid.x]); }}\n}}",
-        shaders::COUNT
+        "{prefix}\n@group(0) @binding(10) var<storage, read> words_in: array<u32>;\n\
+         @group(0) @binding(11) var<storage, read_write> words_out: array<u32>;\n\
+         @compute @workgroup_size(64) fn words_test(@builtin(global_invocation_id) gid: vec3<u32>,\n\
+         @builtin(num_workgroups) groups: vec3<u32>) {{\n\
+         let i = gid.x + gid.y * groups.x * 64u;\n\
+         if i < arrayLength(&words_out) {{ {body} }}\n}}"
     );
     let device = gpu.context().device();
     let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-        label: Some("level test"),
+        label: Some("words test"),
         source: wgpu::ShaderSource::Wgsl(source.into()),
     });
     let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-        label: Some("level test"),
+        label: Some("words test"),
         layout: None,
         module: &module,
-        entry_point: Some("level_test"),
+        entry_point: Some("words_test"),
         compilation_options: Default::default(),
         cache: None,
     });
     let input = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-        label: Some("ratios"),
-        contents: bytemuck::cast_slice(&ratios),
+        label: Some("words in"),
+        contents: bytemuck::cast_slice(&input[..input.len().max(1)]),
         usage: wgpu::BufferUsages::STORAGE,
     });
-    let size = ratios.len() as u64 * 4;
+    let size = outputs as u64 * 4;
     let output = device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("levels"),
+        label: Some("words out"),
         size,
         usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
         mapped_at_creation: false,
     });
     let staging = device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("levels read back"),
+        label: Some("words read back"),
         size,
         usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
         mapped_at_creation: false,
@@ -1411,24 +1433,77 @@ fn the_count_shaders_level_is_exact_at_the_powers_of_four() {
             },
         ],
     });
+    let groups = (outputs as u32).div_ceil(64);
     let mut encoder = device.create_command_encoder(&Default::default());
     {
         let mut pass = encoder.begin_compute_pass(&Default::default());
         pass.set_pipeline(&pipeline);
         pass.set_bind_group(0, &bind, &[]);
-        pass.dispatch_workgroups((ratios.len() as u32).div_ceil(64), 1, 1);
+        pass.dispatch_workgroups(groups.min(65535), groups.div_ceil(65535), 1);
     }
     encoder.copy_buffer_to_buffer(&output, 0, &staging, 0, size);
     gpu.context().queue().submit([encoder.finish()]);
     staging.map_async(wgpu::MapMode::Read, .., |r| r.unwrap());
     device.poll(wgpu::PollType::wait_indefinitely()).unwrap();
-    let levels: Vec<u32> = bytemuck::cast_slice(&staging.get_mapped_range(..).unwrap()).to_vec();
-    for (r, level) in ratios.iter().zip(&levels) {
-        assert_eq!(
-            *level,
-            casteljau::tessellate::level_for_ratio(*r as f64),
-            "ratio {r:e}"
-        );
+    bytemuck::cast_slice(&staging.get_mapped_range(..).unwrap()).to_vec()
+}
+
+#[test]
+fn the_placements_quotients_are_exact() {
+    use casteljau::tessellate::gpu::shaders;
+    let Some(_) = gpu() else { return };
+    // The placement's integer quotients, which the shader estimates in f32 and
+    // corrects, against exact integer division: floor(d·2^19 / w) for d < w ≤
+    // 2^16 and round(k·MASS / pieces) (halves up) for k ≤ pieces ≤ 512. Every
+    // pair for small divisors and every k; for large divisors, the numerators
+    // whose quotient lies just below or at an integer (where an estimate off by
+    // its rounding would floor to the wrong side) and a spread of others.
+    let mut pairs = Vec::new();
+    for w in 1..=300u32 {
+        pairs.extend((0..w).map(|d| (d, w)));
+    }
+    let mut rng = Rng(977);
+    for _ in 0..4000 {
+        // An odd divisor (2^19 is invertible modulo it, by (w + 1)/2 to the 19th):
+        // the d with d·2^19 ≡ ±1, ±2 (mod w), the quotient just above or below an
+        // integer; and random d.
+        let w = (301 + rng.below(65_235)) as u32 | 1;
+        let half = (w as u64 + 1) / 2;
+        let inverse = (0..19).fold(1u64, |x, _| x * half % w as u64);
+        for residue in [1, w - 1, 2, w - 2] {
+            pairs.push(((residue as u64 * inverse % w as u64) as u32, w));
+        }
+        pairs.push((rng.below(w as u64) as u32, w));
+        pairs.push((w - 1, w));
+        let even = (301 + rng.below(65_235)) as u32 & !1;
+        pairs.push((rng.below(even as u64) as u32, even));
+    }
+    pairs.push((65_535, 65_536));
+    pairs.push((1, 65_536));
+    let input: Vec<u32> = pairs.iter().flat_map(|&(d, w)| [d, w]).collect();
+    let got = run_words(
+        shaders::COUNT_ADAPTIVE,
+        "words_out[i] = placement_within(words_in[2u * i], words_in[2u * i + 1u]);",
+        &input,
+        pairs.len(),
+    );
+    for (&(d, w), g) in pairs.iter().zip(&got) {
+        assert_eq!(*g as u64, ((d as u64) << 19) / w as u64, "d {d}, w {w}");
+    }
+    let mass = casteljau::tessellate::adaptive::MASS as u64;
+    let pieces: Vec<(u32, u32)> = (1..=512u32)
+        .flat_map(|n| (0..=n).map(move |k| (k, n)))
+        .collect();
+    let input: Vec<u32> = pieces.iter().flat_map(|&(k, n)| [k, n]).collect();
+    let got = run_words(
+        shaders::COUNT_ADAPTIVE,
+        "words_out[i] = placement_mass_of(words_in[2u * i], words_in[2u * i + 1u]);",
+        &input,
+        pieces.len(),
+    );
+    for (&(k, n), g) in pieces.iter().zip(&got) {
+        let (k, n) = (k as u64, n as u64);
+        assert_eq!(*g as u64, (2 * k * mass + n) / (2 * n), "k {k}, pieces {n}");
     }
 }
 

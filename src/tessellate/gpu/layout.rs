@@ -292,6 +292,7 @@ impl PackSource for &[Segment] {
     fn points_of(&self, i: usize) -> usize {
         packed_points(&self[i])
     }
+    #[inline]
     fn prepare(&self, i: usize) -> Result<budget::Prepared> {
         budget::prepare(&self[i])
     }

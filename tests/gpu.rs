@@ -1464,11 +1464,11 @@ fn the_placements_quotients_are_exact() {
     }
     let mut rng = Rng(977);
     for _ in 0..4000 {
-        // An odd divisor (2^19 is invertible modulo it, by (w + 1)/2 to the 19th):
+        // An odd divisor (2^19 is invertible modulo it, by ⌈w/2⌉ to the 19th):
         // the d with d·2^19 ≡ ±1, ±2 (mod w), the quotient just above or below an
         // integer; and random d.
         let w = (301 + rng.below(65_235)) as u32 | 1;
-        let half = (w as u64 + 1) / 2;
+        let half = (w as u64).div_ceil(2);
         let inverse = (0..19).fold(1u64, |x, _| x * half % w as u64);
         for residue in [1, w - 1, 2, w - 2] {
             pairs.push(((residue as u64 * inverse % w as u64) as u32, w));

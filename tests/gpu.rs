@@ -1379,6 +1379,7 @@ fn the_count_shaders_level_is_exact_at_the_powers_of_four() {
 /// `prefix`, on the GPU: the output words.
 fn run_words(prefix: &str, body: &str, input: &[u32], outputs: usize) -> Vec<u32> {
     use wgpu::util::DeviceExt;
+    assert!(outputs > 0, "no outputs");
     let gpu = gpu().expect("a GPU");
     let source = format!(
         "{prefix}\n@group(0) @binding(10) var<storage, read> words_in: array<u32>;\n\
@@ -1403,7 +1404,8 @@ fn run_words(prefix: &str, body: &str, input: &[u32], outputs: usize) -> Vec<u32
     });
     let input = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
         label: Some("words in"),
-        contents: bytemuck::cast_slice(&input[..input.len().max(1)]),
+        // (A binding holds at least one word.)
+        contents: bytemuck::cast_slice(if input.is_empty() { &[0] } else { input }),
         usage: wgpu::BufferUsages::STORAGE,
     });
     let size = outputs as u64 * 4;

@@ -58,26 +58,17 @@ pub struct Prepared {
 
 /// Checks a segment (degree ≤ 7, finite, every coordinate within
 /// [`MAX_COORDINATE`]) and puts it in the form the tessellators count from.
-#[inline]
 pub fn prepare(segment: &Segment) -> Result<Prepared> {
     // Nearly every segment is a Bézier of degree ≤ 7 with every coordinate within
     // MAX_COORDINATE (< f32::MAX; NaN fails the test): one pass over its points
     // then implies `validate`'s checks (finite, finite in f32) and
     // `prepare_points`' range check, which run only for the rest, for its error.
-    // (Inlined into the packing's loop, the common case leaves no copy of the
-    // `Prepared` behind a call.)
     if let Segment::Bezier(b) = segment {
         let g = b.control_points();
         if g.len() <= MAX_DEGREE + 1 && g.iter().all(|p| in_range(*p)) {
             return Ok(prepare_in_range(g));
         }
     }
-    prepare_checked(segment)
-}
-
-/// [`prepare`] for Hermite segments and for Bézier segments that may be invalid.
-#[inline(never)]
-fn prepare_checked(segment: &Segment) -> Result<Prepared> {
     segment.validate()?;
     match segment {
         Segment::Bezier(b) => prepare_points(b.control_points(), |i| format!("control point {i}")),
@@ -116,7 +107,7 @@ fn in_range(p: DVec3) -> bool {
 
 /// [`prepare_points`] for points already checked: 2 to `MAX_DEGREE + 1` of them,
 /// every coordinate within [`MAX_COORDINATE`].
-#[inline(always)]
+#[inline]
 fn prepare_in_range(geometry: &[DVec3]) -> Prepared {
     let n = geometry.len();
     let mut lo = DVec3::splat(f64::INFINITY);

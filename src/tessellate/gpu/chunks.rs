@@ -90,9 +90,15 @@ impl GpuTessellator {
             Source::Host(s) => {
                 let t0 = Instant::now();
                 // Room for a cubic's points per segment first (no pass over the
-                // segments to count theirs); packed again, back to back, as
-                // counted, when a segment has more.
-                let mut plan = layout::PackPlan::strided(range.clone());
+                // segments to count theirs), where that room fits one binding
+                // (chunks are planned for the points themselves); packed again,
+                // back to back, as counted, when a segment has more.
+                let room = n * layout::STRIDE as u64 * 16;
+                let mut plan = if room <= self.ctx.max_binding_bytes() {
+                    layout::PackPlan::strided(range.clone())
+                } else {
+                    layout::PackPlan::new(s, range.clone())
+                };
                 loop {
                     let points = plan.points as u64;
                     let (segments, points_buffer) = self.host_input(ws, n, points);

@@ -292,7 +292,6 @@ impl PackSource for &[Segment] {
     fn points_of(&self, i: usize) -> usize {
         packed_points(&self[i])
     }
-    #[inline]
     fn prepare(&self, i: usize) -> Result<budget::Prepared> {
         budget::prepare(&self[i])
     }
@@ -483,7 +482,7 @@ impl PartViews for (&mut [u8], &mut [u8]) {
 }
 
 /// Packs `plan.range` of `segments`: one [`GpuSegment`] each into the headers,
-/// and their control points (`plan.points` of them) into the points. Each of the
+/// and their control points into the points (room for `plan.points`). Each of the
 /// plan's parts (one per core for large ranges) is packed by its own thread,
 /// straight into the views that `views(header bytes, point bytes)` gives for it
 /// (asked for in order: the ranges are contiguous, from 0). `index_base + i` names
@@ -511,8 +510,11 @@ pub(crate) fn pack_into<S: PackSource + ?Sized, V: PartViews>(
         parts.push((r.clone(), *first, views(h, p)?));
     }
     let stride = plan.stride;
+    // Set by the part that meets a segment wider than the stride: the others stop.
+    let wider = std::sync::atomic::AtomicBool::new(false);
     let done = run_parallel(parts, |(r, first, mut v)| {
-        (pack_part(segments, r, first, stride, &name, v.views()), v)
+        let room = stride.map(|k| (k, &wider));
+        (pack_part(segments, r, first, room, &name, v.views()), v)
     });
     // The parts are in batch order, and each stops at its first error (or
     // segment too wide for a strided plan): the first part that stopped decides.
@@ -531,15 +533,16 @@ pub(crate) fn pack_into<S: PackSource + ?Sized, V: PartViews>(
 
 /// Packs the segments `range`, whose first point is `first` of the packed range,
 /// into views that start at that segment and that point: each header and point
-/// written where it goes, as it is made; `stride`, each segment's room (`None`:
-/// its own points). Returns the fewest and the most points of a segment
-/// (`usize::MAX` and 0 for none), or `None` at the first segment of more points
-/// than its room.
+/// written where it goes, as it is made; `stride`, each segment's room and the
+/// flag that the parts raise at a segment of more points (`None`: each its own
+/// points). Returns the fewest and the most points of a segment (`usize::MAX`
+/// and 0 for none), or `None` at the first segment of more points than its room,
+/// or once another part raised the flag.
 fn pack_part<S: PackSource + ?Sized>(
     segments: &S,
     range: std::ops::Range<usize>,
     first: usize,
-    stride: Option<usize>,
+    stride: Option<(usize, &std::sync::atomic::AtomicBool)>,
     name: &(dyn Fn(usize) -> usize + Sync),
     (headers, points): (wgpu::WriteOnly<'_, [u8]>, wgpu::WriteOnly<'_, [u8]>),
 ) -> Result<Option<(usize, usize)>> {
@@ -557,10 +560,20 @@ fn pack_part<S: PackSource + ?Sized>(
         least = least.min(k);
         most = most.max(k);
         // The slots past the degree are written too (`Prepared` zeroes them).
-        let room = stride.unwrap_or(k);
-        if k > room {
-            return Ok(None);
-        }
+        let room = match stride {
+            Some((room, wider)) => {
+                use std::sync::atomic::Ordering::Relaxed;
+                if k > room {
+                    wider.store(true, Relaxed);
+                    return Ok(None);
+                }
+                if wider.load(Relaxed) {
+                    return Ok(None);
+                }
+                room
+            }
+            None => k,
+        };
         for q in &p.points[..room] {
             let point = points.next().expect("the plan's points");
             point.write(bytemuck::cast([q[0], q[1], q[2], 0.0f32]));
@@ -868,20 +881,31 @@ pub(crate) mod tests {
         }
         let cubics: Vec<Segment> = (0..100).map(|i| bezier(i, 3)).collect();
         assert_eq!(strided(&cubics, &mut p).unwrap(), Some(Degrees::Cubic));
-        // A segment of more points stops it (in any part), unless an error comes
-        // first in batch order.
+        // A segment of more points stops it (in any part; the others stop when
+        // they see its flag), unless an error comes first in batch order — which
+        // the dense packing after it then reports, if the flag stopped the part
+        // before the error.
         segments[70_000] = bezier(70_000, 5);
         assert_eq!(strided(&segments, &mut p).unwrap(), None);
         let far = || -> Segment { Bezier::from_2d(&[[0.0, 0.0], [1e300, 0.0]]).unwrap().into() };
         segments[90_000] = far();
         assert_eq!(strided(&segments, &mut p).unwrap(), None);
         segments[20_000] = far();
-        assert!(matches!(
-            strided(&segments, &mut p),
-            Err(Error::Segment {
-                segment: 20_005,
-                ..
-            })
-        ));
+        let first_error = |r: Result<()>| {
+            matches!(
+                r,
+                Err(Error::Segment {
+                    segment: 20_005,
+                    ..
+                })
+            )
+        };
+        match strided(&segments, &mut p) {
+            Ok(None) => assert!(first_error(pack(&segments, 5, &mut p))),
+            other => {
+                let shown = format!("{other:?}");
+                assert!(first_error(other.map(|_| ())), "{shown}");
+            }
+        }
     }
 }

@@ -1482,13 +1482,13 @@ fn the_placements_quotients_are_exact() {
     }
     pairs.push((65_535, 65_536));
     pairs.push((1, 65_536));
-    let input: Vec<u32> = pairs.iter().flat_map(|&(d, w)| [d, w]).collect();
-    let got = run_words(
-        shaders::COUNT_ADAPTIVE,
-        "words_out[i] = placement_within(words_in[2u * i], words_in[2u * i + 1u]);",
-        &input,
-        pairs.len(),
-    );
+    // The shader's `function` of each pair.
+    let run_pairs = |function: &str, pairs: &[(u32, u32)]| {
+        let input: Vec<u32> = pairs.iter().flat_map(|&(a, b)| [a, b]).collect();
+        let body = format!("words_out[i] = {function}(words_in[2u * i], words_in[2u * i + 1u]);");
+        run_words(shaders::COUNT_ADAPTIVE, &body, &input, pairs.len())
+    };
+    let got = run_pairs("placement_within", &pairs);
     for (&(d, w), g) in pairs.iter().zip(&got) {
         assert_eq!(*g as u64, ((d as u64) << 19) / w as u64, "d {d}, w {w}");
     }
@@ -1496,13 +1496,7 @@ fn the_placements_quotients_are_exact() {
     let pieces: Vec<(u32, u32)> = (1..=512u32)
         .flat_map(|n| (0..=n).map(move |k| (k, n)))
         .collect();
-    let input: Vec<u32> = pieces.iter().flat_map(|&(k, n)| [k, n]).collect();
-    let got = run_words(
-        shaders::COUNT_ADAPTIVE,
-        "words_out[i] = placement_mass_of(words_in[2u * i], words_in[2u * i + 1u]);",
-        &input,
-        pieces.len(),
-    );
+    let got = run_pairs("placement_mass_of", &pieces);
     for (&(k, n), g) in pieces.iter().zip(&got) {
         let (k, n) = (k as u64, n as u64);
         assert_eq!(*g as u64, (2 * k * mass + n) / (2 * n), "k {k}, pieces {n}");

@@ -38,17 +38,18 @@ fn placement_mass(w: Words, i: u32) -> u32 {
 // (exact as an i32: it lies in [−w, 2w), w < 2^30).
 //
 // The quotients below are estimated in f32 and corrected so, in place of integer
-// division: a vector of u32 divisions is eight scalar ones on a CPU (lavapipe),
-// which took most of adaptive mode's emit. The estimates' errors: f32 conversions
-// of values below 2^27 (relative 2^-24 each) and a division (2.5 ulp in Vulkan,
-// also as a reciprocal and a product), under 2^-20 in all relative to quotients
-// below 2^19: less than one unit, so floor(estimate) is within one of the floor.
+// division: a vector of u32 divisions is eight scalar ones on a CPU (lavapipe;
+// about 5 % of adaptive mode's emit on 1M cubics). The estimates' errors: f32
+// conversions of values below 2^27 (relative 2^-24 each) and a division (2.5 ulp
+// in Vulkan, also as a reciprocal and a product), under 2^-20 in all relative to
+// quotients below 2^19: less than one unit, so floor(estimate) is within one of
+// the floor.
 fn corrected(q: u32, r: i32, w: u32) -> u32 {
     return q - select(0u, 1u, r < 0) + select(0u, 1u, r >= i32(w));
 }
 
-// floor(d·BIN / w) for d < w ≤ 2^16 (d·BIN below 2^35: its product with the
-// estimate's difference taken modulo 2^32).
+// floor(d·BIN / w) for d < w ≤ 2^16 (d·BIN, below 2^35, and q·w taken modulo
+// 2^32: their difference, the remainder, is exact).
 fn placement_within(d: u32, w: u32) -> u32 {
     let q = u32(f32(d) / f32(w) * f32(BIN));
     return corrected(q, bitcast<i32>((d << 19u) - q * w), w);

@@ -332,11 +332,11 @@ impl PackSource for BezierF32<'_> {
 /// [`budget::prepare`]: crate::tessellate::budget::prepare
 pub fn pack(segments: &[Segment], index_base: usize, out: &mut Packed) -> Result<()> {
     let plan = PackPlan::new(&segments, 0..segments.len());
-    pack_host(segments, &plan, index_base, out).map(|_| ())
+    pack_planned(segments, &plan, index_base, out).map(|_| ())
 }
 
 /// [`pack_into`] with `plan` into `out`, resized to the plan.
-fn pack_host(
+fn pack_planned(
     segments: &[Segment],
     plan: &PackPlan,
     index_base: usize,
@@ -858,8 +858,9 @@ pub(crate) mod tests {
         };
         // Degrees 1 to 3, enough segments for several parts (threads).
         let mut segments: Vec<Segment> = (0..100_000).map(|i| bezier(i, 1 + i % 3)).collect();
-        let strided =
-            |s: &[Segment], out: &mut Packed| pack_host(s, &PackPlan::strided(0..s.len()), 5, out);
+        let strided = |s: &[Segment], out: &mut Packed| {
+            pack_planned(s, &PackPlan::strided(0..s.len()), 5, out)
+        };
         let (mut dense, mut p) = (Packed::default(), Packed::default());
         pack(&segments, 0, &mut dense).unwrap();
         assert_eq!(strided(&segments, &mut p).unwrap(), Some(Degrees::Low));

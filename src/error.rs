@@ -80,12 +80,14 @@ pub enum Error {
     },
     /// A segment needs a finer subdivision than `max_level` allows.
     #[error(
-        "segment {segment} needs subdivision level {needed} (2^{needed} pieces) but max_level is {max_level}"
+        "segment {segment} needs subdivision level {needed} (at most 2^{needed} pieces) but max_level is {max_level}"
     )]
     LevelExceeded {
         /// Index of the first such segment.
         segment: usize,
-        /// The level it needs.
+        /// The least `max_level` that allows it: its level in pow2 mode; in exact
+        /// and adaptive mode the least `L` with `2^L` at or above the pieces the
+        /// mode gives it.
         needed: u32,
         /// The configured maximum.
         max_level: u32,

@@ -648,6 +648,15 @@ fn errors_are_typed() {
         gpu.tessellate(&big, &exact),
         Err(Error::LevelExceeded { segment: 1, .. })
     ));
+    // In exact and adaptive mode too the same error, naming the level the mode
+    // needs (the GPU's refusal is named by the CPU's count).
+    for mode in [Subdivision::Exact, Subdivision::Adaptive] {
+        let opts = opts.with_subdivision(mode);
+        assert_eq!(
+            gpu.tessellate(&big, &opts).unwrap_err(),
+            tessellate_cpu(&big, &opts).unwrap_err()
+        );
+    }
     let octic = Bezier::new(vec![DVec3::ZERO; 9]).unwrap();
     assert!(matches!(
         gpu.tessellate(&[octic.into()], &opts),

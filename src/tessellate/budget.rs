@@ -255,7 +255,9 @@ pub enum CountFailure {
     },
     /// More than `max_level` allows.
     Exceeded {
-        /// The level it needs (pow2), or would need (exact), at least `max_level + 1`.
+        /// The least `max_level` that allows it, at least `max_level + 1`: its
+        /// level in pow2 mode; in exact and adaptive mode the least `L` with
+        /// `2^L` at or above its pieces ([`pieces_level`]).
         needed: u32,
     },
 }
@@ -290,8 +292,12 @@ pub fn count_pieces(p: &Prepared, options: &TessellationOptions) -> Result<Count
     // used: one piece, the uniform count.)
     let tau = chord.1;
     let level = super::level_for_ratio(ratio);
-    let exceeded = || CountFailure::Exceeded {
-        needed: level.max(options.max_level + 1),
+    // The level it needs: pow2's, or that of the pieces exact or adaptive mode
+    // gives it (fewer than pow2's 2^level, or, past 2^24 pieces, none).
+    let exceeded = |pieces: Option<u64>| CountFailure::Exceeded {
+        needed: pieces
+            .map_or(level, pieces_level)
+            .max(options.max_level + 1),
     };
     let uniform = |count: u32| Counted {
         level,
@@ -301,17 +307,17 @@ pub fn count_pieces(p: &Prepared, options: &TessellationOptions) -> Result<Count
     match options.subdivision {
         Subdivision::Pow2 => {
             if level > options.max_level {
-                return Err(exceeded());
+                return Err(exceeded(None));
             }
             Ok(uniform((1u32 << level) + 1))
         }
         Subdivision::Exact => match exact_pieces(ratio) {
             Some(pieces) if pieces <= 1u64 << options.max_level => Ok(uniform(pieces as u32 + 1)),
-            _ => Err(exceeded()),
+            pieces => Err(exceeded(pieces)),
         },
         Subdivision::Adaptive => {
             let Some(pieces) = exact_pieces(ratio) else {
-                return Err(exceeded());
+                return Err(exceeded(None));
             };
             let mut counted = uniform(pieces as u32 + 1);
             if adaptive::has_structure(p.degree)
@@ -324,12 +330,19 @@ pub fn count_pieces(p: &Prepared, options: &TessellationOptions) -> Result<Count
                     counted.placement = placement;
                 }
             }
-            if u64::from(counted.count - 1) > 1u64 << options.max_level {
-                return Err(exceeded());
+            let pieces = u64::from(counted.count - 1);
+            if pieces > 1u64 << options.max_level {
+                return Err(exceeded(Some(pieces)));
             }
             Ok(counted)
         }
     }
+}
+
+/// The least `L` with `2^L ≥ pieces` (0 for one piece): the `max_level` that
+/// exact and adaptive mode need for a segment of that many pieces.
+pub fn pieces_level(pieces: u64) -> u32 {
+    pieces.max(1).next_power_of_two().trailing_zeros()
 }
 
 /// The count of a cubic in pow2 or exact mode without the general path's
@@ -977,6 +990,51 @@ mod tests {
             .with_max_level(4)
             .unwrap();
         assert!(matches!(count(&p, &opts), Err(CountFailure::Exceeded { needed }) if needed > 4));
+    }
+
+    /// The level a refusal names is the least `max_level` that allows the
+    /// segment in its mode: one below it is refused with that level, at it the
+    /// segment is counted.
+    #[test]
+    fn a_refusal_names_the_least_max_level_that_allows_the_segment() {
+        let mut unit = unit_numbers(7);
+        let mut checked = [0; 3];
+        for _ in 0..300 {
+            let degree = 2 + (unit() * 2.0) as usize;
+            let points: Vec<DVec3> = (0..=degree)
+                .map(|_| DVec3::new(unit() * 200.0, unit() * 200.0, 0.0))
+                .collect();
+            let p = prepare(&Bezier::new(points).unwrap().into()).unwrap();
+            for (m, mode) in [Subdivision::Pow2, Subdivision::Exact, Subdivision::Adaptive]
+                .into_iter()
+                .enumerate()
+            {
+                let opts = TessellationOptions::new(0.05)
+                    .unwrap()
+                    .with_subdivision(mode);
+                let counted = count_pieces(&p, &opts).unwrap();
+                let least = pieces_level(u64::from(counted.count - 1));
+                if mode == Subdivision::Pow2 {
+                    assert_eq!(least, counted.level);
+                }
+                if least == 0 {
+                    continue;
+                }
+                let below = opts.with_max_level(least - 1).unwrap();
+                assert_eq!(
+                    count_pieces(&p, &below).map(|c| c.count),
+                    Err(CountFailure::Exceeded { needed: least }),
+                    "{mode:?}"
+                );
+                let at = opts.with_max_level(least).unwrap();
+                assert_eq!(count_pieces(&p, &at), Ok(counted), "{mode:?}");
+                checked[m] += usize::from(least < counted.level);
+            }
+        }
+        // Adaptive segments whose level needed is below pow2's: the case the
+        // refusal once named wrongly (exact mode's pieces are pow2's level but
+        // for the grid's stretch, which can take them one level over it).
+        assert!(checked[2] > 10, "{checked:?}");
     }
 
     #[test]

@@ -245,9 +245,13 @@ impl GpuTessellator {
                         finest: budget::bound(&p, options.subdivision).error,
                     }
                 } else {
-                    let level = budget::count(&p, options).map_or(0, |(l, _)| l);
-                    CountFailure::Exceeded {
-                        needed: level.max(options.max_level + 1),
+                    // The CPU's level needed (where the CPU, at a tie, counts it
+                    // within max_level: the least level over it).
+                    match budget::count_pieces(&p, options) {
+                        Err(f @ CountFailure::Exceeded { .. }) => f,
+                        _ => CountFailure::Exceeded {
+                            needed: options.max_level + 1,
+                        },
                     }
                 };
                 count_error(index, failure, options)

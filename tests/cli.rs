@@ -450,6 +450,20 @@ fn stdin_and_stats() {
         "--quiet",
     ]);
     assert!(quiet.status.success() && quiet.stderr.is_empty());
+    // With --join, the vertices written too: the JSON's vertex_count.
+    let joined = run(&[
+        "tessellate",
+        scene_file().to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--stats",
+        "--join",
+    ]);
+    assert!(joined.status.success());
+    let (json, _) = parse_json(&joined.stdout);
+    let err = String::from_utf8_lossy(&joined.stderr);
+    let written = format!("({} written", json["vertex_count"]);
+    assert!(err.contains(&written), "{written}: {err}");
 }
 
 fn assert_fails(args: &[&str], code: i32, message: &str) {
@@ -898,6 +912,19 @@ fn outputs_are_written_where_they_point_and_keep_their_mode() {
         assert_eq!(out.status.code(), Some(code), "{target}: {stderr}");
         assert!(stderr.contains(says), "{target}: {stderr}");
     }
+    // The other commands' stdout, and --help's, full: exit 1 too, no panic.
+    for command in ["info", "demo --out {d}/demo-full", "--help"] {
+        let out = sh(&format!("$B {} > /dev/full", command.replace("{d}", d)));
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{command}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{command}: {stderr}");
+    }
+    // stderr full: its notices are lost, not the run (a warned-of extension).
+    let out = sh(&format!(
+        "$B tessellate $IN --backend cpu -o {d}/warned.foo 2>/dev/full"
+    ));
+    assert!(out.status.success(), "{:?}", out.status);
+    assert!(std::path::Path::new(&format!("{d}/warned.foo")).exists());
     // stdout closed, or a reader that goes away: failures, not silent losses.
     let out = sh("$B tessellate $IN --backend cpu -o - >&-");
     assert_eq!(
@@ -1544,6 +1571,22 @@ fn render_draws_png_images() {
         assert!(String::from_utf8_lossy(&r.stderr).contains(flag), "{flag}");
         assert!(!none.exists());
     }
+    // A side derived from the other and the aspect is held to the same limit
+    // (not cut to it): a 2:1 drawing 9,000 pixels high would be 18,000 wide.
+    let wide = scratch("wide.json");
+    std::fs::write(&wide, r#"{"segments": [{"bezier": [[0, 0], [200, 100]]}]}"#).unwrap();
+    let r = run(&[
+        "render",
+        wide.to_str().unwrap(),
+        "-o",
+        none.to_str().unwrap(),
+        "--height",
+        "9000",
+    ]);
+    assert_eq!(r.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&r.stderr);
+    assert!(stderr.contains("--width 18000 (from"), "{stderr}");
+    assert!(!none.exists());
     let r = run(&[
         "tessellate",
         &data("tiger.svg"),

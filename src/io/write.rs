@@ -414,6 +414,12 @@ impl<W: Write + Seek> Writer<W> {
         each(&mut self.w, &self.ranges)
     }
 
+    /// The vertices written so far: the tessellation's, less the end points
+    /// that joining merged (with [`Header::join`]).
+    pub fn vertices(&self) -> u64 {
+        self.vertices
+    }
+
     /// Ends the output (the JSON trailer, OBJ's polylines, the binary's ranges and
     /// counts, SVG's closing tags and a header written last) and hands back the
     /// writer, positioned at the end.

@@ -7,6 +7,22 @@ use std::time::{Duration, Instant};
 
 use clap::{Parser, Subcommand, ValueEnum};
 
+/// `eprintln!` that lets a failed write pass: a closed or full stderr ends no
+/// run (a notice is not worth the output, nor a panic's exit code).
+macro_rules! note {
+    ($($arg:tt)*) => {{
+        let _ = writeln!(std::io::stderr(), $($arg)*);
+    }};
+}
+
+/// `writeln!` into a String (which cannot fail), for [`print_stdout`].
+macro_rules! say {
+    ($text:expr, $($arg:tt)*) => {{
+        $text.push_str(&format!($($arg)*));
+        $text.push('\n');
+    }};
+}
+
 mod output;
 
 use casteljau::curve::continuity::classify_joint;
@@ -110,10 +126,10 @@ struct RenderArgs {
     /// Output PNG file, or `-` for stdout
     #[arg(short, long)]
     output: String,
-    /// Image width in pixels [default: 1024, or from --height and the drawing's aspect]
+    /// Image width in pixels, 1 to 16384 [default: 1024 (less for a drawing more than 16 times taller than wide), or from --height and the drawing's aspect]
     #[arg(long)]
     width: Option<u32>,
-    /// Image height in pixels [default: from the width and the drawing's aspect]
+    /// Image height in pixels, 1 to 16384 [default: from the width and the drawing's aspect]
     #[arg(long)]
     height: Option<u32>,
     /// Stroke width in output pixels
@@ -147,7 +163,7 @@ struct TessellateArgs {
     /// Highest subdivision level, 0 to 24 (pow2: 2^L pieces; exact and adaptive: at most 2^L); a segment needing more is an error
     #[arg(long, default_value_t = casteljau::DEFAULT_MAX_LEVEL)]
     max_level: u32,
-    /// The most vertices the output may have (2^28 = 4 GiB of vec4): checked after counting, before any output is allocated; more is an error (exit 2) naming the total and the largest segments
+    /// The most vertices the tessellation may have (2^28 = 4 GiB of vec4; before --join merges shared end points): checked after counting, before any output is allocated; more is an error (exit 2) naming the total and the largest segments
     #[arg(long, default_value_t = casteljau::DEFAULT_MAX_VERTICES)]
     max_vertices: u64,
     /// Fail (exit 2) when the SVG reader drops or cuts short any element (non-finite coordinates, coordinates beyond f32 after the transforms, path data that stops parsing); without it they are counted on stderr
@@ -162,7 +178,7 @@ struct TessellateArgs {
     /// Merge segments of one path that meet end to start into one polyline (dropping the duplicate vertex)
     #[arg(long)]
     join: bool,
-    /// Print counts (segments, paths as runs of consecutive segments of one path, vertices), a histogram of levels, the time per phase and the peak memory on stderr
+    /// Print counts (segments, paths as runs of consecutive segments of one path, vertices tessellated and, with --join, written), a histogram of levels, the time per phase and the peak memory on stderr
     #[arg(long)]
     stats: bool,
 }
@@ -209,6 +225,15 @@ struct Failure {
     message: String,
 }
 
+/// Writes `text` to stdout: a closed pipe or a full device is a failure (exit
+/// 1), as a failed write of the output is.
+fn print_stdout(text: &str) -> Result<(), Failure> {
+    let mut out = std::io::stdout().lock();
+    out.write_all(text.as_bytes())
+        .and_then(|()| out.flush())
+        .map_err(|e| other(format!("stdout: {e}")))
+}
+
 fn bad_input(message: impl Into<String>) -> Failure {
     Failure {
         code: 2,
@@ -230,7 +255,10 @@ fn main() -> ExitCode {
         Ok(cli) => cli,
         Err(e) => {
             let code = if e.use_stderr() { 2 } else { 0 };
-            let _ = e.print();
+            // (`--help` or `--version` that cannot be written is a failed write.)
+            if e.print().is_err() && code == 0 {
+                return ExitCode::from(1);
+            }
             return ExitCode::from(code);
         }
     };
@@ -245,7 +273,7 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(f) => {
-            eprintln!("casteljau: {}", f.message);
+            note!("casteljau: {}", f.message);
             ExitCode::from(f.code)
         }
     }
@@ -363,7 +391,7 @@ fn open_input(
             return Err(bad_input(format!("{what}; --strict")));
         }
         if !quiet {
-            eprintln!("casteljau: {what}");
+            note!("casteljau: {what}");
         }
     }
     Ok((name, Input::Scene(scene), size))
@@ -421,7 +449,7 @@ fn open_gpu(backend: Backend, quiet: bool) -> Result<Option<GpuTessellator>, Fai
             Ok(g) => Ok(Some(g)),
             Err(e) => {
                 if !quiet {
-                    eprintln!("casteljau: no GPU adapter ({e}); using the CPU");
+                    note!("casteljau: no GPU adapter ({e}); using the CPU");
                 }
                 Ok(None)
             }
@@ -501,7 +529,7 @@ impl<'a> Runner<'a> {
                 | E::GpuValidation(_)),
             ) if self.fallback && self.gpu.is_some() => {
                 if !self.quiet {
-                    eprintln!(
+                    note!(
                         "casteljau: {}: the GPU refused ({e}); using the CPU for the rest",
                         self.name
                     );
@@ -637,7 +665,7 @@ fn output_format(args: &TessellateArgs, quiet: bool) -> Option<Format> {
             }
             let format = extension.as_deref().and_then(Format::from_extension);
             if let (None, Some(e), false) = (format, &extension, quiet) {
-                eprintln!(
+                note!(
                     "casteljau: {}: unknown extension .{e}, writing JSON (--format names another)",
                     args.output
                 );
@@ -691,6 +719,7 @@ fn tessellate(args: &TessellateArgs, quiet: bool) -> Result<(), Failure> {
         bar.set_position(position);
     };
     let mut write_time = Duration::ZERO;
+    let mut written = 0;
     let seek = io::Writer::<output::Out>::needs_seek(format, &header);
     output::write_to(&args.output, seek, |w| {
         // The writer (and its header) starts with the first slice tessellated, so
@@ -761,6 +790,7 @@ fn tessellate(args: &TessellateArgs, quiet: bool) -> Result<(), Failure> {
         opened!();
         let t = Instant::now();
         if let Some(writer) = writer {
+            written = writer.vertices();
             writer.finish(&io::Trailer {
                 backend: run.backend(),
                 adapter: run.adapter(),
@@ -770,7 +800,7 @@ fn tessellate(args: &TessellateArgs, quiet: bool) -> Result<(), Failure> {
         Ok(())
     })?;
     if args.stats && !quiet {
-        print_stats(&run, read_time, write_time);
+        print_stats(&run, args.join.then_some(written), read_time, write_time);
     }
     Ok(())
 }
@@ -788,10 +818,10 @@ fn tessellate_png(
         ));
     }
     if args.join && !quiet {
-        eprintln!("casteljau: --join does not apply to PNG output (paths are joined when stroked)");
+        note!("casteljau: --join does not apply to PNG output (paths are joined when stroked)");
     }
     if args.stats && !quiet {
-        eprintln!("casteljau: --stats does not apply to PNG output");
+        note!("casteljau: --stats does not apply to PNG output");
     }
     let scene = read_input(&args.input, args.strict, quiet)?;
     let gpu = render_gpu()?;
@@ -874,17 +904,34 @@ impl Drawing {
         } else {
             1.0
         };
-        let side = |v: f64| (v.round() as u32).clamp(1, MAX_SIDE);
+        // A side derived from the other and the aspect is checked as a given one
+        // is (not cut to the limit, which would distort the drawing).
+        let side = |v: f64| v.round().clamp(1.0, f64::from(u32::MAX)) as u32;
         let (width, height) = match (self.width, self.height) {
             (Some(w), Some(h)) => (w, h),
             (Some(w), None) => (w, side(w as f64 * aspect)),
             (None, Some(h)) => (side(h as f64 / aspect), h),
+            // 1024 wide, or for a drawing too tall for that, as tall as allowed.
+            (None, None) if 1024.0 * aspect > f64::from(MAX_SIDE) => {
+                (side(f64::from(MAX_SIDE) / aspect), MAX_SIDE)
+            }
             (None, None) => (1024, side(1024.0 * aspect)),
         };
-        for (flag, v) in [("--width", width), ("--height", height)] {
+        // (The sides given first: a side derived from a bad one is not the fault.)
+        let mut sides = [
+            ("--width", width, self.width.is_some()),
+            ("--height", height, self.height.is_some()),
+        ];
+        sides.sort_by_key(|&(_, _, given)| !given);
+        for (flag, v, given) in sides {
             if v == 0 || v > MAX_SIDE {
+                let derived = if given {
+                    ""
+                } else {
+                    " (from the other side and the drawing's aspect)"
+                };
                 return Err(bad_input(format!(
-                    "{flag} {v}: must be 1 to {MAX_SIDE} pixels"
+                    "{flag} {v}{derived}: must be 1 to {MAX_SIDE} pixels"
                 )));
             }
         }
@@ -970,6 +1017,15 @@ fn write_png(path: &str, image: &casteljau::render::Image) -> Result<(), Failure
 
 fn render(args: &RenderArgs, quiet: bool) -> Result<(), Failure> {
     output::refuse_binary_on_terminal(&args.output, "PNG output")?;
+    let png = Path::new(&args.output)
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+    if !png && args.output != "-" && !quiet {
+        note!(
+            "casteljau: {}: writing PNG whatever the extension",
+            args.output
+        );
+    }
     if !(args.tolerance.is_finite() && args.tolerance > 0.0) {
         return Err(bad_input(format!(
             "--tolerance {}: must be a positive number of pixels",
@@ -991,7 +1047,7 @@ fn render(args: &RenderArgs, quiet: bool) -> Result<(), Failure> {
     let image = drawing.render(&gpu, &scene, input_name(&args.input))?;
     write_png(&args.output, &image)?;
     if !quiet && args.output != "-" {
-        eprintln!(
+        note!(
             "casteljau: wrote {} ({} × {} pixels, {} segments)",
             args.output,
             image.width,
@@ -1002,12 +1058,17 @@ fn render(args: &RenderArgs, quiet: bool) -> Result<(), Failure> {
     Ok(())
 }
 
-fn print_stats(run: &Runner, read: Duration, write: Duration) {
-    eprintln!(
-        "segments: {}  paths: {}  vertices: {}  backend: {}{}",
+/// The `--stats` lines; `joined`: the vertices written by `--join` (end points
+/// shared by consecutive segments written once).
+fn print_stats(run: &Runner, joined: Option<u64>, read: Duration, write: Duration) {
+    note!(
+        "segments: {}  paths: {}  vertices: {}{}  backend: {}{}",
         run.segments,
         run.paths,
         run.vertices,
+        joined
+            .map(|n| format!(" ({n} written, end points shared by --join merged)"))
+            .unwrap_or_default(),
         run.backend(),
         run.adapter().map(|a| format!(" ({a})")).unwrap_or_default()
     );
@@ -1021,7 +1082,7 @@ fn print_stats(run: &Runner, read: Duration, write: Duration) {
         .iter()
         .map(|(l, n)| format!("L{l}: {n}"))
         .collect();
-    eprintln!("{label}: {}", hist.join("  "));
+    note!("{label}: {}", hist.join("  "));
     let mut phases = vec![("read", read)];
     // The GPU's phases when it ran, the CPU's when it did.
     phases.extend(run.phases.iter().copied().filter(|(n, _)| {
@@ -1036,7 +1097,7 @@ fn print_stats(run: &Runner, read: Duration, write: Duration) {
         .iter()
         .map(|(n, d)| format!("{n} {:.2} ms", d.as_secs_f64() * 1e3))
         .collect();
-    eprintln!("time: {}", text.join("  "));
+    note!("time: {}", text.join("  "));
     // The peak resident memory so far, where Linux reports it.
     let peak = std::fs::read_to_string("/proc/self/status")
         .ok()
@@ -1047,7 +1108,7 @@ fn print_stats(run: &Runner, read: Duration, write: Duration) {
                 .and_then(|v| v.trim().parse::<u64>().ok())
         });
     if let Some(kb) = peak {
-        eprintln!("peak memory: {:.1} MB", kb as f64 / 1024.0);
+        note!("peak memory: {:.1} MB", kb as f64 / 1024.0);
     }
 }
 
@@ -1189,19 +1250,21 @@ fn demo(out: &Path, backend: Backend, quiet: bool) -> Result<(), Failure> {
                 }
                 Err(f) => {
                     if !quiet {
-                        eprintln!("casteljau: demo.png skipped: {}", f.message);
+                        note!("casteljau: demo.png skipped: {}", f.message);
                     }
                 }
             }
         }
         Err(e) => {
             if !quiet {
-                eprintln!("casteljau: demo.png skipped: drawing needs a GPU adapter ({e})");
+                note!("casteljau: demo.png skipped: drawing needs a GPU adapter ({e})");
             }
         }
     }
     if !quiet {
-        println!(
+        let mut text = String::new();
+        say!(
+            text,
             "tessellated {} segments ({} Bézier of degrees 1-7, {} 3D Hermite) into {} vertices at tolerance {} on the {}{} in {:.1} ms",
             scene.segments.len(),
             scene
@@ -1224,58 +1287,73 @@ fn demo(out: &Path, backend: Backend, quiet: bool) -> Result<(), Failure> {
             compute.as_secs_f64() * 1e3
         );
         for (path, size) in written {
-            println!("wrote {path} ({size} bytes)");
+            say!(text, "wrote {path} ({size} bytes)");
         }
-        println!("total {:.1} ms", start.elapsed().as_secs_f64() * 1e3);
+        say!(text, "total {:.1} ms", start.elapsed().as_secs_f64() * 1e3);
+        print_stdout(&text)?;
     }
     Ok(())
 }
 
 fn info() -> Result<(), Failure> {
     check_wgpu_backend()?;
+    let mut text = String::new();
     let adapters = list_adapters();
-    println!("adapters found ({}):", adapters.len());
+    say!(text, "adapters found ({}):", adapters.len());
     for a in &adapters {
-        println!(
+        say!(
+            text,
             "  {} ({:?}, {:?}, driver {} {})",
-            a.name, a.backend, a.device_type, a.driver, a.driver_info
+            a.name,
+            a.backend,
+            a.device_type,
+            a.driver,
+            a.driver_info
         );
     }
     match GpuTessellator::from_env() {
         Ok(gpu) => {
             let ctx = gpu.context();
             if let Some(i) = ctx.adapter_info() {
-                println!("chosen: {} ({:?})", i.name, i.backend);
+                say!(text, "chosen: {} ({:?})", i.name, i.backend);
             }
             let l = ctx.device().limits();
-            println!("limits:");
-            println!(
+            say!(text, "limits:");
+            say!(
+                text,
                 "  max_storage_buffer_binding_size: {}",
                 l.max_storage_buffer_binding_size
             );
-            println!("  max_buffer_size: {}", l.max_buffer_size);
-            println!(
+            say!(text, "  max_buffer_size: {}", l.max_buffer_size);
+            say!(
+                text,
                 "  max_compute_workgroups_per_dimension: {}",
                 l.max_compute_workgroups_per_dimension
             );
-            println!(
+            say!(
+                text,
                 "  max_compute_invocations_per_workgroup: {}",
                 l.max_compute_invocations_per_workgroup
             );
-            println!(
+            say!(
+                text,
                 "  max_compute_workgroup_storage_size: {}",
                 l.max_compute_workgroup_storage_size
             );
-            println!(
+            say!(
+                text,
                 "  max_storage_buffers_per_shader_stage: {}",
                 l.max_storage_buffers_per_shader_stage
             );
-            Ok(())
+            print_stdout(&text)
         }
-        Err(e) => Err(Failure {
-            code: 3,
-            message: format!("no adapter can be opened: {e}"),
-        }),
+        Err(e) => {
+            print_stdout(&text)?;
+            Err(Failure {
+                code: 3,
+                message: format!("no adapter can be opened: {e}"),
+            })
+        }
     }
 }
 

@@ -38,8 +38,9 @@ struct Params {
     // the host: a chunk whose total exceeds the capacity writes nothing at all
     // (the host emits it again, in a buffer of its size or in windows)
     speculative: u32,
-    // count: 0 computes each segment's bound, 1 also stores it, 2 loads it (the
-    // count reads its pipeline's BOUNDS constant, built from this value)
+    // count: 0 computes each segment's bound, 1 loads it (packed with the
+    // segments; the count reads its pipeline's BOUNDS constant, built from this
+    // value)
     bounds: u32,
     // adaptive mode: where the placements start in `levels` (after one level per
     // segment of the workspace; shaders/placement.wgsl)

@@ -18,9 +18,9 @@ struct Status {
 
 // The pipeline's specialization, pipeline-overridable constants set when the host
 // builds it (src/tessellate/gpu/passes.rs `Kernel::Count`): the subdivision mode
-// (0 pow2, 1 exact, 2 adaptive) and what the count does with the bounds below (0
-// computes them, 1 computes and stores them, 2 loads what an earlier count
-// stored). As constants, the other cases' branches are not in the pipeline:
+// (0 pow2, 1 exact, 2 adaptive) and where the count takes the bounds below from
+// (0 computes them from the points, 1 loads them, packed with the segments). As
+// constants, the other cases' branches are not in the pipeline:
 // lavapipe (Mesa 22) behaves as if it runs both sides of every branch, masked, so
 // that a count over stored bounds cost what a count computing them did.
 override MODE: u32 = 1u;
@@ -47,9 +47,9 @@ fn is_cubic(n: u32) -> bool {
 // packed word would be a subnormal f32, which an implementation may flush): the
 // scale exponent e + 1024 and the degree << 16; then as f32 bits the bound on
 // max|Q''| in units of 2^e, R in units of 2^e, and the origin's rounding term
-// (BOUNDS: stored by an uploaded batch's first count, loaded when it is
-// re-tessellated).
-@group(0) @binding(6) var<storage, read_write> bounds: array<vec4<u32>>;
+// (BOUNDS 1: packed with the segments on the host, src/tessellate/gpu/layout.rs
+// `stored_bound`, this pass's formulas in f64 rounded to f32 once each).
+@group(0) @binding(6) var<storage, read> bounds: array<vec4<u32>>;
 
 // Unit roundoff of f32.
 const U: f32 = 0x1p-24f;
@@ -179,7 +179,7 @@ fn count_segment(index: u32, deferring: bool) {
     var r = 0.0;
     var m2 = 0.0;
     var origin_term = 0.0;
-    if BOUNDS == 2u {
+    if BOUNDS == 1u {
         let b = bounds[index];
         e = i32(b.x & 0xffffu) - 1024;
         n = b.x >> 16u;
@@ -234,10 +234,6 @@ fn count_segment(index: u32, deferring: bool) {
         }
         m2 = f32(n * (n - 1u)) * (d * MARGIN + 16.0 * U * r);
         origin_term = 2.0 * norm(segment.origin * U) * MARGIN;
-        if BOUNDS == 1u {
-            let packed = u32(e + 1024) | (n << 16u);
-            bounds[index] = vec4<u32>(packed, bitcast<u32>(m2), bitcast<u32>(r), bitcast<u32>(origin_term));
-        }
     }
     var a = f32(2u * n + 3u);
     if MODE == 1u {

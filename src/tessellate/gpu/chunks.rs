@@ -101,8 +101,8 @@ impl GpuTessellator {
                 };
                 loop {
                     let points = plan.points as u64;
-                    let (segments, points_buffer) = self.host_input(ws, n, points);
-                    let packed = self.pack_host(s, &plan, (&segments, &points_buffer), n);
+                    let (segments, points_buffer, bounds) = self.host_input(ws, n, points);
+                    let packed = self.pack_host(s, &plan, (&segments, &points_buffer, &bounds), n);
                     let degrees = match packed {
                         Ok(Some(degrees)) => degrees,
                         Ok(None) => {
@@ -112,11 +112,12 @@ impl GpuTessellator {
                         Err(e) => return Err(first_error(s, e, call.options, range)),
                     };
                     timings.upload += t0.elapsed();
+                    // The bounds were packed with the points: the count loads them.
                     return Ok(Input {
                         segments,
                         points: points_buffer,
                         n: n as u32,
-                        bounds: None,
+                        bounds: Some(bounds),
                         degrees,
                     });
                 }
@@ -124,43 +125,46 @@ impl GpuTessellator {
         }
     }
 
-    /// Packs `plan` of the host's `s` into the input buffers `(segments, points)`
-    /// of `n` segments: in place where the device maps them, else through the
-    /// queue's staging memory, a view per part. What [`layout::pack_into`]
-    /// returns.
+    /// Packs `plan` of the host's `s` into the input buffers `(segments, points,
+    /// bounds)` of `n` segments: in place where the device maps them, else
+    /// through the queue's staging memory, a view per part. What
+    /// [`layout::pack_into`] returns.
     fn pack_host(
         &self,
         s: &dyn PackSource,
         plan: &layout::PackPlan,
-        (segments, points): (&wgpu::Buffer, &wgpu::Buffer),
+        (segments, points, bounds): (&wgpu::Buffer, &wgpu::Buffer, &wgpu::Buffer),
         n: u64,
     ) -> Result<Option<shaders::Degrees>> {
         let queue = self.ctx.queue();
         let h_bytes = n * std::mem::size_of::<GpuSegment>() as u64;
         let p_bytes = plan.points as u64 * 16;
+        let b_bytes = n * 16;
         let in_place =
             segments.usage().contains(wgpu::BufferUsages::MAP_WRITE) && h_bytes > 0 && p_bytes > 0;
         let start = plan.range.start;
         if in_place {
             // Packed in place (a device that maps storage buffers).
             self.ctx.scoped(|| {
-                self.ctx
-                    .write_mapped((segments, h_bytes), (points, p_bytes), || {
-                        layout::pack_into(s, plan, start, |h, p| {
-                            layout::mapped_views((segments, h), (points, p))
+                self.ctx.write_mapped(
+                    &[(segments, h_bytes), (points, p_bytes), (bounds, b_bytes)],
+                    || {
+                        layout::pack_into(s, plan, start, |h, p, b| {
+                            layout::mapped_views((segments, h), (points, p), Some((bounds, b)))
                         })
-                    })
+                    },
+                )
             })??
         } else {
             // Through the queue's staging memory, a view per part.
             self.ctx.scoped(|| {
-                layout::pack_into(s, plan, start, |h, p| {
-                    let view = |b, r: Range<u64>| {
+                layout::pack_into(s, plan, start, |h, p, b| {
+                    let view = |buffer, r: Range<u64>| {
                         wgpu::BufferSize::new(r.end - r.start)
-                            .and_then(|size| queue.write_buffer_with(b, r.start, size))
+                            .and_then(|size| queue.write_buffer_with(buffer, r.start, size))
                             .ok_or_else(|| Error::Gpu("no staging memory for the upload".into()))
                     };
-                    Ok((view(segments, h)?, view(points, p)?))
+                    Ok((view(segments, h)?, view(points, p)?, Some(view(bounds, b)?)))
                 })
             })?
         }
@@ -561,7 +565,8 @@ impl GpuTessellator {
         let Some(ws) = workspace.as_mut() else {
             unreachable!("loaded before counting");
         };
-        // Stored bounds are loaded once an earlier count stored them.
+        // The bounds packed with the segments are loaded (the caller's buffers'
+        // computed).
         let bounds_mode = super::bounds_mode(input.bounds.as_ref());
         let count_kernel = self.kernel(Kernel::Count {
             mode: layout::mode(call.options.subdivision),
@@ -586,7 +591,7 @@ impl GpuTessellator {
         };
         let placement_base = ws.segment_capacity as u32;
         let ws = &*ws;
-        let bounds_buffer = input.bounds.as_ref().map_or(&ws.no_bounds, |(b, _)| b);
+        let bounds_buffer = input.bounds.as_ref().unwrap_or(&ws.no_bounds);
         let (counted, submission) = self.ctx.scoped(|| {
             let params = GpuParams {
                 bounds: bounds_mode,
@@ -708,9 +713,6 @@ impl GpuTessellator {
             bytemuck::pod_read_unaligned,
         )?;
         timings.count_scan += t0.elapsed();
-        if let (Some((_, ready)), 1) = (&input.bounds, bounds_mode) {
-            ready.store(true, Ordering::Release);
-        }
         let first = status.first_exceeding.min(status.first_too_fine);
         let failed = (first != u32::MAX).then_some((first, status.first_too_fine == first));
         // The emit in the submission wrote everything if nothing was refused, the

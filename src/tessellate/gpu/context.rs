@@ -251,25 +251,24 @@ impl GpuContext {
         value
     }
 
-    /// Maps the first `a_size` bytes of `a` and `b_size` of `b` (usage
-    /// `MAP_WRITE`, on a device with `MAPPABLE_PRIMARY_BUFFERS`) for writing,
-    /// waiting at most the timeout for the GPU to finish with them, and runs
-    /// `write`, which takes views of them (`get_mapped_range_mut`); unmaps both
-    /// afterwards. Sizes must be non-zero.
+    /// Maps the first `size` bytes of each `(buffer, size)` (usage `MAP_WRITE`,
+    /// on a device with `MAPPABLE_PRIMARY_BUFFERS`) for writing, waiting at most
+    /// the timeout for the GPU to finish with them, and runs `write`, which takes
+    /// views of them (`get_mapped_range_mut`); unmaps them all afterwards. Sizes
+    /// must be non-zero.
     pub(crate) fn write_mapped<T>(
         &self,
-        (a, a_size): (&wgpu::Buffer, u64),
-        (b, b_size): (&wgpu::Buffer, u64),
+        buffers: &[(&wgpu::Buffer, u64)],
         write: impl FnOnce() -> T,
     ) -> Result<T> {
-        self.map(a, wgpu::MapMode::Write, a_size, None)?;
-        if let Err(e) = self.map(b, wgpu::MapMode::Write, b_size, None) {
-            a.unmap();
-            return Err(e);
+        for (k, (buffer, size)) in buffers.iter().enumerate() {
+            if let Err(e) = self.map(buffer, wgpu::MapMode::Write, *size, None) {
+                buffers[..k].iter().for_each(|(b, _)| b.unmap());
+                return Err(e);
+            }
         }
         let value = write();
-        a.unmap();
-        b.unmap();
+        buffers.iter().for_each(|(b, _)| b.unmap());
         Ok(value)
     }
 

@@ -57,9 +57,10 @@ pub struct GpuParams {
     /// Emit: 1 in the count's submission (a chunk over the capacity writes
     /// nothing).
     pub speculative: u32,
-    /// Count: 0 computes each segment's tolerance-independent bound, 1 also
-    /// stores it, 2 loads the stored one. (The count's pipeline is built with
-    /// this as its `BOUNDS` constant and reads that; the field records it.)
+    /// Count: 0 computes each segment's tolerance-independent bound, 1 loads
+    /// it, packed with the segments ([`stored_bound`]). (The count's pipeline is
+    /// built with this as its `BOUNDS` constant and reads that; the field records
+    /// it.)
     pub bounds: u32,
     /// Adaptive mode: where the placements start in the levels buffer (its
     /// segment capacity: one level per segment, then 16 words per segment).
@@ -349,7 +350,7 @@ fn pack_planned(
     // The parts' views, split off in order.
     let mut headers = bytemuck::cast_slice_mut::<GpuSegment, u8>(&mut out.segments);
     let mut points = bytemuck::cast_slice_mut::<[f32; 4], u8>(&mut out.points);
-    pack_into(&segments, plan, index_base, |h, p| {
+    pack_into(&segments, plan, index_base, |h, p, _| {
         let (part, rest) = std::mem::take(&mut headers).split_at_mut((h.end - h.start) as usize);
         headers = rest;
         let (points_part, rest) =
@@ -440,44 +441,81 @@ impl PackPlan {
     }
 }
 
-/// Write-only views of one part's headers and points, lent to the thread that
-/// packs the part (`wgpu::WriteOnly` itself cannot be sent) and dropped on the
-/// calling thread.
+/// One part's views: its headers, points and, where the count is to load them,
+/// its segments' bounds ([`stored_bound`]).
+pub(crate) type Views<'a> = (
+    wgpu::WriteOnly<'a, [u8]>,
+    wgpu::WriteOnly<'a, [u8]>,
+    Option<wgpu::WriteOnly<'a, [u8]>>,
+);
+
+/// Write-only views of one part's headers, points and bounds, lent to the
+/// thread that packs the part (`wgpu::WriteOnly` itself cannot be sent) and
+/// dropped on the calling thread.
 pub(crate) trait PartViews: Send {
-    fn views(&mut self) -> (wgpu::WriteOnly<'_, [u8]>, wgpu::WriteOnly<'_, [u8]>);
+    fn views(&mut self) -> Views<'_>;
 }
 
-/// Mapped buffer ranges.
-impl PartViews for (wgpu::BufferViewMut, wgpu::BufferViewMut) {
-    fn views(&mut self) -> (wgpu::WriteOnly<'_, [u8]>, wgpu::WriteOnly<'_, [u8]>) {
-        (self.0.slice(..), self.1.slice(..))
+/// Mapped buffer ranges (the bounds' where the count is to load them).
+impl PartViews
+    for (
+        wgpu::BufferViewMut,
+        wgpu::BufferViewMut,
+        Option<wgpu::BufferViewMut>,
+    )
+{
+    fn views(&mut self) -> Views<'_> {
+        (
+            self.0.slice(..),
+            self.1.slice(..),
+            self.2.as_mut().map(|b| b.slice(..)),
+        )
     }
 }
 
-/// Views of the ranges `h` of `headers` and `p` of `points`, both mapped for
-/// writing.
+/// Views of the ranges `h` of `headers`, `p` of `points` and, if given, `b` of
+/// `bounds`, all mapped for writing.
 pub(crate) fn mapped_views(
     (headers, h): (&wgpu::Buffer, std::ops::Range<u64>),
     (points, p): (&wgpu::Buffer, std::ops::Range<u64>),
-) -> Result<(wgpu::BufferViewMut, wgpu::BufferViewMut)> {
+    bounds: Option<(&wgpu::Buffer, std::ops::Range<u64>)>,
+) -> Result<(
+    wgpu::BufferViewMut,
+    wgpu::BufferViewMut,
+    Option<wgpu::BufferViewMut>,
+)> {
     let view = |b: &wgpu::Buffer, r| {
         b.get_mapped_range_mut(r)
             .map_err(|e| Error::Gpu(format!("mapped range: {e}")))
     };
-    Ok((view(headers, h)?, view(points, p)?))
+    let bounds = match bounds {
+        Some((b, r)) => Some(view(b, r)?),
+        None => None,
+    };
+    Ok((view(headers, h)?, view(points, p)?, bounds))
 }
 
 /// The queue's staging memory.
-impl PartViews for (wgpu::QueueWriteBufferView, wgpu::QueueWriteBufferView) {
-    fn views(&mut self) -> (wgpu::WriteOnly<'_, [u8]>, wgpu::WriteOnly<'_, [u8]>) {
-        (self.0.slice(..), self.1.slice(..))
+impl PartViews
+    for (
+        wgpu::QueueWriteBufferView,
+        wgpu::QueueWriteBufferView,
+        Option<wgpu::QueueWriteBufferView>,
+    )
+{
+    fn views(&mut self) -> Views<'_> {
+        (
+            self.0.slice(..),
+            self.1.slice(..),
+            self.2.as_mut().map(|b| b.slice(..)),
+        )
     }
 }
 
-/// Host memory.
+/// Host memory (no bounds).
 impl PartViews for (&mut [u8], &mut [u8]) {
-    fn views(&mut self) -> (wgpu::WriteOnly<'_, [u8]>, wgpu::WriteOnly<'_, [u8]>) {
-        ((&mut *self.0).into(), (&mut *self.1).into())
+    fn views(&mut self) -> Views<'_> {
+        ((&mut *self.0).into(), (&mut *self.1).into(), None)
     }
 }
 
@@ -494,7 +532,7 @@ pub(crate) fn pack_into<S: PackSource + ?Sized, V: PartViews>(
     segments: &S,
     plan: &PackPlan,
     index_base: usize,
-    mut views: impl FnMut(std::ops::Range<u64>, std::ops::Range<u64>) -> Result<V>,
+    mut views: impl FnMut(std::ops::Range<u64>, std::ops::Range<u64>, std::ops::Range<u64>) -> Result<V>,
 ) -> Result<Option<Degrees>> {
     let base = plan.range.start;
     let name = move |i: usize| index_base + (i - base);
@@ -507,7 +545,8 @@ pub(crate) fn pack_into<S: PackSource + ?Sized, V: PartViews>(
         let end = plan.parts.get(k + 1).map_or(plan.points, |(_, next)| *next);
         let h = (r.start - base) as u64 * header..(r.end - base) as u64 * header;
         let p = *first as u64 * 16..end as u64 * 16;
-        parts.push((r.clone(), *first, views(h, p)?));
+        let b = (r.start - base) as u64 * 16..(r.end - base) as u64 * 16;
+        parts.push((r.clone(), *first, views(h, p, b)?));
     }
     let stride = plan.stride;
     // Set by the part that meets a segment wider than the stride: the others stop.
@@ -544,13 +583,15 @@ fn pack_part<S: PackSource + ?Sized>(
     first: usize,
     stride: Option<(usize, &std::sync::atomic::AtomicBool)>,
     name: &(dyn Fn(usize) -> usize + Sync),
-    (headers, points): (wgpu::WriteOnly<'_, [u8]>, wgpu::WriteOnly<'_, [u8]>),
+    (headers, points, bounds): Views<'_>,
 ) -> Result<Option<(usize, usize)>> {
     const HEADER: usize = std::mem::size_of::<GpuSegment>();
     let mut headers = headers.into_chunks::<HEADER>().0.into_iter();
     let mut points = points.into_chunks::<16>().0.into_iter();
+    let mut bounds = bounds.map(|b| b.into_chunks::<16>().0.into_iter());
     let mut next = first;
     let (mut least, mut most) = (usize::MAX, 0);
+    let mut block = BoundBlock::new();
     for i in range {
         let p = segments.prepare(i).map_err(|e| Error::Segment {
             segment: name(i),
@@ -587,9 +628,204 @@ fn pack_part<S: PackSource + ?Sized>(
             end: p.end,
             _pad: 0,
         }));
+        if let Some(bounds) = bounds.as_mut() {
+            if block.push(&p) {
+                for bound in block.finish() {
+                    let view = bounds.next().expect("the plan's segments");
+                    view.write(bytemuck::cast(*bound));
+                }
+            }
+        }
         next += room;
     }
+    if let Some(bounds) = bounds.as_mut() {
+        for bound in block.finish() {
+            let view = bounds.next().expect("the plan's segments");
+            view.write(bytemuck::cast(*bound));
+        }
+    }
     Ok(Some((least, most)))
+}
+
+/// Segments whose bounds [`pack_part`] computes together.
+const BOUND_BLOCK: usize = 16;
+
+/// The bounds of a block of consecutive segments ([`stored_bound`]'s values):
+/// cubics in the plane z = 0 (the common case) side by side, in short loops of
+/// independent lanes that the compiler vectorizes (one at a time, each bound's
+/// chain of dependent operations and square roots was waited on: half the
+/// packing's time again); the others one by one.
+struct BoundBlock {
+    len: usize,
+    /// The planar cubics' x and y, point by point, lane by lane.
+    x: [[f32; BOUND_BLOCK]; 4],
+    y: [[f32; BOUND_BLOCK]; 4],
+    /// Their origins' norms (in f64).
+    origin: [f64; BOUND_BLOCK],
+    planar: [bool; BOUND_BLOCK],
+    out: [[u32; 4]; BOUND_BLOCK],
+}
+
+impl BoundBlock {
+    fn new() -> Self {
+        BoundBlock {
+            len: 0,
+            x: [[0.0; BOUND_BLOCK]; 4],
+            y: [[0.0; BOUND_BLOCK]; 4],
+            origin: [0.0; BOUND_BLOCK],
+            planar: [false; BOUND_BLOCK],
+            out: [[0; 4]; BOUND_BLOCK],
+        }
+    }
+
+    /// Adds the next segment; whether the block is then full.
+    #[inline]
+    fn push(&mut self, p: &budget::Prepared) -> bool {
+        let j = self.len;
+        let planar = p.degree == 3 && p.points[..4].iter().all(|q| q[2] == 0.0);
+        self.planar[j] = planar;
+        if planar {
+            for (i, q) in p.points[..4].iter().enumerate() {
+                self.x[i][j] = q[0];
+                self.y[i][j] = q[1];
+            }
+            self.origin[j] = origin_norm(p.origin);
+        } else {
+            self.out[j] = stored_bound(p);
+        }
+        self.len += 1;
+        self.len == BOUND_BLOCK
+    }
+
+    /// The block's bounds, in order; the block is then empty.
+    fn finish(&mut self) -> &[[u32; 4]] {
+        let max = |a: f64, b: f64| if a > b { a } else { b };
+        let max32 = |a: f32, b: f32| if a > b { a } else { b };
+        let (mut r2, mut d2, mut m) = (
+            [0.0f64; BOUND_BLOCK],
+            [0.0f64; BOUND_BLOCK],
+            [0.0f32; BOUND_BLOCK],
+        );
+        for j in 0..BOUND_BLOCK {
+            // (Locals, not arrays mapped by closures: those were not inlined.)
+            let (x0, x1, x2, x3) = (self.x[0][j], self.x[1][j], self.x[2][j], self.x[3][j]);
+            let (y0, y1, y2, y3) = (self.y[0][j], self.y[1][j], self.y[2][j], self.y[3][j]);
+            let (a0, a1, a2, a3) = (
+                max32(x0.abs(), y0.abs()),
+                max32(x1.abs(), y1.abs()),
+                max32(x2.abs(), y2.abs()),
+                max32(x3.abs(), y3.abs()),
+            );
+            m[j] = max32(max32(max32(0.0, a0), a1), max32(a2, a3));
+            let (x0, x1, x2, x3) = (f64::from(x0), f64::from(x1), f64::from(x2), f64::from(x3));
+            let (y0, y1, y2, y3) = (f64::from(y0), f64::from(y1), f64::from(y2), f64::from(y3));
+            let (s0, s1, s2, s3) = (
+                x0 * x0 + y0 * y0,
+                x1 * x1 + y1 * y1,
+                x2 * x2 + y2 * y2,
+                x3 * x3 + y3 * y3,
+            );
+            r2[j] = max(max(max(0.0, s0), s1), max(s2, s3));
+            let (dx0, dy0) = (x0 - 2.0 * x1 + x2, y0 - 2.0 * y1 + y2);
+            let (dx1, dy1) = (x1 - 2.0 * x2 + x3, y1 - 2.0 * y2 + y3);
+            d2[j] = max(max(0.0, dx0 * dx0 + dy0 * dy0), dx1 * dx1 + dy1 * dy1);
+        }
+        for j in 0..BOUND_BLOCK {
+            if self.planar[j] {
+                self.out[j] = bound_from(3, m[j], r2[j], d2[j], self.origin[j]);
+            }
+        }
+        let len = std::mem::take(&mut self.len);
+        &self.out[..len]
+    }
+}
+
+/// The tolerance-independent part of a segment's count, packed with the segment
+/// for the count pass to load (`bounds` in shaders/count.wgsl, its `BOUNDS` 1)
+/// instead of computing it from the points: the scale exponent `e` (+ 1024) and the degree (<< 16), then as
+/// f32 bits the bound on max|Q''| in units of `2^e`, `R` in units of `2^e` and the
+/// origin's rounding term. The shader's formulas, from the same f32 points, in
+/// f64 and rounded to f32 once each: within the f32 rounding of what the shader
+/// computes, and as far inside the margins they carry (2^-10 against the
+/// rounding's 2^-24), so the same guarantee.
+pub(crate) fn stored_bound(p: &budget::Prepared) -> [u32; 4] {
+    // Each degree's points as an array: loops of known length, unrolled. Cubics
+    // in the plane z = 0 (the common case), x and y alone: their z terms are
+    // zeros, which add nothing to a sum of squares or a maximum of magnitudes.
+    match p.degree {
+        3 if p.points[..4].iter().all(|q| q[2] == 0.0) => bound_of::<4, 2>(p),
+        1 => bound_of::<2, 3>(p),
+        2 => bound_of::<3, 3>(p),
+        3 => bound_of::<4, 3>(p),
+        4 => bound_of::<5, 3>(p),
+        5 => bound_of::<6, 3>(p),
+        6 => bound_of::<7, 3>(p),
+        _ => bound_of::<8, 3>(p),
+    }
+}
+
+/// [`stored_bound`] for `N` control points. Short dependency chains (this runs
+/// inside the packing loop, where the processor overlaps segments): `R²` and
+/// `D²` in f64 from the unscaled points (exact squares and sums of f32 values
+/// within f64's range), scaled by `2^-e` after their roots (a power of two: the
+/// same roots as of the scaled points), beside the exponent's maximum, taken as
+/// a tree.
+#[inline(always)]
+fn bound_of<const N: usize, const D: usize>(p: &budget::Prepared) -> [u32; 4] {
+    let n = N - 1;
+    // (Maxima without f32::max's and f64::max's NaN cases: the prepared points
+    // are finite.)
+    let max = |a: f64, b: f64| if a > b { a } else { b };
+    let max32 = |a: f32, b: f32| if a > b { a } else { b };
+    let largest: [f32; N] =
+        std::array::from_fn(|i| p.points[i][..D].iter().fold(0.0, |m, c| max32(m, c.abs())));
+    let q: [[f64; D]; N] =
+        std::array::from_fn(|i| std::array::from_fn(|k| f64::from(p.points[i][k])));
+    let squared = |v: [f64; D]| v.iter().fold(0.0, |s, c| s + c * c);
+    let r2 = q.map(squared).into_iter().fold(0.0, max);
+    let mut d2 = 0.0f64;
+    for i in 2..N {
+        let (a, b, c) = (q[i - 2], q[i - 1], q[i]);
+        d2 = max(
+            d2,
+            squared(std::array::from_fn(|k| a[k] - 2.0 * b[k] + c[k])),
+        );
+    }
+    let m = largest.into_iter().fold(0.0f32, max32);
+    bound_from(n, m, r2, d2, origin_norm(p.origin))
+}
+
+/// `|origin|`, in f64.
+#[inline(always)]
+fn origin_norm(origin: [f32; 3]) -> f64 {
+    let [x, y, z] = origin.map(f64::from);
+    (x * x + y * y + z * z).sqrt()
+}
+
+/// The stored bound of a segment of degree `n` whose largest relative
+/// coordinate is `m`, largest squared `|Pi − origin|` `r2` and largest squared
+/// second difference `d2` (unscaled), and whose origin is `origin` from 0.
+#[inline(always)]
+fn bound_from(n: usize, m: f32, r2: f64, d2: f64, origin: f64) -> [u32; 4] {
+    // The exponent as the shader's `exponent_of` finds it, from the f32 largest
+    // relative coordinate (subnormals count as 2^-126); 2^-e is within f64's
+    // normal range (e from -125 to 129).
+    let e = if m > 0.0 {
+        (((m.to_bits() >> 23) & 0xff) as i32).max(1) - 126
+    } else {
+        0
+    };
+    let scale = f64::from_bits(((1023 - e) as u64) << 52);
+    let (r, d) = (r2.sqrt() * scale, d2.sqrt() * scale);
+    let u = budget::UNIT_ROUNDOFF;
+    let m2 = (n * n.saturating_sub(1)) as f64 * (d * budget::MARGIN + 16.0 * u * r);
+    let origin_term = 2.0 * origin * u * budget::MARGIN;
+    [
+        (e + 1024) as u32 | (n as u32) << 16,
+        (m2 as f32).to_bits(),
+        (r as f32).to_bits(),
+        (origin_term as f32).to_bits(),
+    ]
 }
 
 /// How many control points a segment takes in the points array.
@@ -767,6 +1003,70 @@ pub(crate) mod tests {
                 ("_pad2", offset_of!(ScanParams, _pad2)),
             ],
         );
+    }
+
+    /// The bounds packed for the count are the CPU count's own (`budget::bound`,
+    /// which the count mirrors): the same exponent, the bound on max|Q''|
+    /// rounded to f32, and the origin's term; the planar cubics' block gives the
+    /// one-by-one values bit for bit. Random segments of every degree, 2D and 3D,
+    /// Hermite, and magnitudes from 1e-30 to 1e30.
+    #[test]
+    fn packed_bounds_are_the_counts() {
+        use crate::tessellate::budget;
+        use crate::{Bezier, Hermite, Subdivision};
+        use glam::DVec3;
+        let mut unit = crate::tessellate::unit_numbers(11);
+        let mut block = BoundBlock::new();
+        let mut expected = Vec::new();
+        let mut checked = 0;
+        for k in 0..2_000 {
+            let scale = 10f64.powi((unit() * 60.0) as i32 - 30);
+            let planar = k % 3 != 0;
+            let mut point = || {
+                let z = if planar { 0.0 } else { unit() - 0.5 };
+                DVec3::new(unit() - 0.5, unit() - 0.5, z) * scale + DVec3::splat(3.0 * scale)
+            };
+            let segment: Segment = if k % 7 == 0 {
+                Hermite::new(point(), point(), point(), point()).into()
+            } else {
+                let degree = if k % 2 == 0 { 3 } else { 1 + k % 7 };
+                Bezier::new((0..=degree).map(|_| point()).collect())
+                    .unwrap()
+                    .into()
+            };
+            let p = budget::prepare(&segment).unwrap();
+            let stored = stored_bound(&p);
+            let cpu = budget::bound(&p, Subdivision::Pow2);
+            assert_eq!(
+                stored[0] & 0xffff,
+                (cpu.exponent + 1024) as u32,
+                "{segment:?}"
+            );
+            assert_eq!(stored[0] >> 16, p.degree as u32);
+            assert_eq!(
+                f32::from_bits(stored[1]),
+                cpu.second_derivative as f32,
+                "{segment:?}"
+            );
+            let origin = DVec3::from_array(p.origin.map(f64::from)).length();
+            let term = 2.0 * budget::UNIT_ROUNDOFF * origin * budget::MARGIN;
+            assert_eq!(f32::from_bits(stored[3]), term as f32);
+            // R: what the error bound takes it for, the largest |Pi − origin|.
+            let r = p.points[..=p.degree]
+                .iter()
+                .map(|q| DVec3::from_array(q.map(f64::from)).length())
+                .fold(0.0, f64::max);
+            let r = r * budget::pow2(-cpu.exponent);
+            assert_eq!(f32::from_bits(stored[2]), r as f32, "{segment:?}");
+            expected.push(stored);
+            if block.push(&p) {
+                assert_eq!(block.finish(), &expected[..]);
+                checked += expected.len();
+                expected.clear();
+            }
+        }
+        assert_eq!(block.finish(), &expected[..]);
+        assert!(checked > 1_900);
     }
 
     #[test]

@@ -26,7 +26,6 @@ pub use context::{DEFAULT_TIMEOUT, GpuContext, list_adapters};
 pub use layout::{BezierF32, VertexLayout};
 
 use std::ops::Range;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, Weak};
 use std::time::{Duration, Instant};
 
@@ -311,10 +310,11 @@ struct BatchChunk {
     points: wgpu::Buffer,
     /// The chunk's segments in the batch.
     range: Range<usize>,
-    /// Each segment's tolerance-independent bound (16 bytes), stored by the first
-    /// count and loaded by the later ones; `None` for the caller's buffers, whose
-    /// geometry may change between calls (counted in full every time).
-    bounds: Option<(wgpu::Buffer, Arc<AtomicBool>)>,
+    /// Each segment's tolerance-independent bound (16 bytes), packed with it
+    /// ([`layout::stored_bound`]) and loaded by every count; `None` for the
+    /// caller's buffers, whose geometry may change between calls (counted in
+    /// full every time).
+    bounds: Option<wgpu::Buffer>,
     /// The degrees its segments have (any, for the caller's buffers, whose
     /// contents may change).
     degrees: shaders::Degrees,
@@ -334,7 +334,7 @@ impl GpuBatch {
     ///   `first_point`.
     ///
     /// Each call counts these buffers in full (their contents may have changed);
-    /// an uploaded batch keeps its segments' bounds from the first count instead.
+    /// an uploaded batch has its segments' bounds packed with them instead.
     ///
     /// The curve tessellated is `origin + relative points`, evaluated exactly; the
     /// error bound covers the f32 evaluation, so the guarantee holds for any
@@ -404,8 +404,8 @@ impl GpuBatch {
 
     /// The buffers of each chunk (segments, points) and the chunk's segments in the
     /// batch: one chunk unless the batch exceeded one binding or the tessellator's
-    /// chunk size at upload. Read them, never write them: an uploaded batch keeps
-    /// its segments' bounds from the first count, and changed geometry would be
+    /// chunk size at upload. Read them, never write them: an uploaded batch's
+    /// segments' bounds were packed with them, and changed geometry would be
     /// counted with the old bounds (use [`GpuBatch::from_buffers`] for geometry that
     /// changes on the GPU: it is counted in full every call).
     pub fn chunks(&self) -> impl Iterator<Item = (&wgpu::Buffer, &wgpu::Buffer, Range<usize>)> {
@@ -462,22 +462,17 @@ struct Input {
     segments: wgpu::Buffer,
     points: wgpu::Buffer,
     n: u32,
-    /// The stored bounds of an uploaded chunk, and whether they are stored yet.
-    bounds: Option<(wgpu::Buffer, Arc<AtomicBool>)>,
+    /// The segments' bounds, packed with them (none for the caller's buffers).
+    bounds: Option<wgpu::Buffer>,
     /// The degrees of its segments (the emit's lighter pipelines).
     degrees: shaders::Degrees,
 }
 
-/// What the count does with a chunk's stored bounds (its `BOUNDS` constant): 0
-/// computes them (none are kept: the caller's buffers, or the host path), 1
-/// computes and stores them (an uploaded batch's first count), 2 loads what an
-/// earlier count stored.
-fn bounds_mode(bounds: Option<&(wgpu::Buffer, Arc<AtomicBool>)>) -> u32 {
-    match bounds {
-        None => 0,
-        Some((_, ready)) if ready.load(Ordering::Acquire) => 2,
-        Some(_) => 1,
-    }
+/// Where the count takes a chunk's bounds from (its `BOUNDS` constant): 0
+/// computes them (the caller's buffers, whose contents may change), 1 loads them
+/// (packed with the segments: the host path and uploaded batches).
+fn bounds_mode(bounds: Option<&wgpu::Buffer>) -> u32 {
+    u32::from(bounds.is_some())
 }
 
 /// Output buffers: (vertices, ranges), and whether they came from the recycled
@@ -701,9 +696,9 @@ impl GpuTessellator {
     /// Packs `segments` and uploads them once, for any number of
     /// [`GpuTessellator::tessellate_batch`] calls. Packed on all cores straight
     /// into mapped GPU memory (no intermediate copy of the batch). The first invalid
-    /// segment in batch order is the error. The first count stores each segment's
-    /// tolerance-independent bound; later ones only compute the level (so the
-    /// batch's buffers must not be written: [`GpuBatch::chunks`]).
+    /// segment in batch order is the error. Each segment's tolerance-independent
+    /// bound is packed with it, so that every count only computes the level (and
+    /// the batch's buffers must not be written: [`GpuBatch::chunks`]).
     pub fn upload(&self, segments: &[Segment]) -> Result<GpuBatch> {
         self.upload_source(&segments)
     }
@@ -745,24 +740,22 @@ impl GpuTessellator {
                         range.len() as u64 * std::mem::size_of::<GpuSegment>() as u64,
                     ),
                     create("points", points * 16),
-                    self.storage(
-                        "bounds",
-                        range.len() as u64 * 16,
-                        wgpu::BufferUsages::empty(),
-                    ),
+                    create("bounds", range.len() as u64 * 16),
                 )
             })?;
-            let packed = layout::pack_into(source, &plan, range.start, |h, p| {
-                layout::mapped_views((&segments, h), (&points_buffer, p))
+            // The bounds packed with the points: every count loads them.
+            let packed = layout::pack_into(source, &plan, range.start, |h, p, b| {
+                layout::mapped_views((&segments, h), (&points_buffer, p), Some((&bounds, b)))
             });
             segments.unmap();
             points_buffer.unmap();
+            bounds.unmap();
             let degrees = packed?.expect("a plan with each segment's own points");
             chunks.push(BatchChunk {
                 segments,
                 points: points_buffer,
                 range,
-                bounds: Some((bounds, Arc::new(AtomicBool::new(false)))),
+                bounds: Some(bounds),
                 degrees,
             });
         }
@@ -775,9 +768,8 @@ impl GpuTessellator {
     /// Builds now the pipelines that [`GpuTessellator::tessellate_batch`] (in this
     /// tessellator's layout) and [`GpuTessellator::tessellate_batch_into`] (in
     /// vec4, the layout of a [`Tessellation`]) use for `batch` with `options`,
-    /// with this tessellator's mapping: for its first call and the later ones (an
-    /// uploaded batch's first count stores each segment's bound, the later ones
-    /// load it). Otherwise each is compiled on first use, inside that
+    /// with this tessellator's mapping. Otherwise each is compiled on first use,
+    /// inside that
     /// call: on lavapipe about 6 ms a count pipeline, and about 200 ms for the
     /// first call in adaptive mode. A renderer calls this at load time, so that no
     /// frame pays for it. Nothing is submitted and the batch is not changed; a
@@ -788,20 +780,14 @@ impl GpuTessellator {
         let adaptive = options.subdivision == Subdivision::Adaptive;
         for chunk in &batch.chunks {
             let degrees = chunk.degrees;
-            // A first count that stores the bounds is followed by ones that load them.
-            let bounds: &[u32] = match bounds_mode(chunk.bounds.as_ref()) {
-                1 => &[1, 2],
-                mode => &[mode],
-            };
-            for &bounds in bounds {
-                self.kernel(Kernel::Count {
-                    mode,
-                    bounds,
-                    degrees,
-                })?;
-                if adaptive {
-                    self.kernel(Kernel::CountAdaptiveRetry { bounds, degrees })?;
-                }
+            let bounds = bounds_mode(chunk.bounds.as_ref());
+            self.kernel(Kernel::Count {
+                mode,
+                bounds,
+                degrees,
+            })?;
+            if adaptive {
+                self.kernel(Kernel::CountAdaptiveRetry { bounds, degrees })?;
             }
             if adaptive {
                 self.kernel(Kernel::CountAdaptiveDispatch)?;

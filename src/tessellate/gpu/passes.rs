@@ -21,8 +21,8 @@ pub(super) enum Kernel {
     /// The store-only ceiling in a layout.
     Fill(VertexLayout),
     /// The count of a subdivision mode (shaders/count.wgsl `MODE`: 0 pow2, 1
-    /// exact, 2 adaptive) doing `BOUNDS` with the stored bounds (0 computes, 1
-    /// computes and stores, 2 loads them), for a chunk of some degrees.
+    /// exact, 2 adaptive) taking its bounds as `BOUNDS` says (0 computes them, 1
+    /// loads them, packed with the segments), for a chunk of some degrees.
     Count {
         mode: u32,
         bounds: u32,
@@ -90,8 +90,8 @@ pub(super) struct Workspace {
     pub scan_levels: Vec<(wgpu::Buffer, wgpu::Buffer)>,
     /// The uniform of the first scan level.
     pub scan_params: wgpu::Buffer,
-    /// Host input: (segments, points, segment capacity, point capacity).
-    pub input: Option<(wgpu::Buffer, wgpu::Buffer, u64, u64)>,
+    /// Host input: (segments, points, bounds, segment capacity, point capacity).
+    pub input: Option<HostInput>,
     /// Bound to the count's stored bounds where none are kept.
     pub no_bounds: wgpu::Buffer,
     /// Adaptive mode's list of the segments its first count deferred to the
@@ -99,6 +99,11 @@ pub(super) struct Workspace {
     /// indirect dispatch; made on first use.
     pub retries: Option<(wgpu::Buffer, wgpu::Buffer)>,
 }
+
+/// The host path's input buffers: the headers, the points and the segments'
+/// bounds (packed on the host: [`layout::stored_bound`]), and the segments and
+/// points they hold.
+pub(super) type HostInput = (wgpu::Buffer, wgpu::Buffer, wgpu::Buffer, u64, u64);
 
 /// Bytes of one segment's placement.
 pub(super) const PLACEMENT_BYTES: u64 =
@@ -413,16 +418,16 @@ impl GpuTessellator {
     }
 
     /// The host path's input buffers, for `segments` segments and `points` points
-    /// (grown by half again, within one binding).
+    /// (grown by half again, within one binding): headers, points, bounds.
     pub(super) fn host_input(
         &self,
         ws: &mut Workspace,
         segments: u64,
         points: u64,
-    ) -> (wgpu::Buffer, wgpu::Buffer) {
-        if let Some((s, p, sc, pc)) = &ws.input {
+    ) -> (wgpu::Buffer, wgpu::Buffer, wgpu::Buffer) {
+        if let Some((s, p, b, sc, pc)) = &ws.input {
             if *sc >= segments && *pc >= points {
-                return (s.clone(), p.clone());
+                return (s.clone(), p.clone(), b.clone());
             }
         }
         let max = self.ctx.max_binding_bytes();
@@ -441,8 +446,9 @@ impl GpuTessellator {
         let usage = wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC | mappable;
         let s = self.storage("segments", sc * segment_bytes, usage);
         let p = self.storage("points", pc * 16, usage);
-        ws.input = Some((s.clone(), p.clone(), sc, pc));
-        (s, p)
+        let b = self.storage("bounds", sc * 16, usage);
+        ws.input = Some((s.clone(), p.clone(), b.clone(), sc, pc));
+        (s, p, b)
     }
 
     /// Encodes the scan of `values[0]` (sizes from [`scan_level_sizes`]; one

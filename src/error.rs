@@ -87,7 +87,8 @@ pub enum Error {
         segment: usize,
         /// The least `max_level` that allows it: its level in pow2 mode; in exact
         /// and adaptive mode the least `L` with `2^L` at or above the pieces the
-        /// mode gives it.
+        /// mode gives it. Above [`LEVEL_LIMIT`](crate::tessellate::LEVEL_LIMIT),
+        /// no `max_level` allows it.
         needed: u32,
         /// The configured maximum.
         max_level: u32,

@@ -914,10 +914,12 @@ fn outputs_are_written_where_they_point_and_keep_their_mode() {
     }
     // The other commands' stdout, and --help's, full: exit 1 too, no panic.
     for command in ["info", "demo --out {d}/demo-full", "--help"] {
-        let out = sh(&format!("$B {} > /dev/full", command.replace("{d}", d)));
-        let stderr = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(1), "{command}: {stderr}");
-        assert!(!stderr.contains("panicked"), "{command}: {stderr}");
+        for to in ["> /dev/full", ">&-"] {
+            let out = sh(&format!("$B {} {to}", command.replace("{d}", d)));
+            let stderr = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(1), "{command} {to}: {stderr}");
+            assert!(!stderr.contains("panicked"), "{command} {to}: {stderr}");
+        }
     }
     // stderr full: its notices are lost, not the run (a warned-of extension).
     let out = sh(&format!(

@@ -389,8 +389,8 @@ fn adaptive_mode_on_both_backends() {
 /// A batch of cubics alone takes pipelines without the other degrees' code (the
 /// count's and the emit's): its vertices are, bit for bit, those the general
 /// pipelines give the same cubics in a batch that also holds a line and a
-/// quadratic, on the host path and uploaded (counted with its bounds stored, then
-/// re-tessellated from them), and in 2D positions; and the counts are the CPU
+/// quadratic, on the host path and uploaded (counted twice from the bounds packed
+/// with it), and in 2D positions; and the counts are the CPU
 /// reference's.
 #[test]
 fn a_batch_of_cubics_alone_tessellates_as_in_a_mixed_batch() {
@@ -583,8 +583,8 @@ fn caller_supplied_device() {
         gpu.tessellate(&segments, &opts).unwrap()
     );
     // The paths of a device that maps none of the shaders' buffers, as on a
-    // discrete GPU: an uploaded batch re-tessellated (its first count storing
-    // the bounds, the second loading them) and read back through staging memory,
+    // discrete GPU: an uploaded batch re-tessellated (twice, from the bounds
+    // packed with it) and read back through staging memory,
     // and the host path into 2D positions, against the shared device's.
     let layout = |g: &GpuTessellator| {
         GpuTessellator::new(g.context().clone())
@@ -1320,7 +1320,23 @@ fn a_batch_in_the_callers_buffers() {
     .unwrap();
     let mut out = casteljau::Tessellation::default();
     gpu.tessellate_batch_into(&batch, &opts, &mut out).unwrap();
+    // The count computes the bounds of the caller's buffers itself, in f32 (the
+    // host path packs them, in f64): the same result here (no segment of this
+    // batch lies within the f32 rounding of a level's boundary).
     assert_eq!(out, gpu.tessellate(&segments, &opts).unwrap());
+    // In exact and adaptive mode, the CPU's counts but for ties, and the
+    // tolerance kept.
+    for mode in [Subdivision::Exact, Subdivision::Adaptive] {
+        let opts = options(0.5, mode);
+        gpu.tessellate_batch_into(&batch, &opts, &mut out).unwrap();
+        let cpu = tessellate_cpu(&segments, &opts).unwrap();
+        assert_matches(&segments, &opts, &out, &cpu);
+        if mode == Subdivision::Exact {
+            assert_within_tolerance(&segments, &out, 0.5);
+        } else {
+            common::assert_hausdorff(&segments, &out, 0.5);
+        }
+    }
     // Refusals read the caller's segment back for their figures.
     let fine = options(1e-9, Subdivision::Pow2);
     assert_eq!(

@@ -257,7 +257,9 @@ pub enum CountFailure {
     Exceeded {
         /// The least `max_level` that allows it, at least `max_level + 1`: its
         /// level in pow2 mode; in exact and adaptive mode the least `L` with
-        /// `2^L` at or above its pieces ([`pieces_level`]).
+        /// `2^L` at or above its pieces ([`pieces_level`]), or `LEVEL_LIMIT + 1`
+        /// past `2^LEVEL_LIMIT` pieces. Above `LEVEL_LIMIT`, no `max_level`
+        /// allows it.
         needed: u32,
     },
 }
@@ -293,10 +295,11 @@ pub fn count_pieces(p: &Prepared, options: &TessellationOptions) -> Result<Count
     let tau = chord.1;
     let level = super::level_for_ratio(ratio);
     // The level it needs: pow2's, or that of the pieces exact or adaptive mode
-    // gives it (fewer than pow2's 2^level, or, past 2^24 pieces, none).
+    // gives it; past 2^24 pieces (exact_pieces' None) none allows it: one over
+    // the highest.
     let exceeded = |pieces: Option<u64>| CountFailure::Exceeded {
         needed: pieces
-            .map_or(level, pieces_level)
+            .map_or(super::LEVEL_LIMIT + 1, pieces_level)
             .max(options.max_level + 1),
     };
     let uniform = |count: u32| Counted {
@@ -307,7 +310,9 @@ pub fn count_pieces(p: &Prepared, options: &TessellationOptions) -> Result<Count
     match options.subdivision {
         Subdivision::Pow2 => {
             if level > options.max_level {
-                return Err(exceeded(None));
+                return Err(CountFailure::Exceeded {
+                    needed: level.max(options.max_level + 1),
+                });
             }
             Ok(uniform((1u32 << level) + 1))
         }
@@ -1035,6 +1040,45 @@ mod tests {
         // refusal once named wrongly (exact mode's pieces are pow2's level but
         // for the grid's stretch, which can take them one level over it).
         assert!(checked[2] > 10, "{checked:?}");
+        // Past 2^24 pieces (a tolerance within some f32 steps of the segment's
+        // finest) no level allows it: one over the highest, whatever max_level
+        // (here the default, 16) was asked.
+        let mut beyond = 0;
+        for _ in 0..200 {
+            let points: Vec<DVec3> = (0..8)
+                .map(|_| DVec3::new(unit() * 200.0, unit() * 200.0, 0.0))
+                .collect();
+            let p = prepare(&Bezier::new(points).unwrap().into()).unwrap();
+            for (mode, step) in [Subdivision::Exact, Subdivision::Adaptive]
+                .into_iter()
+                .flat_map(|m| (0..14).map(move |k| (m, 1u32 << k)))
+            {
+                let finest = bound(&p, mode).error;
+                let above = f32::from_bits((finest as f32).to_bits() + step) as f64;
+                let opts = TessellationOptions::new(above)
+                    .unwrap()
+                    .with_subdivision(mode);
+                let b = bound(&p, mode);
+                let ratio = chord_ratio(&b, tolerance_f32(above) as f64).map(|r| r.value());
+                if ratio.is_some_and(|r| exact_pieces(r).is_none()) {
+                    // (Where pow2's level is within the limit, the case that once
+                    // named it.)
+                    beyond += usize::from(ratio.is_some_and(|r| {
+                        super::super::level_for_ratio(r) <= crate::tessellate::LEVEL_LIMIT
+                    }));
+                    assert_eq!(
+                        count_pieces(&p, &opts).map(|c| c.count),
+                        Err(CountFailure::Exceeded {
+                            needed: crate::tessellate::LEVEL_LIMIT + 1
+                        })
+                    );
+                }
+            }
+        }
+        assert!(
+            beyond > 0,
+            "no segment past 2^24 pieces within pow2's limit"
+        );
     }
 
     #[test]

@@ -225,9 +225,12 @@ struct Failure {
     message: String,
 }
 
-/// Writes `text` to stdout: a closed pipe or a full device is a failure (exit
-/// 1), as a failed write of the output is.
+/// Writes `text` to stdout: a closed stdout, a closed pipe or a full device is a
+/// failure (exit 1), as a failed write of the output is.
 fn print_stdout(text: &str) -> Result<(), Failure> {
+    if output::stdout_closed() {
+        return Err(other("stdout is closed: the output would be lost"));
+    }
     let mut out = std::io::stdout().lock();
     out.write_all(text.as_bytes())
         .and_then(|()| out.flush())
@@ -255,7 +258,12 @@ fn main() -> ExitCode {
         Ok(cli) => cli,
         Err(e) => {
             let code = if e.use_stderr() { 2 } else { 0 };
-            // (`--help` or `--version` that cannot be written is a failed write.)
+            // (`--help` or `--version` that cannot be written, or that would be
+            // lost, is a failed write.)
+            if code == 0 && output::stdout_closed() {
+                note!("casteljau: stdout is closed: the output would be lost");
+                return ExitCode::from(1);
+            }
             if e.print().is_err() && code == 0 {
                 return ExitCode::from(1);
             }

@@ -25,6 +25,12 @@ pub fn capture_stdout() {
     let _ = STDOUT.set(fd);
 }
 
+/// Whether stdout was closed when the program started (what it writes there
+/// would be lost).
+pub fn stdout_closed() -> bool {
+    STDOUT.get().is_some_and(|fd| fd.is_none())
+}
+
 /// Refuses to write `what` (binary) to stdout when it is a terminal, as gzip
 /// does: bytes there help no one and can garble the terminal. Called before the
 /// work, as is the empty path's refusal.

@@ -520,10 +520,11 @@ impl PartViews for (&mut [u8], &mut [u8]) {
 }
 
 /// Packs `plan.range` of `segments`: one [`GpuSegment`] each into the headers,
-/// and their control points into the points (room for `plan.points`). Each of the
+/// their control points into the points (room for `plan.points`) and, where the
+/// views have them, their bounds ([`stored_bound`], 16 bytes each). Each of the
 /// plan's parts (one per core for large ranges) is packed by its own thread,
-/// straight into the views that `views(header bytes, point bytes)` gives for it
-/// (asked for in order: the ranges are contiguous, from 0). `index_base + i` names
+/// straight into the views that `views(header bytes, point bytes, bound bytes)`
+/// gives for it (asked for in order: the ranges are contiguous, from 0). `index_base + i` names
 /// segment `range.start + i` in errors; on invalid segments the error is the first
 /// in batch order. Returns the degrees that the range holds, or `None` where a
 /// strided plan met a segment of more points than its room (what was written is
@@ -572,7 +573,8 @@ pub(crate) fn pack_into<S: PackSource + ?Sized, V: PartViews>(
 
 /// Packs the segments `range`, whose first point is `first` of the packed range,
 /// into views that start at that segment and that point: each header and point
-/// written where it goes, as it is made; `stride`, each segment's room and the
+/// written where it goes, as it is made (and each bound, where there is a view
+/// for them, a block at a time: [`BoundBlock`]); `stride`, each segment's room and the
 /// flag that the parts raise at a segment of more points (`None`: each its own
 /// points). Returns the fewest and the most points of a segment (`usize::MAX`
 /// and 0 for none), or `None` at the first segment of more points than its room,
@@ -809,7 +811,7 @@ fn origin_norm(origin: [f32; 3]) -> f64 {
 fn bound_from(n: usize, m: f32, r2: f64, d2: f64, origin: f64) -> [u32; 4] {
     // The exponent as the shader's `exponent_of` finds it, from the f32 largest
     // relative coordinate (subnormals count as 2^-126); 2^-e is within f64's
-    // normal range (e from -125 to 129).
+    // normal range (e from -125 to 128).
     let e = if m > 0.0 {
         (((m.to_bits() >> 23) & 0xff) as i32).max(1) - 126
     } else {
@@ -1008,8 +1010,10 @@ pub(crate) mod tests {
     /// The bounds packed for the count are the CPU count's own (`budget::bound`,
     /// which the count mirrors): the same exponent, the bound on max|Q''|
     /// rounded to f32, and the origin's term; the planar cubics' block gives the
-    /// one-by-one values bit for bit. Random segments of every degree, 2D and 3D,
-    /// Hermite, and magnitudes from 1e-30 to 1e30.
+    /// one-by-one values bit for bit. Random segments of every degree, 2D (z = 0
+    /// and −0) and 3D, Hermite, and magnitudes from 1e-42 (relative coordinates
+    /// below f32's normal range: there the exponent is the shader's, at least
+    /// -125, and the bound the same in absolute units) to 5e37.
     #[test]
     fn packed_bounds_are_the_counts() {
         use crate::tessellate::budget;
@@ -1018,13 +1022,21 @@ pub(crate) mod tests {
         let mut unit = crate::tessellate::unit_numbers(11);
         let mut block = BoundBlock::new();
         let mut expected = Vec::new();
-        let mut checked = 0;
+        let (mut checked, mut subnormal) = (0, 0);
         for k in 0..2_000 {
-            let scale = 10f64.powi((unit() * 60.0) as i32 - 30);
+            let scale = match k % 50 {
+                0 => 1e-42,
+                1 => 5e37,
+                _ => 10f64.powi((unit() * 60.0) as i32 - 30),
+            };
             let planar = k % 3 != 0;
             let mut point = || {
-                let z = if planar { 0.0 } else { unit() - 0.5 };
-                DVec3::new(unit() - 0.5, unit() - 0.5, z) * scale + DVec3::splat(3.0 * scale)
+                let p = DVec3::new(unit() - 0.5, unit() - 0.5, 0.0) * scale;
+                match (planar, k % 2) {
+                    (true, 0) => p,
+                    (true, _) => DVec3::new(p.x, p.y, -0.0),
+                    (false, _) => p + DVec3::new(3.0, -1.0, unit() - 0.5) * scale,
+                }
             };
             let segment: Segment = if k % 7 == 0 {
                 Hermite::new(point(), point(), point(), point()).into()
@@ -1037,17 +1049,28 @@ pub(crate) mod tests {
             let p = budget::prepare(&segment).unwrap();
             let stored = stored_bound(&p);
             let cpu = budget::bound(&p, Subdivision::Pow2);
-            assert_eq!(
-                stored[0] & 0xffff,
-                (cpu.exponent + 1024) as u32,
-                "{segment:?}"
-            );
+            let e = (stored[0] & 0xffff) as i32 - 1024;
             assert_eq!(stored[0] >> 16, p.degree as u32);
-            assert_eq!(
-                f32::from_bits(stored[1]),
-                cpu.second_derivative as f32,
-                "{segment:?}"
-            );
+            let largest = p
+                .points
+                .iter()
+                .flatten()
+                .fold(0.0f32, |m, c| m.max(c.abs()));
+            if largest >= f32::MIN_POSITIVE {
+                assert_eq!(e, cpu.exponent, "{segment:?}");
+                assert_eq!(
+                    f32::from_bits(stored[1]),
+                    cpu.second_derivative as f32,
+                    "{segment:?}"
+                );
+            } else {
+                // In the shader's units (2^e, e ≥ -125): the same bound, rounded.
+                assert_eq!(e, if largest > 0.0 { -125 } else { 0 }, "{segment:?}");
+                let absolute = cpu.second_derivative * budget::pow2(cpu.exponent);
+                let m2 = f64::from(f32::from_bits(stored[1])) * budget::pow2(e);
+                assert!((m2 - absolute).abs() <= absolute * 1e-7, "{segment:?}");
+            }
+            subnormal += usize::from(largest < f32::MIN_POSITIVE);
             let origin = DVec3::from_array(p.origin.map(f64::from)).length();
             let term = 2.0 * budget::UNIT_ROUNDOFF * origin * budget::MARGIN;
             assert_eq!(f32::from_bits(stored[3]), term as f32);
@@ -1056,7 +1079,7 @@ pub(crate) mod tests {
                 .iter()
                 .map(|q| DVec3::from_array(q.map(f64::from)).length())
                 .fold(0.0, f64::max);
-            let r = r * budget::pow2(-cpu.exponent);
+            let r = r * budget::pow2(-e);
             assert_eq!(f32::from_bits(stored[2]), r as f32, "{segment:?}");
             expected.push(stored);
             if block.push(&p) {
@@ -1066,7 +1089,7 @@ pub(crate) mod tests {
             }
         }
         assert_eq!(block.finish(), &expected[..]);
-        assert!(checked > 1_900);
+        assert!(checked > 1_900 && subnormal > 10, "{checked} {subnormal}");
     }
 
     #[test]

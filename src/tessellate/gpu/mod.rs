@@ -552,11 +552,12 @@ impl GpuTessellator {
             workspace: Mutex::new(None),
             pool: Arc::new(Mutex::new(Pool::default())),
         };
-        // The default options' count and emit kernels, so that a broken driver
-        // fails here.
+        // The default options' count (over the bounds packed with the segments,
+        // as every host call and upload counts) and emit kernels, so that a
+        // broken driver fails here.
         tessellator.kernel(Kernel::Count {
             mode: layout::mode(Subdivision::default()),
-            bounds: 0,
+            bounds: 1,
             degrees: shaders::Degrees::Any,
         })?;
         tessellator.kernel(Kernel::Emit(

@@ -92,7 +92,8 @@ pub(super) struct Workspace {
     pub scan_params: wgpu::Buffer,
     /// Host input: (segments, points, bounds, segment capacity, point capacity).
     pub input: Option<HostInput>,
-    /// Bound to the count's stored bounds where none are kept.
+    /// Bound to the count's bounds binding where the count computes them (the
+    /// caller's buffers: none packed).
     pub no_bounds: wgpu::Buffer,
     /// Adaptive mode's list of the segments its first count deferred to the
     /// second (a count, then one index per segment), and the second count's

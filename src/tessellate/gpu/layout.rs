@@ -58,9 +58,9 @@ pub struct GpuParams {
     /// nothing).
     pub speculative: u32,
     /// Count: 0 computes each segment's tolerance-independent bound, 1 loads
-    /// it, packed with the segments ([`stored_bound`]). (The count's pipeline is
-    /// built with this as its `BOUNDS` constant and reads that; the field records
-    /// it.)
+    /// it, packed with the segments (`stored_bound`, in this module). (The
+    /// count's pipeline is built with this as its `BOUNDS` constant and reads
+    /// that; the field records it.)
     pub bounds: u32,
     /// Adaptive mode: where the placements start in the levels buffer (its
     /// segment capacity: one level per segment, then 16 words per segment).

@@ -768,6 +768,11 @@ fn analyze_reports_joints() {
     // 3(1,−3), start tangent 2(2,−2): different directions → C0; the quadratic's end
     // (8,0) meets the line's start, tangents 2(2,2) and (1,1) → G1.
     assert!(text.contains("path 0 joint 0→1: C0"), "{text}");
+    // Each figure says what it measures.
+    assert!(
+        text.contains("C0, next class fails by") && text.contains("radians)"),
+        "{text}"
+    );
     assert!(text.contains("path 0 joint 1→2: G1"), "{text}");
     // Path 2: Hermite tangents (0,−6,0) and (0,−6,0) meet → C1 at least; Q'' differ.
     assert!(text.contains("path 2 joint 4→5: C1"), "{text}");

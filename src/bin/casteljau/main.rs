@@ -1365,6 +1365,22 @@ fn info() -> Result<(), Failure> {
     }
 }
 
+/// What a joint's `next_failure` measures, and its unit.
+fn failure_measure(joint: &casteljau::Joint) -> &'static str {
+    use casteljau::Continuity as C;
+    match joint.class {
+        C::Gap => "the gap |P(end) - Q(start)|, a length",
+        C::C0 => "the angle between the tangents, radians",
+        C::G1 => "|P' - Q'|, a length per unit of parameter",
+        C::C1 => "|curvature of P - curvature of Q|, per unit of length",
+        C::G2 if joint.next_failure == Some(joint.second_mismatch) => {
+            "|P'' - Q''|, a length per unit of parameter squared"
+        }
+        C::G2 => "|P' - Q'|, a length per unit of parameter",
+        C::C2 => "",
+    }
+}
+
 fn analyze(input: &str, relative: f64) -> Result<(), Failure> {
     if !(relative.is_finite() && relative >= 0.0) {
         return Err(bad_input(format!(
@@ -1401,8 +1417,12 @@ fn analyze(input: &str, relative: f64) -> Result<(), Failure> {
         }
         .map_err(|e| other(format!("segments {} and {i}: {e}", i - 1)))?;
         *counts.entry(joint.class).or_insert(0usize) += 1;
+        // The figure with what it measures (the units differ class by class).
         let next = match joint.next_failure {
-            Some(f) => format!(", next class fails by {f:.6e}"),
+            Some(f) => format!(
+                ", next class fails by {f:.6e} ({})",
+                failure_measure(&joint)
+            ),
             None => String::new(),
         };
         writeln!(

@@ -8,6 +8,7 @@ use crate::tessellate::{
     MAX_DEGREE, Segment, Subdivision, TessellationOptions, budget, run_parallel,
 };
 use bytemuck::{Pod, Zeroable};
+use std::ops::Range;
 
 /// WGSL `Segment`: a prepared segment's header ([`budget::Prepared`]): the origin
 /// its control points are relative to, where they start in the points array, its
@@ -524,16 +525,16 @@ impl PartViews for (&mut [u8], &mut [u8]) {
 /// views have them, their bounds ([`stored_bound`], 16 bytes each). Each of the
 /// plan's parts (one per core for large ranges) is packed by its own thread,
 /// straight into the views that `views(header bytes, point bytes, bound bytes)`
-/// gives for it (asked for in order: the ranges are contiguous, from 0). `index_base + i` names
-/// segment `range.start + i` in errors; on invalid segments the error is the first
-/// in batch order. Returns the degrees that the range holds, or `None` where a
+/// gives for it (asked for in order: the ranges are contiguous, from 0).
+/// `index_base + i` names segment `range.start + i` in errors; on invalid
+/// segments the error is the first in batch order. Returns the degrees that the range holds, or `None` where a
 /// strided plan met a segment of more points than its room (what was written is
 /// then of no use).
 pub(crate) fn pack_into<S: PackSource + ?Sized, V: PartViews>(
     segments: &S,
     plan: &PackPlan,
     index_base: usize,
-    mut views: impl FnMut(std::ops::Range<u64>, std::ops::Range<u64>, std::ops::Range<u64>) -> Result<V>,
+    mut views: impl FnMut(Range<u64>, Range<u64>, Range<u64>) -> Result<V>,
 ) -> Result<Option<Degrees>> {
     let base = plan.range.start;
     let name = move |i: usize| index_base + (i - base);
@@ -574,9 +575,9 @@ pub(crate) fn pack_into<S: PackSource + ?Sized, V: PartViews>(
 /// Packs the segments `range`, whose first point is `first` of the packed range,
 /// into views that start at that segment and that point: each header and point
 /// written where it goes, as it is made (and each bound, where there is a view
-/// for them, a block at a time: [`BoundBlock`]); `stride`, each segment's room and the
-/// flag that the parts raise at a segment of more points (`None`: each its own
-/// points). Returns the fewest and the most points of a segment (`usize::MAX`
+/// for them, a block at a time: [`BoundBlock`]); `stride`, each segment's room
+/// and the flag that the parts raise at a segment of more points (`None`: each
+/// its own points). Returns the fewest and the most points of a segment (`usize::MAX`
 /// and 0 for none), or `None` at the first segment of more points than its room,
 /// or once another part raised the flag.
 fn pack_part<S: PackSource + ?Sized>(
@@ -744,9 +745,9 @@ impl BoundBlock {
 
 /// The tolerance-independent part of a segment's count, packed with the segment
 /// for the count pass to load (`bounds` in shaders/count.wgsl, its `BOUNDS` 1)
-/// instead of computing it from the points: the scale exponent `e` (+ 1024) and the degree (<< 16), then as
-/// f32 bits the bound on max|Q''| in units of `2^e`, `R` in units of `2^e` and the
-/// origin's rounding term. The shader's formulas, from the same f32 points, in
+/// instead of computing it from the points: the scale exponent `e` (+ 1024) and
+/// the degree (<< 16), then as f32 bits the bound on max|Q''| in units of `2^e`,
+/// `R` in units of `2^e` and the origin's rounding term. The shader's formulas, from the same f32 points, in
 /// f64 and rounded to f32 once each: within the f32 rounding of what the shader
 /// computes, and as far inside the margins they carry (2^-10 against the
 /// rounding's 2^-24), so the same guarantee.

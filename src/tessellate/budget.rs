@@ -1053,12 +1053,11 @@ mod tests {
                 .into_iter()
                 .flat_map(|m| (0..14).map(move |k| (m, 1u32 << k)))
             {
-                let finest = bound(&p, mode).error;
-                let above = f32::from_bits((finest as f32).to_bits() + step) as f64;
+                let b = bound(&p, mode);
+                let above = f32::from_bits((b.error as f32).to_bits() + step) as f64;
                 let opts = TessellationOptions::new(above)
                     .unwrap()
                     .with_subdivision(mode);
-                let b = bound(&p, mode);
                 let ratio = chord_ratio(&b, tolerance_f32(above) as f64).map(|r| r.value());
                 if ratio.is_some_and(|r| exact_pieces(r).is_none()) {
                     // (Where pow2's level is within the limit, the case that once

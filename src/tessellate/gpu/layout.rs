@@ -370,9 +370,9 @@ fn pack_planned(
 /// cubic's points.
 pub(crate) struct PackPlan {
     /// The range of the batch.
-    pub range: std::ops::Range<usize>,
+    pub range: Range<usize>,
     /// The parts in order: segments, and the index of the first point.
-    parts: Vec<(std::ops::Range<usize>, usize)>,
+    parts: Vec<(Range<usize>, usize)>,
     /// Control points the range takes in the points array (room for them, for a
     /// strided plan).
     pub points: usize,
@@ -385,9 +385,9 @@ pub(crate) struct PackPlan {
 pub(crate) const STRIDE: usize = 4;
 
 impl PackPlan {
-    pub(crate) fn new<S: PackSource + ?Sized>(segments: &S, range: std::ops::Range<usize>) -> Self {
+    pub(crate) fn new<S: PackSource + ?Sized>(segments: &S, range: Range<usize>) -> Self {
         let ranges = Self::part_ranges(&range);
-        let count = |r: std::ops::Range<usize>| r.map(|i| segments.points_of(i)).sum::<usize>();
+        let count = |r: Range<usize>| r.map(|i| segments.points_of(i)).sum::<usize>();
         let counts = run_parallel(ranges.clone(), count);
         let mut points = 0;
         let mut parts = Vec::with_capacity(ranges.len());
@@ -409,7 +409,7 @@ impl PackPlan {
     /// from the host every time (the plan's pass over the segments cost about a
     /// fifth of the packing), not for an upload kept on the GPU, whose lines and
     /// quadratics would keep the room they do not use.
-    pub(crate) fn strided(range: std::ops::Range<usize>) -> Self {
+    pub(crate) fn strided(range: Range<usize>) -> Self {
         let parts = Self::part_ranges(&range)
             .into_iter()
             .map(|r| {
@@ -427,7 +427,7 @@ impl PackPlan {
 
     /// The parts of `range`: one per core (at most 8) for 65,536 segments and
     /// above, else one.
-    fn part_ranges(range: &std::ops::Range<usize>) -> Vec<std::ops::Range<usize>> {
+    fn part_ranges(range: &Range<usize>) -> Vec<Range<usize>> {
         let n = range.len();
         let threads = if n >= 1 << 16 {
             crate::tessellate::cores().min(8)
@@ -457,19 +457,31 @@ pub(crate) trait PartViews: Send {
     fn views(&mut self) -> Views<'_>;
 }
 
-/// Mapped buffer ranges (the bounds' where the count is to load them).
-impl PartViews
-    for (
-        wgpu::BufferViewMut,
-        wgpu::BufferViewMut,
-        Option<wgpu::BufferViewMut>,
-    )
-{
+/// A writable view of buffer memory: mapped, or the queue's staging memory.
+pub(crate) trait BufferView: Send {
+    fn write_only(&mut self) -> wgpu::WriteOnly<'_, [u8]>;
+}
+
+impl BufferView for wgpu::BufferViewMut {
+    fn write_only(&mut self) -> wgpu::WriteOnly<'_, [u8]> {
+        self.slice(..)
+    }
+}
+
+impl BufferView for wgpu::QueueWriteBufferView {
+    fn write_only(&mut self) -> wgpu::WriteOnly<'_, [u8]> {
+        self.slice(..)
+    }
+}
+
+/// Buffer views of the headers, the points and, where the count is to load
+/// them, the bounds.
+impl<B: BufferView> PartViews for (B, B, Option<B>) {
     fn views(&mut self) -> Views<'_> {
         (
-            self.0.slice(..),
-            self.1.slice(..),
-            self.2.as_mut().map(|b| b.slice(..)),
+            self.0.write_only(),
+            self.1.write_only(),
+            self.2.as_mut().map(|b| b.write_only()),
         )
     }
 }
@@ -477,9 +489,9 @@ impl PartViews
 /// Views of the ranges `h` of `headers`, `p` of `points` and, if given, `b` of
 /// `bounds`, all mapped for writing.
 pub(crate) fn mapped_views(
-    (headers, h): (&wgpu::Buffer, std::ops::Range<u64>),
-    (points, p): (&wgpu::Buffer, std::ops::Range<u64>),
-    bounds: Option<(&wgpu::Buffer, std::ops::Range<u64>)>,
+    (headers, h): (&wgpu::Buffer, Range<u64>),
+    (points, p): (&wgpu::Buffer, Range<u64>),
+    bounds: Option<(&wgpu::Buffer, Range<u64>)>,
 ) -> Result<(
     wgpu::BufferViewMut,
     wgpu::BufferViewMut,
@@ -494,23 +506,6 @@ pub(crate) fn mapped_views(
         None => None,
     };
     Ok((view(headers, h)?, view(points, p)?, bounds))
-}
-
-/// The queue's staging memory.
-impl PartViews
-    for (
-        wgpu::QueueWriteBufferView,
-        wgpu::QueueWriteBufferView,
-        Option<wgpu::QueueWriteBufferView>,
-    )
-{
-    fn views(&mut self) -> Views<'_> {
-        (
-            self.0.slice(..),
-            self.1.slice(..),
-            self.2.as_mut().map(|b| b.slice(..)),
-        )
-    }
 }
 
 /// Host memory (no bounds).
@@ -582,7 +577,7 @@ pub(crate) fn pack_into<S: PackSource + ?Sized, V: PartViews>(
 /// or once another part raised the flag.
 fn pack_part<S: PackSource + ?Sized>(
     segments: &S,
-    range: std::ops::Range<usize>,
+    range: Range<usize>,
     first: usize,
     stride: Option<(usize, &std::sync::atomic::AtomicBool)>,
     name: &(dyn Fn(usize) -> usize + Sync),

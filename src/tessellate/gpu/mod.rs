@@ -770,9 +770,8 @@ impl GpuTessellator {
     /// tessellator's layout) and [`GpuTessellator::tessellate_batch_into`] (in
     /// vec4, the layout of a [`Tessellation`]) use for `batch` with `options`,
     /// with this tessellator's mapping. Otherwise each is compiled on first use,
-    /// inside that
-    /// call: on lavapipe about 6 ms a count pipeline, and about 200 ms for the
-    /// first call in adaptive mode. A renderer calls this at load time, so that no
+    /// inside that call: on lavapipe about 6 ms a count pipeline, and about 200
+    /// ms for the first call in adaptive mode. A renderer calls this at load time, so that no
     /// frame pays for it. Nothing is submitted and the batch is not changed; a
     /// pipeline already built is not built again. (A chunk with a segment of over
     /// 32,768 vertices is emitted per vertex, by a pipeline built when needed.)
@@ -789,8 +788,6 @@ impl GpuTessellator {
             })?;
             if adaptive {
                 self.kernel(Kernel::CountAdaptiveRetry { bounds, degrees })?;
-            }
-            if adaptive {
                 self.kernel(Kernel::CountAdaptiveDispatch)?;
             }
             for layout in [self.layout, VertexLayout::Vec4] {

@@ -1277,6 +1277,43 @@ fn what_the_svg_reader_drops_is_accounted_for() {
         "/dev/null",
     ]);
     assert_eq!(out.status.code(), Some(2));
+    // Text and images give no curves: counted, also with --strict, which they do
+    // not fail (an <svg> nested in another namespace is not usvg's, not counted).
+    let svg = scratch("text.svg");
+    std::fs::write(
+        &svg,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" xmlns:x="urn:other" viewBox="0 0 100 100">
+  <path d="M 0 0 C 10 10 20 20 30 0"/>
+  <text x="10" y="20">Hello <tspan>there</tspan></text>
+  <g><image href="photo.png" width="10" height="10"/></g>
+  <defs><text>unused</text></defs>
+  <x:text>elsewhere</x:text>
+</svg>"#,
+    )
+    .unwrap();
+    let path = svg.to_str().unwrap();
+    for strict in [false, true] {
+        let mut args = vec!["tessellate", path, "--backend", "cpu", "-o", "/dev/null"];
+        args.extend(strict.then_some("--strict"));
+        let out = run(&args);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{stderr}");
+        assert!(
+            stderr.contains("text.svg: 2 text or image element(s) left out")
+                && stderr.contains("(first: <text> at line 3:"),
+            "{stderr}"
+        );
+    }
+    let quiet = run(&[
+        "--quiet",
+        "tessellate",
+        path,
+        "--backend",
+        "cpu",
+        "-o",
+        "/dev/null",
+    ]);
+    assert!(quiet.status.success() && quiet.stderr.is_empty());
     for drawing in ["tiger.svg", "nehab_waves.svg", "nehab_spiral.svg"] {
         let out = run(&[
             "tessellate",

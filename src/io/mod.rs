@@ -27,6 +27,10 @@ pub struct Scene {
     /// element with non-finite coordinates, coordinates beyond f32 once its
     /// transforms are applied, or path data that stops parsing part way.
     pub unread: Vec<String>,
+    /// What the SVG reader takes no curves from, by design: one line per `<text>`
+    /// element (no fonts are loaded, so text has no outlines) and per `<image>`
+    /// (raster or nested images have no path data).
+    pub left_out: Vec<String>,
 }
 
 /// A bad input file: what is wrong and where (JSON line and column, segment index,

@@ -12,7 +12,9 @@ use crate::tessellate::Segment;
 /// degree-1 segments, quadratics stay degree 2, cubics degree 3; `Z` closes with a
 /// line when the subpath does not end at its start. With `apply_transforms` the
 /// coordinates are in the document's user space (every transform and the viewBox
-/// applied); without, each path's data is taken as written.
+/// applied); without, each path's data is taken as written. What it cannot read
+/// is listed in [`Scene::unread`], the text and images it takes no curves from in
+/// [`Scene::left_out`].
 pub fn read_svg(data: &[u8], apply_transforms: bool) -> Result<Scene, InputError> {
     let tree = usvg::Tree::from_data(data, &usvg::Options::default())
         .map_err(|e| InputError(e.to_string()))?;
@@ -21,15 +23,16 @@ pub fn read_svg(data: &[u8], apply_transforms: bool) -> Result<Scene, InputError
     scene.view_box = Some([0.0, 0.0, size.width() as f64, size.height() as f64]);
     let mut next_path = 0u32;
     collect(tree.root(), apply_transforms, &mut scene, &mut next_path);
-    scene.unread = unread_elements(data, apply_transforms);
+    (scene.unread, scene.left_out) = unread_elements(data, apply_transforms);
     Ok(scene)
 }
 
 /// The elements usvg drops or cuts short silently: path data or shape attributes
 /// that are non-finite, beyond f32 (after the transforms, where they are applied),
-/// or stop parsing part way. Elements under `<defs>` are not rendered by themselves
-/// and are not checked.
-fn unread_elements(data: &[u8], apply_transforms: bool) -> Vec<String> {
+/// or stop parsing part way; and, apart, the `<text>` and `<image>` elements,
+/// which give no curves here. Elements under `<defs>` are not rendered by
+/// themselves and are not checked.
+fn unread_elements(data: &[u8], apply_transforms: bool) -> (Vec<String>, Vec<String>) {
     let decompressed;
     let data = if data.starts_with(&[0x1f, 0x8b]) {
         match usvg::decompress_svgz(data) {
@@ -37,22 +40,22 @@ fn unread_elements(data: &[u8], apply_transforms: bool) -> Vec<String> {
                 decompressed = d;
                 &decompressed[..]
             }
-            Err(_) => return Vec::new(),
+            Err(_) => return Default::default(),
         }
     } else {
         data
     };
     let Ok(text) = std::str::from_utf8(data) else {
-        return Vec::new();
+        return Default::default();
     };
     let options = usvg::roxmltree::ParsingOptions {
         allow_dtd: true,
         ..Default::default()
     };
     let Ok(doc) = usvg::roxmltree::Document::parse_with_options(text, options) else {
-        return Vec::new();
+        return Default::default();
     };
-    let mut out = Vec::new();
+    let mut out = Found::default();
     check_element(
         &doc,
         doc.root_element(),
@@ -60,7 +63,14 @@ fn unread_elements(data: &[u8], apply_transforms: bool) -> Vec<String> {
         apply_transforms,
         &mut out,
     );
-    out
+    (out.unread, out.left_out)
+}
+
+/// What [`check_element`] finds: see [`Scene`]'s fields of the same names.
+#[derive(Default)]
+struct Found {
+    unread: Vec<String>,
+    left_out: Vec<String>,
 }
 
 fn check_element(
@@ -68,10 +78,22 @@ fn check_element(
     node: usvg::roxmltree::Node,
     parent: svgtypes::Transform,
     apply: bool,
-    out: &mut Vec<String>,
+    out: &mut Found,
 ) {
     let name = node.tag_name().name();
     if name == "defs" {
+        return;
+    }
+    // (An SVG element: usvg ignores elements of other namespaces.)
+    let svg = node.tag_name().namespace() == Some("http://www.w3.org/2000/svg");
+    if svg && matches!(name, "text" | "image") {
+        let line = doc.text_pos_at(node.range().start).row;
+        let why = if name == "text" {
+            "text has no outlines without fonts"
+        } else {
+            "an image has no path data"
+        };
+        out.left_out.push(format!("<{name}> at line {line}: {why}"));
         return;
     }
     let mut transform = parent;
@@ -154,7 +176,7 @@ fn check_element(
         _ => {}
     }
     if let Some(p) = problem {
-        out.push(format!("<{name}> at line {line}: {p}"));
+        out.unread.push(format!("<{name}> at line {line}: {p}"));
     }
     for child in node.children().filter(|c| c.is_element()) {
         check_element(doc, child, transform, apply, out);

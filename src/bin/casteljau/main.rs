@@ -166,7 +166,7 @@ struct TessellateArgs {
     /// The most vertices the tessellation may have (2^28 = 4 GiB of vec4; before --join merges shared end points): checked after counting, before any output is allocated; more is an error (exit 2) naming the total and the largest segments
     #[arg(long, default_value_t = casteljau::DEFAULT_MAX_VERTICES)]
     max_vertices: u64,
-    /// Fail (exit 2) when the SVG reader drops or cuts short any element (non-finite coordinates, coordinates beyond f32 after the transforms, path data that stops parsing); without it they are counted on stderr
+    /// Fail (exit 2) when the SVG reader drops or cuts short any element (non-finite coordinates, coordinates beyond f32 after the transforms, path data that stops parsing); without it they are counted on stderr. Text and images, which give no curves, are counted on stderr either way
     #[arg(long)]
     strict: bool,
     /// Where to tessellate
@@ -401,6 +401,14 @@ fn open_input(
         if !quiet {
             note!("casteljau: {what}");
         }
+    }
+    // Text and images give no curves: said, never an error (they are not bad data).
+    if !scene.left_out.is_empty() && !quiet {
+        note!(
+            "casteljau: {name}: {} text or image element(s) left out: the SVG reader takes the curves of paths and shapes only (first: {})",
+            scene.left_out.len(),
+            scene.left_out[0]
+        );
     }
     Ok((name, Input::Scene(scene), size))
 }

@@ -1278,7 +1278,8 @@ fn what_the_svg_reader_drops_is_accounted_for() {
     ]);
     assert_eq!(out.status.code(), Some(2));
     // Text and images give no curves: counted, also with --strict, which they do
-    // not fail (an <svg> nested in another namespace is not usvg's, not counted).
+    // not fail (a text element of another namespace is not SVG's, not counted;
+    // nor is the text under <defs>, which is not drawn by itself).
     let svg = scratch("text.svg");
     std::fs::write(
         &svg,

@@ -29,7 +29,7 @@ pub struct Scene {
     pub unread: Vec<String>,
     /// What the SVG reader takes no curves from, by design: one line per `<text>`
     /// element (no fonts are loaded, so text has no outlines) and per `<image>`
-    /// (raster or nested images have no path data).
+    /// (raster or SVG, not read for curves).
     pub left_out: Vec<String>,
 }
 

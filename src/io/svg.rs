@@ -91,7 +91,7 @@ fn check_element(
         let why = if name == "text" {
             "text has no outlines without fonts"
         } else {
-            "an image has no path data"
+            "images (raster or SVG) are not read for curves"
         };
         out.left_out.push(format!("<{name}> at line {line}: {why}"));
         return;

@@ -205,6 +205,18 @@ impl Placement {
             f(self.parameter_from(k, pieces, &mut bin));
         }
     }
+
+    /// The `pieces` pieces `(a, b)` in order: consecutive breakpoints, each computed
+    /// once (no array of them to fill).
+    fn pieces(&self, pieces: u32) -> impl Iterator<Item = (u32, u32)> + '_ {
+        let (mut bin, mut a) = (0, 0);
+        (1..=pieces).map(move |k| {
+            let b = self.parameter_from(k, pieces, &mut bin);
+            let piece = (a, b);
+            a = b;
+            piece
+        })
+    }
 }
 
 /// `floor(d·BIN / w)` for `d < w ≤ 2^16`, in two u32 steps (as the GPU does).
@@ -461,19 +473,12 @@ pub(crate) fn structure(q: &[DVec3], tau: f64, uniform: u64) -> Option<(Placemen
         }
         let pieces = planned as u32;
         let placement = Placement::from_table(&quantize(&table));
-        let mut breakpoints = [0u32; ADAPTIVE_PIECES as usize + 1];
-        let mut k = 0;
-        placement.for_each_parameter(pieces, |t| {
-            breakpoints[k] = t;
-            k += 1;
-        });
-        let pieces_of = || breakpoints[..=pieces as usize].windows(2);
         // Check every piece, stopping at the first that fails; the first
         // KEPT_RATIOS ratios are kept for the measuring below.
         let mut kept = [0.0f64; KEPT_RATIOS];
         let mut checked = 0;
-        let passed = pieces_of().all(|w| {
-            let ratio = piece_ratio(e, largest, w[0], w[1], tau);
+        let passed = placement.pieces(pieces).all(|(a, b)| {
+            let ratio = piece_ratio(e, largest, a, b, tau);
             if let Some(r) = kept.get_mut(checked) {
                 *r = ratio;
             }
@@ -487,12 +492,12 @@ pub(crate) fn structure(q: &[DVec3], tau: f64, uniform: u64) -> Option<(Placemen
         // Measure every piece's mass (the square root of its ratio: the pieces it
         // would need) into the next table.
         let mut bins = [0.0f64; BINS];
-        for (k, w) in pieces_of().enumerate() {
+        for (k, (a, b)) in placement.pieces(pieces).enumerate() {
             let ratio = match kept.get(k) {
                 Some(&r) if k < checked => r,
-                _ => piece_ratio(e, largest, w[0], w[1], tau),
+                _ => piece_ratio(e, largest, a, b, tau),
             };
-            spread(&mut bins, w[0], w[1], ratio.sqrt());
+            spread(&mut bins, a, b, ratio.sqrt());
         }
         table[0] = 0.0;
         let mut sum = 0.0;

@@ -98,7 +98,9 @@
 //! own check, so the guarantee holds for both; the breakpoints may differ by a
 //! rounding.
 
-use glam::DVec3;
+use std::ops::{Add, Mul, Sub};
+
+use glam::{DVec2, DVec3};
 
 use super::budget::MARGIN;
 
@@ -233,9 +235,55 @@ pub fn uniform_parameter(k: u32, pieces: u32) -> u32 {
     (q + u64::from(2 * r >= pieces as u64)) as u32
 }
 
+/// The vector arithmetic of the check and the densities, in 3D and in 2D: a planar
+/// segment (every z zero) is placed and checked through `DVec2`, which gives the
+/// values of `DVec3` with z = 0 bit for bit (each z term is zero and changes no sum)
+/// with a third less arithmetic.
+trait Vector: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<f64, Output = Self> {
+    const ZERO: Self;
+    fn dot(self, other: Self) -> f64;
+    /// `|x| + |y| (+ |z|)`: an upper bound of the length without a square root.
+    fn norm1(self) -> f64;
+    fn length(self) -> f64 {
+        self.dot(self).sqrt()
+    }
+    /// [`cubic_densities`] of the cubic with these control points.
+    fn cubic_densities(q: [Self; 4], root: f64) -> [f64; BINS + 1];
+}
+
+impl Vector for DVec3 {
+    const ZERO: Self = DVec3::ZERO;
+    #[inline(always)]
+    fn dot(self, other: Self) -> f64 {
+        DVec3::dot(self, other)
+    }
+    #[inline(always)]
+    fn norm1(self) -> f64 {
+        self.x.abs() + self.y.abs() + self.z.abs()
+    }
+    fn cubic_densities(q: [Self; 4], root: f64) -> [f64; BINS + 1] {
+        cubic_densities(q.map(|p| p.to_array()), root)
+    }
+}
+
+impl Vector for DVec2 {
+    const ZERO: Self = DVec2::ZERO;
+    #[inline(always)]
+    fn dot(self, other: Self) -> f64 {
+        DVec2::dot(self, other)
+    }
+    #[inline(always)]
+    fn norm1(self) -> f64 {
+        self.x.abs() + self.y.abs()
+    }
+    fn cubic_densities(q: [Self; 4], root: f64) -> [f64; BINS + 1] {
+        cubic_densities(q.map(|p| p.to_array()), root)
+    }
+}
+
 #[inline]
-fn lerp(x: DVec3, y: DVec3, t: f64) -> DVec3 {
-    (1.0 - t) * x + t * y
+fn lerp<V: Vector>(x: V, y: V, t: f64) -> V {
+    x * (1.0 - t) + y * t
 }
 
 /// The squared chord length (scaled units) below which a chord is taken as a point.
@@ -257,8 +305,8 @@ pub const CHECK_ERROR: f64 = 128.0;
 /// blossoms times `b − a` (`B_1 − B_0 = h·g_0`, `B_2 − B_0 = h·(g_0 + g_1)`, `c =
 /// B_n − B_0 = h·Σ g_i`, `g_i = f_e(a^(n−1−i), b^i)`), so their f32 error scales
 /// with the piece, not with the segment.
-fn piece_bound(e: &[DVec3], a: f64, b: f64, unit_error: f64) -> f64 {
-    let mut v = [DVec3::ZERO; 2];
+fn piece_bound<V: Vector>(e: &[V], a: f64, b: f64, unit_error: f64) -> f64 {
+    let mut v = [V::ZERO; 2];
     let c;
     if e.len() == 2 {
         let (g0, g1) = (lerp(e[0], e[1], a), lerp(e[0], e[1], b));
@@ -281,12 +329,11 @@ fn piece_bound(e: &[DVec3], a: f64, b: f64, unit_error: f64) -> f64 {
 /// first are `v` and whose chord is `c` (module docs), with `unit_error` the
 /// absolute error of those vectors as computed on the GPU (it sets the margin of the
 /// projection test).
-fn distance_bound(v: &[DVec3], c: DVec3, unit_error: f64) -> f64 {
+fn distance_bound<V: Vector>(v: &[V], c: V, unit_error: f64) -> f64 {
     let l2 = c.dot(c);
     let u = super::budget::UNIT_ROUNDOFF;
     // Upper bounds of |c| and |v| without square roots (1-norms).
-    let norm1 = |x: DVec3| x.x.abs() + x.y.abs() + x.z.abs();
-    let length = norm1(c);
+    let length = c.norm1();
     // A chord below 2^-50 (in units of the segment's scale) is taken as a point:
     // λ = 0, the distance to its start (1/|c|² stays finite).
     let chord = l2 > TINY_CHORD;
@@ -298,7 +345,7 @@ fn distance_bound(v: &[DVec3], c: DVec3, unit_error: f64) -> f64 {
         // λ = s/|c|² is within m/|c|² of the exact one: the vectors' errors through
         // ∂λ/∂v = 1/|c| and |∂λ/∂c| ≤ (|v|/|c| + 2)/|c|, and the arithmetic of s
         // and |c|² (8u·|c|(|c| + |v|)); so s is compared with m and |c|² − m.
-        let reach = norm1(*v);
+        let reach = v.norm1();
         let m = unit_error * (3.0 * length + reach) + 8.0 * u * length * (length + reach);
         inside &= s >= m && s <= l2 - m;
         *l = s * inverse;
@@ -307,14 +354,14 @@ fn distance_bound(v: &[DVec3], c: DVec3, unit_error: f64) -> f64 {
     if !inside {
         // The hull's distance to the chord.
         return v_and_lambda
-            .map(|(v, l)| (*v - l.clamp(0.0, 1.0) * c).length())
+            .map(|(v, l)| (*v - c * l.clamp(0.0, 1.0)).length())
             .fold(0.0, max);
     }
-    let w0 = (v[0] - lambda[0] * c).length();
+    let w0 = (v[0] - c * lambda[0]).length();
     if v.len() == 1 {
         return 0.5 * w0;
     }
-    let w1 = (v[1] - lambda[1] * c).length();
+    let w1 = (v[1] - c * lambda[1]).length();
     // max over t of 3t(1−t)((1−t)A + tB) is convex in (A, B) along any ray, so
     // at most 4/9·max + (3/4 − 4/9)·min.
     4.0 / 9.0 * max(w0, w1) + 11.0 / 36.0 * min(w0, w1)
@@ -336,7 +383,7 @@ fn min(a: f64, b: f64) -> f64 {
 
 /// The piece `[a, b]` (2^-24 units) against τ: its bound with the margin and the
 /// f32 error, over τ. `largest` is E, the largest `|e_i|`.
-fn piece_ratio(e: &[DVec3], largest: f64, a: u32, b: u32, tau: f64) -> f64 {
+fn piece_ratio<V: Vector>(e: &[V], largest: f64, a: u32, b: u32, tau: f64) -> f64 {
     let grid = 1.0 / ONE as f64;
     let h = (b - a) as f64 * grid;
     let unit_error = CHECK_ERROR * super::budget::UNIT_ROUNDOFF * largest;
@@ -347,21 +394,21 @@ fn piece_ratio(e: &[DVec3], largest: f64, a: u32, b: u32, tau: f64) -> f64 {
 /// `|Q''⊥(t)|`, the part of Q'' normal to the tangent (all of `|Q''|` where the
 /// tangent vanishes), for a quadratic or cubic.
 #[inline]
-fn normal_curvature(q: &[DVec3], t: f64) -> f64 {
+fn normal_curvature<V: Vector>(q: &[V], t: f64) -> f64 {
     let s = 1.0 - t;
     let (d1, d2) = if q.len() == 3 {
         let (e0, e1) = (q[1] - q[0], q[2] - q[1]);
-        (2.0 * (s * e0 + t * e1), 2.0 * (e1 - e0))
+        ((e0 * s + e1 * t) * 2.0, (e1 - e0) * 2.0)
     } else {
         let (e0, e1, e2) = (q[1] - q[0], q[2] - q[1], q[3] - q[2]);
         (
-            3.0 * (s * s * e0 + 2.0 * s * t * e1 + t * t * e2),
-            6.0 * (s * (e1 - e0) + t * (e2 - e1)),
+            (e0 * (s * s) + e1 * (2.0 * s * t) + e2 * (t * t)) * 3.0,
+            ((e1 - e0) * s + (e2 - e1) * t) * 6.0,
         )
     };
     let tt = d1.dot(d1);
     if tt > 1e-20 {
-        (d2 - (d2.dot(d1) / tt) * d1).length()
+        (d2 - d1 * (d2.dot(d1) / tt)).length()
     } else {
         d2.length()
     }
@@ -369,9 +416,9 @@ fn normal_curvature(q: &[DVec3], t: f64) -> f64 {
 
 /// The density at the bin edges, `sqrt(|Q''⊥(i/BINS)| / 8)·root`. A cubic's
 /// samples come from [`cubic_densities`], the same values side by side.
-fn densities(q: &[DVec3], root: f64) -> [f64; BINS + 1] {
+fn densities<V: Vector>(q: &[V], root: f64) -> [f64; BINS + 1] {
     if q.len() == 4 {
-        return cubic_densities([q[0], q[1], q[2], q[3]], root);
+        return V::cubic_densities([q[0], q[1], q[2], q[3]], root);
     }
     std::array::from_fn(|i| (normal_curvature(q, i as f64 / BINS as f64) * 0.125).sqrt() * root)
 }
@@ -381,22 +428,24 @@ fn densities(q: &[DVec3], root: f64) -> [f64; BINS + 1] {
 /// computes two samples at once (the divisions and roots are most of the
 /// placement's time) — the same values, bit for bit.
 #[inline(never)]
-fn cubic_densities(q: [DVec3; 4], root: f64) -> [f64; BINS + 1] {
-    let e = [q[1] - q[0], q[2] - q[1], q[3] - q[2]].map(|v| v.to_array());
-    let f = [q[2] - q[1] - (q[1] - q[0]), q[3] - q[2] - (q[2] - q[1])].map(|v| v.to_array());
+fn cubic_densities<const D: usize>(q: [[f64; D]; 4], root: f64) -> [f64; BINS + 1] {
+    use std::array::from_fn;
+    let e: [[f64; D]; 3] = from_fn(|i| from_fn(|k| q[i + 1][k] - q[i][k]));
+    let f: [[f64; D]; 2] = from_fn(|i| from_fn(|k| e[i + 1][k] - e[i][k]));
+    // x·y summed in coordinate order, from the first product (not from 0.0).
+    let dot = |x: &[f64; D], y: &[f64; D]| (1..D).fold(x[0] * y[0], |s, k| s + x[k] * y[k]);
     let mut rho = [0.0f64; BINS + 1];
     for (i, rho) in rho.iter_mut().enumerate() {
         let t = i as f64 / BINS as f64;
         let s = 1.0 - t;
         let (a, b, c) = (s * s, 2.0 * s * t, t * t);
-        let d1: [f64; 3] = std::array::from_fn(|k| 3.0 * (a * e[0][k] + b * e[1][k] + c * e[2][k]));
-        let d2: [f64; 3] = std::array::from_fn(|k| 6.0 * (s * f[0][k] + t * f[1][k]));
-        let tt = d1[0] * d1[0] + d1[1] * d1[1] + d1[2] * d1[2];
-        let along = (d2[0] * d1[0] + d2[1] * d1[1] + d2[2] * d1[2]) / tt;
+        let d1: [f64; D] = from_fn(|k| 3.0 * (a * e[0][k] + b * e[1][k] + c * e[2][k]));
+        let d2: [f64; D] = from_fn(|k| 6.0 * (s * f[0][k] + t * f[1][k]));
+        let tt = dot(&d1, &d1);
+        let along = dot(&d2, &d1) / tt;
         let normal = tt > 1e-20;
-        let w: [f64; 3] =
-            std::array::from_fn(|k| if normal { d2[k] - along * d1[k] } else { d2[k] });
-        let curvature = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
+        let w: [f64; D] = from_fn(|k| if normal { d2[k] - along * d1[k] } else { d2[k] });
+        let curvature = dot(&w, &w).sqrt();
         *rho = (curvature * 0.125).sqrt() * root;
     }
     rho
@@ -424,8 +473,8 @@ fn quantize(c: &[f64; BINS + 1]) -> [u32; BINS + 1] {
 
 /// The control point differences `e_i = q_(i+1) − q_i` of a quadratic or cubic (the
 /// rest zero), and E, the largest `|e_i|`.
-fn hodograph(q: &[DVec3]) -> ([DVec3; 3], f64) {
-    let mut e = [DVec3::ZERO; 3];
+fn hodograph<V: Vector>(q: &[V]) -> ([V; 3], f64) {
+    let mut e = [V::ZERO; 3];
     let mut largest = 0.0f64;
     for (e, w) in e.iter_mut().zip(q.windows(2)) {
         *e = w[1] - w[0];
@@ -444,6 +493,16 @@ const KEPT_RATIOS: usize = 32;
 /// count.
 pub(crate) fn structure(q: &[DVec3], tau: f64, uniform: u64) -> Option<(Placement, u32)> {
     debug_assert!(matches!(q.len(), 3 | 4));
+    if q.iter().all(|p| p.z == 0.0) {
+        let planar: [DVec2; 4] =
+            std::array::from_fn(|i| q.get(i).map_or(DVec2::ZERO, |p| p.truncate()));
+        return structure_in(&planar[..q.len()], tau, uniform);
+    }
+    structure_in(q, tau, uniform)
+}
+
+/// [`structure`] in `V`'s dimension.
+fn structure_in<V: Vector>(q: &[V], tau: f64, uniform: u64) -> Option<(Placement, u32)> {
     let (e, largest) = hodograph(q);
     let e = &e[..q.len() - 1];
     // The planned density, cumulative at the samples, in pieces.
@@ -654,7 +713,11 @@ mod tests {
         ]);
         for q in cubics {
             let root = 0.75;
-            let rho = cubic_densities(q, root);
+            let rho = DVec3::cubic_densities(q, root);
+            // A planar cubic's densities through DVec2 are the same bits.
+            let planar = q.map(|p| p.truncate());
+            let rho_2d =
+                (q.iter().all(|p| p.z == 0.0)).then(|| DVec2::cubic_densities(planar, root));
             for (i, r) in rho.iter().enumerate() {
                 let one = (normal_curvature(&q, i as f64 / BINS as f64) * 0.125).sqrt() * root;
                 assert_eq!(
@@ -662,8 +725,49 @@ mod tests {
                     one.to_bits(),
                     "{q:?} at {i}: {r} against {one}"
                 );
+                if let Some(rho_2d) = rho_2d {
+                    assert_eq!(r.to_bits(), rho_2d[i].to_bits(), "{q:?} in 2D at {i}");
+                }
             }
         }
+    }
+
+    #[test]
+    fn a_planar_segment_is_placed_in_2d_as_in_3d() {
+        // Random quadratics and cubics with z = 0 (and −0): the 2D path's
+        // placements, piece counts and every check the same as the 3D path's.
+        let mut next = numbers(11);
+        let mut coordinate = || (next() >> 11) as f64 / (1u64 << 53) as f64 * 62.0 - 31.0;
+        let mut placed = 0;
+        for k in 0..3000 {
+            let n = 3 + k % 2;
+            let z = if k % 3 == 0 { -0.0 } else { 0.0 };
+            let q: Vec<DVec3> = (0..n)
+                .map(|_| DVec3::new(coordinate(), coordinate(), z))
+                .collect();
+            let planar: Vec<DVec2> = q.iter().map(|p| p.truncate()).collect();
+            for tau in [0.25, 0.01, 1e-4] {
+                let in_3d = structure_in(&q, tau, ADAPTIVE_PIECES);
+                assert_eq!(
+                    in_3d,
+                    structure_in(&planar, tau, ADAPTIVE_PIECES),
+                    "{q:?} at {tau}"
+                );
+                assert_eq!(in_3d, structure(&q, tau, ADAPTIVE_PIECES));
+                placed += usize::from(in_3d.is_some());
+                let (e3, l3) = hodograph(&q);
+                let (e2, l2) = hodograph(&planar);
+                assert_eq!(l3.to_bits(), l2.to_bits());
+                for (a, b) in [(0, ONE), (ONE / 3, ONE / 2), (ONE - 7, ONE)] {
+                    let r3 = piece_ratio(&e3[..n - 1], l3, a, b, tau);
+                    let r2 = piece_ratio(&e2[..n - 1], l2, a, b, tau);
+                    assert_eq!(r3.to_bits(), r2.to_bits(), "{q:?} on [{a}, {b}]");
+                }
+            }
+        }
+        // Most of them get a placement (the test compares placements, not only
+        // their absence).
+        assert!(placed > 6000, "{placed} placed");
     }
 
     #[test]

@@ -190,7 +190,13 @@ impl Placement {
             return 0;
         }
         debug_assert!(pieces < 1 << 15, "pieces beyond the u32 arithmetic");
-        let y = (2 * k * MASS + pieces) / (2 * pieces);
+        self.at_mass((2 * k * MASS + pieces) / (2 * pieces), bin)
+    }
+
+    /// The parameter where the table reaches mass `y < MASS` (linear within its
+    /// bin), the bin search starting at `*bin` and left at `y`'s bin.
+    #[inline]
+    fn at_mass(&self, y: u32, bin: &mut usize) -> u32 {
         let mut i = *bin;
         while i + 1 < BINS && self.mass(i + 1) <= y {
             i += 1;
@@ -202,18 +208,40 @@ impl Placement {
 
     /// [`Placement::parameter`] for every breakpoint in order, from 0 to 2^24.
     pub fn for_each_parameter(&self, pieces: u32, mut f: impl FnMut(u32)) {
-        let mut bin = 0;
-        for k in 0..=pieces {
-            f(self.parameter_from(k, pieces, &mut bin));
+        if self.is_uniform() || pieces == 0 {
+            let mut bin = 0;
+            for k in 0..=pieces {
+                f(self.parameter_from(k, pieces, &mut bin));
+            }
+            return;
+        }
+        f(0);
+        for (_, b) in self.pieces(pieces) {
+            f(b);
         }
     }
 
-    /// The `pieces` pieces `(a, b)` in order: consecutive breakpoints, each computed
-    /// once (no array of them to fill).
+    /// The `pieces` pieces `(a, b)` of a placement that is not uniform, in order:
+    /// consecutive breakpoints, each computed once (no array of them to fill), as
+    /// [`Placement::parameter`] gives them — the masses `y_k = floor((2k·MASS +
+    /// pieces)/(2·pieces))` stepped as a quotient and remainder, without a
+    /// division each.
     fn pieces(&self, pieces: u32) -> impl Iterator<Item = (u32, u32)> + '_ {
+        debug_assert!(!self.is_uniform() && (1..1 << 15).contains(&pieces));
+        let w = 2 * pieces;
+        let (step, step_rest) = ((2 * MASS) / w, (2 * MASS) % w);
+        // y_k and the remainder of its division, from k = 1.
+        let (mut y, mut rest) = ((2 * MASS + pieces) / w, (2 * MASS + pieces) % w);
         let (mut bin, mut a) = (0, 0);
         (1..=pieces).map(move |k| {
-            let b = self.parameter_from(k, pieces, &mut bin);
+            let b = if k < pieces {
+                self.at_mass(y, &mut bin)
+            } else {
+                ONE
+            };
+            rest += step_rest;
+            y += step + u32::from(rest >= w);
+            rest -= if rest >= w { w } else { 0 };
             let piece = (a, b);
             a = b;
             piece
@@ -221,11 +249,11 @@ impl Placement {
     }
 }
 
-/// `floor(d·BIN / w)` for `d < w ≤ 2^16`, in two u32 steps (as the GPU does).
+/// `floor(d·BIN / w)` for `d < w ≤ 2^16` (the GPU's `placement_within` estimates
+/// it in f32 and corrects the estimate by its remainder: the same integer).
+#[inline]
 fn within(d: u32, w: u32) -> u32 {
-    let (q1, r1) = ((d << 16) / w, (d << 16) % w);
-    let shift = BIN.trailing_zeros() - 16;
-    (q1 << shift) + (r1 << shift) / w
+    ((u64::from(d) << BIN.trailing_zeros()) / u64::from(w)) as u32
 }
 
 /// `round(k·2^24 / pieces)` (halves up): the uniform parameters, as exact mode's.
@@ -627,6 +655,8 @@ mod tests {
             let w = (next() % MASS as u64) as u32 + 1;
             let d = (next() % w as u64) as u32;
             assert_eq!(within(d, w) as u64, (d as u64 * BIN as u64) / w as u64);
+            // At most BIN − 1 (inside its bin).
+            assert!(within(d, w) < BIN);
         }
     }
 
@@ -660,12 +690,17 @@ mod tests {
                 previous = Some(t);
             });
             assert_eq!(previous, Some(ONE));
-            // One at a time, the same values.
-            for k in [0, pieces / 2, pieces] {
-                let mut all = Vec::new();
-                placement.for_each_parameter(pieces, |t| all.push(t));
-                assert_eq!(placement.parameter(k, pieces), all[k as usize]);
+            // One at a time (`parameter`, each mass divided afresh), the same
+            // values as in order (`for_each_parameter`, the masses stepped) and as
+            // the count's pieces.
+            let mut all = Vec::new();
+            placement.for_each_parameter(pieces, |t| all.push(t));
+            for (k, &t) in all.iter().enumerate() {
+                assert_eq!(placement.parameter(k as u32, pieces), t, "{k} of {pieces}");
             }
+            let stepped: Vec<(u32, u32)> = placement.pieces(pieces).collect();
+            let windows: Vec<(u32, u32)> = all.windows(2).map(|w| (w[0], w[1])).collect();
+            assert_eq!(stepped, windows, "{pieces} pieces");
         }
     }
 

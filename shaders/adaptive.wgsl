@@ -14,6 +14,9 @@
 const ADAPTIVE_PIECES: u32 = 512u;
 const ROUNDS: u32 = 10u;
 const BIAS: f32 = 1.05;
+// The growth after a second failure at N pieces (src/tessellate/adaptive.rs
+// `GROWTH`).
+const GROWTH: u32 = 16u;
 // The f32 error of the piece check, in units of u·h·E.
 const CHECK_ERROR: f32 = 128.0;
 
@@ -338,7 +341,7 @@ fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32, deferrin
         return 0u;
     }
     // After a failure at N pieces, the next placement has at least N (a second
-    // failure at N: N + 1).
+    // failure at N: N + max(1, N/GROWTH)).
     var least = 1u;
     for (var round = 0u; round < ROUNDS; round += 1u) {
         let bias = select(1.0, BIAS, round == 0u);
@@ -385,7 +388,7 @@ fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32, deferrin
             write_placement(index, w);
             return pieces;
         }
-        least = select(pieces, pieces + 1u, least == pieces);
+        least = select(pieces, pieces + max(pieces / GROWTH, 1u), least == pieces);
         table[0] = 0.0;
         for (var i = 0u; i < BINS; i += 1u) {
             table[i + 1u] = table[i] + bins[i];

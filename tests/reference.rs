@@ -1155,6 +1155,49 @@ fn adaptive_mode_keeps_the_hausdorff_bound_on_the_cpu() {
 }
 
 #[test]
+fn adaptive_mode_at_fine_tolerances_keeps_its_placements() {
+    use casteljau::{Subdivision, TessellationOptions, tessellate_cpu};
+    // Random cubics in a 100-unit box at 1e-3: hundreds of pieces each, more than
+    // 32 bins resolve around a sharp turn. When one more piece per round was all a
+    // repeated failure added, a third of these ran out of rounds and took the
+    // uniform count (208 of 600; 0.72× exact mode's pieces in all); growing by N/16,
+    // 7 of 600 (0.55×). The bound itself is the other tests' concern.
+    let mut rng = common::rng::Rng(17);
+    let curves: Vec<casteljau::Segment> = (0..600)
+        .map(|_| {
+            let pts = (0..4)
+                .map(|_| DVec3::new(rng.range(0.0, 100.0), rng.range(0.0, 100.0), 0.0))
+                .collect();
+            Bezier::new(pts).unwrap().into()
+        })
+        .collect();
+    let adaptive = TessellationOptions::new(1e-3)
+        .unwrap()
+        .with_subdivision(Subdivision::Adaptive);
+    let a = tessellate_cpu(&curves, &adaptive).unwrap();
+    let e = tessellate_cpu(&curves, &adaptive.with_subdivision(Subdivision::Exact)).unwrap();
+    // A segment that took the uniform count has about exact mode's pieces.
+    let uniform = a
+        .segments
+        .iter()
+        .zip(&e.segments)
+        .filter(|(ra, re)| ra.count * 100 >= re.count * 97)
+        .count();
+    let pieces = |t: &casteljau::Tessellation| (t.vertices.len() - t.segments.len()) as f64;
+    let ratio = pieces(&a) / pieces(&e);
+    eprintln!(
+        "{uniform} of {} uniform, {ratio:.3}× exact mode's pieces",
+        curves.len()
+    );
+    assert!(
+        uniform * 20 < curves.len(),
+        "{uniform} of {} took the uniform count",
+        curves.len()
+    );
+    assert!(ratio < 0.7, "{ratio:.3}× exact mode's pieces");
+}
+
+#[test]
 fn adaptive_mode_on_degenerate_curves() {
     use casteljau::{Subdivision, TessellationOptions, tessellate_cpu};
     let curves = degenerate_curves();

@@ -31,7 +31,7 @@
 //! failure, every piece's mass is measured as the square root of its bound over τ
 //! (the pieces it would need) into a new table, and the next round places
 //! `ceil(measured mass)` pieces from that, at least as many as failed (after a
-//! second failure at N: N + 1). At most ten rounds.
+//! second failure at N: `N + max(1, floor(N/16))`, [`GROWTH`]). At most ten rounds.
 //!
 //! # The check (the bound)
 //!
@@ -127,6 +127,13 @@ const ROUNDS: usize = 10;
 /// The first placement plans this much more than the density integral (fewer of
 /// them fail); later ones plan what the check measured.
 const BIAS: f64 = 1.05;
+
+/// After two failures at N pieces, the next placement has at least `N + N/GROWTH`
+/// (and at least N + 1): where 32 bins cannot resolve the density (hundreds of
+/// pieces, a sharp turn within a bin), the measured mass stays below N and one
+/// more piece a round ran out of rounds (20k random cubics of extent 10 at 1e-3:
+/// half of them took the uniform count, 6.94M vertices in all; 5.09M with this).
+const GROWTH: u32 = 16;
 
 /// One past the largest parameter in 2^-24 units.
 const ONE: u32 = 1 << super::budget::PARAMETER_BITS;
@@ -550,7 +557,7 @@ fn structure_in<V: Vector>(q: &[V], tau: f64, uniform: u64) -> Option<(Placement
         return None;
     }
     // After a failure at N pieces, the next placement has at least N (a second
-    // failure at N: N + 1).
+    // failure at N: N + max(1, N/GROWTH)).
     let mut least = 1u32;
     for round in 0..ROUNDS {
         let bias = if round == 0 { BIAS } else { 1.0 };
@@ -575,7 +582,11 @@ fn structure_in<V: Vector>(q: &[V], tau: f64, uniform: u64) -> Option<(Placement
         if passed {
             return Some((placement, pieces));
         }
-        least = if least == pieces { pieces + 1 } else { pieces };
+        least = if least == pieces {
+            pieces + (pieces / GROWTH).max(1)
+        } else {
+            pieces
+        };
         // Measure every piece's mass (the square root of its ratio: the pieces it
         // would need) into the next table.
         let mut bins = [0.0f64; BINS];

@@ -355,11 +355,10 @@ fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32, deferrin
         var a = 0u;
         var bin = 0u;
         var k = 1u;
-        var masses = first_masses(pieces);
         if deferring {
             // Check every piece, stopping at the first that fails.
             for (; k <= pieces && all; k += 1u) {
-                let b = next_breakpoint(w, k, pieces, &masses, &bin);
+                let b = placed_parameter(w, k, pieces, &bin);
                 all = piece_ratio(h, a, b, tau) <= 1.0;
                 a = b;
             }
@@ -377,7 +376,7 @@ fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32, deferrin
         // failure and a measuring pass after it).
         var bins: array<f32, 32>;
         for (; k <= pieces; k += 1u) {
-            let b = next_breakpoint(w, k, pieces, &masses, &bin);
+            let b = placed_parameter(w, k, pieces, &bin);
             let ratio = piece_ratio(h, a, b, tau);
             all = all && ratio <= 1.0;
             spread(&bins, a, b, sqrt(ratio));

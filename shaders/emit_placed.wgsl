@@ -31,7 +31,6 @@ fn placed_parameter_of(index: u32, k: u32, pieces: u32) -> u32 {
 fn emit_placed(segment: Segment, index: u32, first: u32, pieces: u32) {
     let words = load_placement(index);
     var bin = 0u;
-    var masses = first_masses(pieces);
     if CUBICS_ONLY {
         // The points in registers and the triangle inline, as `vertex` computes
         // a cubic's (the same bits), without `Curve`'s array and the general
@@ -42,13 +41,13 @@ fn emit_placed(segment: Segment, index: u32, first: u32, pieces: u32) {
         let p2 = point(b + 2u);
         let p3 = point(b + 3u);
         for (var k = 1u; k < pieces; k += 1u) {
-            let t = f32(next_breakpoint(words, k, pieces, &masses, &bin)) * GRID;
+            let t = f32(placed_parameter(words, k, pieces, &bin)) * GRID;
             store(first + k, vec4<f32>(cubic_point(segment.origin, p0, p1, p2, p3, t), t));
         }
         return;
     }
     let c = load_curve(segment);
     for (var k = 1u; k < pieces; k += 1u) {
-        store(first + k, vertex(segment, c, k, pieces, next_breakpoint(words, k, pieces, &masses, &bin)));
+        store(first + k, vertex(segment, c, k, pieces, placed_parameter(words, k, pieces, &bin)));
     }
 }

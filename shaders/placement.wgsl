@@ -92,53 +92,7 @@ fn placed_parameter(words: Words, k: u32, pieces: u32, bin: ptr<function, u32>) 
     if k == 0u {
         return 0u;
     }
-    return placed_at_mass(words, placement_mass_of(k, pieces), bin);
-}
-
-// The masses y_k = round(k·MASS/pieces) of breakpoints k = 1, 2, … in order: the
-// quotient and remainder of (2k·MASS + pieces) / (2·pieces), stepped by those of
-// 2·MASS / (2·pieces) — the values of `placement_mass_of` without a division
-// each (src/tessellate/adaptive.rs `Placement::pieces`).
-struct Masses {
-    y: u32,
-    rest: u32,
-    step: u32,
-    step_rest: u32,
-    w: u32,
-}
-
-// floor(x / w) and x mod w for x < 2^20, w ≤ 2^11 (`corrected`'s estimate).
-fn divided(x: u32, w: u32) -> vec2<u32> {
-    let e = u32(f32(x) / f32(w));
-    let q = corrected(e, bitcast<i32>(x - e * w), w);
-    return vec2<u32>(q, x - q * w);
-}
-
-// The masses of `pieces` (≤ 512) from k = 1.
-fn first_masses(pieces: u32) -> Masses {
-    let w = 2u * pieces;
-    let first = divided(2u * MASS + pieces, w);
-    let step = divided(2u * MASS, w);
-    return Masses(first.x, first.y, step.x, step.y, w);
-}
-
-// Breakpoint k of `pieces` for k = 1, 2, … in turn (`placed_parameter`'s values),
-// the masses stepped from `first_masses(pieces)`.
-fn next_breakpoint(words: Words, k: u32, pieces: u32, masses: ptr<function, Masses>, bin: ptr<function, u32>) -> u32 {
-    if k >= pieces {
-        return 16777216u;
-    }
-    let t = placed_at_mass(words, (*masses).y, bin);
-    let rest = (*masses).rest + (*masses).step_rest;
-    let carry = rest >= (*masses).w;
-    (*masses).y += (*masses).step + select(0u, 1u, carry);
-    (*masses).rest = rest - select(0u, (*masses).w, carry);
-    return t;
-}
-
-// The parameter where a placed segment's table reaches mass y < MASS, the bin
-// search starting at *bin and left at y's bin.
-fn placed_at_mass(words: Words, y: u32, bin: ptr<function, u32>) -> u32 {
+    let y = placement_mass_of(k, pieces);
     // (The bounds carried along the search: each mass read once.)
     var i = *bin;
     var lo = placement_mass(words, i);

@@ -1,9 +1,10 @@
-// Adaptive mode's placement (src/tessellate/adaptive.rs `Placement`, mirrored
-// step for step): a segment's cumulative mass table T[1..32] as u16 halves in 16
-// words (T[0] = 0, T[32] = MASS), the last half 0; all ones: uniform pieces. The
-// breakpoints come from it as exact integers (the quotients estimated in f32 and
-// corrected by their remainders: `corrected`), so the count (which checks them),
-// the emit (which writes them) and the CPU agree exactly.
+// Adaptive mode's placement (src/tessellate/adaptive.rs `Placement`: the same
+// integers, which the CPU reaches by exact integer steps): a segment's cumulative
+// mass table T[1..32] as u16 halves in 16 words (T[0] = 0, T[32] = MASS), the last
+// half 0; all ones: uniform pieces. The breakpoints come from it as exact integers
+// (the quotients estimated in f32 and corrected by their remainders:
+// `corrected`), so the count (which checks them), the emit (which writes them) and
+// the CPU agree exactly.
 
 const BINS: u32 = 32u;
 const MASS: u32 = 65534u;

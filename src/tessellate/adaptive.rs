@@ -92,11 +92,14 @@
 //! rounding boundary (one unit of the u16 table moves a breakpoint by about
 //! N/65,534 of a piece), can send the rounds down another path — usually a piece
 //! or two apart, rarely to a segment that finds no placement within its rounds on
-//! one backend and takes the uniform count there. Measured (BENCHMARKS.md): 1 of
-//! 10,411 segments of `nehab_waves.svg` at 0.01 and none of the tiger's; of a
-//! million random cubics, 4 at 0.25 and 37 at 0.01. Each backend's pieces pass its
-//! own check, so the guarantee holds for both; the breakpoints may differ by a
-//! rounding.
+//! one backend and takes the uniform count there. How often depends on the data
+//! and grows as the tolerance shrinks. Measured (BENCHMARKS.md): 1 of 10,411
+//! segments of `nehab_waves.svg` at 0.01 and none of the tiger's; of a million
+//! random cubics (±16 about a point), 4 at 0.25 and 36 at 0.01; of 20,000 random
+//! cubics in a 100-unit box, none at 0.25, 2 at 0.01 and 6 at 1e-3, where one
+//! segment had 342 pieces on one backend and 231 on the other. Each backend's
+//! pieces pass its own check, so the guarantee holds for both; the breakpoints may
+//! differ by a rounding.
 
 use std::ops::{Add, Mul, Sub};
 

@@ -31,7 +31,7 @@
 //! failure, every piece's mass is measured as the square root of its bound over τ
 //! (the pieces it would need) into a new table, and the next round places
 //! `ceil(measured mass)` pieces from that, at least as many as failed (after a
-//! second failure at N: `N + max(1, floor(N/16))`, [`GROWTH`]). At most ten rounds.
+//! second failure at N: `N + max(1, floor(N/16))`, `GROWTH`). At most ten rounds.
 //!
 //! # The check (the bound)
 //!

@@ -331,6 +331,45 @@ fn degenerate_segments() {
 }
 
 #[test]
+fn adaptive_mode_at_fine_tolerances_on_the_gpu() {
+    let Some(gpu) = gpu() else { return };
+    // The CPU's test of the same name in tests/reference.rs, on the GPU: its rounds
+    // grow as the CPU's (with one more piece a round, 208 of these 600 took the
+    // uniform count; now 7 on the CPU), and the backends part on a few segments
+    // only (6 of 20,000 such cubics at 1e-3) — which `assert_matches` alone lets
+    // through, each checked.
+    let curves = common::box_cubics(17, 600);
+    let opts = options(1e-3, Subdivision::Adaptive);
+    let g = gpu.tessellate(&curves, &opts).unwrap();
+    let exact = gpu
+        .tessellate(&curves, &opts.with_subdivision(Subdivision::Exact))
+        .unwrap();
+    let c = tessellate_cpu(&curves, &opts).unwrap();
+    let uniform = common::about_uniform(&g, &exact);
+    let parted = g
+        .segments
+        .iter()
+        .zip(&c.segments)
+        .filter(|(g, c)| g.count != c.count)
+        .count();
+    eprintln!(
+        "{uniform} of {} uniform on the GPU, {parted} counts apart from the CPU's",
+        curves.len()
+    );
+    assert!(
+        uniform * 20 < curves.len(),
+        "{uniform} of {} took the uniform count",
+        curves.len()
+    );
+    assert!(
+        parted * 50 < curves.len(),
+        "{parted} of {} counts apart",
+        curves.len()
+    );
+    assert_matches(&curves, &opts, &g, &c);
+}
+
+#[test]
 fn adaptive_mode_on_both_backends() {
     let Some(gpu) = gpu() else { return };
     // The same counts on both backends (ties at a rounding aside: each checked), and

@@ -1157,32 +1157,20 @@ fn adaptive_mode_keeps_the_hausdorff_bound_on_the_cpu() {
 #[test]
 fn adaptive_mode_at_fine_tolerances_keeps_its_placements() {
     use casteljau::{Subdivision, TessellationOptions, tessellate_cpu};
-    // Random cubics in a 100-unit box at 1e-3: hundreds of pieces each, more than
-    // 32 bins resolve around a sharp turn. When one more piece per round was all a
-    // repeated failure added, a third of these ran out of rounds and took the
-    // uniform count (208 of 600; 0.72× exact mode's pieces in all); growing by N/16,
-    // 7 of 600 (0.55×). The bound itself is the other tests' concern.
-    let mut rng = common::rng::Rng(17);
-    let curves: Vec<casteljau::Segment> = (0..600)
-        .map(|_| {
-            let pts = (0..4)
-                .map(|_| DVec3::new(rng.range(0.0, 100.0), rng.range(0.0, 100.0), 0.0))
-                .collect();
-            Bezier::new(pts).unwrap().into()
-        })
-        .collect();
+    // Random cubics in a 100-unit box at 1e-3 (`box_cubics`): hundreds of pieces
+    // each, more than 32 bins resolve around a sharp turn. When one more piece per
+    // round was all a repeated failure added, a third of these ran out of rounds
+    // and took the uniform count (208 of 600; 0.72× exact mode's pieces in all);
+    // growing by N/16, 7 of 600 (0.55×). (Segments above 512 pieces, which are
+    // never placed, would count as uniform too: none here.) The bound itself is the
+    // other tests' concern; tests/gpu.rs holds the GPU to the same.
+    let curves = common::box_cubics(17, 600);
     let adaptive = TessellationOptions::new(1e-3)
         .unwrap()
         .with_subdivision(Subdivision::Adaptive);
     let a = tessellate_cpu(&curves, &adaptive).unwrap();
     let e = tessellate_cpu(&curves, &adaptive.with_subdivision(Subdivision::Exact)).unwrap();
-    // A segment that took the uniform count has about exact mode's pieces.
-    let uniform = a
-        .segments
-        .iter()
-        .zip(&e.segments)
-        .filter(|(ra, re)| ra.count * 100 >= re.count * 97)
-        .count();
+    let uniform = common::about_uniform(&a, &e);
     let pieces = |t: &casteljau::Tessellation| (t.vertices.len() - t.segments.len()) as f64;
     let ratio = pieces(&a) / pieces(&e);
     eprintln!(

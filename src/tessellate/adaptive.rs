@@ -134,8 +134,9 @@ const BIAS: f64 = 1.05;
 /// After two failures at N pieces, the next placement has at least `N + N/GROWTH`
 /// (and at least N + 1): where 32 bins cannot resolve the density (hundreds of
 /// pieces, a sharp turn within a bin), the measured mass stays below N and one
-/// more piece a round ran out of rounds (20k random cubics of extent 10 at 1e-3:
-/// half of them took the uniform count, 6.94M vertices in all; 5.09M with this).
+/// more piece a round ran out of rounds (20k random cubics in a 100-unit box at
+/// 1e-3: half of them took the uniform count, 6.94M vertices in all; 5.09M with
+/// this; BENCHMARKS.md, stop 26).
 const GROWTH: u32 = 16;
 
 /// One past the largest parameter in 2^-24 units.

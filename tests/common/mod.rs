@@ -479,3 +479,30 @@ pub fn assert_hausdorff(segments: &[Segment], tess: &Tessellation, tolerance: f6
 pub fn bezier(points: &[[f64; 2]]) -> Segment {
     Bezier::from_2d(points).unwrap().into()
 }
+
+/// Random planar cubics, control points uniform in a 100-unit square: hundreds of
+/// pieces each at 1e-3, more than adaptive mode's 32 bins resolve around a sharp
+/// turn.
+pub fn box_cubics(seed: u64, count: usize) -> Vec<Segment> {
+    let mut rng = rng::Rng(seed);
+    (0..count)
+        .map(|_| {
+            let pts = (0..4)
+                .map(|_| DVec3::new(rng.range(0.0, 100.0), rng.range(0.0, 100.0), 0.0))
+                .collect();
+            Bezier::new(pts).unwrap().into()
+        })
+        .collect()
+}
+
+/// The segments of an adaptive tessellation that took (about) the uniform count:
+/// at least 97 % of exact mode's pieces (which the uniform count is, within its
+/// vertex-error margin).
+pub fn about_uniform(adaptive: &Tessellation, exact: &Tessellation) -> usize {
+    adaptive
+        .segments
+        .iter()
+        .zip(&exact.segments)
+        .filter(|(a, e)| a.count * 100 >= e.count * 97)
+        .count()
+}

@@ -71,8 +71,9 @@ fn count_retry(
 }
 
 // The vertex count of segment `index` in adaptive mode (0: over max_level), its
-// placement written; DEFERRED (nothing written) where `deferring` and its first
-// placement fails the check: the segment is listed for the second count.
+// placement written; DEFERRED (no count written, its placement left to the
+// second) where `deferring` and its first placement fails the check: the
+// segment is listed for the second count.
 fn adaptive_count(index: u32, n: u32, e: i32, tau: f32, ratio: f32, deferring: bool) -> u32 {
     let pieces = exact_pieces(ratio);
     var total = pieces;
@@ -127,6 +128,16 @@ fn write_placement(index: u32, w: Words) {
     levels[at + 13u] = w.d.y;
     levels[at + 14u] = w.d.z;
     levels[at + 15u] = w.d.w;
+}
+
+// Ends segment `index`'s placement w, passed: its table, or for a placement
+// `listed` (its breakpoints already stored) the word that marks it placed.
+fn finish_placement(index: u32, w: Words, listed: bool) {
+    if listed {
+        levels[params.placement_base + index * PLACEMENT_WORDS + 15u] = 0u;
+    } else {
+        write_placement(index, w);
+    }
 }
 
 // |Q''⊥(t)|: the part of Q'' normal to the tangent (all of |Q''| where the
@@ -295,8 +306,9 @@ fn add_sample(table: ptr<function, array<f32, 33>>, h: Hodograph, i: u32, previo
 
 // The placement of segment `index` with hodograph h for the scaled tolerance tau
 // and the uniform count `uniform` (> 1): its pieces, the placement written; 0
-// where it takes the uniform count (nothing written); DEFERRED where `deferring`
-// and the first placement fails the check (nothing written).
+// where it takes the uniform count (its placement the caller's to write);
+// DEFERRED where `deferring` and the first placement fails the check (the words
+// the check stored are the second count's to overwrite).
 fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32, deferring: bool) -> u32 {
     var table: array<f32, 33>;
     let root = 1.0 / sqrt(tau);
@@ -343,6 +355,7 @@ fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32, deferrin
     // After a failure at N pieces, the next placement has at least N (a second
     // failure at N: N + max(1, N/GROWTH)).
     var least = 1u;
+    let at = params.placement_base + index * PLACEMENT_WORDS;
     for (var round = 0u; round < ROUNDS; round += 1u) {
         let bias = select(1.0, BIAS, round == 0u);
         let want = max(ceil(table[BINS] * bias), f32(least));
@@ -355,17 +368,24 @@ fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32, deferrin
         var a = 0u;
         var bin = 0u;
         var k = 1u;
+        // Each breakpoint is stored as it is checked, for a placement of few
+        // pieces (written as its breakpoints: LISTED); a later round's or the
+        // uniform count's placement overwrites them.
+        let listed = pieces <= LISTED;
         if deferring {
             // Check every piece, stopping at the first that fails.
             for (; k <= pieces && all; k += 1u) {
                 let b = placed_parameter(w, k, pieces, &bin);
                 all = piece_ratio(h, a, b, tau) <= 1.0;
+                if listed && k < pieces {
+                    levels[at + k - 1u] = b;
+                }
                 a = b;
             }
             // Passed only if every piece was checked (a loop cut short is a
             // failure).
             if all && k == pieces + 1u {
-                write_placement(index, w);
+                finish_placement(index, w, listed);
                 return pieces;
             }
             return DEFERRED;
@@ -380,11 +400,14 @@ fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32, deferrin
             let ratio = piece_ratio(h, a, b, tau);
             all = all && ratio <= 1.0;
             spread(&bins, a, b, sqrt(ratio));
+            if listed && k < pieces {
+                levels[at + k - 1u] = b;
+            }
             a = b;
         }
         // Passed only if every piece was checked (a loop cut short is a failure).
         if all && k == pieces + 1u {
-            write_placement(index, w);
+            finish_placement(index, w, listed);
             return pieces;
         }
         least = select(pieces, pieces + max(pieces / GROWTH, 1u), least == pieces);

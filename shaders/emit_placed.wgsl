@@ -23,12 +23,31 @@ fn is_placed(index: u32) -> bool {
 
 // The written parameter of vertex k of `pieces` of placed segment `index`.
 fn placed_parameter_of(index: u32, k: u32, pieces: u32) -> u32 {
+    if pieces <= LISTED {
+        return listed_parameter(params.placement_base + index * PLACEMENT_WORDS, k, pieces);
+    }
     var bin = 0u;
     return placed_parameter(load_placement(index), k, pieces, &bin);
 }
 
+// Breakpoint k of `pieces` (at most LISTED) of the placement at `at`, written as
+// its breakpoints.
+fn listed_parameter(at: u32, k: u32, pieces: u32) -> u32 {
+    if k >= pieces {
+        return 16777216u;
+    }
+    if k == 0u {
+        return 0u;
+    }
+    return levels[at + k - 1u];
+}
+
 // The interior vertices of placed segment `index`.
 fn emit_placed(segment: Segment, index: u32, first: u32, pieces: u32) {
+    if pieces <= LISTED {
+        emit_listed(segment, params.placement_base + index * PLACEMENT_WORDS, first, pieces);
+        return;
+    }
     let words = load_placement(index);
     var bin = 0u;
     if CUBICS_ONLY {
@@ -49,5 +68,25 @@ fn emit_placed(segment: Segment, index: u32, first: u32, pieces: u32) {
     let c = load_curve(segment);
     for (var k = 1u; k < pieces; k += 1u) {
         store(first + k, vertex(segment, c, k, pieces, placed_parameter(words, k, pieces, &bin)));
+    }
+}
+
+// The interior vertices of a placed segment written as its breakpoints (at `at`).
+fn emit_listed(segment: Segment, at: u32, first: u32, pieces: u32) {
+    if CUBICS_ONLY {
+        let b = segment.first_point;
+        let p0 = point(b);
+        let p1 = point(b + 1u);
+        let p2 = point(b + 2u);
+        let p3 = point(b + 3u);
+        for (var k = 1u; k < pieces; k += 1u) {
+            let t = f32(levels[at + k - 1u]) * GRID;
+            store(first + k, vec4<f32>(cubic_point(segment.origin, p0, p1, p2, p3, t), t));
+        }
+        return;
+    }
+    let c = load_curve(segment);
+    for (var k = 1u; k < pieces; k += 1u) {
+        store(first + k, vertex(segment, c, k, pieces, levels[at + k - 1u]));
     }
 }

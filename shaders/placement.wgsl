@@ -1,16 +1,24 @@
 // Adaptive mode's placement (src/tessellate/adaptive.rs `Placement`: the same
 // integers, which the CPU reaches by exact integer steps): a segment's cumulative
 // mass table T[1..32] as u16 halves in 16 words (T[0] = 0, T[32] = MASS), the last
-// half 0; all ones: uniform pieces. The breakpoints come from it as exact integers
-// (the quotients estimated in f32 and corrected by their remainders:
-// `corrected`), so the count (which checks them), the emit (which writes them) and
-// the CPU agree exactly.
+// half 0; all ones: uniform pieces; for a few pieces, their breakpoints (LISTED).
+// The breakpoints come from the table as exact integers (the quotients estimated
+// in f32 and corrected by their remainders: `corrected`), so the count (which
+// checks them), the emit (which writes them) and the CPU agree exactly.
 
 const BINS: u32 = 32u;
 const MASS: u32 = 65534u;
 // A bin's width in 2^-24 units.
 const BIN: u32 = 524288u;
 const PLACEMENT_WORDS: u32 = 16u;
+// A placement of at most LISTED pieces is written as its breakpoints instead:
+// words 0 .. pieces − 2 hold breakpoints 1 .. pieces − 1 (2^-24 units), word 15
+// is 0 (placed, not uniform). The count computes each breakpoint from the table
+// as it checks it and stores it there, so that the emit loads each vertex's
+// parameter, the same integer, instead of searching the table for it (on
+// lavapipe, 1M cubics at 0.25: the emit's 252 ms took 138). Overridable, at most
+// 16, for the tests: 0 writes every placement as its table (the same vertices).
+override LISTED: u32 = 16u;
 
 // A placement's 16 words in four vectors, for the bin searches: a function-local
 // array indexed at run time lavapipe keeps in memory (through one, adaptive mode's

@@ -169,6 +169,45 @@ fn every_emit_mapping_gives_the_same_vertices() {
 }
 
 #[test]
+fn adaptive_placements_listed_or_tabled_give_the_same_vertices() {
+    // Adaptive placements of at most 16 pieces are written by the count as the
+    // breakpoints it checked, the others as their mass table, which the emit
+    // searches: the same integers either way, as a tessellator writing tables
+    // only shows. Segments of every degree, in 2D and 3D, and 100-unit cubics,
+    // at tolerances that give both kinds.
+    let Some(gpu) = gpu() else { return };
+    let mut segments = random_batch(13, 2000);
+    segments.extend(common::box_cubics(14, 1000));
+    let (mut few, mut many) = (0, 0);
+    for mapping in [EmitMapping::PerSegment, EmitMapping::PerVertex] {
+        let listed = GpuTessellator::new(gpu.context().clone())
+            .unwrap()
+            .with_mapping(mapping);
+        let tabled = GpuTessellator::new(gpu.context().clone())
+            .unwrap()
+            .with_mapping(mapping)
+            .with_placement_tables_only();
+        for tolerance in [1.0, 0.25, 0.01] {
+            let opts = options(tolerance, Subdivision::Adaptive);
+            let a = listed.tessellate(&segments, &opts).unwrap();
+            let b = tabled.tessellate(&segments, &opts).unwrap();
+            assert_eq!(a.segments, b.segments, "{tolerance} {mapping:?}");
+            assert!(a.vertices == b.vertices, "{tolerance} {mapping:?}");
+            few += a
+                .segments
+                .iter()
+                .filter(|r| (3..=17).contains(&r.count))
+                .count();
+            many += a.segments.iter().filter(|r| r.count > 17).count();
+        }
+    }
+    assert!(
+        few > 1000 && many > 1000,
+        "{few} of 2-16 pieces, {many} of more"
+    );
+}
+
+#[test]
 fn resident_output_reads_back_the_same() {
     let Some(gpu) = gpu() else { return };
     let segments = random_batch(11, 1500);

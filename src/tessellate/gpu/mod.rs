@@ -204,6 +204,9 @@ pub enum EmitMapping {
 pub const DEFAULT_CHUNK_SEGMENTS: usize = 1 << 20;
 
 const WORKGROUP: u32 = 64;
+/// Adaptive mode's placements of at most this many pieces are written as their
+/// breakpoints (shaders/placement.wgsl `LISTED`, whose default it is).
+const LISTED: u32 = 16;
 /// The most vertices one invocation of the looping emit mappings writes (lavapipe
 /// ends an invocation's loops after 65535 iterations, all loops together).
 const LOOP_VERTICES: u32 = 32768;
@@ -429,6 +432,9 @@ pub struct GpuTessellator {
     fuse: bool,
     chunk_segments: usize,
     chunk_vertices: u64,
+    /// Adaptive mode's placements of at most this many pieces are written as their
+    /// breakpoints (shaders/placement.wgsl `LISTED`).
+    listed: u32,
     /// Count/scan buffers reused from chunk to chunk and call to call; held for a
     /// whole call, so concurrent calls on one tessellator take turns.
     workspace: Mutex<Option<Workspace>>,
@@ -549,6 +555,7 @@ impl GpuTessellator {
             fuse: true,
             chunk_segments: DEFAULT_CHUNK_SEGMENTS,
             chunk_vertices: u64::MAX,
+            listed: LISTED,
             workspace: Mutex::new(None),
             pool: Arc::new(Mutex::new(Pool::default())),
         };
@@ -595,6 +602,17 @@ impl GpuTessellator {
     #[doc(hidden)]
     pub fn with_separate_emit(mut self) -> Self {
         self.fuse = false;
+        self
+    }
+
+    /// The same tessellator writing every adaptive placement as its mass table,
+    /// none as its breakpoints (shaders/placement.wgsl `LISTED`): the same
+    /// vertices, which the tests check, the emit searching the table for each.
+    #[doc(hidden)]
+    pub fn with_placement_tables_only(mut self) -> Self {
+        self.listed = 0;
+        // (Adaptive mode's pipelines are built on first use: none is yet.)
+        self.kernels = Default::default();
         self
     }
 

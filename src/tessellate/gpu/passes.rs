@@ -167,11 +167,13 @@ impl GpuTessellator {
                     EmitMapping::Grouped => "emit_grouped",
                     EmitMapping::PerVertex => "emit_per_vertex",
                 };
-                build_pipeline(
+                let listed = [("LISTED", self.listed.into())];
+                build_specialized(
                     device,
                     "emit",
                     &shaders::emit(layout, placed, degrees),
                     entry,
+                    if placed { &listed } else { &[] },
                 )
             }
             Kernel::Fill(layout) => build_pipeline(device, "fill", &shaders::fill(layout), "fill"),
@@ -179,21 +181,25 @@ impl GpuTessellator {
                 mode,
                 bounds,
                 degrees,
-            } => build_specialized(
-                device,
-                "count",
-                if mode == 2 {
-                    shaders::COUNT_ADAPTIVE
-                } else {
-                    shaders::COUNT
-                },
-                "count",
-                &[
+            } => {
+                let constants = [
                     ("MODE", mode.into()),
                     ("BOUNDS", bounds.into()),
                     ("DEGREES", degrees.constant()),
-                ],
-            ),
+                    ("LISTED", self.listed.into()),
+                ];
+                if mode == 2 {
+                    build_specialized(
+                        device,
+                        "count",
+                        shaders::COUNT_ADAPTIVE,
+                        "count",
+                        &constants,
+                    )
+                } else {
+                    build_specialized(device, "count", shaders::COUNT, "count", &constants[..3])
+                }
+            }
             Kernel::CountAdaptiveRetry { bounds, degrees } => build_specialized(
                 device,
                 "count adaptive retry",
@@ -203,6 +209,7 @@ impl GpuTessellator {
                     ("MODE", 2.0),
                     ("BOUNDS", bounds.into()),
                     ("DEGREES", degrees.constant()),
+                    ("LISTED", self.listed.into()),
                 ],
             ),
             Kernel::CountAdaptiveDispatch => build_pipeline(

@@ -611,7 +611,8 @@ impl GpuTessellator {
     #[doc(hidden)]
     pub fn with_placement_tables_only(mut self) -> Self {
         self.listed = 0;
-        // (Adaptive mode's pipelines are built on first use: none is yet.)
+        // The pipelines built so far take the default; each is built again, with
+        // this value, on first use.
         self.kernels = Default::default();
         self
     }

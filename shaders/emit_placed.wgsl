@@ -72,6 +72,9 @@ fn emit_placed(segment: Segment, index: u32, first: u32, pieces: u32) {
 }
 
 // The interior vertices of a placed segment written as its breakpoints (at `at`).
+// A loop of its own, beside emit_placed's: one loop choosing per vertex between
+// the loaded breakpoint and the table's made the emit 10 % slower on lavapipe
+// (1M cubics at 0.25: 154-160 ms against 139-148, alternated in the same minutes).
 fn emit_listed(segment: Segment, at: u32, first: u32, pieces: u32) {
     if CUBICS_ONLY {
         let b = segment.first_point;

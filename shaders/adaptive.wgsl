@@ -13,7 +13,7 @@
 // A check loop that did not reach its end is never taken as a pass.
 const ADAPTIVE_PIECES: u32 = 512u;
 const ROUNDS: u32 = 10u;
-const BIAS: f32 = 1.05;
+const BIAS: f32 = 1.02;
 // The growth after a second failure at N pieces (src/tessellate/adaptive.rs
 // `GROWTH`).
 const GROWTH: u32 = 16u;
@@ -296,11 +296,11 @@ fn spread(bins: ptr<function, array<f32, 32>>, a: u32, b: u32, mass: f32) {
     }
 }
 
-// T[i] of the density table from T[i − 1]: the trapezoid between sample i − 1's
-// density `previous` and sample i's, which it returns.
+// T[i] of the density table from T[i − 1]: bin i − 1's upper sum, the larger of
+// sample i − 1's density `previous` and sample i's, which it returns.
 fn add_sample(table: ptr<function, array<f32, 33>>, h: Hodograph, i: u32, previous: f32, root: f32) -> f32 {
     let rho = sqrt(normal_curvature(h, f32(i) / f32(BINS)) * 0.125) * root;
-    (*table)[i] = (*table)[i - 1u] + 0.5 * (previous + rho) / f32(BINS);
+    (*table)[i] = (*table)[i - 1u] + max(previous, rho) / f32(BINS);
     return rho;
 }
 
@@ -312,10 +312,10 @@ fn add_sample(table: ptr<function, array<f32, 33>>, h: Hodograph, i: u32, previo
 fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32, deferring: bool) -> u32 {
     var table: array<f32, 33>;
     let root = 1.0 / sqrt(tau);
-    // The density at the BINS + 1 sample points, summed into the table by the
-    // trapezoid rule, in straight-line code: each sample's t is a constant and
-    // each T[i] written at a constant index once inlined (as a loop, the samples
-    // took lavapipe a sixth more of the count).
+    // The density at the BINS + 1 sample points, summed into the table as an
+    // upper sum (src/tessellate/adaptive.rs, "Placement"), in straight-line code:
+    // each sample's t is a constant and each T[i] written at a constant index once
+    // inlined (as a loop, the samples took lavapipe a sixth more of the count).
     var rho = sqrt(normal_curvature(h, 0.0) * 0.125) * root;
     rho = add_sample(&table, h, 1u, rho, root);
     rho = add_sample(&table, h, 2u, rho, root);

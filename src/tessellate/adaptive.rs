@@ -25,9 +25,16 @@
 //!
 //! The first table integrates the density `ρ(t) = sqrt(|Q''⊥(t)| / (8·τ))`, where
 //! `Q''⊥` is the part of Q'' normal to the tangent and τ the tolerance left to the
-//! chords (a piece of parameter length h is about `h²/8·|Q''⊥|` from its chord), by
-//! the trapezoid rule at the 33 bin edges, and plans `ceil(1.05·∫ρ)` pieces. The
-//! first placement whose pieces all pass the check is the segment's. After a
+//! chords (a piece of parameter length h is about `h²/8·|Q''⊥|` from its chord), as
+//! an upper sum over the 33 bin edges — each bin's mass the larger of the densities
+//! at its two edges, over BINS — and plans `ceil(1.02·∫ρ)` pieces. (A piece passes
+//! by the largest `|Q''⊥|` along it, not its mean: where the density varies, the
+//! upper sum gives the piece there the shorter length it needs, where it does not,
+//! nothing more. Against the trapezoid rule with `ceil(1.05·∫ρ)`, it left 14 % of
+//! 200,000 random cubics' first placements failing at 0.25 instead of 21 %, and
+//! 8.5 % at 0.01 instead of 26 %, with 0.4 % and 0.04 % fewer vertices; 1–3 %
+//! fewer on Nehab's drawings, 0.3–2 % more on the tiger: BENCHMARKS.md, stop 28.)
+//! The first placement whose pieces all pass the check is the segment's. After a
 //! failure, every piece's mass is measured as the square root of its bound over τ
 //! (the pieces it would need) into a new table, and the next round places
 //! `ceil(measured mass)` pieces from that, at least as many as failed (after a
@@ -93,11 +100,11 @@
 //! N/65,534 of a piece), can send the rounds down another path — usually a piece
 //! or two apart, rarely to a segment that finds no placement within its rounds on
 //! one backend and takes the uniform count there. How often depends on the data
-//! and grows as the tolerance shrinks. Measured (BENCHMARKS.md): 1 of 10,411
-//! segments of `nehab_waves.svg` at 0.01 and none of the tiger's; of a million
-//! random cubics (±16 about a point), 4 at 0.25 and 36 at 0.01; of 20,000 random
-//! cubics in a 100-unit box, none at 0.25, 2 at 0.01 and 6 at 1e-3, where one
-//! segment had 342 pieces on one backend and 231 on the other. Each backend's
+//! and grows as the tolerance shrinks. Measured (BENCHMARKS.md, stop 28): none of
+//! the corpus's segments at 0.25 or 0.01; of a million random cubics (±16 about a
+//! point), none at 0.25 and 4 at 0.01; of 20,000 random cubics in a 100-unit box
+//! (three seeds), none at 0.25, up to 2 at 0.01 and up to 3 at 1e-3, where one
+//! segment had 95 pieces on one backend and 30 on the other. Each backend's
 //! pieces pass its own check, so the guarantee holds for both; the breakpoints may
 //! differ by a rounding.
 
@@ -129,7 +136,7 @@ const ROUNDS: usize = 10;
 
 /// The first placement plans this much more than the density integral (fewer of
 /// them fail); later ones plan what the check measured.
-const BIAS: f64 = 1.05;
+const BIAS: f64 = 1.02;
 
 /// After two failures at N pieces, the next placement has at least `N + N/GROWTH`
 /// (and at least N + 1): where 32 bins cannot resolve the density (hundreds of
@@ -548,13 +555,13 @@ fn structure_in<V: Vector>(q: &[V], tau: f64, uniform: u64) -> Option<(Placement
     let mut table = [0.0f64; BINS + 1];
     let root = 1.0 / tau.sqrt();
     // The densities first (independent samples, which the processor overlaps),
-    // then their running sum.
+    // then their running upper sum (module docs, "Placement").
     let rho = densities(q, root);
     // (The running sum in a register: through the table, each step waited on
     // the store before it.)
     let mut sum = 0.0;
     for i in 1..=BINS {
-        sum += 0.5 * (rho[i - 1] + rho[i]) / BINS as f64;
+        sum += max(rho[i - 1], rho[i]) / BINS as f64;
         table[i] = sum;
     }
     if !table[BINS].is_finite() {

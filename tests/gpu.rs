@@ -374,8 +374,8 @@ fn adaptive_mode_at_fine_tolerances_on_the_gpu() {
     let Some(gpu) = gpu() else { return };
     // The CPU's test of the same name in tests/reference.rs, on the GPU: its rounds
     // grow as the CPU's (with one more piece a round, 208 of these 600 took the
-    // uniform count; now 7 on the CPU), and the backends part on a few segments
-    // only (6 of 20,000 such cubics at 1e-3) — which `assert_matches` alone lets
+    // uniform count; now 5 on the CPU), and the backends part on a few segments
+    // only (up to 3 of 20,000 such cubics at 1e-3) — which `assert_matches` alone lets
     // through, each checked.
     let curves = common::box_cubics(17, 600);
     let opts = options(1e-3, Subdivision::Adaptive);

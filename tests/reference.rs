@@ -1161,7 +1161,8 @@ fn adaptive_mode_at_fine_tolerances_keeps_its_placements() {
     // each, more than 32 bins resolve around a sharp turn. When one more piece per
     // round was all a repeated failure added, a third of these ran out of rounds
     // and took the uniform count (208 of 600; 0.72× exact mode's pieces in all);
-    // growing by N/16, 7 of 600 (0.55×). (Segments above 512 pieces, which are
+    // growing by N/16, 7 of 600 (0.55×); with the first table's upper sum (stop
+    // 28), 5 (0.52×). (Segments above 512 pieces, which are
     // never placed, would count as uniform too: none here.) The bound itself is the
     // other tests' concern; tests/gpu.rs holds the GPU to the same.
     let curves = common::box_cubics(17, 600);

@@ -274,9 +274,9 @@ pub fn assert_matches(
     assert_vertices_in(segments, gpu, true, placed);
     assert_vertices_in(segments, cpu, false, placed);
     if placed {
-        // Ties measured: 4e-5 to 1e-4 of the segments (BENCHMARKS.md); a GPU
-        // mirror that differs from the reference (its first bias 1.1 against 1.05)
-        // ties on 7–9 % of them.
+        // Ties measured: none to 1.5e-4 of the segments (BENCHMARKS.md, stop 28); a
+        // GPU mirror that differs from the reference (its first bias 1.05 against
+        // 1.02) ties on 7 % of them (143 of the tiger's 2,051 at 0.25).
         assert!(
             ties <= segments.len() / 1000 + 1,
             "{ties} ties in {} segments",

@@ -26,7 +26,7 @@ struct Status {
 override MODE: u32 = 1u;
 override BOUNDS: u32 = 0u;
 // And the degrees the chunk holds (0 cubics alone, 1 degree 3 at most, 2 any:
-// src/tessellate/gpu/mod.rs `Degrees`): for cubics alone, the general degree's
+// src/tessellate/gpu/shaders.rs `Degrees`): for cubics alone, the general degree's
 // loops (and in adaptive mode the quadratics' arithmetic) are not in it either.
 override DEGREES: u32 = 2u;
 

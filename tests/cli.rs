@@ -1124,6 +1124,41 @@ fn the_vertex_budget_is_checked_before_any_output_is_allocated() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("more than max_vertices (10)"));
 }
 
+/// The binary tessellates an input in slices of 65,536 segments; a budget error
+/// in a later slice names the input's largest segments, not only that slice's.
+#[test]
+fn a_budget_error_names_the_largest_segments_of_the_whole_input() {
+    // Segment 0: the seed vector's cubic (33 vertices at 0.25 in pow2 mode); then
+    // 69,999 lines (2 each): 140,031 vertices, the first slice's 131,103 within
+    // 140,000, the second over what it leaves.
+    let mut json = String::from(r#"{"segments":[{"bezier":[[0,0],[0,100],[100,100],[100,0]]}"#);
+    for i in 1..70_000 {
+        json += &format!(r#",{{"bezier":[[{i},0],[{i},1]]}}"#);
+    }
+    json += "]}";
+    let input = scratch("largest-across-slices.json");
+    std::fs::write(&input, json).unwrap();
+    let out = run(&[
+        "tessellate",
+        input.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--max-vertices",
+        "140000",
+        "-o",
+        "/dev/null",
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains(
+            "needs 140031 vertices, more than max_vertices (140000); \
+             the largest segments (index: vertices): 0: 33, 1: 2, 2: 2"
+        ),
+        "{stderr}"
+    );
+}
+
 #[test]
 fn inputs_are_read_as_tessellate_and_analyze_agree() {
     // A UTF-8 byte order mark is skipped.

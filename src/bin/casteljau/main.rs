@@ -473,6 +473,20 @@ fn open_gpu(backend: Backend, quiet: bool) -> Result<Option<GpuTessellator>, Fai
     }
 }
 
+/// The three largest of `counts` (index, vertices), largest first, the lowest
+/// index first among equals (the library's order in `Error::VertexBudget`).
+fn largest_of(counts: impl Iterator<Item = (usize, u32)>) -> Vec<(usize, u32)> {
+    let mut top: Vec<(usize, u32)> = Vec::with_capacity(4);
+    for (i, c) in counts {
+        let at = top.partition_point(|&(j, t)| t > c || (t == c && j < i));
+        if at < 3 {
+            top.insert(at, (i, c));
+            top.truncate(3);
+        }
+    }
+    top
+}
+
 /// Tessellates an input slice by slice, on the GPU (or the CPU when there is
 /// none), keeping the run's vertex budget, input-wide segment indices in errors,
 /// and what `--stats` prints.
@@ -492,6 +506,10 @@ struct Runner<'a> {
     ran_cpu: bool,
     adapter: Option<String>,
     levels: std::collections::BTreeMap<u32, usize>,
+    /// The largest segments of the slices before (input-wide index, vertices),
+    /// for a vertex-budget error in a later slice, which names the input's
+    /// largest, not only its own slice's.
+    largest: Vec<(usize, u32)>,
     /// Runs of consecutive segments of one path, and the last segment's path.
     paths: usize,
     last_path: Option<u32>,
@@ -518,6 +536,7 @@ impl<'a> Runner<'a> {
             ran_cpu: false,
             adapter: gpu.and_then(|g| g.context().adapter_info().map(|i| i.name.clone())),
             levels: Default::default(),
+            largest: Vec::new(),
             paths: 0,
             last_path: None,
             phases: [
@@ -575,6 +594,13 @@ impl<'a> Runner<'a> {
             | E::InvalidArgument(_) => bad_input(format!("{}: {e}", self.name)),
             other_error => other(format!("{}: {other_error}", self.name)),
         })?;
+        let counts = tess.segments.iter().enumerate();
+        self.largest = largest_of(
+            self.largest
+                .iter()
+                .copied()
+                .chain(counts.map(|(i, r)| (self.segments + i, r.count))),
+        );
         self.segments += segments.len();
         self.vertices += tess.vertices.len() as u64;
         for r in &tess.segments {
@@ -599,13 +625,14 @@ impl<'a> Runner<'a> {
         let (base, used, max) = (self.segments, self.vertices, self.options.max_vertices);
         // The budget is the whole run's: each slice gets what the ones before left.
         let options = self.options.with_max_vertices(max.saturating_sub(used));
+        let before = &self.largest;
         let offset = |e: casteljau::Error| match e.with_segment_offset(base) {
             casteljau::Error::VertexBudget {
                 vertices, largest, ..
             } => casteljau::Error::VertexBudget {
                 vertices: vertices + used,
                 max_vertices: max,
-                largest,
+                largest: largest_of(before.iter().copied().chain(largest)),
             },
             e => e,
         };

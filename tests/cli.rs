@@ -572,6 +572,27 @@ fn error_paths() {
             "{err}"
         );
         assert!(!scratch("fine.png").exists());
+        // With the tolerance every segment allows, which the error names (the first
+        // segment's alone failed again on a later one), the drawing is made.
+        let all = err
+            .split("segments 0 to 153 all allow tolerances just above ")
+            .nth(1)
+            .and_then(|rest| rest.split(" pixels").next())
+            .and_then(|px| px.parse::<f64>().ok())
+            .unwrap_or_else(|| panic!("no tolerance for all segments: {err}"));
+        let drawn = run(&[
+            "render",
+            &data("nehab_spiral.svg"),
+            "-o",
+            scratch("fine.png").to_str().unwrap(),
+            "--tolerance",
+            &(all * 1.01).to_string(),
+        ]);
+        assert!(
+            drawn.status.success(),
+            "{}",
+            String::from_utf8_lossy(&drawn.stderr)
+        );
     }
     let mixed = write(
         "mixed.json",

@@ -473,6 +473,21 @@ fn open_gpu(backend: Backend, quiet: bool) -> Result<Option<GpuTessellator>, Fai
     }
 }
 
+/// "1 segment", "2 segments".
+fn counted(n: usize, noun: &str) -> String {
+    format!("{n} {noun}{}", if n == 1 { "" } else { "s" })
+}
+
+/// "; segments FIRST to LAST all allow tolerances just above FINEST UNIT", the
+/// tolerance that does for all of them, for an error that names the first
+/// segment that fails (nothing for one segment: the error says it).
+fn all_allow(first: usize, last: usize, finest: f64, unit: &str) -> String {
+    if first == last {
+        return String::new();
+    }
+    format!("; segments {first} to {last} all allow tolerances just above {finest:e}{unit}")
+}
+
 /// The three largest of `counts` (index, vertices), largest first, the lowest
 /// index first among equals (the library's order in `Error::VertexBudget`).
 fn largest_of(counts: impl Iterator<Item = (usize, u32)>) -> Vec<(usize, u32)> {
@@ -584,8 +599,9 @@ impl<'a> Runner<'a> {
                     .fold(0.0, f64::max);
                 let (first, last) = (self.segments, self.segments + segments.len() - 1);
                 bad_input(format!(
-                    "{}: {e}; segments {first} to {last} all allow tolerances just above {finest:e}",
-                    self.name
+                    "{}: {e}{}",
+                    self.name,
+                    all_allow(first, last, finest, "")
                 ))
             }
             E::Segment { .. }
@@ -1003,10 +1019,23 @@ impl Drawing {
                 .map_err(|e| bad_input(e.to_string()))?
                 .with_max_vertices(options.max_vertices);
         }
+        // The tolerance that would do for every segment (as the tessellation's
+        // error gives it for the first that fails only), in the drawing's units.
+        let finest_of_all = || {
+            scene
+                .segments
+                .iter()
+                .filter_map(|s| casteljau::finest_tolerance(s, options.subdivision).ok())
+                .fold(0.0, f64::max)
+        };
+        let last = scene.segments.len().saturating_sub(1);
         let gpu_error = |e: casteljau::Error| match e {
+            casteljau::Error::GpuOutOfMemory(_) => other(format!(
+                "{name}: drawing: {e} (the image is {width}×{height} pixels, drawn with 4× \
+                 multisampling; a smaller one needs less)"
+            )),
             casteljau::Error::NoAdapter(_)
             | casteljau::Error::DeviceLost(_)
-            | casteljau::Error::GpuOutOfMemory(_)
             | casteljau::Error::GpuValidation(_)
             | casteljau::Error::Gpu(_)
             | casteljau::Error::Timeout { .. } => other(format!("{name}: drawing: {e}")),
@@ -1014,10 +1043,15 @@ impl Drawing {
             casteljau::Error::ToleranceTooFine {
                 segment, finest, ..
             } if self.pixel_tolerance.is_some() => bad_input(format!(
-                "{name}: segment {segment}: --tolerance {:?} pixels ({:e} in the drawing's units, at {scale} pixels a unit) cannot be kept in f32 output; the finest this segment allows is just above {:e} pixels",
+                "{name}: segment {segment}: --tolerance {:?} pixels ({:e} in the drawing's units, at {scale} pixels a unit) cannot be kept in f32 output; the finest this segment allows is just above {:e} pixels{}",
                 self.pixel_tolerance.unwrap_or_default(),
                 options.tolerance,
-                finest * scale
+                finest * scale,
+                all_allow(0, last, finest_of_all() * scale, " pixels"),
+            )),
+            e @ casteljau::Error::ToleranceTooFine { .. } => bad_input(format!(
+                "{name}: {e}{}",
+                all_allow(0, last, finest_of_all(), "")
             )),
             e => bad_input(format!("{name}: {e}")),
         };
@@ -1091,11 +1125,11 @@ fn render(args: &RenderArgs, quiet: bool) -> Result<(), Failure> {
     write_png(&args.output, &image)?;
     if !quiet && args.output != "-" {
         note!(
-            "casteljau: wrote {} ({} × {} pixels, {} segments)",
+            "casteljau: wrote {} ({} × {} pixels, {})",
             args.output,
             image.width,
             image.height,
-            scene.segments.len()
+            counted(scene.segments.len(), "segment")
         );
     }
     Ok(())
@@ -1308,8 +1342,8 @@ fn demo(out: &Path, backend: Backend, quiet: bool) -> Result<(), Failure> {
         let mut text = String::new();
         say!(
             text,
-            "tessellated {} segments ({} Bézier of degrees 1-7, {} 3D Hermite) into {} vertices at tolerance {} on the {}{} in {:.1} ms",
-            scene.segments.len(),
+            "tessellated {} ({} Bézier of degrees 1-7, {} 3D Hermite) into {} vertices at tolerance {} on the {}{} in {:.1} ms",
+            counted(scene.segments.len(), "segment"),
             scene
                 .segments
                 .iter()

@@ -115,7 +115,8 @@ enum FormatArg {
 enum ColorBy {
     /// One colour
     None,
-    /// Each segment by its subdivision level, with a legend
+    /// Each segment by its level L, with a legend (in every mode the pow2 level:
+    /// pow2 mode's 2^L pieces, not exact or adaptive mode's count)
     Level,
 }
 

@@ -482,8 +482,10 @@ fn assert_fails(args: &[&str], code: i32, message: &str) {
 
 #[test]
 fn error_paths() {
+    // (Names of this test's own: the tests run side by side in one scratch
+    // folder, and two of them writing one file raced.)
     let write = |name: &str, text: &str| {
-        let p = scratch(name);
+        let p = scratch(&format!("errors-{name}"));
         std::fs::write(&p, text).unwrap();
         p.to_str().unwrap().to_string()
     };
@@ -556,14 +558,17 @@ fn error_paths() {
         }
     }
     // Drawing's errors name the input, and the tolerance in pixels as given.
-    let fine = run(&[
-        "render",
-        &data("nehab_spiral.svg"),
-        "-o",
-        scratch("fine.png").to_str().unwrap(),
-        "--tolerance",
-        "1e-9",
-    ]);
+    let draw = |tolerance: &str| {
+        run(&[
+            "render",
+            &data("nehab_spiral.svg"),
+            "-o",
+            scratch("fine.png").to_str().unwrap(),
+            "--tolerance",
+            tolerance,
+        ])
+    };
+    let fine = draw("1e-9");
     if fine.status.code() != Some(3) || in_ci() {
         let err = String::from_utf8_lossy(&fine.stderr);
         assert_eq!(fine.status.code(), Some(2), "{err}");
@@ -580,14 +585,7 @@ fn error_paths() {
             .and_then(|rest| rest.split(" pixels").next())
             .and_then(|px| px.parse::<f64>().ok())
             .unwrap_or_else(|| panic!("no tolerance for all segments: {err}"));
-        let drawn = run(&[
-            "render",
-            &data("nehab_spiral.svg"),
-            "-o",
-            scratch("fine.png").to_str().unwrap(),
-            "--tolerance",
-            &(all * 1.01).to_string(),
-        ]);
+        let drawn = draw(&(all * 1.01).to_string());
         assert!(
             drawn.status.success(),
             "{}",

@@ -1106,7 +1106,7 @@ fn render(args: &RenderArgs, quiet: bool) -> Result<(), Failure> {
     }
     if !(args.tolerance.is_finite() && args.tolerance > 0.0) {
         return Err(bad_input(format!(
-            "--tolerance {}: must be a positive number of pixels",
+            "--tolerance {}: must be a finite, positive number of pixels",
             args.tolerance
         )));
     }

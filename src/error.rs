@@ -97,7 +97,9 @@ pub enum Error {
     /// the rounding of its coordinates and the error of its evaluation in f32 alone
     /// come to `finest`.
     #[error(
-        "segment {segment}: tolerance {tolerance:e} cannot be kept in f32 output; the finest this segment allows is just above {finest:e}"
+        "segment {segment}: tolerance {} cannot be kept in f32 output; the finest this segment allows is just above {}",
+        Readable(*.tolerance),
+        Readable(*.finest)
     )]
     ToleranceTooFine {
         /// Index of the first such segment.
@@ -220,5 +222,55 @@ pub(crate) fn check_interval(start: f64, end: f64) -> Result<()> {
         Ok(())
     } else {
         Err(Error::BadInterval { start, end })
+    }
+}
+
+/// A number as a person reads it in a message: plain from 1e-4 to below 1e6
+/// ("0.25", "5.369656719267375"), in exponent form beyond ("1e-9", "3.4e38").
+/// The shortest digits that read back as the same f64, either way.
+#[doc(hidden)]
+#[derive(Debug, Clone, Copy)]
+pub struct Readable(pub f64);
+
+impl std::fmt::Display for Readable {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let x = self.0;
+        if x == 0.0 || !x.is_finite() || (1e-4..1e6).contains(&x.abs()) {
+            write!(f, "{x}")
+        } else {
+            write!(f, "{x:e}")
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_in_messages_read_as_typed() {
+        let read = |x: f64| Readable(x).to_string();
+        assert_eq!(read(0.25), "0.25");
+        assert_eq!(read(1e-4), "0.0001");
+        assert_eq!(read(5.369656719267375), "5.369656719267375");
+        assert_eq!(read(999999.5), "999999.5");
+        assert_eq!(read(1e6), "1e6");
+        assert_eq!(read(1e-9), "1e-9");
+        assert_eq!(read(-2.5e-5), "-2.5e-5");
+        assert_eq!(read(0.0), "0");
+        // Either form reads back as the same number.
+        for x in [0.1, 1.0 / 3.0, 6.0701638169497275e-5, 3.4028234663852886e38] {
+            assert_eq!(read(x).parse::<f64>().unwrap(), x);
+        }
+        let e = Error::ToleranceTooFine {
+            segment: 3,
+            tolerance: 0.25,
+            finest: 5.369656719267375,
+        };
+        assert_eq!(
+            e.to_string(),
+            "segment 3: tolerance 0.25 cannot be kept in f32 output; the finest this segment \
+             allows is just above 5.369656719267375"
+        );
     }
 }

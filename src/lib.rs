@@ -26,6 +26,8 @@ mod error;
 
 pub use crate::curve::continuity::{Bridge, Continuity, Extension, Joint};
 pub use crate::curve::{Bezier, Curve, EndDerivatives, Hermite};
+#[doc(hidden)]
+pub use crate::error::Readable;
 pub use crate::error::{Error, Result};
 pub mod render;
 pub mod tessellate;

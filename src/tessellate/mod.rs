@@ -100,14 +100,16 @@ impl TessellationOptions {
     pub fn new(tolerance: f64) -> Result<Self> {
         if !tolerance.is_finite() || tolerance <= 0.0 {
             return Err(Error::InvalidArgument(format!(
-                "tolerance must be finite and > 0, got {tolerance}"
+                "tolerance must be finite and > 0, got {}",
+                crate::Readable(tolerance)
             )));
         }
         if !(f32::MIN_POSITIVE as f64..=f32::MAX as f64).contains(&tolerance) {
             return Err(Error::InvalidArgument(format!(
-                "tolerance must be between {:e} and {:e} (the f32 range), got {tolerance:e}",
+                "tolerance must be between {:e} and {:e} (the f32 range), got {}",
                 f32::MIN_POSITIVE,
-                f32::MAX
+                f32::MAX,
+                crate::Readable(tolerance)
             )));
         }
         Ok(TessellationOptions {

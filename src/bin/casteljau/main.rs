@@ -486,7 +486,8 @@ fn all_allow(first: usize, last: usize, finest: f64, unit: &str) -> String {
     if first == last {
         return String::new();
     }
-    format!("; segments {first} to {last} all allow tolerances just above {finest:e}{unit}")
+    let finest = casteljau::Readable(finest);
+    format!("; segments {first} to {last} all allow tolerances just above {finest}{unit}")
 }
 
 /// The three largest of `counts` (index, vertices), largest first, the lowest
@@ -1014,7 +1015,10 @@ impl Drawing {
         let scale = transform.scale[0] as f64;
         if let Some(px) = self.pixel_tolerance {
             options = TessellationOptions::new(px / scale)
-                .map_err(|e| bad_input(format!("--tolerance {px} pixels at scale {scale}: {e}")))?
+                .map_err(|e| {
+                    let px = casteljau::Readable(px);
+                    bad_input(format!("--tolerance {px} pixels at scale {scale}: {e}"))
+                })?
                 .with_subdivision(options.subdivision)
                 .with_max_level(options.max_level)
                 .map_err(|e| bad_input(e.to_string()))?
@@ -1044,10 +1048,10 @@ impl Drawing {
             casteljau::Error::ToleranceTooFine {
                 segment, finest, ..
             } if self.pixel_tolerance.is_some() => bad_input(format!(
-                "{name}: segment {segment}: --tolerance {:?} pixels ({:e} in the drawing's units, at {scale} pixels a unit) cannot be kept in f32 output; the finest this segment allows is just above {:e} pixels{}",
-                self.pixel_tolerance.unwrap_or_default(),
-                options.tolerance,
-                finest * scale,
+                "{name}: segment {segment}: --tolerance {} pixels ({} in the drawing's units, at {scale} pixels a unit) cannot be kept in f32 output; the finest this segment allows is just above {} pixels{}",
+                casteljau::Readable(self.pixel_tolerance.unwrap_or_default()),
+                casteljau::Readable(options.tolerance),
+                casteljau::Readable(finest * scale),
                 all_allow(0, last, finest_of_all() * scale, " pixels"),
             )),
             e @ casteljau::Error::ToleranceTooFine { .. } => bad_input(format!(
@@ -1107,7 +1111,7 @@ fn render(args: &RenderArgs, quiet: bool) -> Result<(), Failure> {
     if !(args.tolerance.is_finite() && args.tolerance > 0.0) {
         return Err(bad_input(format!(
             "--tolerance {}: must be a finite, positive number of pixels",
-            args.tolerance
+            casteljau::Readable(args.tolerance)
         )));
     }
     let scene = read_input(&args.input, false, quiet)?;

@@ -173,6 +173,26 @@ fn cubic_point(origin: vec3<f32>, p0: vec3<f32>, p1: vec3<f32>, p2: vec3<f32>, p
     return origin + (s * am + t * md);
 }
 
+// A cubic segment's origin and control points (relative to it), loaded once for
+// the vertices of a per-segment loop (`cubic_vertex`).
+struct Cubic {
+    origin: vec3<f32>,
+    p0: vec3<f32>,
+    p1: vec3<f32>,
+    p2: vec3<f32>,
+    p3: vec3<f32>,
+}
+
+fn load_cubic(segment: Segment) -> Cubic {
+    let b = segment.first_point;
+    return Cubic(segment.origin, point(b), point(b + 1u), point(b + 2u), point(b + 3u));
+}
+
+// The cubic's vertex at t: its point (as `cubic_point`) and t.
+fn cubic_vertex(c: Cubic, t: f32) -> vec4<f32> {
+    return vec4<f32>(cubic_point(c.origin, c.p0, c.p1, c.p2, c.p3, t), t);
+}
+
 // Vertex k of `pieces`, `fixed` its parameter in units of 2^-24.
 fn vertex(segment: Segment, c: Curve, k: u32, pieces: u32, fixed: u32) -> vec4<f32> {
     if k == 0u {
@@ -228,15 +248,10 @@ fn emit_per_segment(
         return;
     }
     // Cubics, the common case: the points in registers, the triangle inline.
-    let b = segment.first_point;
-    let p0 = point(b);
-    let p1 = point(b + 1u);
-    let p2 = point(b + 2u);
-    let p3 = point(b + 3u);
+    let c = load_cubic(segment);
     var steps = first_step(pieces);
     for (var k = 1u; k < pieces; k += 1u) {
-        let t = step_t(steps);
-        store(first + k, vec4<f32>(cubic_point(segment.origin, p0, p1, p2, p3, t), t));
+        store(first + k, cubic_vertex(c, step_t(steps)));
         steps = next_step(steps);
     }
 }

@@ -54,14 +54,10 @@ fn emit_placed(segment: Segment, index: u32, first: u32, pieces: u32) {
         // The points in registers and the triangle inline, as `vertex` computes
         // a cubic's (the same bits), without `Curve`'s array and the general
         // degree's triangle, which lavapipe runs masked for every cubic.
-        let b = segment.first_point;
-        let p0 = point(b);
-        let p1 = point(b + 1u);
-        let p2 = point(b + 2u);
-        let p3 = point(b + 3u);
+        let c = load_cubic(segment);
         for (var k = 1u; k < pieces; k += 1u) {
             let t = f32(placed_parameter(words, k, pieces, &bin)) * GRID;
-            store(first + k, vec4<f32>(cubic_point(segment.origin, p0, p1, p2, p3, t), t));
+            store(first + k, cubic_vertex(c, t));
         }
         return;
     }
@@ -77,14 +73,9 @@ fn emit_placed(segment: Segment, index: u32, first: u32, pieces: u32) {
 // (1M cubics at 0.25: 154-160 ms against 139-148, alternated in the same minutes).
 fn emit_listed(segment: Segment, at: u32, first: u32, pieces: u32) {
     if CUBICS_ONLY {
-        let b = segment.first_point;
-        let p0 = point(b);
-        let p1 = point(b + 1u);
-        let p2 = point(b + 2u);
-        let p3 = point(b + 3u);
+        let c = load_cubic(segment);
         for (var k = 1u; k < pieces; k += 1u) {
-            let t = f32(levels[at + k - 1u]) * GRID;
-            store(first + k, vec4<f32>(cubic_point(segment.origin, p0, p1, p2, p3, t), t));
+            store(first + k, cubic_vertex(c, f32(levels[at + k - 1u]) * GRID));
         }
         return;
     }

@@ -85,12 +85,14 @@ pub(crate) fn index_overflow(vertices: u64) -> Error {
 }
 
 /// The three largest of `counts` (index, vertices), largest first, lowest index
-/// first among equals.
-pub(crate) fn largest(counts: impl Iterator<Item = (usize, u32)>) -> Vec<(usize, u32)> {
+/// first among equals, in whatever order they come (the binary merges an earlier
+/// result with later slices' counts).
+#[doc(hidden)]
+pub fn largest(counts: impl Iterator<Item = (usize, u32)>) -> Vec<(usize, u32)> {
     let mut top: Vec<(usize, u32)> = Vec::with_capacity(4);
     for (i, c) in counts {
-        if top.len() < 3 || c > top[top.len() - 1].1 {
-            let at = top.partition_point(|&(_, t)| t >= c);
+        let at = top.partition_point(|&(j, t)| t > c || (t == c && j < i));
+        if at < 3 {
             top.insert(at, (i, c));
             top.truncate(3);
         }

@@ -8,6 +8,8 @@ pub mod gpu;
 
 pub use budget::{finest_tolerance, parameter};
 // The input and output forms both backends take.
+#[doc(hidden)]
+pub use cpu::largest;
 pub use cpu::{
     tessellate_cpu, tessellate_cpu_f32_into, tessellate_cpu_into, tessellate_cpu_vertices_into,
 };

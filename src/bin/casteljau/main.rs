@@ -490,18 +490,12 @@ fn all_allow(first: usize, last: usize, finest: f64, unit: &str) -> String {
     format!("; segments {first} to {last} all allow tolerances just above {finest}{unit}")
 }
 
-/// The three largest of `counts` (index, vertices), largest first, the lowest
-/// index first among equals (the library's order in `Error::VertexBudget`).
-fn largest_of(counts: impl Iterator<Item = (usize, u32)>) -> Vec<(usize, u32)> {
-    let mut top: Vec<(usize, u32)> = Vec::with_capacity(4);
-    for (i, c) in counts {
-        let at = top.partition_point(|&(j, t)| t > c || (t == c && j < i));
-        if at < 3 {
-            top.insert(at, (i, c));
-            top.truncate(3);
-        }
-    }
-    top
+/// The finest tolerance that every one of `segments` allows in `subdivision`.
+fn finest_of(segments: &[Segment], subdivision: Subdivision) -> f64 {
+    segments
+        .iter()
+        .filter_map(|s| casteljau::finest_tolerance(s, subdivision).ok())
+        .fold(0.0, f64::max)
 }
 
 /// Tessellates an input slice by slice, on the GPU (or the CPU when there is
@@ -595,10 +589,7 @@ impl<'a> Runner<'a> {
             // The tolerance that would do for the whole slice (the whole input
             // when it is one slice), not only for its first segment that fails.
             E::ToleranceTooFine { .. } => {
-                let finest = segments
-                    .iter()
-                    .filter_map(|s| casteljau::finest_tolerance(s, self.options.subdivision).ok())
-                    .fold(0.0, f64::max);
+                let finest = finest_of(segments, self.options.subdivision);
                 let (first, last) = (self.segments, self.segments + segments.len() - 1);
                 bad_input(format!(
                     "{}: {e}{}",
@@ -613,7 +604,7 @@ impl<'a> Runner<'a> {
             other_error => other(format!("{}: {other_error}", self.name)),
         })?;
         let counts = tess.segments.iter().enumerate();
-        self.largest = largest_of(
+        self.largest = casteljau::tessellate::largest(
             self.largest
                 .iter()
                 .copied()
@@ -650,7 +641,7 @@ impl<'a> Runner<'a> {
             } => casteljau::Error::VertexBudget {
                 vertices: vertices + used,
                 max_vertices: max,
-                largest: largest_of(before.iter().copied().chain(largest)),
+                largest: casteljau::tessellate::largest(before.iter().copied().chain(largest)),
             },
             e => e,
         };
@@ -1026,13 +1017,7 @@ impl Drawing {
         }
         // The tolerance that would do for every segment (as the tessellation's
         // error gives it for the first that fails only), in the drawing's units.
-        let finest_of_all = || {
-            scene
-                .segments
-                .iter()
-                .filter_map(|s| casteljau::finest_tolerance(s, options.subdivision).ok())
-                .fold(0.0, f64::max)
-        };
+        let finest_of_all = || finest_of(&scene.segments, options.subdivision);
         let last = scene.segments.len().saturating_sub(1);
         let gpu_error = |e: casteljau::Error| match e {
             casteljau::Error::GpuOutOfMemory(_) => other(format!(

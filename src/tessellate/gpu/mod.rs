@@ -567,7 +567,10 @@ impl GpuTessellator {
 
     /// Packs `segments` and uploads them once, for any number of
     /// [`GpuTessellator::tessellate_batch`] calls. Packed on all cores straight
-    /// into mapped GPU memory (no intermediate copy of the batch). The first invalid
+    /// into mapped memory: the buffers themselves where the device maps them (a CPU
+    /// adapter or an integrated GPU opened with `MAPPABLE_PRIMARY_BUFFERS`), else
+    /// the staging memory wgpu maps for them (no intermediate `Vec` of the batch
+    /// either way). The first invalid
     /// segment in batch order is the error. Each segment's tolerance-independent
     /// bound is packed with it, so that every count only computes the level (and
     /// the batch's buffers must not be written: [`GpuBatch::chunks`]).
@@ -597,7 +600,16 @@ impl GpuTessellator {
             let plan = layout::PackPlan::new(source, range.clone());
             let points = plan.points as u64;
             let (segments, points_buffer, bounds) = self.ctx.scoped(|| {
-                let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC;
+                // Where the device maps its storage buffers (lavapipe), they are
+                // mapped at creation themselves; otherwise wgpu maps a staging
+                // buffer of the same size, zeroes it and copies it over at the
+                // unmap (on lavapipe that doubled the upload's time).
+                let mappable = if self.ctx.maps_primary_buffers() {
+                    wgpu::BufferUsages::MAP_WRITE
+                } else {
+                    wgpu::BufferUsages::empty()
+                };
+                let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | mappable;
                 let create = |label, size: u64| {
                     self.ctx.device().create_buffer(&wgpu::BufferDescriptor {
                         label: Some(label),

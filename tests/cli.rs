@@ -1150,23 +1150,27 @@ fn a_budget_error_names_the_largest_segments_of_the_whole_input() {
     // Segment 0: the seed vector's cubic (33 vertices at 0.25 in pow2 mode); then
     // 69,999 lines (2 each): 140,031 vertices, the first slice's 131,103 within
     // 140,000, the second over what it leaves.
-    let mut json = String::from(r#"{"segments":[{"bezier":[[0,0],[0,100],[100,100],[100,0]]}"#);
-    for i in 1..70_000 {
-        json += &format!(r#",{{"bezier":[[{i},0],[{i},1]]}}"#);
-    }
-    json += "]}";
     let input = scratch("largest-across-slices.json");
-    std::fs::write(&input, json).unwrap();
-    let out = run(&[
-        "tessellate",
-        input.to_str().unwrap(),
-        "--backend",
-        "cpu",
-        "--max-vertices",
-        "140000",
-        "-o",
-        "/dev/null",
-    ]);
+    // The cubic and `n - 1` lines, over 140,000 vertices.
+    let over_budget = |n: usize| {
+        let mut json = String::from(r#"{"segments":[{"bezier":[[0,0],[0,100],[100,100],[100,0]]}"#);
+        for i in 1..n {
+            json += &format!(r#",{{"bezier":[[{i},0],[{i},1]]}}"#);
+        }
+        json += "]}";
+        std::fs::write(&input, json).unwrap();
+        run(&[
+            "tessellate",
+            input.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--max-vertices",
+            "140000",
+            "-o",
+            "/dev/null",
+        ])
+    };
+    let out = over_budget(70_000);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{stderr}");
     assert!(
@@ -1175,6 +1179,71 @@ fn a_budget_error_names_the_largest_segments_of_the_whole_input() {
              the largest segments (index: vertices): 0: 33, 1: 2, 2: 2"
         ),
         "{stderr}"
+    );
+    assert!(!stderr.contains("counted through"), "{stderr}");
+    // Three slices, the second (full) over: the third is not counted, and the
+    // figure is a lower bound (33 + 131,071·2 vertices through segment 131,071).
+    let out = over_budget(140_000);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains(
+            "needs 262175 vertices, more than max_vertices (140000); \
+             the largest segments (index: vertices): 0: 33, 1: 2, 2: 2; \
+             counted through segment 131071 only (the input needs at least that many)"
+        ),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn a_too_fine_error_in_a_later_slice_names_the_tolerance_for_the_input_so_far() {
+    // 70,000 unit lines, but segment 66,000, a cubic a million units across (its
+    // finest tolerance about 0.46): the second slice fails at 0.1, and the
+    // tolerance named for segments 0 to 69,999 then does for the whole input.
+    let mut json = String::from(r#"{"segments":["#);
+    for i in 0..70_000 {
+        if i > 0 {
+            json.push(',');
+        }
+        if i == 66_000 {
+            json += r#"{"bezier":[[0,0],[1e6,0],[1e6,1e6],[0,1e6]]}"#;
+        } else {
+            json += &format!(r#"{{"bezier":[[{i},0],[{i},1]]}}"#);
+        }
+    }
+    json += "]}";
+    let input = scratch("fine-across-slices.json");
+    std::fs::write(&input, json).unwrap();
+    let at = |tolerance: &str| {
+        run(&[
+            "tessellate",
+            input.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--tolerance",
+            tolerance,
+            "-o",
+            "/dev/null",
+        ])
+    };
+    let out = at("0.1");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("segment 66000: tolerance 0.1 cannot"),
+        "{stderr}"
+    );
+    let all = stderr
+        .split("segments 0 to 69999 all allow tolerances just above ")
+        .nth(1)
+        .and_then(|rest| rest.trim().parse::<f64>().ok())
+        .unwrap_or_else(|| panic!("no tolerance for the input so far: {stderr}"));
+    let out = at(&(all * 1.01).to_string());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
     );
 }
 

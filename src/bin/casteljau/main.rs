@@ -586,17 +586,24 @@ impl<'a> Runner<'a> {
             other_result => other_result,
         };
         let tess = result.map_err(|e| match e {
-            // The tolerance that would do for the whole slice (the whole input
-            // when it is one slice), not only for its first segment that fails.
+            // The tolerance that would do for the input up to the end of this
+            // slice, not only for its first segment that fails: the slices before
+            // kept this tolerance, so this slice's finest is theirs too.
             E::ToleranceTooFine { .. } => {
                 let finest = finest_of(segments, self.options.subdivision);
-                let (first, last) = (self.segments, self.segments + segments.len() - 1);
+                let last = self.segments + segments.len() - 1;
                 bad_input(format!(
                     "{}: {e}{}",
                     self.name,
-                    all_allow(first, last, finest, "")
+                    all_allow(0, last, finest, "")
                 ))
             }
+            // A full slice may have more after it, which the count did not reach.
+            E::VertexBudget { .. } if segments.len() == SLICE => bad_input(format!(
+                "{}: {e}; counted through segment {} only (the input needs at least that many)",
+                self.name,
+                self.segments + segments.len() - 1
+            )),
             E::Segment { .. }
             | E::LevelExceeded { .. }
             | E::VertexBudget { .. }

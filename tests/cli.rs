@@ -494,6 +494,21 @@ fn error_paths() {
         "{ \"segments\": [\n  { \"bezier\": [[0, 0], [1, 1]] },\n  { \"bezier\": [[0, 0] [1, 1]] }\n] }",
     );
     assert_fails(&["tessellate", &syntax], 2, "syntax.json: line 3, column");
+    // A flag's refused value names the flag, not the library's "invalid argument".
+    for (flag, value, why) in [
+        (
+            "--tolerance",
+            "-1",
+            "--tolerance: tolerance must be finite and > 0, got -1",
+        ),
+        (
+            "--max-level",
+            "30",
+            "--max-level: max_level must be at most 24, got 30",
+        ),
+    ] {
+        assert_fails(&["tessellate", &syntax, flag, value], 2, why);
+    }
     // Input refused at its start writes nothing, to stdout either (the output's
     // header waits for the first slice).
     assert!(run(&["tessellate", &syntax]).stdout.is_empty());
@@ -647,8 +662,28 @@ fn error_paths() {
         "<svg xmlns=\"http://www.w3.org/2000/svg\"><path d=\"M0 0 L",
     );
     assert_fails(&["tessellate", &svg], 2, "broken.svg:");
+    // Other names are read by their content, as stdin is: JSON, or SVG where it
+    // starts with `<`.
     let txt = write("input.txt", "hello");
-    assert_fails(&["tessellate", &txt], 2, "unknown input type");
+    assert_fails(&["tessellate", &txt], 2, "input.txt: line 1, column 1");
+    for (name, content) in [
+        (
+            "curves.txt",
+            r#"{"segments":[{"bezier":[[0,0],[1,1]]}]}"#.to_string(),
+        ),
+        (
+            "drawing.xml",
+            std::fs::read_to_string(data("nehab_spiral.svg")).unwrap(),
+        ),
+    ] {
+        let named = write(name, &content);
+        let out = run(&["tessellate", &named, "--backend", "cpu", "-o", "/dev/null"]);
+        assert!(
+            out.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
     assert_fails(
         &["tessellate", "/no/such/file.json"],
         2,
@@ -844,8 +879,14 @@ const SMALL: &str = r#"{ "segments": [ { "bezier": [[0, 0], [1, 2], [3, 3], [4, 
 
 /// Runs `sh -c script` with `$B` the binary and `$IN` a small JSON input.
 fn sh(script: &str) -> Output {
+    // Written under a name of its own and renamed into place: tests side by side
+    // read it while another writes it.
+    static WRITES: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
     let input = scratch("small.json");
-    std::fs::write(&input, SMALL).unwrap();
+    let n = WRITES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let fresh = scratch(&format!("small.json.{n}"));
+    std::fs::write(&fresh, SMALL).unwrap();
+    std::fs::rename(&fresh, &input).unwrap();
     Command::new("sh")
         .arg("-c")
         .arg(script)
@@ -1624,6 +1665,27 @@ fn svg_without_a_view_box_is_the_same_piped_and_to_a_file() {
         .output()
         .unwrap();
     assert!(piped.status.success());
+    // No temporary directory for the spool file: the environment's fault (exit 2),
+    // named, and nothing written.
+    let spool_less = bin()
+        .args([
+            "tessellate",
+            input.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--format",
+            "svg",
+        ])
+        .env("TMPDIR", "/nonexistent/casteljau")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&spool_less.stderr);
+    assert_eq!(spool_less.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("a spool file in /nonexistent/casteljau ($TMPDIR)"),
+        "{stderr}"
+    );
+    assert!(spool_less.stdout.is_empty());
     let text = std::fs::read_to_string(&file).unwrap();
     assert!(piped.stdout == text.as_bytes());
     assert!(text.starts_with("<svg xmlns"), "{}", &text[..80]);

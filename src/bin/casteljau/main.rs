@@ -37,14 +37,16 @@ Examples:
   cat curves.json | casteljau tessellate - --backend cpu --join -o out.svg
 
 Exit codes: 0 success; 1 an internal failure or a failed write (disk full, broken
-pipe, closed stdout); 2 bad input, flags, environment (an unknown WGPU_BACKEND) or
-output path, a tolerance f32 output cannot keep, or more vertices than
+pipe, closed stdout); 2 bad input, flags, environment (an unknown WGPU_BACKEND, a
+missing or unwritable TMPDIR for a spool file) or output path, a tolerance f32 output cannot keep, or more vertices than
 --max-vertices; 3 `--backend gpu`, or PNG output, without a working adapter.
 
 Outputs: a regular file (or a new one) is written to a temporary file beside it and
 renamed into place (an existing file keeps its mode, a new one gets 0666 less the
 umask; a symlink's target is replaced); stdout, devices and FIFOs are written
-directly. SIGINT/SIGTERM remove the temporary file.";
+directly, as the input is read (an error in a later part of a large input leaves
+what was written before it there; the exit code says). SIGINT/SIGTERM remove the
+temporary file.";
 
 const AFTER_RENDER: &str = "\
 Examples:
@@ -122,7 +124,7 @@ enum ColorBy {
 
 #[derive(clap::Args)]
 struct RenderArgs {
-    /// Input file (.svg, .svgz or .json), or `-` for stdin
+    /// Input file (.svg, .svgz or .json; any other name is read as stdin is), or `-` for stdin (JSON, or SVG when it starts with `<` or is gzipped)
     input: String,
     /// Output PNG file, or `-` for stdout
     #[arg(short, long)]
@@ -149,7 +151,7 @@ struct RenderArgs {
 
 #[derive(clap::Args)]
 struct TessellateArgs {
-    /// Input file (.svg, .svgz or .json), or `-` for stdin (JSON, or SVG when it starts with `<` or is gzipped)
+    /// Input file (.svg, .svgz or .json; any other name is read as stdin is), or `-` for stdin (JSON, or SVG when it starts with `<` or is gzipped)
     #[arg(default_value = "-")]
     input: String,
     /// Output file, or `-` for stdout
@@ -210,7 +212,7 @@ enum Command {
         after_help = "Example:\n  casteljau analyze drawing.svg\n\nSegments are taken on consecutive unit parameter intervals."
     )]
     Analyze {
-        /// Input file (.svg, .svgz or .json), or `-` for stdin
+        /// Input file (.svg, .svgz or .json; any other name is read as stdin is), or `-` for stdin (JSON, or SVG when it starts with `<` or is gzipped)
         input: String,
         /// Relative tolerance of the comparisons (positions to the segments' size,
         /// derivatives to their magnitude, angles in radians); SVG coordinates are f32,
@@ -363,23 +365,17 @@ fn open_input(
             break;
         }
     }
+    // By the extension where it is one of ours, else by the content, as stdin.
     let first = head.iter().find(|b| !b.is_ascii_whitespace()).copied();
-    let is_svg = if input == "-" {
-        first == Some(b'<') || first == Some(0x1f)
-    } else {
-        match Path::new(input)
-            .extension()
-            .and_then(|e| e.to_str())
-            .map(str::to_ascii_lowercase)
-        {
-            Some(e) if e == "svg" || e == "svgz" => true,
-            Some(e) if e == "json" => false,
-            _ => {
-                return Err(bad_input(format!(
-                    "{name}: unknown input type (expected .svg, .svgz or .json)"
-                )));
-            }
-        }
+    let extension = Path::new(input)
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    let is_svg = match extension.as_deref() {
+        _ if input == "-" => first == Some(b'<') || first == Some(0x1f),
+        Some("svg" | "svgz") => true,
+        Some("json") => false,
+        _ => first == Some(b'<') || first == Some(0x1f),
     };
     let mut reader = std::io::Cursor::new(head).chain(raw);
     if !is_svg {
@@ -471,6 +467,15 @@ fn open_gpu(backend: Backend, quiet: bool) -> Result<Option<GpuTessellator>, Fai
                 Ok(None)
             }
         },
+    }
+}
+
+/// What an option's value is refused for: the library's message, without its
+/// "invalid argument: " (the flag is named instead).
+fn argument(e: casteljau::Error) -> String {
+    match e {
+        casteljau::Error::InvalidArgument(why) => why,
+        e => e.to_string(),
     }
 }
 
@@ -698,11 +703,11 @@ impl<'a> Runner<'a> {
 
 fn options_from(args: &TessellateArgs) -> Result<TessellationOptions, Failure> {
     let options = TessellationOptions::new(args.tolerance)
-        .map_err(|e| bad_input(format!("--tolerance: {e}")))?
+        .map_err(|e| bad_input(format!("--tolerance: {}", argument(e))))?
         .with_subdivision(args.subdivision.subdivision());
     Ok(options
         .with_max_level(args.max_level)
-        .map_err(|e| bad_input(format!("--max-level: {e}")))?
+        .map_err(|e| bad_input(format!("--max-level: {}", argument(e))))?
         .with_max_vertices(args.max_vertices))
 }
 
@@ -1015,11 +1020,13 @@ impl Drawing {
             options = TessellationOptions::new(px / scale)
                 .map_err(|e| {
                     let px = casteljau::Readable(px);
+                    let e = argument(e);
+                    let scale = transform.scale[0];
                     bad_input(format!("--tolerance {px} pixels at scale {scale}: {e}"))
                 })?
                 .with_subdivision(options.subdivision)
                 .with_max_level(options.max_level)
-                .map_err(|e| bad_input(e.to_string()))?
+                .map_err(|e| bad_input(format!("--max-level: {}", argument(e))))?
                 .with_max_vertices(options.max_vertices);
         }
         // The tolerance that would do for every segment (as the tessellation's
@@ -1040,9 +1047,10 @@ impl Drawing {
             casteljau::Error::ToleranceTooFine {
                 segment, finest, ..
             } if self.pixel_tolerance.is_some() => bad_input(format!(
-                "{name}: segment {segment}: --tolerance {} pixels ({} in the drawing's units, at {scale} pixels a unit) cannot be kept in f32 output; the finest this segment allows is just above {} pixels{}",
+                "{name}: segment {segment}: --tolerance {} pixels ({} in the drawing's units, at {} pixels a unit) cannot be kept in f32 output; the finest this segment allows is just above {} pixels{}",
                 casteljau::Readable(self.pixel_tolerance.unwrap_or_default()),
                 casteljau::Readable(options.tolerance),
+                transform.scale[0],
                 casteljau::Readable(finest * scale),
                 all_allow(0, last, finest_of_all() * scale, " pixels"),
             )),

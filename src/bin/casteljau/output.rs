@@ -140,7 +140,18 @@ fn direct(
         .write(true)
         .create_new(true)
         .open(&spool_path)
-        .map_err(|e| failed(format!("{name}: a spool file in {}: {e}", dir.display())))?;
+        .map_err(|e| {
+            let message = format!("{name}: a spool file in {} ($TMPDIR): {e}", dir.display());
+            // A temporary directory that is missing or not writable is the
+            // environment's fault (exit 2); a full disk is a failed write (1).
+            match e.kind() {
+                io::ErrorKind::NotFound
+                | io::ErrorKind::PermissionDenied
+                | io::ErrorKind::NotADirectory
+                | io::ErrorKind::ReadOnlyFilesystem => bad_path(message),
+                _ => failed(message),
+            }
+        })?;
     // Unlinked at once: nothing is left behind, whatever ends the process.
     let _ = fs::remove_file(&spool_path);
     let mut w = BufWriter::with_capacity(1 << 16, spool);

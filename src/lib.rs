@@ -34,8 +34,9 @@ pub mod tessellate;
 
 pub use crate::tessellate::{
     DEFAULT_MAX_LEVEL, DEFAULT_MAX_VERTICES, Segment, SegmentRange, Subdivision, Tessellation,
-    TessellationOptions, finest_tolerance, level_for, parameter, pieces_for, tessellate_cpu,
-    tessellate_cpu_f32_into, tessellate_cpu_into, tessellate_cpu_vertices_into,
+    TessellationOptions, finest_tolerance, finest_tolerance_within, level_for, parameter,
+    pieces_for, tessellate_cpu, tessellate_cpu_f32_into, tessellate_cpu_into,
+    tessellate_cpu_vertices_into,
 };
 
 /// The README's example runs as a doctest, so the README cannot drift from the code.

@@ -494,6 +494,42 @@ fn error_paths() {
         "{ \"segments\": [\n  { \"bezier\": [[0, 0], [1, 1]] },\n  { \"bezier\": [[0, 0] [1, 1]] }\n] }",
     );
     assert_fails(&["tessellate", &syntax], 2, "syntax.json: line 3, column");
+    // Over --max-level: the error names the tolerance that the level keeps, and
+    // that tolerance is kept.
+    let big = write(
+        "errors-big.json",
+        r#"{"segments":[{"bezier":[[0,0],[1e6,0],[1e6,1e6],[0,1e6]]},{"bezier":[[0,0],[1,1]]}]}"#,
+    );
+    let level = |tolerance: &str| {
+        run(&[
+            "tessellate",
+            &big,
+            "--backend",
+            "cpu",
+            "--max-level",
+            "6",
+            "--tolerance",
+            tolerance,
+            "-o",
+            "/dev/null",
+        ])
+    };
+    let out = level("0.47");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    let keeps = err
+        .split("but max_level is 6; at max_level 6, segments 0 to 1 all keep tolerances of ")
+        .nth(1)
+        .and_then(|rest| rest.split(" or more").next())
+        .and_then(|t| t.parse::<f64>().ok())
+        .unwrap_or_else(|| panic!("no tolerance for max_level 6: {err}"));
+    let out = level(&keeps.to_string());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(level(&(keeps * 0.999).to_string()).status.code(), Some(2));
     // A flag's refused value names the flag, not the library's "invalid argument".
     for (flag, value, why) in [
         (
@@ -592,15 +628,16 @@ fn error_paths() {
             "{err}"
         );
         assert!(!scratch("fine.png").exists());
-        // With the tolerance every segment allows, which the error names (the first
-        // segment's alone failed again on a later one), the drawing is made.
+        // With the tolerance every segment keeps, which the error names (the first
+        // segment's alone failed again on a later one, and just above the f32
+        // bound needs more levels than drawing allows), the drawing is made.
         let all = err
-            .split("segments 0 to 153 all allow tolerances just above ")
+            .split("segments 0 to 153 all keep tolerances of ")
             .nth(1)
-            .and_then(|rest| rest.split(" pixels").next())
+            .and_then(|rest| rest.split(" pixels or more").next())
             .and_then(|px| px.parse::<f64>().ok())
             .unwrap_or_else(|| panic!("no tolerance for all segments: {err}"));
-        let drawn = draw(&(all * 1.01).to_string());
+        let drawn = draw(&all.to_string());
         assert!(
             drawn.status.success(),
             "{}",
@@ -1275,12 +1312,19 @@ fn a_too_fine_error_in_a_later_slice_names_the_tolerance_for_the_input_so_far() 
         stderr.contains("segment 66000: tolerance 0.1 cannot"),
         "{stderr}"
     );
+    assert!(
+        stderr.contains("segments 0 to 69999 all allow tolerances just above "),
+        "{stderr}"
+    );
+    // The f32 bound needs more levels than the default 16 just above it; the
+    // tolerance named for them is kept.
     let all = stderr
-        .split("segments 0 to 69999 all allow tolerances just above ")
+        .split("at max_level 16, segments 0 to 69999 all keep tolerances of ")
         .nth(1)
-        .and_then(|rest| rest.trim().parse::<f64>().ok())
+        .and_then(|rest| rest.split(" or more").next())
+        .and_then(|t| t.parse::<f64>().ok())
         .unwrap_or_else(|| panic!("no tolerance for the input so far: {stderr}"));
-    let out = at(&(all * 1.01).to_string());
+    let out = at(&all.to_string());
     assert!(
         out.status.success(),
         "{}",

@@ -643,6 +643,63 @@ pub fn finest_tolerance(segment: &Segment, subdivision: Subdivision) -> Result<f
     Ok(bound(&prepare(segment)?, subdivision).error)
 }
 
+/// The finest tolerance that `segment` keeps within `max_level` in `subdivision`
+/// mode — it and every coarser one — to within a relative 2^-20 above it. Near
+/// [`finest_tolerance`] (the f32 bound alone) the pieces grow without limit, so a
+/// `max_level` stops short of it. In adaptive mode this is the tolerance for its
+/// uniform count (the pieces it takes without a placement, never fewer than a
+/// placement's): a placement may keep a finer one, but not every coarser one too.
+/// Errors: an invalid segment; `max_level` above
+/// [`LEVEL_LIMIT`](super::LEVEL_LIMIT); [`Error::LevelExceeded`] where no finite
+/// tolerance does (never, for a valid segment, at max_level 0 or more: one piece
+/// keeps some tolerance).
+pub fn finest_tolerance_within(
+    segment: &Segment,
+    subdivision: Subdivision,
+    max_level: u32,
+) -> Result<f64> {
+    if max_level > super::LEVEL_LIMIT {
+        return Err(Error::InvalidArgument(format!(
+            "max_level must be at most {}, got {max_level}",
+            super::LEVEL_LIMIT
+        )));
+    }
+    let p = prepare(segment)?;
+    let b = bound(&p, subdivision);
+    // The count's decision at `tolerance` (count_pieces' uniform counts), which
+    // the tolerance's growth only makes smaller.
+    let keeps = |tolerance: f64| {
+        let Some(chord) = chord_ratio(&b, tolerance_f32(tolerance) as f64) else {
+            return false;
+        };
+        match subdivision {
+            Subdivision::Pow2 => super::level_for_ratio(chord.value()) <= max_level,
+            _ => exact_pieces(chord.value()).is_some_and(|n| n <= 1u64 << max_level),
+        }
+    };
+    let (mut lo, mut hi) = (b.error, (2.0 * b.error).max(f64::from(f32::MIN_POSITIVE)));
+    while !keeps(hi) {
+        lo = hi;
+        hi *= 2.0;
+        if hi > f64::from(f32::MAX) {
+            return Err(Error::LevelExceeded {
+                segment: 0,
+                needed: super::LEVEL_LIMIT + 1,
+                max_level,
+            });
+        }
+    }
+    while hi > lo * (1.0 + 1.0 / f64::from(1u32 << 20)) {
+        let mid = 0.5 * (lo + hi);
+        if keeps(mid) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    Ok(hi)
+}
+
 /// The written parameter of vertex `k` of `pieces`: `k/pieces` rounded to the
 /// nearest multiple of 2^-24 (halves up), so that `t` and `1 − t` are exact in f32.
 /// The same integer arithmetic as the GPU's.
@@ -805,6 +862,66 @@ mod tests {
                 assert_eq!((1.0 - t) as f32 as f64, 1.0 - t);
             }
         }
+    }
+
+    #[test]
+    fn the_finest_tolerance_within_a_level_is_kept_and_a_finer_one_is_not() {
+        let mut unit = unit_numbers(0x7e57);
+        let mut checked = 0;
+        for degree in 1..=7 {
+            for _ in 0..40 {
+                // Sizes from 1e-3 to 1e6, about points from the origin to 1e7.
+                let size = 10f64.powf(unit() * 9.0 - 3.0);
+                let centre = 10f64.powf(unit() * 7.0) * unit();
+                let points: Vec<DVec3> = (0..=degree)
+                    .map(|_| {
+                        DVec3::new(unit() - 0.5, unit() - 0.5, 0.0) * size + DVec3::splat(centre)
+                    })
+                    .collect();
+                let segment: Segment = Bezier::new(points).unwrap().into();
+                let p = prepare(&segment).unwrap();
+                for subdivision in [Subdivision::Pow2, Subdivision::Exact, Subdivision::Adaptive] {
+                    for max_level in [0, 3, 16, 24] {
+                        let finest =
+                            finest_tolerance_within(&segment, subdivision, max_level).unwrap();
+                        let at = |tolerance: f64| {
+                            let options = TessellationOptions::new(tolerance)
+                                .unwrap()
+                                .with_subdivision(subdivision)
+                                .with_max_level(max_level)
+                                .unwrap();
+                            count(&p, &options)
+                        };
+                        for coarser in [1.0, 1.001, 1.5, 10.0, 1e3] {
+                            assert!(
+                                at(finest * coarser).is_ok(),
+                                "{segment:?} {subdivision:?} max_level {max_level}: {finest} × {coarser}"
+                            );
+                        }
+                        // A finer one (by more than the f32 rounding and the
+                        // bisection's 2^-20) fails, but in adaptive mode, whose
+                        // placements may keep it.
+                        if subdivision != Subdivision::Adaptive {
+                            assert!(
+                                at(finest * (1.0 - 1e-5)).is_err(),
+                                "{segment:?} {subdivision:?} max_level {max_level}: {finest}"
+                            );
+                        }
+                        assert!(finest > finest_tolerance(&segment, subdivision).unwrap());
+                        checked += 1;
+                    }
+                }
+            }
+        }
+        assert_eq!(checked, 7 * 40 * 3 * 4);
+        assert!(
+            finest_tolerance_within(
+                &Bezier::from_2d(&[[0.0, 0.0], [1.0, 1.0]]).unwrap().into(),
+                Subdivision::Pow2,
+                25
+            )
+            .is_err()
+        );
     }
 
     #[test]

@@ -6,7 +6,7 @@ pub mod budget;
 mod cpu;
 pub mod gpu;
 
-pub use budget::{finest_tolerance, parameter};
+pub use budget::{finest_tolerance, finest_tolerance_within, parameter};
 // The input and output forms both backends take.
 #[doc(hidden)]
 pub use cpu::largest;
@@ -73,7 +73,8 @@ pub enum Subdivision {
 /// coordinates of that magnitude can resolve — the call fails with
 /// [`Error::ToleranceTooFine`] naming the segment and the finest tolerance it
 /// allows ([`finest_tolerance`]); where it would need more than `max_level`, with
-/// [`Error::LevelExceeded`]. Never a silent violation.
+/// [`Error::LevelExceeded`] ([`finest_tolerance_within`] gives the finest tolerance a
+/// `max_level` keeps). Never a silent violation.
 ///
 /// The first and last vertex of every segment are its end points rounded to f32 (bit
 /// for bit, `t` exactly 0 and 1), so segments that share an end point share the

@@ -495,6 +495,46 @@ fn all_allow(first: usize, last: usize, finest: f64, unit: &str) -> String {
     format!("; segments {first} to {last} all allow tolerances just above {finest}{unit}")
 }
 
+/// The finest tolerance, to four significant digits rounded up, that each of
+/// `segments` keeps within `options.max_level`, it and every coarser one
+/// ([`casteljau::finest_tolerance_within`]; the f32 bound alone, [`finest_of`],
+/// may need a level no max_level allows). `None` for an invalid segment.
+fn keeps_from(segments: &[Segment], options: &TessellationOptions) -> Option<f64> {
+    let mut finest = 0.0f64;
+    for s in segments {
+        let t = casteljau::finest_tolerance_within(s, options.subdivision, options.max_level);
+        finest = finest.max(t.ok()?);
+    }
+    let unit = 10f64.powi(finest.log10().floor() as i32 - 3);
+    Some((finest / unit).ceil() * unit)
+}
+
+/// "; at max_level L, segments FIRST to LAST all keep tolerances of T UNIT or
+/// more" ([`keeps_from`] of `segments`, T scaled by `scale`; "at max_level L"
+/// where `level_named`, the user's flag), for the errors that a finer tolerance,
+/// or a lower max_level, gives.
+fn keep_hint(
+    (first, last): (usize, usize),
+    segments: &[Segment],
+    options: &TessellationOptions,
+    (scale, unit): (f64, &str),
+    level_named: bool,
+) -> String {
+    let Some(keeps) = keeps_from(segments, options) else {
+        return String::new();
+    };
+    let keeps = casteljau::Readable(keeps * scale);
+    let at = if level_named {
+        format!("at max_level {}, ", options.max_level)
+    } else {
+        String::new()
+    };
+    if first == last {
+        return format!("; {at}it keeps tolerances of {keeps}{unit} or more");
+    }
+    format!("; {at}segments {first} to {last} all keep tolerances of {keeps}{unit} or more")
+}
+
 /// The finest tolerance that every one of `segments` allows in `subdivision`.
 fn finest_of(segments: &[Segment], subdivision: Subdivision) -> f64 {
     segments
@@ -598,9 +638,19 @@ impl<'a> Runner<'a> {
                 let finest = finest_of(segments, self.options.subdivision);
                 let last = self.segments + segments.len() - 1;
                 bad_input(format!(
+                    "{}: {e}{}{}",
+                    self.name,
+                    all_allow(0, last, finest, ""),
+                    keep_hint((0, last), segments, self.options, (1.0, ""), true),
+                ))
+            }
+            // The tolerance that the max_level allows, for the input so far.
+            E::LevelExceeded { .. } => {
+                let last = self.segments + segments.len() - 1;
+                bad_input(format!(
                     "{}: {e}{}",
                     self.name,
-                    all_allow(0, last, finest, "")
+                    keep_hint((0, last), segments, self.options, (1.0, ""), true),
                 ))
             }
             // A full slice may have more after it, which the count did not reach.
@@ -609,10 +659,9 @@ impl<'a> Runner<'a> {
                 self.name,
                 self.segments + segments.len() - 1
             )),
-            E::Segment { .. }
-            | E::LevelExceeded { .. }
-            | E::VertexBudget { .. }
-            | E::InvalidArgument(_) => bad_input(format!("{}: {e}", self.name)),
+            E::Segment { .. } | E::VertexBudget { .. } | E::InvalidArgument(_) => {
+                bad_input(format!("{}: {e}", self.name))
+            }
             other_error => other(format!("{}: {other_error}", self.name)),
         })?;
         let counts = tess.segments.iter().enumerate();
@@ -1052,12 +1101,31 @@ impl Drawing {
                 casteljau::Readable(options.tolerance),
                 transform.scale[0],
                 casteljau::Readable(finest * scale),
-                all_allow(0, last, finest_of_all() * scale, " pixels"),
+                keep_hint(
+                    (0, last),
+                    &scene.segments,
+                    &options,
+                    (scale, " pixels"),
+                    false
+                ),
             )),
             e @ casteljau::Error::ToleranceTooFine { .. } => bad_input(format!(
-                "{name}: {e}{}",
-                all_allow(0, last, finest_of_all(), "")
+                "{name}: {e}{}{}",
+                all_allow(0, last, finest_of_all(), ""),
+                keep_hint((0, last), &scene.segments, &options, (1.0, ""), true),
             )),
+            e @ casteljau::Error::LevelExceeded { .. } => {
+                let pixels = self.pixel_tolerance.is_some();
+                let (scale, unit) = if pixels {
+                    (scale, " pixels")
+                } else {
+                    (1.0, "")
+                };
+                bad_input(format!(
+                    "{name}: {e}{}",
+                    keep_hint((0, last), &scene.segments, &options, (scale, unit), !pixels),
+                ))
+            }
             e => bad_input(format!("{name}: {e}")),
         };
         let resident = gpu

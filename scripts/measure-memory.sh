@@ -10,7 +10,7 @@ cd "$(dirname "$0")/.."
 source scripts/ensure-lavapipe.sh
 size=${1:-500}
 binary=${2:-target/release/casteljau}
-[ -x "$binary" ] || cargo build --release
+[ -x "$binary" ] || cargo build --release --features cli
 work=${TMPDIR:-/tmp}/casteljau-memory
 mkdir -p "$work"
 [ -s "$work/in-$size.json" ] || python3 scripts/large-json.py "$size" > "$work/in-$size.json"

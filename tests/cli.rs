@@ -1015,7 +1015,7 @@ fn outputs_are_written_where_they_point_and_keep_their_mode() {
         assert!(stderr.contains(says), "{target}: {stderr}");
     }
     // The other commands' stdout, and --help's, full: exit 1 too, no panic.
-    for command in ["info", "demo --out {d}/demo-full", "--help"] {
+    for command in ["info", "demo --out {d}/demo-full", "--help", "analyze $IN"] {
         for to in ["> /dev/full", ">&-"] {
             let out = sh(&format!("$B {} {to}", command.replace("{d}", d)));
             let stderr = String::from_utf8_lossy(&out.stderr);
@@ -1333,6 +1333,42 @@ fn a_too_fine_error_in_a_later_slice_names_the_tolerance_for_the_input_so_far() 
 }
 
 #[test]
+fn a_missing_tmpdir_for_a_spill_file_is_the_environments_fault() {
+    // OBJ output of more than 65,536 polylines keeps their ranges in a spill file
+    // in $TMPDIR: none there is exit 2, named, and the output is not written.
+    let mut json = String::from(r#"{"segments":["#);
+    for i in 0..70_000 {
+        json += &format!(
+            r#"{}{{"bezier":[[{i},0],[{i},1]]}}"#,
+            if i > 0 { "," } else { "" }
+        );
+    }
+    json += "]}";
+    let input = scratch("spilled.json");
+    std::fs::write(&input, json).unwrap();
+    let output = scratch("spilled.obj");
+    let out = bin()
+        .args([
+            "tessellate",
+            input.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "-o",
+        ])
+        .arg(&output)
+        .env("TMPDIR", "/nonexistent/casteljau")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("a spill file in /nonexistent/casteljau ($TMPDIR)"),
+        "{stderr}"
+    );
+    assert!(!output.exists());
+}
+
+#[test]
 fn inputs_are_read_as_tessellate_and_analyze_agree() {
     // A UTF-8 byte order mark is skipped.
     let out = sh(
@@ -1522,6 +1558,11 @@ fn what_the_svg_reader_drops_is_accounted_for() {
         "-o",
         "/dev/null",
     ]);
+    assert!(quiet.status.success() && quiet.stderr.is_empty());
+    // analyze says it too, but with --quiet.
+    let analyzed = run(&["analyze", path]);
+    assert!(String::from_utf8_lossy(&analyzed.stderr).contains("left out"));
+    let quiet = run(&["--quiet", "analyze", path]);
     assert!(quiet.status.success() && quiet.stderr.is_empty());
     for drawing in ["tiger.svg", "nehab_waves.svg", "nehab_spiral.svg"] {
         let out = run(&[
@@ -1844,6 +1885,25 @@ fn render_draws_png_images() {
         assert_eq!(r.status.code(), Some(2), "{flag} {value}");
         assert!(String::from_utf8_lossy(&r.stderr).contains(flag), "{flag}");
         assert!(!none.exists());
+        // Checked before an adapter is looked for: a bad flag, not a missing GPU.
+        let r = bin()
+            .args([
+                "render",
+                &data("tiger.svg"),
+                "-o",
+                none.to_str().unwrap(),
+                flag,
+                value,
+            ])
+            .env("WGPU_ADAPTER_NAME", "no such adapter")
+            .output()
+            .unwrap();
+        assert_eq!(
+            r.status.code(),
+            Some(2),
+            "{flag} {value}: {}",
+            String::from_utf8_lossy(&r.stderr)
+        );
     }
     // A side derived from the other and the aspect is held to the same limit
     // (not cut to it): a 2:1 drawing 9,000 pixels high would be 18,000 wide.

@@ -375,7 +375,8 @@ impl<W: Write + Seek> Writer<W> {
                     .create_new(true)
                     .open(&path)
                     .map_err(|e| {
-                        io::Error::new(e.kind(), format!("a spill file in {}: {e}", dir.display()))
+                        let dir = dir.display();
+                        io::Error::new(e.kind(), format!("a spill file in {dir} ($TMPDIR): {e}"))
                     })?;
                 // Unlinked at once: nothing is left behind.
                 let _ = std::fs::remove_file(&path);

@@ -279,7 +279,7 @@ fn main() -> ExitCode {
         Command::Render(args) => render(&args, quiet),
         Command::Demo { out, backend } => demo(&out, backend, quiet),
         Command::Info => info(),
-        Command::Analyze { input, relative } => analyze(&input, relative),
+        Command::Analyze { input, relative } => analyze(&input, relative, quiet),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -979,6 +979,25 @@ struct Drawing {
 /// The most pixels on one side of an image.
 const MAX_SIDE: u32 = 16384;
 
+/// An image side in pixels (`derived`: how it came from the other).
+fn check_side(flag: &str, v: u32, derived: &str) -> Result<(), Failure> {
+    if v == 0 || v > MAX_SIDE {
+        return Err(bad_input(format!(
+            "{flag} {v}{derived}: must be 1 to {MAX_SIDE} pixels"
+        )));
+    }
+    Ok(())
+}
+
+fn check_stroke_width(width: f32) -> Result<(), Failure> {
+    if !(width.is_finite() && width > 0.0) {
+        return Err(bad_input(format!(
+            "--stroke-width {width}: must be positive"
+        )));
+    }
+    Ok(())
+}
+
 impl Drawing {
     /// Draws `scene`; errors name the input (`name`).
     fn render(
@@ -1037,23 +1056,14 @@ impl Drawing {
         ];
         sides.sort_by_key(|&(_, _, given)| !given);
         for (flag, v, given) in sides {
-            if v == 0 || v > MAX_SIDE {
-                let derived = if given {
-                    ""
-                } else {
-                    " (from the other side and the drawing's aspect)"
-                };
-                return Err(bad_input(format!(
-                    "{flag} {v}{derived}: must be 1 to {MAX_SIDE} pixels"
-                )));
-            }
+            let derived = if given {
+                ""
+            } else {
+                " (from the other side and the drawing's aspect)"
+            };
+            check_side(flag, v, derived)?;
         }
-        if !(self.stroke_width.is_finite() && self.stroke_width > 0.0) {
-            return Err(bad_input(format!(
-                "--stroke-width {}: must be positive",
-                self.stroke_width
-            )));
-        }
+        check_stroke_width(self.stroke_width)?;
         let transform = match scene.view_box {
             Some(_) => Transform::fit(view, width, height),
             None => Transform::fit_bounds(
@@ -1182,6 +1192,12 @@ fn render(args: &RenderArgs, quiet: bool) -> Result<(), Failure> {
             casteljau::Readable(args.tolerance)
         )));
     }
+    // The flags given, before the input is read or a GPU opened (a side derived
+    // from the drawing's aspect is checked once it is known).
+    for (flag, side) in [("--width", args.width), ("--height", args.height)] {
+        side.map_or(Ok(()), |v| check_side(flag, v, ""))?;
+    }
+    check_stroke_width(args.stroke_width)?;
     let scene = read_input(&args.input, false, quiet)?;
     let gpu = render_gpu()?;
     let drawing = Drawing {
@@ -1523,19 +1539,25 @@ fn failure_measure(joint: &casteljau::Joint) -> &'static str {
     }
 }
 
-fn analyze(input: &str, relative: f64) -> Result<(), Failure> {
+fn analyze(input: &str, relative: f64, quiet: bool) -> Result<(), Failure> {
     if !(relative.is_finite() && relative >= 0.0) {
         return Err(bad_input(format!(
             "--relative must be finite and ≥ 0, got {relative}"
         )));
     }
-    let scene = read_input(input, false, false)?;
+    let scene = read_input(input, false, quiet)?;
+    let input = input_name(input);
     // Every segment as the tessellators take it (degree, finite, within range), so
     // that `analyze` accepts what `tessellate` accepts (`tessellate` gets this
     // check, with the same message, from the tessellator itself).
     for (i, s) in scene.segments.iter().enumerate() {
         casteljau::tessellate::budget::prepare(s)
             .map_err(|e| bad_input(format!("{input}: segment {i}: {e}")))?;
+    }
+    // (Rust's stdout takes a closed one for success: asked first, as print_stdout
+    // does; the writes' errors, a full device's too, at the flush at the end.)
+    if output::stdout_closed() {
+        return Err(other("stdout is closed: the output would be lost"));
     }
     let mut out = std::io::BufWriter::new(std::io::stdout().lock());
     let mut counts = std::collections::BTreeMap::new();
@@ -1588,6 +1610,6 @@ fn analyze(input: &str, relative: f64) -> Result<(), Failure> {
             summary.join(", ")
         }
     )
-    .map_err(|e| other(format!("stdout: {e}")))?;
-    Ok(())
+    .and_then(|()| out.flush())
+    .map_err(|e| other(format!("stdout: {e}")))
 }

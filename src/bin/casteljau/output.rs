@@ -87,6 +87,20 @@ fn failed(message: String) -> WriteFailure {
     WriteFailure { code: 1, message }
 }
 
+/// A write that failed with `e`: the environment's fault (exit 2) where a
+/// directory it needs (the temporary directory, for a spool or spill file) is
+/// missing, not writable or read-only; a failed write (1) otherwise, a full disk
+/// among them.
+fn io_failure(message: String, e: &io::Error) -> WriteFailure {
+    match e.kind() {
+        io::ErrorKind::NotFound
+        | io::ErrorKind::PermissionDenied
+        | io::ErrorKind::NotADirectory
+        | io::ErrorKind::ReadOnlyFilesystem => bad_path(message),
+        _ => failed(message),
+    }
+}
+
 /// Why writing stopped: a write error (named with the output path by
 /// [`write_to`]), or a failure of what produces the output, passed on as it is.
 pub enum Stop {
@@ -120,7 +134,7 @@ fn direct(
     write: impl FnOnce(&mut Out) -> Result<(), Stop>,
 ) -> Result<(), WriteFailure> {
     let named = |s: Stop| match s {
-        Stop::Io(e) => failed(format!("{name}: {e}")),
+        Stop::Io(e) => io_failure(format!("{name}: {e}"), &e),
         Stop::Failed(f) => f,
     };
     if !seek {
@@ -141,16 +155,10 @@ fn direct(
         .create_new(true)
         .open(&spool_path)
         .map_err(|e| {
-            let message = format!("{name}: a spool file in {} ($TMPDIR): {e}", dir.display());
-            // A temporary directory that is missing or not writable is the
-            // environment's fault (exit 2); a full disk is a failed write (1).
-            match e.kind() {
-                io::ErrorKind::NotFound
-                | io::ErrorKind::PermissionDenied
-                | io::ErrorKind::NotADirectory
-                | io::ErrorKind::ReadOnlyFilesystem => bad_path(message),
-                _ => failed(message),
-            }
+            io_failure(
+                format!("{name}: a spool file in {} ($TMPDIR): {e}", dir.display()),
+                &e,
+            )
         })?;
     // Unlinked at once: nothing is left behind, whatever ends the process.
     let _ = fs::remove_file(&spool_path);
@@ -302,7 +310,7 @@ fn atomically(
     }
     *PENDING.lock().unwrap_or_else(|e| e.into_inner()) = None;
     result.map_err(|e| match e {
-        Stop::Io(e) => failed(format!("{path}: {e}")),
+        Stop::Io(e) => io_failure(format!("{path}: {e}"), &e),
         Stop::Failed(f) => f,
     })
 }

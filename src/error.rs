@@ -106,7 +106,10 @@ pub enum Error {
         segment: usize,
         /// The tolerance asked for.
         tolerance: f64,
-        /// The segment's f32 error bound; any tolerance above it is kept.
+        /// The segment's f32 error bound ([`finest_tolerance`](crate::finest_tolerance)):
+        /// a tolerance whose f32 value, rounded down, is above it is kept given
+        /// enough levels ([`finest_tolerance_within`](crate::finest_tolerance_within)
+        /// gives the finest that a `max_level` keeps).
         finest: f64,
     },
     /// A batch needs more vertices than `max_vertices` allows.

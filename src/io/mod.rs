@@ -21,7 +21,10 @@ pub struct Scene {
     pub segments: Vec<Segment>,
     /// The path (group for `--join` and `analyze`) of each segment.
     pub paths: Vec<u32>,
-    /// The input's viewBox `[x, y, width, height]` when it has one (SVG).
+    /// The area the input is drawn in, `[x, y, width, height]`: for SVG, its canvas
+    /// `[0, 0, width, height]` (the root's width and height, or its viewBox's size
+    /// without them), in which `read_svg` (the `svg` feature) puts the curves
+    /// when it applies the transforms; `None` for JSON.
     pub view_box: Option<[f64; 4]>,
     /// What the SVG reader (usvg) drops or cuts short without a word: one line per
     /// element with non-finite coordinates, coordinates beyond f32 once its

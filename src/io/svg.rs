@@ -11,8 +11,11 @@ use crate::tessellate::Segment;
 /// cubics), in document order. Each subpath is one path group; lines become
 /// degree-1 segments, quadratics stay degree 2, cubics degree 3; `Z` closes with a
 /// line when the subpath does not end at its start. With `apply_transforms` the
-/// coordinates are in the document's user space (every transform and the viewBox
-/// applied); without, each path's data is taken as written. What it cannot read
+/// coordinates are the canvas's, as a browser draws it: every transform applied and
+/// the viewBox mapped onto the root's width × height (its `preserveAspectRatio`
+/// kept), so that the canvas is `[0, width] × [0, height]` ([`Scene::view_box`]; a
+/// root without width and height takes its viewBox's size, the viewBox then moved
+/// to the origin); without, each path's data is taken as written. What it cannot read
 /// is listed in [`Scene::unread`], the text and images it takes no curves from in
 /// [`Scene::left_out`].
 pub fn read_svg(data: &[u8], apply_transforms: bool) -> Result<Scene, InputError> {

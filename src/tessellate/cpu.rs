@@ -111,7 +111,8 @@ pub(crate) fn scan(ranges: &mut [SegmentRange]) -> u64 {
 }
 
 /// Tessellates a batch on the CPU in f64: every segment sampled uniformly at its own
-/// level (pow2) or piece count (exact), vertices in input order. The first segment
+/// level (pow2) or piece count (exact), or at adaptive mode's placed parameters
+/// (adaptive), vertices in input order. The first segment
 /// (in batch order) that is invalid or cannot be counted is the error. Large
 /// batches are split across the machine's cores (see [`tessellate_cpu_into`]).
 pub fn tessellate_cpu(segments: &[Segment], options: &TessellationOptions) -> Result<Tessellation> {

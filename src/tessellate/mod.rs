@@ -89,8 +89,8 @@ pub struct TessellationOptions {
     pub tolerance: f64,
     /// Power-of-two or exact piece counts.
     pub subdivision: Subdivision,
-    /// Highest level (pow2) or `2^max_level` pieces (exact); a segment needing more
-    /// is an [`Error::LevelExceeded`], never under-sampled.
+    /// Highest level (pow2) or `2^max_level` pieces (exact and adaptive); a segment
+    /// needing more is an [`Error::LevelExceeded`], never under-sampled.
     pub max_level: u32,
     /// The most vertices one call may produce ([`DEFAULT_MAX_VERTICES`]): checked
     /// after counting and before any output is allocated, on both backends; more is
@@ -274,8 +274,11 @@ impl Segment {
         }
     }
 
-    /// Checks what the tessellators need: degree ≤ 7, and geometry that is finite
-    /// and within the f32 range of the output vertices.
+    /// Checks the segment itself: degree ≤ 7, and geometry (a Hermite segment's
+    /// points and tangents) that is finite and within the f32 range. The
+    /// tessellators also need the Bézier control points (a Hermite segment's
+    /// converted) within [`budget::MAX_COORDINATE`], just below `f32::MAX`, which
+    /// [`budget::prepare`] checks.
     pub fn validate(&self) -> Result<()> {
         // The geometry where it is (no copy: this runs for every segment packed).
         let hermite;
@@ -348,7 +351,8 @@ pub struct SegmentRange {
     pub first: u32,
     /// Number of vertices (pieces + 1).
     pub count: u32,
-    /// The pow2 level `L` (in exact mode, the level pow2 would have used).
+    /// The pow2 level `L` (in exact and adaptive mode, the level pow2 would have
+    /// used).
     pub level: u32,
 }
 

@@ -53,7 +53,8 @@ Examples:
   casteljau render drawing.svg -o drawing.png --width 800 --stroke-width 2
   casteljau render curves.json -o levels.png --color-by level
 
-SVG input: its viewBox fills the image, aspect kept, centred (transforms applied).
+SVG input: its canvas (width × height, the viewBox mapped into it as a browser
+does) fills the image, aspect kept, centred (transforms applied).
 JSON input: the curves' bounds with an 8-pixel margin. Strokes: miter joins
 (limit 4) between segments of one path that meet, butt caps. Needs a GPU adapter
 (lavapipe will do); exit code 3 without one.";
@@ -109,7 +110,7 @@ enum FormatArg {
     Obj,
     Svg,
     Bin,
-    /// An image of the polylines, stroked 1 pixel wide, 1024 pixels wide (on the GPU)
+    /// An image of the polylines, stroked 1 pixel wide, 1024 pixels wide (less for a drawing more than 16 times taller than wide; on the GPU)
     Png,
 }
 
@@ -157,7 +158,7 @@ struct TessellateArgs {
     /// Output file, or `-` for stdout
     #[arg(short, long, default_value = "-")]
     output: String,
-    /// Largest distance between the curve and every chord of the output as written (f32), in input units (1.2e-38 to 3.4e38): at the same parameter in pow2 and exact mode, the Hausdorff distance in adaptive mode; a tolerance f32 coordinates cannot resolve for a segment is an error (exit 2)
+    /// Largest distance between the curve and every chord of the output as written (f32), in the input's units (for SVG the canvas's: its viewBox mapped onto width × height) (1.2e-38 to 3.4e38): at the same parameter in pow2 and exact mode, the Hausdorff distance in adaptive mode; a tolerance f32 coordinates cannot resolve for a segment is an error (exit 2)
     #[arg(long, default_value_t = 0.25, allow_negative_numbers = true)]
     tolerance: f64,
     /// Pieces per segment

@@ -474,8 +474,9 @@ impl GpuTessellator {
         self.layout
     }
 
-    /// The same tessellator with at most `segments` segments per chunk (≥ 1);
-    /// chunks are also bounded by the device's binding size.
+    /// The same tessellator with at most `segments` segments per chunk (1 to the
+    /// default, 2^20: larger values are taken as 2^20); chunks are also bounded by
+    /// the device's binding size.
     pub fn with_chunk_segments(mut self, segments: usize) -> Self {
         self.chunk_segments = segments.clamp(1, DEFAULT_CHUNK_SEGMENTS);
         self

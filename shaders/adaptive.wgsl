@@ -184,7 +184,8 @@ fn to_chord(v: vec3<f32>, c: vec3<f32>, inverse: f32) -> f32 {
 fn distance_bound(v0: vec3<f32>, v1: vec3<f32>, cubic: bool, c: vec3<f32>, unit_error: f32) -> f32 {
     let l2 = dot(c, c);
     let span = norm1(c);
-    // A chord below 2^-50 (scaled units) is taken as a point: λ = 0.
+    // A chord below 2^-50 (c is the chord over the piece's length, in scaled
+    // units) is taken as a point: λ = 0.
     let chord = l2 > 0x1p-100f;
     var inverse = 0.0;
     if chord {

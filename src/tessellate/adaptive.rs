@@ -70,7 +70,13 @@
 //! error of the interior point, and moving to the exact chord adds the chord's, so
 //! both count; the distance arithmetic adds `48·u·E`. For a cubic that is
 //! `2·33 + 48 = 114`, which [`CHECK_ERROR`] = 128 covers; it is added to the bound.
-//! A chord shorter than 2^-50 of the segment's scale is taken as a point. A piece
+//! A chord shorter than `2^-50·h` in the segment's scaled units (c is the chord
+//! over h) is taken as a point, which bounds by the distance to its start: more,
+//! never less. (Differences whose squares flush to zero in f32, below about 2^-63
+//! in scaled units, would pass every piece with a bound of 0. They do not occur:
+//! the points are relative to their box's centre and scaled so that the largest is
+//! at least 1/2, so some difference is at least about `1/(2n)`, but where all the
+//! points coincide, and the bound 0 is then exact.) A piece
 //! passes when `(bound·(1 + 2^-10) + 128·u·E)·h ≤ τ`, where `τ = (tolerance −
 //! ε)(1 − 2^-20)` and ε is pow2 mode's bound on the written vertices' error
 //! ([`budget::bound`](super::budget::bound)):
@@ -343,8 +349,8 @@ pub const CHECK_ERROR: f64 = 128.0;
 
 /// The bound on the Hausdorff distance between the piece `[a, b]` of the quadratic
 /// or cubic with control point differences `e` (`e_i = q_(i+1) − q_i`) and its
-/// chord, in units of the piece's parameter length `b − a`, before margins; `zeta`
-/// is the margin of the "projects within the chord" test, as computed on the GPU
+/// chord, in units of the piece's parameter length `b − a`, before margins;
+/// `unit_error` sets the margin of the "projects within the chord" test, as on the GPU
 /// (module docs, "The check").
 ///
 /// The piece's control points relative to its first are sums of the hodograph's
@@ -380,8 +386,9 @@ fn distance_bound<V: Vector>(v: &[V], c: V, unit_error: f64) -> f64 {
     let u = super::budget::UNIT_ROUNDOFF;
     // Upper bounds of |c| and |v| without square roots (1-norms).
     let length = c.norm1();
-    // A chord below 2^-50 (in units of the segment's scale) is taken as a point:
-    // λ = 0, the distance to its start (1/|c|² stays finite).
+    // A chord below 2^-50 (c is the chord over the piece's length, in the
+    // segment's scaled units) is taken as a point: λ = 0, the distance to its
+    // start (1/|c|² stays finite).
     let chord = l2 > TINY_CHORD;
     let inverse = if chord { 1.0 / l2 } else { 0.0 };
     let mut inside = chord;

@@ -170,6 +170,21 @@ fn count(
     }
 }
 
+// Whether every coordinate of v is finite (from the bits: a shader compiler may
+// assume that no float is NaN or infinite).
+fn finite3(v: vec3<f32>) -> bool {
+    let exponents = bitcast<vec3<u32>>(v) & vec3<u32>(0x7f800000u);
+    return all(exponents != vec3<u32>(0x7f800000u));
+}
+
+// A refused segment: too fine for f32, or (the caller's buffers) not a segment at
+// all. The host reads it back for its error.
+fn refuse(index: u32) {
+    atomicMin(&status.first_too_fine, index);
+    levels[index] = 0u;
+    counts[index] = 0u;
+}
+
 // Counts segment `index`: writes its level and count, notes a refusal. In
 // adaptive mode, `deferring` leaves a segment whose first placement fails its
 // check to the second count (`count_retry`), which counts it again in full.
@@ -190,6 +205,14 @@ fn count_segment(index: u32, deferring: bool) {
         let segment = segments[index];
         n = segment.info & 0xffu;
         let base = segment.first_point;
+        // The caller's buffers (the only ones counted here) are not checked on the
+        // host: a degree outside 1 to 7 or a coordinate that is not finite is
+        // refused, never tessellated.
+        let ends = finite3(segment.origin) && finite3(segment.start) && finite3(segment.end);
+        if n < 1u || n > 7u || !ends {
+            refuse(index);
+            return;
+        }
 
         // Scale 2^e: the least power of two at or above the largest relative
         // coordinate, so that the norms below neither overflow nor underflow.
@@ -202,6 +225,10 @@ fn count_segment(index: u32, deferring: bool) {
             let p1 = points[base + 1u].xyz;
             let p2 = points[base + 2u].xyz;
             let p3 = points[base + 3u].xyz;
+            if !(finite3(p0) && finite3(p1) && finite3(p2) && finite3(p3)) {
+                refuse(index);
+                return;
+            }
             let m = max(max(max(largest(p0), largest(p1)), largest(p2)), largest(p3));
             if m > 0.0 {
                 e = exponent_of(m);
@@ -214,8 +241,15 @@ fn count_segment(index: u32, deferring: bool) {
             d = max(length(q0 - 2.0 * q1 + q2), length(q1 - 2.0 * q2 + q3));
         } else {
             var m = 0.0;
+            var finite = true;
             for (var i = 0u; i <= n; i += 1u) {
-                m = max(m, largest(points[base + i].xyz));
+                let p = points[base + i].xyz;
+                finite = finite && finite3(p);
+                m = max(m, largest(p));
+            }
+            if !finite {
+                refuse(index);
+                return;
             }
             if m > 0.0 {
                 e = exponent_of(m);
@@ -241,9 +275,7 @@ fn count_segment(index: u32, deferring: bool) {
     }
     let error = scale(a * U * r * MARGIN, e) + origin_term + SLACK;
     if !(params.tolerance > error) {
-        atomicMin(&status.first_too_fine, index);
-        levels[index] = 0u;
-        counts[index] = 0u;
+        refuse(index);
         return;
     }
     // In units of 2^e from here on: every quantity scaled before any arithmetic,

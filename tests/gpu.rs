@@ -1422,6 +1422,52 @@ fn a_batch_in_the_callers_buffers() {
             .unwrap_err(),
         gpu.tessellate(&segments, &fine).unwrap_err()
     );
+    // What is not a segment is refused, named, in every mode: a point or an end
+    // that is not finite, a degree outside 1 to 7 (on the host path these never
+    // reach the GPU).
+    let bad = |edit: &dyn Fn(&mut Packed)| {
+        let mut broken = packed.clone();
+        edit(&mut broken);
+        GpuBatch::from_buffers(
+            buffer(bytemuck::cast_slice(&broken.segments), usage),
+            buffer(bytemuck::cast_slice(&broken.points), usage),
+            segments.len(),
+        )
+        .unwrap()
+    };
+    // A cubic (the count's straight-line path) and a segment of another degree.
+    let cubic = packed.segments.iter().position(|s| s.info == 3).unwrap();
+    let other = packed.segments.iter().position(|s| s.info != 3).unwrap();
+    for k in [cubic, other] {
+        let first = packed.segments[k].first_point as usize;
+        type Edit<'a> = &'a dyn Fn(&mut Packed);
+        let cases: [(Edit, &str); 5] = [
+            (
+                &|p| p.points[first + 1][1] = f32::NAN,
+                "packed control point 1",
+            ),
+            (
+                &|p| p.points[first][0] = f32::INFINITY,
+                "packed control point 0",
+            ),
+            (&|p| p.segments[k].end[2] = f32::NAN, "packed end"),
+            (&|p| p.segments[k].info = 9, "packed degree 9"),
+            (&|p| p.segments[k].info = 0, "packed degree 0"),
+        ];
+        for (edit, says) in cases {
+            let batch = bad(edit);
+            for mode in [Subdivision::Pow2, Subdivision::Exact, Subdivision::Adaptive] {
+                let err = gpu
+                    .tessellate_batch_into(&batch, &options(0.5, mode), &mut out)
+                    .unwrap_err();
+                assert!(
+                    matches!(err, Error::Segment { segment, .. } if segment == k)
+                        && err.to_string().contains(says),
+                    "segment {k}: {says} in {mode:?}: {err}"
+                );
+            }
+        }
+    }
     // Unusable buffers are named.
     let storage_only = buffer(
         bytemuck::cast_slice(&packed.points),

@@ -21,7 +21,9 @@
 //! [`MASS`] ([`Placement`], 16 words). With N pieces, breakpoint k sits where the
 //! cumulative mass is `k/N` of the total, linear within its bin, on the 2^-24 grid —
 //! in integer arithmetic ([`Placement::parameter`]), the same in the count (which
-//! checks the pieces) and the emit (which writes them), and on both backends.
+//! checks the pieces) and the emit (which writes them), and on both backends (but
+//! the tables themselves are computed in f32 on the GPU and in f64 on the CPU:
+//! "The two backends" below).
 //!
 //! The first table integrates the density `ρ(t) = sqrt(|Q''⊥(t)| / (8·τ))`, where
 //! `Q''⊥` is the part of Q'' normal to the tangent and τ the tolerance left to the
@@ -111,8 +113,11 @@
 //! point), none at 0.25 and 4 at 0.01; of 20,000 random cubics in a 100-unit box
 //! (three seeds), none at 0.25, up to 2 at 0.01 and up to 3 at 1e-3, where one
 //! segment had 95 pieces on one backend and 30 on the other. Each backend's
-//! pieces pass its own check, so the guarantee holds for both; the breakpoints may
-//! differ by a rounding.
+//! pieces pass its own check, so the guarantee holds for both. Where the counts
+//! agree the breakpoints may still differ: a table value a unit apart moves them
+//! (a new-user trial, 10,000 random cubics: 706 segments at 0.25 and 973 at 0.01
+//! with some breakpoint elsewhere, by at most 8.5e-4 in t), so the two backends'
+//! vertices agree only to within about the tolerance.
 
 use std::ops::{Add, Mul, Sub};
 

@@ -507,7 +507,8 @@ fn keeps_from(segments: &[Segment], options: &TessellationOptions) -> Option<f64
         finest = finest.max(t.ok()?);
     }
     let unit = 10f64.powi(finest.log10().floor() as i32 - 3);
-    Some((finest / unit).ceil() * unit)
+    // (Never below it for the quotient's rounding.)
+    Some(((finest / unit).ceil() * unit).max(finest))
 }
 
 /// "; at max_level L, segments FIRST to LAST all keep tolerances of T UNIT or

@@ -291,6 +291,26 @@ impl GpuTessellator {
             let q: [f32; 4] = bytemuck::pod_read_unaligned(q);
             *p = [q[0], q[1], q[2]];
         }
+        // (The caller's buffers: what the count refuses as not finite.)
+        let named = [
+            ("origin", header.origin),
+            ("start", header.start),
+            ("end", header.end),
+        ];
+        let packed = (0..=degree).map(|i| (i, points[i]));
+        let bad = named
+            .into_iter()
+            .map(|(what, v)| (what.to_string(), v))
+            .chain(packed.map(|(i, v)| (format!("control point {i} (relative)"), v)))
+            .find(|(_, v)| !v.iter().all(|c| c.is_finite()));
+        if let Some((what, v)) = bad {
+            return Err(Error::Segment {
+                segment: index,
+                source: Box::new(Error::NonFinite {
+                    what: format!("packed {what} {v:?}"),
+                }),
+            });
+        }
         Ok(budget::Prepared {
             degree,
             origin: header.origin,

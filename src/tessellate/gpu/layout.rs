@@ -161,7 +161,7 @@ pub struct GpuStatus {
 }
 
 /// A batch (or a chunk of one) packed for upload.
-#[derive(Debug, Default)]
+#[derive(Debug, Clone, Default)]
 pub struct Packed {
     /// One header per segment.
     pub segments: Vec<GpuSegment>,
@@ -208,9 +208,17 @@ impl<'a> BezierF32<'a> {
                 "dimension must be 2 or 3, got {dimension}"
             )));
         }
-        if !(1..=MAX_DEGREE).contains(&degree) {
+        if degree > MAX_DEGREE {
+            // The error of a `Segment` of that degree.
+            return Err(Error::DegreeTooHigh {
+                operation: "tessellation",
+                max: MAX_DEGREE,
+                got: degree,
+            });
+        }
+        if degree == 0 {
             return Err(Error::InvalidArgument(format!(
-                "degree must be 1 to {MAX_DEGREE}, got {degree}"
+                "degree must be 1 to {MAX_DEGREE}, got 0"
             )));
         }
         let per = dimension * (degree + 1);
@@ -313,9 +321,10 @@ impl PackSource for BezierF32<'_> {
         let mut geometry = [glam::DVec3::ZERO; MAX_DEGREE + 1];
         for (k, (g, (p, c))) in geometry.iter_mut().zip(self.control_points(i)).enumerate() {
             if c.iter().any(|x| !x.is_finite()) {
-                return Err(Error::InvalidArgument(format!(
-                    "control point {k} is not finite: {c:?}"
-                )));
+                // The error of a `Segment` with that point.
+                return Err(Error::NonFinite {
+                    what: format!("control point {k} {c:?}"),
+                });
             }
             *g = p;
         }

@@ -179,11 +179,14 @@ impl GpuBatch {
     /// A batch of `segment_count` segments in the caller's own buffers, in the
     /// packed layout (what [`layout::pack`] writes, and the shaders read):
     ///
-    /// * `segments`: one [`GpuSegment`] (48 bytes) per segment: `origin`, an `f32`
-    ///   point the segment's control points are relative to; `first_point`, the
-    ///   index of its first control point in `points`; `start` and `end`, its
-    ///   first and last control point in absolute `f32` (the first and last vertex
-    ///   written); `info`, the degree (1..=7); then 4 bytes of padding.
+    /// * `segments`: one [`GpuSegment`] (48 bytes) per segment, in this order:
+    ///   `origin` (3 × `f32`), the point the segment's control points are relative
+    ///   to; `first_point` (`u32`), the index of its first control point in
+    ///   `points`; `start` (3 × `f32`), its first control point in absolute `f32`
+    ///   (the first vertex written); `info` (`u32`), the degree (1..=7); `end` (3 ×
+    ///   `f32`), its last control point, absolute (the last vertex written); then 4
+    ///   bytes of padding. (A WGSL struct of `vec3<f32>, u32` pairs has this
+    ///   layout.)
     /// * `points`: `[x, y, z, w]` `f32` per control point, relative to the
     ///   segment's `origin` (`w` unused), `degree + 1` consecutive points from
     ///   `first_point`.
@@ -195,7 +198,11 @@ impl GpuBatch {
     /// error bound covers the f32 evaluation, so the guarantee holds for any
     /// finite values laid out so, with `start`/`end` the rounding of `origin +
     /// points[first]` and `origin + points[first + degree]` (any origin works; the
-    /// centre of the control points' box keeps the most precision). A renderer
+    /// centre of the control points' box keeps the most precision). A segment
+    /// whose degree is outside 1..=7, or with a coordinate that is not finite, is
+    /// refused by the count, never tessellated: the call fails with
+    /// [`Error::Segment`] naming it (read back through the `COPY_SRC` usage).
+    /// Nothing checks that `start` and `end` are those roundings. A renderer
     /// that animates geometry on the GPU writes these buffers from its own compute
     /// pass and never touches the host.
     ///
@@ -212,7 +219,11 @@ impl GpuBatch {
             if !b.usage().contains(usage) {
                 return Err(bad_buffer(
                     what,
-                    format!("usages {:?} lack STORAGE | COPY_SRC", b.usage()),
+                    format!(
+                        "usages {:?} lack {:?} (STORAGE | COPY_SRC are needed)",
+                        b.usage(),
+                        usage.difference(b.usage())
+                    ),
                 ));
             }
         }

@@ -30,7 +30,8 @@ pub enum Error {
         /// The dimension of this point.
         got: usize,
     },
-    /// A coordinate, parameter or tolerance is NaN or infinite.
+    /// A coordinate or a parameter is NaN or infinite (a tolerance that is not
+    /// finite is an [`Error::InvalidArgument`] naming the range it must be in).
     #[error("{what} is not finite")]
     NonFinite {
         /// Which input: e.g. "control point 2", "parameter t".

@@ -466,6 +466,15 @@ fn stdin_and_stats() {
     assert!(err.contains(&written), "{written}: {err}");
 }
 
+/// The number in `text` between `before` and `after` (a figure a message names).
+fn number_between(text: &str, before: &str, after: &str) -> f64 {
+    text.split(before)
+        .nth(1)
+        .and_then(|rest| rest.split(after).next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no number between {before:?} and {after:?} in {text}"))
+}
+
 fn assert_fails(args: &[&str], code: i32, message: &str) {
     let out = run(args);
     let err = String::from_utf8_lossy(&out.stderr);
@@ -517,12 +526,11 @@ fn error_paths() {
     let out = level("0.47");
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    let keeps = err
-        .split("but max_level is 6; at max_level 6, segments 0 to 1 all keep tolerances of ")
-        .nth(1)
-        .and_then(|rest| rest.split(" or more").next())
-        .and_then(|t| t.parse::<f64>().ok())
-        .unwrap_or_else(|| panic!("no tolerance for max_level 6: {err}"));
+    let keeps = number_between(
+        &err,
+        "but max_level is 6; at max_level 6, segments 0 to 1 all keep tolerances of ",
+        " or more",
+    );
     let out = level(&keeps.to_string());
     assert!(
         out.status.success(),
@@ -631,12 +639,11 @@ fn error_paths() {
         // With the tolerance every segment keeps, which the error names (the first
         // segment's alone failed again on a later one, and just above the f32
         // bound needs more levels than drawing allows), the drawing is made.
-        let all = err
-            .split("segments 0 to 153 all keep tolerances of ")
-            .nth(1)
-            .and_then(|rest| rest.split(" pixels or more").next())
-            .and_then(|px| px.parse::<f64>().ok())
-            .unwrap_or_else(|| panic!("no tolerance for all segments: {err}"));
+        let all = number_between(
+            &err,
+            "segments 0 to 153 all keep tolerances of ",
+            " pixels or more",
+        );
         let drawn = draw(&all.to_string());
         assert!(
             drawn.status.success(),
@@ -1318,12 +1325,11 @@ fn a_too_fine_error_in_a_later_slice_names_the_tolerance_for_the_input_so_far() 
     );
     // The f32 bound needs more levels than the default 16 just above it; the
     // tolerance named for them is kept.
-    let all = stderr
-        .split("at max_level 16, segments 0 to 69999 all keep tolerances of ")
-        .nth(1)
-        .and_then(|rest| rest.split(" or more").next())
-        .and_then(|t| t.parse::<f64>().ok())
-        .unwrap_or_else(|| panic!("no tolerance for the input so far: {stderr}"));
+    let all = number_between(
+        &stderr,
+        "at max_level 16, segments 0 to 69999 all keep tolerances of ",
+        " or more",
+    );
     let out = at(&all.to_string());
     assert!(
         out.status.success(),

@@ -1306,6 +1306,17 @@ fn reused_vectors_are_overwritten_and_cut_to_the_result() {
     let mut back = vec![[1.0f32; 2]; big_v.len() + 7];
     vec2.read_into(&resident, &mut back, &mut r).unwrap();
     assert!(back == big_v && r == big_r);
+    // An uploaded batch, in one call, into the held vectors.
+    let uploaded = vec2.upload(&big).unwrap();
+    let mut back = vec![[1.0f32; 2]; 3];
+    vec2.tessellate_batch_vertices_into(&uploaded, &opts, &mut back, &mut r)
+        .unwrap();
+    assert!(back == big_v && r == big_r);
+    let mut wrong: Vec<[f32; 4]> = Vec::new();
+    assert!(
+        vec2.tessellate_batch_vertices_into(&uploaded, &opts, &mut wrong, &mut r)
+            .is_err()
+    );
 }
 
 #[test]

@@ -724,6 +724,20 @@ impl GpuTessellator {
         self.read_call(Source::Batch(batch), options, out)
     }
 
+    /// Tessellates an uploaded batch and reads it back in the tessellator's
+    /// [`VertexLayout`]: [`GpuTessellator::tessellate_vertices_into`] for a
+    /// [`GpuBatch`] (what [`GpuTessellator::tessellate_batch`] and
+    /// [`GpuTessellator::read_into`] do in two calls).
+    pub fn tessellate_batch_vertices_into<V: bytemuck::Pod>(
+        &self,
+        batch: &GpuBatch,
+        options: &TessellationOptions,
+        vertices: &mut Vec<V>,
+        ranges: &mut Vec<SegmentRange>,
+    ) -> Result<Timings> {
+        self.read_layout(Source::Batch(batch), options, self.layout, vertices, ranges)
+    }
+
     /// Hands a resident tessellation's buffers back for reuse — what dropping it
     /// does (kept for callers that say so explicitly).
     pub fn recycle(&self, done: GpuTessellation) {

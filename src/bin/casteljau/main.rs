@@ -38,7 +38,7 @@ Examples:
 
 Exit codes: 0 success; 1 an internal failure or a failed write (disk full, broken
 pipe, closed stdout); 2 bad input, flags, environment (an unknown WGPU_BACKEND, a
-missing or unwritable TMPDIR for a spool file) or output path, a tolerance f32 output cannot keep, or more vertices than
+missing or unwritable TMPDIR for a spool or spill file) or output path, a tolerance f32 output cannot keep, or more vertices than
 --max-vertices; 3 `--backend gpu`, or PNG output, without a working adapter.
 
 Outputs: a regular file (or a new one) is written to a temporary file beside it and

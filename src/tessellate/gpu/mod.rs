@@ -185,8 +185,19 @@ impl GpuBatch {
     ///   `points`; `start` (3 × `f32`), its first control point in absolute `f32`
     ///   (the first vertex written); `info` (`u32`), the degree (1..=7); `end` (3 ×
     ///   `f32`), its last control point, absolute (the last vertex written); then 4
-    ///   bytes of padding. (A WGSL struct of `vec3<f32>, u32` pairs has this
-    ///   layout.)
+    ///   bytes of padding. The shaders read it as this WGSL struct (a compute
+    ///   pass writing the buffer can declare the same):
+    ///
+    ///   ```wgsl
+    ///   struct Segment {
+    ///       origin: vec3<f32>,
+    ///       first_point: u32,
+    ///       start: vec3<f32>,
+    ///       info: u32, // bits 0..7: the degree
+    ///       end: vec3<f32>,
+    ///       _pad: u32,
+    ///   }
+    ///   ```
     /// * `points`: `[x, y, z, w]` `f32` per control point, relative to the
     ///   segment's `origin` (`w` unused), `degree + 1` consecutive points from
     ///   `first_point`.

@@ -466,13 +466,23 @@ fn stdin_and_stats() {
     assert!(err.contains(&written), "{written}: {err}");
 }
 
-/// The number in `text` between `before` and `after` (a figure a message names).
-fn number_between(text: &str, before: &str, after: &str) -> f64 {
-    text.split(before)
+/// The tolerance a message names between `before` and `after`, which a run at
+/// it (`run_at`) keeps: that run succeeds.
+fn named_tolerance_is_kept(
+    message: &str,
+    (before, after): (&str, &str),
+    run_at: impl Fn(&str) -> Output,
+) -> f64 {
+    let named: f64 = message
+        .split(before)
         .nth(1)
         .and_then(|rest| rest.split(after).next())
         .and_then(|n| n.parse().ok())
-        .unwrap_or_else(|| panic!("no number between {before:?} and {after:?} in {text}"))
+        .unwrap_or_else(|| panic!("no number between {before:?} and {after:?} in {message}"));
+    let out = run_at(&named.to_string());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "at {named}: {stderr}");
+    named
 }
 
 fn assert_fails(args: &[&str], code: i32, message: &str) {
@@ -526,16 +536,13 @@ fn error_paths() {
     let out = level("0.47");
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    let keeps = number_between(
+    let keeps = named_tolerance_is_kept(
         &err,
-        "but max_level is 6; at max_level 6, segments 0 to 1 all keep tolerances of ",
-        " or more",
-    );
-    let out = level(&keeps.to_string());
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+        (
+            "but max_level is 6; at max_level 6, segments 0 to 1 all keep tolerances of ",
+            " or more",
+        ),
+        level,
     );
     assert_eq!(level(&(keeps * 0.999).to_string()).status.code(), Some(2));
     // A flag's refused value names the flag, not the library's "invalid argument".
@@ -639,16 +646,13 @@ fn error_paths() {
         // With the tolerance every segment keeps, which the error names (the first
         // segment's alone failed again on a later one, and just above the f32
         // bound needs more levels than drawing allows), the drawing is made.
-        let all = number_between(
+        named_tolerance_is_kept(
             &err,
-            "segments 0 to 153 all keep tolerances of ",
-            " pixels or more",
-        );
-        let drawn = draw(&all.to_string());
-        assert!(
-            drawn.status.success(),
-            "{}",
-            String::from_utf8_lossy(&drawn.stderr)
+            (
+                "segments 0 to 153 all keep tolerances of ",
+                " pixels or more",
+            ),
+            draw,
         );
     }
     let mixed = write(
@@ -1325,16 +1329,13 @@ fn a_too_fine_error_in_a_later_slice_names_the_tolerance_for_the_input_so_far() 
     );
     // The f32 bound needs more levels than the default 16 just above it; the
     // tolerance named for them is kept.
-    let all = number_between(
+    named_tolerance_is_kept(
         &stderr,
-        "at max_level 16, segments 0 to 69999 all keep tolerances of ",
-        " or more",
-    );
-    let out = at(&all.to_string());
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+        (
+            "at max_level 16, segments 0 to 69999 all keep tolerances of ",
+            " or more",
+        ),
+        at,
     );
 }
 

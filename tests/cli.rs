@@ -40,6 +40,14 @@ fn tessellate_to(input: &str, output: &Path, extra: &[&str]) {
     );
 }
 
+/// `tessellate INPUT --backend cpu EXTRA… -o /dev/null`.
+fn tessellate_on_cpu(input: &str, extra: &[&str]) -> Output {
+    let mut args = vec!["tessellate", input, "--backend", "cpu"];
+    args.extend_from_slice(extra);
+    args.extend(["-o", "/dev/null"]);
+    run(&args)
+}
+
 fn data(name: &str) -> String {
     format!("{}/data/{name}", env!("CARGO_MANIFEST_DIR"))
 }
@@ -519,20 +527,8 @@ fn error_paths() {
         "errors-big.json",
         r#"{"segments":[{"bezier":[[0,0],[1e6,0],[1e6,1e6],[0,1e6]]},{"bezier":[[0,0],[1,1]]}]}"#,
     );
-    let level = |tolerance: &str| {
-        run(&[
-            "tessellate",
-            &big,
-            "--backend",
-            "cpu",
-            "--max-level",
-            "6",
-            "--tolerance",
-            tolerance,
-            "-o",
-            "/dev/null",
-        ])
-    };
+    let level =
+        |tolerance: &str| tessellate_on_cpu(&big, &["--max-level", "6", "--tolerance", tolerance]);
     let out = level("0.47");
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
@@ -725,7 +721,7 @@ fn error_paths() {
         ),
     ] {
         let named = write(name, &content);
-        let out = run(&["tessellate", &named, "--backend", "cpu", "-o", "/dev/null"]);
+        let out = tessellate_on_cpu(&named, &[]);
         assert!(
             out.status.success(),
             "{name}: {}",
@@ -1218,16 +1214,7 @@ fn the_vertex_budget_is_checked_before_any_output_is_allocated() {
         assert_eq!(gpu_stderr, stderr);
     }
     // --max-vertices lowers it.
-    let out = run(&[
-        "tessellate",
-        input.to_str().unwrap(),
-        "--backend",
-        "cpu",
-        "--max-vertices",
-        "10",
-        "-o",
-        "/dev/null",
-    ]);
+    let out = tessellate_on_cpu(input.to_str().unwrap(), &["--max-vertices", "10"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("more than max_vertices (10)"));
 }
@@ -1248,16 +1235,7 @@ fn a_budget_error_names_the_largest_segments_of_the_whole_input() {
         }
         json += "]}";
         std::fs::write(&input, json).unwrap();
-        run(&[
-            "tessellate",
-            input.to_str().unwrap(),
-            "--backend",
-            "cpu",
-            "--max-vertices",
-            "140000",
-            "-o",
-            "/dev/null",
-        ])
+        tessellate_on_cpu(input.to_str().unwrap(), &["--max-vertices", "140000"])
     };
     let out = over_budget(70_000);
     let stderr = String::from_utf8_lossy(&out.stderr);
@@ -1304,18 +1282,8 @@ fn a_too_fine_error_in_a_later_slice_names_the_tolerance_for_the_input_so_far() 
     json += "]}";
     let input = scratch("fine-across-slices.json");
     std::fs::write(&input, json).unwrap();
-    let at = |tolerance: &str| {
-        run(&[
-            "tessellate",
-            input.to_str().unwrap(),
-            "--backend",
-            "cpu",
-            "--tolerance",
-            tolerance,
-            "-o",
-            "/dev/null",
-        ])
-    };
+    let at =
+        |tolerance: &str| tessellate_on_cpu(input.to_str().unwrap(), &["--tolerance", tolerance]);
     let out = at("0.1");
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{stderr}");
@@ -1511,22 +1479,14 @@ fn what_the_svg_reader_drops_is_accounted_for() {
     )
     .unwrap();
     let path = svg.to_str().unwrap();
-    let out = run(&["tessellate", path, "--backend", "cpu", "-o", "/dev/null"]);
+    let out = tessellate_on_cpu(path, &[]);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
     assert!(
         stderr.contains("dropped.svg: the SVG reader drops or cuts short 4 element(s)"),
         "{stderr}"
     );
-    let out = run(&[
-        "tessellate",
-        path,
-        "--backend",
-        "cpu",
-        "--strict",
-        "-o",
-        "/dev/null",
-    ]);
+    let out = tessellate_on_cpu(path, &["--strict"]);
     assert_eq!(out.status.code(), Some(2));
     // Text and images give no curves: counted, also with --strict, which they do
     // not fail (a text element of another namespace is not SVG's, not counted;
@@ -1572,15 +1532,7 @@ fn what_the_svg_reader_drops_is_accounted_for() {
     let quiet = run(&["--quiet", "analyze", path]);
     assert!(quiet.status.success() && quiet.stderr.is_empty());
     for drawing in ["tiger.svg", "nehab_waves.svg", "nehab_spiral.svg"] {
-        let out = run(&[
-            "tessellate",
-            &data(drawing),
-            "--backend",
-            "cpu",
-            "--strict",
-            "-o",
-            "/dev/null",
-        ]);
+        let out = tessellate_on_cpu(&data(drawing), &["--strict"]);
         assert!(
             out.status.success(),
             "{drawing}: {}",
@@ -1672,17 +1624,7 @@ fn large_inputs_stream_in_bounded_memory_and_join_across_slices() {
         / 1048576.0;
     let mut peaks = Vec::new();
     for input in [&small, &large] {
-        let out = run(&[
-            "tessellate",
-            input.to_str().unwrap(),
-            "--backend",
-            "cpu",
-            "--format",
-            "bin",
-            "--stats",
-            "-o",
-            "/dev/null",
-        ]);
+        let out = tessellate_on_cpu(input.to_str().unwrap(), &["--format", "bin", "--stats"]);
         assert!(
             out.status.success(),
             "{}",

@@ -48,6 +48,25 @@ fn tessellate_on_cpu(input: &str, extra: &[&str]) -> Output {
     run(&args)
 }
 
+/// `args` run with TMPDIR a directory that does not exist, where they need a `file`
+/// ("spool" or "spill") there: the environment's fault, exit 2, naming $TMPDIR.
+fn fails_without_tmpdir(args: &[&str], file: &str) -> Output {
+    let out = bin()
+        .args(args)
+        .env("TMPDIR", "/nonexistent/casteljau")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains(&format!(
+            "a {file} file in /nonexistent/casteljau ($TMPDIR)"
+        )),
+        "{stderr}"
+    );
+    out
+}
+
 fn data(name: &str) -> String {
     format!("{}/data/{name}", env!("CARGO_MANIFEST_DIR"))
 }
@@ -1322,24 +1341,16 @@ fn a_missing_tmpdir_for_a_spill_file_is_the_environments_fault() {
     let input = scratch("spilled.json");
     std::fs::write(&input, json).unwrap();
     let output = scratch("spilled.obj");
-    let out = bin()
-        .args([
-            "tessellate",
-            input.to_str().unwrap(),
-            "--backend",
-            "cpu",
-            "-o",
-        ])
-        .arg(&output)
-        .env("TMPDIR", "/nonexistent/casteljau")
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{stderr}");
-    assert!(
-        stderr.contains("a spill file in /nonexistent/casteljau ($TMPDIR)"),
-        "{stderr}"
-    );
+    let output_path = output.to_str().unwrap();
+    let args = [
+        "tessellate",
+        input.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "-o",
+        output_path,
+    ];
+    fails_without_tmpdir(&args, "spill");
     assert!(!output.exists());
 }
 
@@ -1687,38 +1698,19 @@ fn svg_without_a_view_box_is_the_same_piped_and_to_a_file() {
     std::fs::write(&input, chained_json(3, 40)).unwrap();
     let file = scratch("bounds.svg");
     tessellate_to(input.to_str().unwrap(), &file, &[]);
-    let piped = bin()
-        .args([
-            "tessellate",
-            input.to_str().unwrap(),
-            "--backend",
-            "cpu",
-            "--format",
-            "svg",
-        ])
-        .output()
-        .unwrap();
+    let args = [
+        "tessellate",
+        input.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--format",
+        "svg",
+    ];
+    let piped = bin().args(args).output().unwrap();
     assert!(piped.status.success());
     // No temporary directory for the spool file: the environment's fault (exit 2),
     // named, and nothing written.
-    let spool_less = bin()
-        .args([
-            "tessellate",
-            input.to_str().unwrap(),
-            "--backend",
-            "cpu",
-            "--format",
-            "svg",
-        ])
-        .env("TMPDIR", "/nonexistent/casteljau")
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&spool_less.stderr);
-    assert_eq!(spool_less.status.code(), Some(2), "{stderr}");
-    assert!(
-        stderr.contains("a spool file in /nonexistent/casteljau ($TMPDIR)"),
-        "{stderr}"
-    );
+    let spool_less = fails_without_tmpdir(&args, "spool");
     assert!(spool_less.stdout.is_empty());
     let text = std::fs::read_to_string(&file).unwrap();
     assert!(piped.stdout == text.as_bytes());

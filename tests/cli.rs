@@ -1246,7 +1246,7 @@ fn a_budget_error_names_the_largest_segments_of_the_whole_input() {
     // 69,999 lines (2 each): 140,031 vertices, the first slice's 131,103 within
     // 140,000, the second over what it leaves.
     let input = scratch("largest-across-slices.json");
-    // The cubic and `n - 1` lines, over 140,000 vertices.
+    // The cubic and `n - 1` lines, over 140,000 vertices: exit 2, and what it says.
     let over_budget = |n: usize| {
         let mut json = String::from(r#"{"segments":[{"bezier":[[0,0],[0,100],[100,100],[100,0]]}"#);
         for i in 1..n {
@@ -1254,11 +1254,12 @@ fn a_budget_error_names_the_largest_segments_of_the_whole_input() {
         }
         json += "]}";
         std::fs::write(&input, json).unwrap();
-        tessellate_on_cpu(input.to_str().unwrap(), &["--max-vertices", "140000"])
+        let out = tessellate_on_cpu(input.to_str().unwrap(), &["--max-vertices", "140000"]);
+        let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert_eq!(out.status.code(), Some(2), "{stderr}");
+        stderr
     };
-    let out = over_budget(70_000);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    let stderr = over_budget(70_000);
     assert!(
         stderr.contains(
             "needs 140031 vertices, more than max_vertices (140000); \
@@ -1269,9 +1270,7 @@ fn a_budget_error_names_the_largest_segments_of_the_whole_input() {
     assert!(!stderr.contains("counted through"), "{stderr}");
     // Three slices, the second (full) over: the third is not counted, and the
     // figure is a lower bound (33 + 131,071·2 vertices through segment 131,071).
-    let out = over_budget(140_000);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    let stderr = over_budget(140_000);
     assert!(
         stderr.contains(
             "needs 262175 vertices, more than max_vertices (140000); \

@@ -1814,27 +1814,15 @@ fn render_draws_png_images() {
         ("--tolerance", "0"),
         ("--height", "100000"),
     ] {
-        let r = run(&[
-            "render",
-            &data("tiger.svg"),
-            "-o",
-            none.to_str().unwrap(),
-            flag,
-            value,
-        ]);
+        let tiger = data("tiger.svg");
+        let args = ["render", &tiger, "-o", none.to_str().unwrap(), flag, value];
+        let r = run(&args);
         assert_eq!(r.status.code(), Some(2), "{flag} {value}");
         assert!(String::from_utf8_lossy(&r.stderr).contains(flag), "{flag}");
         assert!(!none.exists());
         // Checked before an adapter is looked for: a bad flag, not a missing GPU.
         let r = bin()
-            .args([
-                "render",
-                &data("tiger.svg"),
-                "-o",
-                none.to_str().unwrap(),
-                flag,
-                value,
-            ])
+            .args(args)
             .env("WGPU_ADAPTER_NAME", "no such adapter")
             .output()
             .unwrap();

@@ -559,6 +559,8 @@ fn error_paths() {
         ),
         level,
     );
+    // Named to four digits, rounded up: less than 1e-3 of itself above the finest
+    // tolerance, so 0.999 of it is below the finest, and refused.
     assert_eq!(level(&(keeps * 0.999).to_string()).status.code(), Some(2));
     // A flag's refused value names the flag, not the library's "invalid argument".
     for (flag, value, why) in [

@@ -177,6 +177,21 @@ fn finite3(v: vec3<f32>) -> bool {
     return all(exponents != vec3<u32>(0x7f800000u));
 }
 
+// Whether the written end point v (of the caller's buffers) is the curve's end
+// o + q within what this pass budgets for every written vertex: each coordinate
+// within (1 − 2^-12)·u·(2|o| + 3|q|) + 2^-122 (src/tessellate/budget.rs
+// `misplaced_end` derives it and names what is refused). o + q = c + r exactly
+// (the error-free sum of IEEE additions in this order), so v − (o + q) =
+// (v − c) − r, computed within u of itself.
+fn written_at(v: vec3<f32>, o: vec3<f32>, q: vec3<f32>) -> bool {
+    let c = o + q;
+    let b = c - o;
+    let r = (o - (c - b)) + (q - b);
+    let off = abs((v - c) - r);
+    let allowed = ((2.0 * U) * abs(o) + (3.0 * U) * abs(q)) * (1.0 - 0x1p-12f) + 0x1p-122f;
+    return finite3(c) && all(off <= allowed);
+}
+
 // A refused segment: too fine for f32, or (the caller's buffers) not a segment at
 // all. The host reads it back for its error.
 fn refuse(index: u32) {
@@ -206,8 +221,9 @@ fn count_segment(index: u32, deferring: bool) {
         n = segment.info & 0xffu;
         let base = segment.first_point;
         // The caller's buffers (the only ones counted here) are not checked on the
-        // host: a degree outside 1 to 7 or a coordinate that is not finite is
-        // refused, never tessellated.
+        // host: a degree outside 1 to 7, a coordinate that is not finite or an end
+        // point written away from the curve's end (`written_at`) is refused, never
+        // tessellated.
         let ends = finite3(segment.origin) && finite3(segment.start) && finite3(segment.end);
         if n < 1u || n > 7u || !ends {
             refuse(index);
@@ -225,7 +241,9 @@ fn count_segment(index: u32, deferring: bool) {
             let p1 = points[base + 1u].xyz;
             let p2 = points[base + 2u].xyz;
             let p3 = points[base + 3u].xyz;
-            if !(finite3(p0) && finite3(p1) && finite3(p2) && finite3(p3)) {
+            let written = written_at(segment.start, segment.origin, p0)
+                && written_at(segment.end, segment.origin, p3);
+            if !(finite3(p0) && finite3(p1) && finite3(p2) && finite3(p3) && written) {
                 refuse(index);
                 return;
             }
@@ -247,7 +265,9 @@ fn count_segment(index: u32, deferring: bool) {
                 finite = finite && finite3(p);
                 m = max(m, largest(p));
             }
-            if !finite {
+            let written = written_at(segment.start, segment.origin, points[base].xyz)
+                && written_at(segment.end, segment.origin, points[base + n].xyz);
+            if !(finite && written) {
                 refuse(index);
                 return;
             }

@@ -1426,6 +1426,27 @@ fn a_batch_in_the_callers_buffers() {
             common::assert_hausdorff(&segments, &out, 0.5);
         }
     }
+    // Ends written as `origin + point` in f32 (not the input's end points
+    // rounded, as `pack` writes them) pass, and are the vertices written.
+    let mut sums = packed.clone();
+    for s in &mut sums.segments {
+        let (first, last) = (s.first_point as usize, (s.first_point + s.info) as usize);
+        s.start = std::array::from_fn(|i| s.origin[i] + sums.points[first][i]);
+        s.end = std::array::from_fn(|i| s.origin[i] + sums.points[last][i]);
+    }
+    let batch_of_sums = GpuBatch::from_buffers(
+        buffer(bytemuck::cast_slice(&sums.segments), usage),
+        buffer(bytemuck::cast_slice(&sums.points), usage),
+        segments.len(),
+    )
+    .unwrap();
+    gpu.tessellate_batch_into(&batch_of_sums, &opts, &mut out)
+        .unwrap();
+    for (s, r) in sums.segments.iter().zip(&out.segments) {
+        let (first, last) = (r.first as usize, (r.first + r.count - 1) as usize);
+        assert_eq!(out.vertices[first][..3], s.start);
+        assert_eq!(out.vertices[last][..3], s.end);
+    }
     // Refusals read the caller's segment back for their figures.
     let fine = options(1e-9, Subdivision::Pow2);
     assert_eq!(
@@ -1452,7 +1473,17 @@ fn a_batch_in_the_callers_buffers() {
     for k in [cubic, other] {
         let first = packed.segments[k].first_point as usize;
         type Edit<'a> = &'a dyn Fn(&mut Packed);
-        let cases: [(Edit, &str); 5] = [
+        // An end off by four times its allowance (three after its rounding):
+        // about 2^-24·(2|origin| + 3|point|) in each coordinate.
+        let nudged = |p: &mut Packed, last: bool| {
+            let s = &mut p.segments[k];
+            let q = p.points[first + if last { s.info as usize } else { 0 }];
+            let (o, q) = (s.origin[1] as f64, q[1] as f64);
+            let allowed = (2.0 * o.abs() + 3.0 * q.abs()) / (1u64 << 24) as f64;
+            let v = if last { &mut s.end } else { &mut s.start };
+            v[1] = (o + q + 4.0 * allowed) as f32;
+        };
+        let cases: [(Edit, &str); 9] = [
             (
                 &|p| p.points[first + 1][1] = f32::NAN,
                 "packed control point 1",
@@ -1464,6 +1495,12 @@ fn a_batch_in_the_callers_buffers() {
             (&|p| p.segments[k].end[2] = f32::NAN, "packed end"),
             (&|p| p.segments[k].info = 9, "packed degree 9"),
             (&|p| p.segments[k].info = 0, "packed degree 0"),
+            // Ends away from the curve's (a unit, against an allowance of about
+            // 2^-24·3,000 at these coordinates).
+            (&|p| p.segments[k].start[1] += 1.0, "packed start"),
+            (&|p| p.segments[k].end[0] -= 1.0, "packed end"),
+            (&|p| nudged(p, false), "packed start"),
+            (&|p| nudged(p, true), "packed end"),
         ];
         for (edit, says) in cases {
             let batch = bad(edit);

@@ -131,6 +131,44 @@ fn prepare_in_range(geometry: &[DVec3]) -> Prepared {
     }
 }
 
+/// Where a prepared segment's written end point is not its curve's end, as the
+/// count checks a batch in the caller's buffers
+/// ([`GpuBatch::from_buffers`](crate::tessellate::gpu::GpuBatch::from_buffers),
+/// whose `start` and `end` nothing else vouches for): the end (`"start"` or
+/// `"end"`), its written value and the curve's end `origin + q` in f64 (`q` the
+/// first or last relative control point).
+///
+/// Each coordinate of a written end `v` must lie within `u·(2|oᵢ| + 3|qᵢ|) + 2^-122`
+/// of `oᵢ + qᵢ`. Then `|v − (o + q)| ≤ 2u·|o| + 3u·R + 2^-120`, within the error
+/// [`bound`] budgets for every written vertex, `(2n + 3)·u·R + 2u·|o|` and
+/// [`SLACK`] (the end points are written, not evaluated, so none of it is
+/// otherwise spent on them). What [`prepare`] writes passes with room: `P0`
+/// rounded is within `u·|P0|` of `P0`, and `P0` within `u·|q|` of `o + q` (the
+/// relative point rounded from the exact difference), together at most
+/// `u·(|oᵢ| + 2|qᵢ|)` and a little.
+///
+/// The GPU's check (`written_at` in shaders/count.wgsl) refuses what lies above
+/// `(1 − 2^-12)` of the first term plus `2^-122`, from `v − (o + q)` computed
+/// within `u` of itself (an error-free sum); this one, in f64, what lies above
+/// `(1 − 2^-10)` of it plus `2^-123`: so everything the GPU refuses is named here.
+pub(crate) fn misplaced_end(p: &Prepared) -> Option<(&'static str, [f32; 3], [f64; 3])> {
+    let o = p.origin;
+    [
+        ("start", p.start, p.points[0]),
+        ("end", p.end, p.points[p.degree]),
+    ]
+    .into_iter()
+    .find_map(|(what, v, q)| {
+        let exact: [f64; 3] = std::array::from_fn(|i| f64::from(o[i]) + f64::from(q[i]));
+        let off = (0..3).any(|i| {
+            let first = UNIT_ROUNDOFF * (2.0 * f64::from(o[i]).abs() + 3.0 * f64::from(q[i]).abs());
+            let allowed = first * (1.0 - 1.0 / 1024.0) + pow2(-123);
+            (f64::from(v[i]) - exact[i]).abs() > allowed
+        });
+        off.then_some((what, v, exact))
+    })
+}
+
 /// The tolerance as the GPU sees it: the largest f32 not above `tolerance`.
 pub fn tolerance_f32(tolerance: f64) -> f32 {
     let t = tolerance as f32;
@@ -861,6 +899,59 @@ mod tests {
                 // 1 − t is exact in f32.
                 assert_eq!((1.0 - t) as f32 as f64, 1.0 - t);
             }
+        }
+    }
+
+    #[test]
+    fn prepared_end_points_pass_the_callers_buffers_check_and_moved_ones_do_not() {
+        // What `prepare` writes (and `pack` uploads) passes at every size and
+        // position, 3D, Bézier and Hermite; an end moved by four times its
+        // allowance (three after its f32 rounding) fails, named.
+        let mut unit = unit_numbers(0xe4d5);
+        let mut checked = 0;
+        for degree in 1..=7 {
+            for k in 0..3000 {
+                let size = 10f64.powf(unit() * 14.0 - 8.0);
+                let centre = 10f64.powf(unit() * 40.0 - 30.0) * (unit() - 0.5);
+                let at = DVec3::new(centre, -0.3 * centre, centre * unit());
+                let mut point = || DVec3::new(unit(), unit(), unit()) * size - size / 2.0 + at;
+                let segment: Segment = if degree == 3 && k % 2 == 0 {
+                    Hermite::new(point(), point(), point(), point()).into()
+                } else {
+                    Bezier::new((0..=degree).map(|_| point()).collect())
+                        .unwrap()
+                        .into()
+                };
+                let p = prepare(&segment).unwrap();
+                assert_eq!(misplaced_end(&p), None, "{segment:?}");
+                // Ends that are `origin + q` rounded to f32 pass too.
+                let mut sums = p;
+                sums.start = std::array::from_fn(|i| p.origin[i] + p.points[0][i]);
+                sums.end = std::array::from_fn(|i| p.origin[i] + p.points[degree][i]);
+                assert_eq!(misplaced_end(&sums), None, "{segment:?}");
+                let i = k % 3;
+                for (what, q) in [("start", p.points[0]), ("end", p.points[degree])] {
+                    let (o, q) = (f64::from(p.origin[i]), f64::from(q[i]));
+                    let allowed = UNIT_ROUNDOFF * (2.0 * o.abs() + 3.0 * q.abs()) + pow2(-122);
+                    let mut moved = p;
+                    let v = if what == "start" {
+                        &mut moved.start
+                    } else {
+                        &mut moved.end
+                    };
+                    v[i] = (o + q + 4.0 * allowed) as f32;
+                    assert_eq!(misplaced_end(&moved).map(|m| m.0), Some(what), "{p:?}");
+                }
+                checked += 1;
+            }
+        }
+        assert_eq!(checked, 21_000);
+        // The end points of zero-sized or tiny segments pass too.
+        for g in [
+            [DVec3::ZERO; 2],
+            [DVec3::splat(1e-40), DVec3::splat(-3e-41)],
+        ] {
+            assert_eq!(misplaced_end(&prepare_in_range(&g)), None);
         }
     }
 

@@ -236,6 +236,18 @@ impl GpuTessellator {
                 .segment(index)
                 .and_then(|seg| prepare_and_count(index, &seg, options).map(|(p, _, _)| p)),
             Source::Batch(b) => self.read_prepared(b, index).and_then(|p| {
+                // (The caller's buffers: what the count refuses as an end point
+                // written away from the curve's end.)
+                if let Some((what, v, exact)) = budget::misplaced_end(&p) {
+                    let k = if what == "start" { 0 } else { p.degree };
+                    return Err(Error::Segment {
+                        segment: index,
+                        source: Box::new(Error::InvalidArgument(format!(
+                            "packed {what} {v:?} is not origin + control point {k} (relative), \
+                             {exact:?}, to within the f32 rounding that the count allows"
+                        ))),
+                    });
+                }
                 budget::count(&p, options)
                     .map(|_| p)
                     .map_err(|f| count_error(index, f, options))

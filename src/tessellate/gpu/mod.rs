@@ -209,12 +209,15 @@ impl GpuBatch {
     /// error bound covers the f32 evaluation, so the guarantee holds for any
     /// finite values laid out so, with `start`/`end` the rounding of `origin +
     /// points[first]` and `origin + points[first + degree]` (any origin works; the
-    /// centre of the control points' box keeps the most precision). A segment
-    /// whose degree is outside 1..=7, or with a coordinate that is not finite, is
-    /// refused by the count, never tessellated: the call fails with
-    /// [`Error::Segment`] naming it (read back through the `COPY_SRC` usage).
-    /// Nothing checks that `start` and `end` are those roundings. A renderer
-    /// that animates geometry on the GPU writes these buffers from its own compute
+    /// centre of the control points' box keeps the most precision). Ends within a
+    /// few roundings of those sums pass too (as [`layout::pack`] writes them: its
+    /// input's end points rounded): each coordinate within about
+    /// `2^-24·(2|origin| + 3|point|)`, inside the error the count budgets for
+    /// every written vertex. A segment whose degree is outside 1..=7, with a
+    /// coordinate that is not finite, or with an end further off is refused by
+    /// the count, never tessellated: the call fails with [`Error::Segment`]
+    /// naming it (read back through the `COPY_SRC` usage). A renderer that
+    /// animates geometry on the GPU writes these buffers from its own compute
     /// pass and never touches the host.
     ///
     /// Both buffers need usages `STORAGE | COPY_SRC` (the copy is used only to

@@ -181,15 +181,23 @@ fn finite3(v: vec3<f32>) -> bool {
 // o + q within what this pass budgets for every written vertex: each coordinate
 // within (1 − 2^-12)·u·(2|o| + 3|q|) + 2^-122 (src/tessellate/budget.rs
 // `misplaced_end` derives it and names what is refused). o + q = c + r exactly
-// (the error-free sum of IEEE additions in this order), so v − (o + q) =
-// (v − c) − r, computed within u of itself.
+// (the error-free sum: additions rounded to nearest, in this order), so
+// v − (o + q) = (v − c) − r, computed within 2u of itself. Every step goes through
+// `opaque`, so that a compiler that reassociates (fast math, as Metal's by
+// default) cannot fold r away.
 fn written_at(v: vec3<f32>, o: vec3<f32>, q: vec3<f32>) -> bool {
-    let c = o + q;
-    let b = c - o;
-    let r = (o - (c - b)) + (q - b);
-    let off = abs((v - c) - r);
+    let c = opaque(o + q);
+    let b = opaque(c - o);
+    let r = opaque(o - opaque(c - b)) + opaque(q - b);
+    let off = abs(opaque(v - c) - r);
     let allowed = ((2.0 * U) * abs(o) + (3.0 * U) * abs(q)) * (1.0 - 0x1p-12f) + 0x1p-122f;
     return finite3(c) && all(off <= allowed);
+}
+
+// x, as bits the compiler cannot see through: params.bounds is 0 wherever the
+// caller's buffers are counted (BOUNDS 0), but only at run time.
+fn opaque(x: vec3<f32>) -> vec3<f32> {
+    return bitcast<vec3<f32>>(bitcast<vec3<u32>>(x) ^ vec3<u32>(params.bounds));
 }
 
 // A refused segment: too fine for f32, or (the caller's buffers) not a segment at

@@ -1473,15 +1473,16 @@ fn a_batch_in_the_callers_buffers() {
     for k in [cubic, other] {
         let first = packed.segments[k].first_point as usize;
         type Edit<'a> = &'a dyn Fn(&mut Packed);
-        // An end off by four times its allowance (three after its rounding):
-        // about 2^-24·(2|origin| + 3|point|) in each coordinate.
-        let nudged = |p: &mut Packed, last: bool| {
+        // An end off by four times its allowance (three after its rounding) in
+        // one coordinate: about 2^-24·(2|origin| + 3|point|) + 2^-122 (the end's
+        // z in a planar segment: 2^-120).
+        let nudged = |p: &mut Packed, last: bool, i: usize| {
             let s = &mut p.segments[k];
             let q = p.points[first + if last { s.info as usize } else { 0 }];
-            let (o, q) = (s.origin[1] as f64, q[1] as f64);
-            let allowed = (2.0 * o.abs() + 3.0 * q.abs()) / (1u64 << 24) as f64;
+            let (o, q) = (s.origin[i] as f64, q[i] as f64);
+            let allowed = (2.0 * o.abs() + 3.0 * q.abs()) / (1u64 << 24) as f64 + 2f64.powi(-122);
             let v = if last { &mut s.end } else { &mut s.start };
-            v[1] = (o + q + 4.0 * allowed) as f32;
+            v[i] = (o + q + 4.0 * allowed) as f32;
         };
         let cases: [(Edit, &str); 9] = [
             (
@@ -1499,8 +1500,8 @@ fn a_batch_in_the_callers_buffers() {
             // 2^-24·3,000 at these coordinates).
             (&|p| p.segments[k].start[1] += 1.0, "packed start"),
             (&|p| p.segments[k].end[0] -= 1.0, "packed end"),
-            (&|p| nudged(p, false), "packed start"),
-            (&|p| nudged(p, true), "packed end"),
+            (&|p| nudged(p, false, 1), "packed start"),
+            (&|p| nudged(p, true, 2), "packed end"),
         ];
         for (edit, says) in cases {
             let batch = bad(edit);
@@ -1513,6 +1514,41 @@ fn a_batch_in_the_callers_buffers() {
                         && err.to_string().contains(says),
                     "segment {k}: {says} in {mode:?}: {err}"
                 );
+            }
+        }
+    }
+    // The check sums origin and point without error: a start 2^-23 below an
+    // origin of 1 + 2^-11, with a first point of 3·2^-26 (which the f32 sum
+    // rounds away), is off by 2.75·2^-24, over its allowance of 2.001·2^-24 (the
+    // rounded sum alone would see 2·2^-24 and pass it); 2^-23 above, by 1.25·2^-24,
+    // within it. A line (the count's general path) and a cubic.
+    let o = 1.0 + 2f32.powi(-11);
+    let tiny = |x: f32| [x * 2f32.powi(-26), 0.0, 0.0, 0.0];
+    for degree in [1u32, 3] {
+        let points: Vec<[f32; 4]> = (0..=degree).map(|i| tiny(3.0 - 2.0 * i as f32)).collect();
+        let end = o + points[degree as usize][0];
+        for (start, passes) in [(o - 2f32.powi(-23), false), (o + 2f32.powi(-23), true)] {
+            let header = casteljau::tessellate::gpu::layout::GpuSegment {
+                origin: [o, 0.0, 0.0],
+                first_point: 0,
+                start: [start, 0.0, 0.0],
+                info: degree,
+                end: [end, 0.0, 0.0],
+                _pad: 0,
+            };
+            let batch = GpuBatch::from_buffers(
+                buffer(bytemuck::bytes_of(&header), usage),
+                buffer(bytemuck::cast_slice(&points), usage),
+                1,
+            )
+            .unwrap();
+            let result = gpu.tessellate_batch_into(&batch, &opts, &mut out);
+            match result {
+                Ok(_) => assert!(passes, "degree {degree}: start {start} passed"),
+                Err(e) => assert!(
+                    !passes && e.to_string().contains("packed start"),
+                    "degree {degree}: start {start}: {e}"
+                ),
             }
         }
     }

@@ -145,12 +145,16 @@ fn prepare_in_range(geometry: &[DVec3]) -> Prepared {
 /// otherwise spent on them). What [`prepare`] writes passes with room: `P0`
 /// rounded is within `u·|P0|` of `P0`, and `P0` within `u·|q|` of `o + q` (the
 /// relative point rounded from the exact difference), together at most
-/// `u·(|oᵢ| + 2|qᵢ|)` and a little.
+/// `u·(|oᵢ| + 2|qᵢ|)` and a little: two thirds of the allowance at most (0.62
+/// measured, the unit test).
 ///
 /// The GPU's check (`written_at` in shaders/count.wgsl) refuses what lies above
 /// `(1 − 2^-12)` of the first term plus `2^-122`, from `v − (o + q)` computed
-/// within `u` of itself (an error-free sum); this one, in f64, what lies above
-/// `(1 − 2^-10)` of it plus `2^-123`: so everything the GPU refuses is named here.
+/// within `2u` of itself (an error-free sum, each step kept from reassociation),
+/// and an `o + q` that overflows f32; this one, in f64, what lies above `(1 −
+/// 2^-10)` of it plus `2^-123`, and the same overflow: so everything the GPU
+/// refuses for its ends is named here (and an end between the two thresholds,
+/// which the GPU passes, is named in place of a refusal for the tolerance).
 pub(crate) fn misplaced_end(p: &Prepared) -> Option<(&'static str, [f32; 3], [f64; 3])> {
     let o = p.origin;
     [
@@ -163,7 +167,7 @@ pub(crate) fn misplaced_end(p: &Prepared) -> Option<(&'static str, [f32; 3], [f6
         let off = (0..3).any(|i| {
             let first = UNIT_ROUNDOFF * (2.0 * f64::from(o[i]).abs() + 3.0 * f64::from(q[i]).abs());
             let allowed = first * (1.0 - 1.0 / 1024.0) + pow2(-123);
-            (f64::from(v[i]) - exact[i]).abs() > allowed
+            (f64::from(v[i]) - exact[i]).abs() > allowed || (o[i] + q[i]).is_infinite()
         });
         off.then_some((what, v, exact))
     })
@@ -953,6 +957,13 @@ mod tests {
         ] {
             assert_eq!(misplaced_end(&prepare_in_range(&g)), None);
         }
+        // An end whose f32 sum overflows (which the GPU refuses) is named, though
+        // within the allowance in f64: f32::MAX + 2^103 rounds up, to infinity.
+        let mut far = prepare_in_range(&[DVec3::ZERO, DVec3::X]);
+        far.origin[0] = f32::MAX;
+        far.points[0][0] = 2f32.powi(103);
+        far.start[0] = f32::MAX;
+        assert_eq!(misplaced_end(&far).map(|m| m.0), Some("start"));
     }
 
     #[test]

@@ -1030,6 +1030,24 @@ fn outputs_are_written_where_they_point_and_keep_their_mode() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(String::from_utf8_lossy(&out.stdout).starts_with("{\"tolerance\""));
+    // A path to a descriptor is written through it, as -o - is: /dev/stdout to a
+    // pipe (its link names no file), and to a file opened for appending by the
+    // shell (kept, not replaced); /dev/fd/3 likewise, and /dev/stderr.
+    let obj = "--backend cpu --format obj";
+    let out = sh(&format!(
+        "echo old > {d}/log && $B -q tessellate $IN {obj} -o /dev/stdout >> {d}/log \
+         && $B -q tessellate $IN {obj} -o /dev/fd/3 3>> {d}/log \
+         && $B -q tessellate $IN {obj} -o /dev/stdout | cat >> {d}/log \
+         && $B -q tessellate $IN {obj} -o /dev/stderr 2>> {d}/log"
+    ));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let log = std::fs::read_to_string(format!("{d}/log")).unwrap();
+    assert!(log.starts_with("old\n# casteljau"), "{log}");
+    assert_eq!(log.matches("# casteljau").count(), 4, "{log}");
     // Bad paths are exit 2 with a message; write errors exit 1; nothing left behind.
     for (target, code, says) in [
         (format!("{d}/missing/x.json"), 2, "does not exist"),
@@ -1118,7 +1136,7 @@ fn a_signal_leaves_no_temporary_file() {
     json.push_str("{\"bezier\": [[0, 0], [1, 1]]}]}");
     let input = scratch("signal.json");
     std::fs::write(&input, json).unwrap();
-    for (signal, code) in [("TERM", 143), ("INT", 130)] {
+    for (signal, code) in [("TERM", 143), ("INT", 130), ("HUP", 129)] {
         let dir = scratch(&format!("signal-{signal}"));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
@@ -1380,6 +1398,64 @@ fn inputs_are_read_as_tessellate_and_analyze_agree() {
     let out = sh("WGPU_BACKEND=bogus $B tessellate $IN -o /dev/null");
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("WGPU_BACKEND=bogus"));
+    // An empty one is taken as unset, by the library too (the adapter is found).
+    let out = sh("WGPU_BACKEND= $B tessellate $IN --backend gpu -o /dev/null");
+    assert!(
+        out.status.success() || (out.status.code() == Some(3) && !in_ci()),
+        "{:?}: {}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // The ends of the tolerance's range, as its refusal names them, are
+    // accepted (f32::MAX's shortest digits, 3.4028235e38, read back above it).
+    let at = |t: &str| {
+        sh(&format!(
+            "$B tessellate $IN --backend cpu --tolerance {t} -o /dev/null"
+        ))
+    };
+    let out = at("3.4028235e38");
+    assert_eq!(out.status.code(), Some(2));
+    let message = String::from_utf8_lossy(&out.stderr).into_owned();
+    named_tolerance_is_kept(&message, ("and ", " (the f32 range)"), at);
+    // (The least is in range, but too fine for this segment's f32 output.)
+    let least = message
+        .split("between ")
+        .nth(1)
+        .unwrap()
+        .split(" and")
+        .next()
+        .unwrap();
+    let out = at(least);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("cannot be kept in f32 output"),
+        "{least}: {stderr}"
+    );
+    // Far from 1, the tolerance a refusal names has four digits too (1.892e-36,
+    // not 1.8919999999999999e-36).
+    let tiny = scratch("tiny.json");
+    std::fs::write(
+        &tiny,
+        r#"{ "segments": [ { "bezier": [[0, 0], [1e-30, 3e-30], [3e-30, 0]] } ] }"#,
+    )
+    .unwrap();
+    let tiny = tiny.to_str().unwrap();
+    let at = |t: &str| {
+        sh(&format!(
+            "$B tessellate {tiny} --backend cpu --tolerance {t} -o /dev/null"
+        ))
+    };
+    let out = at("1.2e-38");
+    assert_eq!(out.status.code(), Some(2));
+    let message = String::from_utf8_lossy(&out.stderr).into_owned();
+    let named = message
+        .split("keeps tolerances of ")
+        .nth(1)
+        .and_then(|m| m.split(" or more").next())
+        .unwrap_or_else(|| panic!("{message}"));
+    let mantissa = named.split('e').next().unwrap().replace('.', "");
+    assert!(mantissa.trim_start_matches('0').len() <= 4, "{message}");
+    named_tolerance_is_kept(&message, ("keeps tolerances of ", " or more"), at);
     // analyze refuses what tessellate refuses.
     let huge = scratch("huge.json");
     std::fs::write(&huge, r#"{ "segments": [ { "bezier": [[0, 0], [1e308, 1e308], [2, 0]] }, { "bezier": [[2, 0], [3, 1]] } ] }"#).unwrap();
@@ -1795,6 +1871,26 @@ fn render_draws_png_images() {
     ]);
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     assert_eq!(png_size(&std::fs::read(&out).unwrap()), (200, 100));
+    // A drawing too small for f32 pixels (1024 / 2e-37 is past f32's range) is
+    // refused, naming the file and why.
+    let tiny = scratch("too-small.json");
+    std::fs::write(
+        &tiny,
+        r#"{ "segments": [ { "bezier": [[0, 0], [1e-37, 1e-37], [2e-37, 0]] } ] }"#,
+    )
+    .unwrap();
+    let r = run(&[
+        "render",
+        tiny.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("too-small.json") && stderr.contains("too small to map"),
+        "{stderr}"
+    );
     // tessellate writes PNG by --format or by the extension.
     let out = scratch("tessellated.png");
     let r = run(&[

@@ -258,18 +258,41 @@ impl Image {
         }
     }
 
-    /// Draws a legend in the top-left corner: for each level, a swatch of its
-    /// colour ([`level_color`]) and the level in digits, on a white panel.
-    pub fn draw_level_legend(&mut self, levels: &[u32]) {
+    /// Draws a legend: for each level, a swatch of its colour ([`level_color`])
+    /// and the level in digits, on a panel of 80 % white over what is drawn
+    /// there (dimmed, not hidden), in the corner where the least is drawn: the
+    /// fewest pixels other than `background` (the top left on a tie).
+    pub fn draw_level_legend(&mut self, levels: &[u32], background: [u8; 4]) {
         const SCALE: u32 = 2;
         let row = 9 * SCALE;
-        let width = 8 * SCALE + 4 * 3 * SCALE * 2 + 6;
-        let height = row * levels.len() as u32 + 4;
-        self.fill_rect(0, 0, width, height, [255, 255, 255, 255]);
+        let width = (8 * SCALE + 4 * 3 * SCALE * 2 + 6).min(self.width);
+        let height = (row * levels.len() as u32 + 4).min(self.height);
+        if width == 0 || height == 0 {
+            return;
+        }
+        let (right, bottom) = (self.width - width, self.height - height);
+        let corners = [(0, 0), (right, 0), (0, bottom), (right, bottom)];
+        let drawn = |(x0, y0): (u32, u32)| {
+            (y0..y0 + height)
+                .flat_map(|y| (x0..x0 + width).map(move |x| (x, y)))
+                .filter(|&(x, y)| self.pixel(x, y) != background)
+                .count()
+        };
+        let counts = corners.map(drawn);
+        let (x0, y0) = corners[(0..4).min_by_key(|&k| counts[k]).expect("four corners")];
+        for y in y0..y0 + height {
+            for x in x0..x0 + width {
+                let i = 4 * (y as usize * self.width as usize + x as usize);
+                for c in &mut self.pixels[i..i + 3] {
+                    *c = ((*c as u32 + 4 * 255) / 5) as u8;
+                }
+                self.pixels[i + 3] = 255;
+            }
+        }
         for (k, &level) in levels.iter().enumerate() {
-            let y = 2 + row * k as u32;
-            self.fill_rect(2, y, 6 * SCALE, 7 * SCALE, level_color(level));
-            let mut x = 4 + 8 * SCALE;
+            let y = y0 + 2 + row * k as u32;
+            self.fill_rect(x0 + 2, y, 6 * SCALE, 7 * SCALE, level_color(level));
+            let mut x = x0 + 4 + 8 * SCALE;
             for digit in level.to_string().bytes() {
                 let glyph = DIGITS[(digit - b'0') as usize];
                 for (gy, bits) in glyph.iter().enumerate() {
@@ -976,6 +999,42 @@ fn render_pipeline(
 mod tests {
     use super::*;
     use crate::tessellate::gpu::layout::tests::wgsl_layout;
+
+    #[test]
+    fn the_legend_goes_where_least_is_drawn_and_lets_it_show() {
+        // 200 × 200 white; black squares of 40 in the corners named.
+        let image = |inked: &[(u32, u32)]| {
+            let mut im = Image {
+                width: 200,
+                height: 200,
+                pixels: vec![255; 200 * 200 * 4],
+            };
+            for &(x, y) in inked {
+                im.fill_rect(x, y, 40, 40, [0, 0, 0, 255]);
+            }
+            im
+        };
+        let levels = [0, 3, 12];
+        const WHITE: [u8; 4] = [255; 4];
+        // The panel: 70 × 58 pixels (three rows); a swatch at (2, 2) in it.
+        let swatch = |im: &Image, x: u32, y: u32| im.pixel(x + 2, y + 2) == level_color(0);
+        let mut blank = image(&[]);
+        blank.draw_level_legend(&levels, WHITE);
+        assert!(swatch(&blank, 0, 0));
+        let mut im = image(&[(0, 0)]);
+        im.draw_level_legend(&levels, WHITE);
+        assert!(swatch(&im, 130, 0), "top right");
+        assert_eq!(im.pixel(10, 10), [0, 0, 0, 255], "the drawing kept");
+        let mut im = image(&[(0, 0), (160, 0), (0, 160)]);
+        im.draw_level_legend(&levels, WHITE);
+        assert!(swatch(&im, 130, 142), "bottom right");
+        // Everywhere drawn: the top left, what is under the panel dimmed, not
+        // hidden (black under 80 % white: 204).
+        let mut im = image(&[(0, 0), (160, 0), (0, 160), (160, 160)]);
+        im.draw_level_legend(&levels, WHITE);
+        assert!(swatch(&im, 0, 0));
+        assert_eq!(im.pixel(30, 30), [204, 204, 204, 255]);
+    }
 
     #[test]
     fn uniforms_match_their_wgsl_layout() {

@@ -110,8 +110,10 @@ impl TessellationOptions {
         if !(f32::MIN_POSITIVE as f64..=f32::MAX as f64).contains(&tolerance) {
             return Err(Error::InvalidArgument(format!(
                 "tolerance must be between {:e} and {:e} (the f32 range), got {}",
-                f32::MIN_POSITIVE,
-                f32::MAX,
+                // (As the f64s they are: f32's shortest digits, 3.4028235e38, read
+                // back above f32::MAX.)
+                f32::MIN_POSITIVE as f64,
+                f32::MAX as f64,
                 crate::Readable(tolerance)
             )));
         }

@@ -43,10 +43,10 @@ missing or unwritable TMPDIR for a spool or spill file) or output path, a tolera
 
 Outputs: a regular file (or a new one) is written to a temporary file beside it and
 renamed into place (an existing file keeps its mode, a new one gets 0666 less the
-umask; a symlink's target is replaced); stdout, devices and FIFOs are written
-directly, as the input is read (an error in a later part of a large input leaves
-what was written before it there; the exit code says). SIGINT/SIGTERM remove the
-temporary file.";
+umask; a symlink's target is replaced); stdout (-, or /dev/stdout), devices and
+FIFOs are written directly, as the input is read (an error in a later part of a
+large input leaves what was written before it there; the exit code says).
+SIGINT, SIGTERM and SIGHUP remove the temporary file (exit 130, 143, 129).";
 
 const AFTER_RENDER: &str = "\
 Examples:
@@ -118,8 +118,9 @@ enum FormatArg {
 enum ColorBy {
     /// One colour
     None,
-    /// Each segment by its level L, with a legend (in every mode the pow2 level:
-    /// pow2 mode's 2^L pieces, not exact or adaptive mode's count)
+    /// Each segment by its level L, with a legend in the emptiest corner (in
+    /// every mode the pow2 level: pow2 mode's 2^L pieces, not exact or adaptive
+    /// mode's count)
     Level,
 }
 
@@ -429,12 +430,15 @@ fn read_input(input: &str, strict: bool, quiet: bool) -> Result<Scene, Failure> 
     }
 }
 
-/// `WGPU_BACKEND`, when set, must name backends wgpu knows (it would ignore the
-/// rest silently).
+/// `WGPU_BACKEND`, when set (and not empty, which is taken as unset), must name
+/// backends wgpu knows (it would ignore the rest silently).
 fn check_wgpu_backend() -> Result<(), Failure> {
     let Ok(value) = std::env::var("WGPU_BACKEND") else {
         return Ok(());
     };
+    if value.trim().is_empty() {
+        return Ok(());
+    }
     const KNOWN: [&str; 11] = [
         "vulkan", "vk", "dx12", "d3d12", "metal", "mtl", "opengl", "gles", "gl", "webgpu", "noop",
     ];
@@ -496,8 +500,18 @@ fn all_allow(first: usize, last: usize, finest: f64, unit: &str) -> String {
     format!("; segments {first} to {last} all allow tolerances just above {finest}{unit}")
 }
 
-/// The finest tolerance, to four significant digits rounded up, that each of
-/// `segments` keeps within `options.max_level`, it and every coarser one
+/// An f32 in its shortest digits, as [`casteljau::Readable`] writes an f64 (an
+/// exponent outside 1e-4 to 1e6).
+fn f32_text(x: f32) -> String {
+    if x == 0.0 || !x.is_finite() || (1e-4..1e6).contains(&x.abs()) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}
+
+/// The finest tolerance that each of `segments` keeps within
+/// `options.max_level`, it and every coarser one
 /// ([`casteljau::finest_tolerance_within`]; the f32 bound alone, [`finest_of`],
 /// may need a level no max_level allows). `None` for an invalid segment.
 fn keeps_from(segments: &[Segment], options: &TessellationOptions) -> Option<f64> {
@@ -506,15 +520,30 @@ fn keeps_from(segments: &[Segment], options: &TessellationOptions) -> Option<f64
         let t = casteljau::finest_tolerance_within(s, options.subdivision, options.max_level);
         finest = finest.max(t.ok()?);
     }
-    let unit = 10f64.powi(finest.log10().floor() as i32 - 3);
-    // (Never below it for the quotient's rounding.)
-    Some(((finest / unit).ceil() * unit).max(finest))
+    Some(finest)
+}
+
+/// Positive, finite `x` rounded up to four significant digits: the f64 that its
+/// decimal reads as (so that it prints as those digits), never below `x`.
+fn four_digits_up(x: f64) -> f64 {
+    if !(x > 0.0 && x.is_finite()) {
+        return x;
+    }
+    let e = x.log10().floor() as i32 - 3;
+    let mut digits = (x / 10f64.powi(e)).ceil() as u64;
+    loop {
+        match format!("{digits}e{e}").parse::<f64>() {
+            Ok(v) if v >= x => return v,
+            Ok(_) => digits += 1,
+            Err(_) => return x,
+        }
+    }
 }
 
 /// "; at max_level L, segments FIRST to LAST all keep tolerances of T UNIT or
-/// more" ([`keeps_from`] of `segments`, T scaled by `scale`; "at max_level L"
-/// where `level_named`, the user's flag), for the errors that a finer tolerance,
-/// or a lower max_level, gives.
+/// more" ([`keeps_from`] of `segments` scaled by `scale`, to four digits rounded
+/// up: [`four_digits_up`]; "at max_level L" where `level_named`, the user's
+/// flag), for the errors that a finer tolerance, or a lower max_level, gives.
 fn keep_hint(
     (first, last): (usize, usize),
     segments: &[Segment],
@@ -522,10 +551,16 @@ fn keep_hint(
     (scale, unit): (f64, &str),
     level_named: bool,
 ) -> String {
-    let Some(keeps) = keeps_from(segments, options) else {
+    let Some(finest) = keeps_from(segments, options) else {
         return String::new();
     };
-    let keeps = casteljau::Readable(keeps * scale);
+    // Four digits rounded up, in the unit named: read back (and divided back into
+    // the drawing's units, as render does) it is kept.
+    let mut keeps = four_digits_up(finest * scale);
+    while keeps / scale < finest {
+        keeps = four_digits_up(f64::from_bits(keeps.to_bits() + 1));
+    }
+    let keeps = casteljau::Readable(keeps);
     let at = if level_named {
         format!("at max_level {}, ", options.max_level)
     } else {
@@ -1075,6 +1110,21 @@ impl Drawing {
                 8,
             ),
         };
+        // (A drawing whose extent is too small for f32 pixels: a scale past f32's
+        // range.)
+        if !transform
+            .scale
+            .iter()
+            .chain(&transform.offset)
+            .all(|v| v.is_finite())
+        {
+            return Err(bad_input(format!(
+                "{name}: the drawing's extent, {} × {}, is too small to map onto {width} × \
+                 {height} pixels in f32 (a scale past 3.4e38)",
+                casteljau::Readable(view[2]),
+                casteljau::Readable(view[3])
+            )));
+        }
         let mut options = self.options;
         let scale = transform.scale[0] as f64;
         if let Some(px) = self.pixel_tolerance {
@@ -1082,7 +1132,7 @@ impl Drawing {
                 .map_err(|e| {
                     let px = casteljau::Readable(px);
                     let e = argument(e);
-                    let scale = transform.scale[0];
+                    let scale = f32_text(transform.scale[0]);
                     bad_input(format!("--tolerance {px} pixels at scale {scale}: {e}"))
                 })?
                 .with_subdivision(options.subdivision)
@@ -1111,7 +1161,7 @@ impl Drawing {
                 "{name}: segment {segment}: --tolerance {} pixels ({} in the drawing's units, at {} pixels a unit) cannot be kept in f32 output; the finest this segment allows is just above {} pixels{}",
                 casteljau::Readable(self.pixel_tolerance.unwrap_or_default()),
                 casteljau::Readable(options.tolerance),
-                transform.scale[0],
+                f32_text(transform.scale[0]),
                 casteljau::Readable(finest * scale),
                 keep_hint(
                     (0, last),
@@ -1163,7 +1213,8 @@ impl Drawing {
             let back = gpu.read_resident(&resident).map_err(gpu_error)?;
             let levels: std::collections::BTreeSet<u32> =
                 back.segments.iter().map(|r| r.level).collect();
-            image.draw_level_legend(&levels.into_iter().collect::<Vec<_>>());
+            let levels: Vec<u32> = levels.into_iter().collect();
+            image.draw_level_legend(&levels, render.background);
         }
         Ok(image)
     }
@@ -1182,7 +1233,7 @@ fn render(args: &RenderArgs, quiet: bool) -> Result<(), Failure> {
     let png = Path::new(&args.output)
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("png"));
-    if !png && args.output != "-" && !quiet {
+    if !png && !output::is_stdout(&args.output) && !quiet {
         note!(
             "casteljau: {}: writing PNG whatever the extension",
             args.output
@@ -1214,7 +1265,7 @@ fn render(args: &RenderArgs, quiet: bool) -> Result<(), Failure> {
     };
     let image = drawing.render(&gpu, &scene, input_name(&args.input))?;
     write_png(&args.output, &image)?;
-    if !quiet && args.output != "-" {
+    if !quiet && !output::is_stdout(&args.output) {
         note!(
             "casteljau: wrote {} ({} × {} pixels, {})",
             args.output,

@@ -1,7 +1,8 @@
 //! Writing an output: whole or not at all where it is a regular file (a temporary
 //! file beside it, renamed into place, with the mode an existing file had or the
 //! umask's for a new one), directly where it is stdout, a character device or a
-//! FIFO; symlinks followed. A temporary file is removed on SIGINT and SIGTERM.
+//! FIFO (or a path to one of the process's descriptors, `/dev/stdout`); symlinks
+//! followed. A temporary file is removed on SIGINT, SIGTERM and SIGHUP.
 
 use std::fs::{self, File, OpenOptions};
 use std::io::{self, BufWriter, Write};
@@ -42,7 +43,7 @@ pub fn refuse_binary_on_terminal(path: &str, what: &str) -> Result<(), WriteFail
         .get()
         .and_then(|fd| fd.as_ref())
         .is_some_and(|fd| fd.is_terminal());
-    if path == "-" && terminal {
+    if terminal && is_stdout(path) {
         return Err(bad_path(format!(
             "{what} is not written to a terminal: name a file with -o, or redirect stdout"
         )));
@@ -175,10 +176,11 @@ fn direct(
     copy().map_err(|e| failed(format!("{name}: {e}")))
 }
 
-/// Removes the pending temporary file and exits 128 + signal on SIGINT or SIGTERM.
+/// Removes the pending temporary file and exits 128 + signal on SIGINT, SIGTERM
+/// or SIGHUP (a closed terminal or session).
 pub fn remove_temporary_files_on_signals() {
-    use signal_hook::consts::{SIGINT, SIGTERM};
-    let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM]) else {
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+    let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP]) else {
         return;
     };
     std::thread::spawn(move || {
@@ -192,10 +194,16 @@ pub fn remove_temporary_files_on_signals() {
 }
 
 /// Follows symlinks (relative ones from their own directory) to the path that is
-/// really written; a dangling link gives its target.
+/// really written; a dangling link gives its target. A descriptor's path
+/// (`/proc/self/fd/N` or `/dev/fd/N`, what `/dev/stdout` links to) is where it
+/// stops: its link names no path to follow (`pipe:[…]`), or one that the
+/// descriptor may no longer be.
 fn resolve(path: &Path) -> Result<PathBuf, WriteFailure> {
     let mut current = path.to_path_buf();
     for _ in 0..40 {
+        if descriptor(&current).is_some() {
+            return Ok(current);
+        }
         match fs::symlink_metadata(&current) {
             Ok(m) if m.file_type().is_symlink() => {
                 let link = fs::read_link(&current)
@@ -214,8 +222,27 @@ fn resolve(path: &Path) -> Result<PathBuf, WriteFailure> {
     )))
 }
 
+/// The descriptor that `path` names, for `/proc/self/fd/N` and `/dev/fd/N`.
+fn descriptor(path: &Path) -> Option<u32> {
+    let name = path.to_str()?;
+    let n = name
+        .strip_prefix("/proc/self/fd/")
+        .or_else(|| name.strip_prefix("/dev/fd/"))?;
+    n.parse()
+        .ok()
+        .filter(|_| n.bytes().all(|b| b.is_ascii_digit()))
+}
+
+/// Whether `path` is stdout: `-`, or a path to descriptor 1 (`/dev/stdout`).
+pub fn is_stdout(path: &str) -> bool {
+    path == "-" || resolve(Path::new(path)).is_ok_and(|t| descriptor(&t) == Some(1))
+}
+
 /// Writes `write`'s output to `path` (`-` is stdout); `seek`: the writer seeks
-/// back in what it wrote.
+/// back in what it wrote. A path to one of the process's descriptors
+/// (`/dev/stdout`, `/dev/stderr`, `/dev/fd/N`) is written through it as it is, as
+/// `-` is: stdout and stderr through the descriptors themselves (so a shell's
+/// `>>` appends), another reopened for appending.
 pub fn write_to(
     path: &str,
     seek: bool,
@@ -232,6 +259,37 @@ pub fn write_to(
         return direct(File::from(fd), "stdout", seek, write);
     }
     let target = resolve(Path::new(path))?;
+    match descriptor(&target) {
+        Some(1) => {
+            let fd = STDOUT
+                .get()
+                .and_then(|fd| fd.as_ref())
+                .ok_or_else(|| {
+                    failed(format!(
+                        "{path}: stdout is closed: the output would be lost"
+                    ))
+                })?
+                .try_clone()
+                .map_err(|e| failed(format!("{path}: {e}")))?;
+            return direct(File::from(fd), path, seek, write);
+        }
+        Some(2) => {
+            use std::os::fd::AsFd;
+            let fd = io::stderr()
+                .as_fd()
+                .try_clone_to_owned()
+                .map_err(|e| failed(format!("{path}: {e}")))?;
+            return direct(File::from(fd), path, seek, write);
+        }
+        Some(_) => {
+            let file = OpenOptions::new()
+                .append(true)
+                .open(&target)
+                .map_err(|e| bad_path(format!("{path}: {e}")))?;
+            return direct(file, path, seek, write);
+        }
+        None => {}
+    }
     match fs::metadata(&target) {
         Ok(m) if m.is_dir() => Err(bad_path(format!("{path}: is a directory"))),
         Ok(m) if m.is_file() => atomically(path, &target, Some(m.permissions()), write),

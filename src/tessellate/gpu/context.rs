@@ -24,7 +24,8 @@ pub struct GpuContext {
     timeout: Duration,
 }
 
-/// The adapters wgpu finds for the backends in `WGPU_BACKEND` (all when unset).
+/// The adapters wgpu finds for the backends in `WGPU_BACKEND` (all when unset or
+/// empty).
 pub fn list_adapters() -> Vec<wgpu::AdapterInfo> {
     let instance = instance_from_env();
     pollster::block_on(instance.enumerate_adapters(backends_from_env()))
@@ -46,7 +47,11 @@ pub(crate) fn shares_host_memory(device_type: wgpu::DeviceType) -> bool {
 }
 
 fn backends_from_env() -> wgpu::Backends {
-    wgpu::Backends::from_env().unwrap_or(wgpu::Backends::all())
+    // (Empty is taken as unset: wgpu reads it as no backend at all.)
+    match std::env::var("WGPU_BACKEND") {
+        Ok(v) if !v.trim().is_empty() => wgpu::Backends::from_comma_list(&v),
+        _ => wgpu::Backends::all(),
+    }
 }
 
 fn instance_from_env() -> wgpu::Instance {

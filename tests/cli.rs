@@ -345,6 +345,16 @@ fn json_input_every_format() {
     let input = scene_file();
     let input = input.to_str().unwrap();
     let scene = casteljau::io::read_json(SCENE_JSON).unwrap();
+    // A Hermite's four as an array, in their order, are the same segment.
+    let array = SCENE_JSON.replace(
+        r#"{ "p0": [0, 0, 0], "p1": [4, 0, 0], "t0": [0, 6, 0], "t1": [0, -6, 0] }"#,
+        "[[0, 0, 0], [4, 0, 0], [0, 6, 0], [0, -6, 0]]",
+    );
+    assert_ne!(array, SCENE_JSON);
+    assert_eq!(
+        casteljau::io::read_json(&array).unwrap().segments,
+        scene.segments
+    );
     let (json, tess) = tessellate_json(input, "cpu", &["--tolerance", "0.01"]).unwrap();
     assert_eq!(json["tolerance"], 0.01);
     assert_eq!(json["subdivision"], "pow2");

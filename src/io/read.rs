@@ -27,7 +27,9 @@ struct JsonHermite {
 
 /// Reads `{ "segments": [ { "bezier": [[x, y], …], "path": 0 }, { "hermite": { "p0",
 /// "p1", "t0", "t1" } } ] }`. Points have 2 or 3 coordinates, one dimension per
-/// segment; `bezier` takes 2 to 8 control points; `path` defaults to 0.
+/// segment; `bezier` takes 2 to 8 control points; `hermite` also takes its four
+/// as an array, `[p0, p1, t0, t1]` (serde's sequence form of a struct); `path`
+/// defaults to 0.
 pub fn read_json(text: &str) -> Result<Scene, InputError> {
     let mut scene = Scene::default();
     let mut de = serde_json::Deserializer::from_str(text);

@@ -1418,25 +1418,26 @@ fn inputs_are_read_as_tessellate_and_analyze_agree() {
     );
     // The ends of the tolerance's range, as its refusal names them, are
     // accepted (f32::MAX's shortest digits, 3.4028235e38, read back above it).
-    let at = |t: &str| {
+    let at = |input: &str, t: &str| {
         sh(&format!(
-            "$B tessellate $IN --backend cpu --tolerance {t} -o /dev/null"
+            "$B tessellate {input} --backend cpu --tolerance {t} -o /dev/null"
         ))
     };
-    let out = at("3.4028235e38");
-    assert_eq!(out.status.code(), Some(2));
-    let message = String::from_utf8_lossy(&out.stderr).into_owned();
-    named_tolerance_is_kept(&message, ("and ", " (the f32 range)"), at);
+    let refused = |input: &str, t: &str| {
+        let out = at(input, t);
+        let message = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert_eq!(out.status.code(), Some(2), "{input} at {t}: {message}");
+        message
+    };
+    let message = refused("$IN", "3.4028235e38");
+    named_tolerance_is_kept(&message, ("and ", " (the f32 range)"), |t| at("$IN", t));
     // (The least is in range, but too fine for this segment's f32 output.)
     let least = message
         .split("between ")
         .nth(1)
-        .unwrap()
-        .split(" and")
-        .next()
-        .unwrap();
-    let out = at(least);
-    let stderr = String::from_utf8_lossy(&out.stderr);
+        .and_then(|m| m.split(" and").next())
+        .unwrap_or_else(|| panic!("{message}"));
+    let stderr = refused("$IN", least);
     assert!(
         stderr.contains("cannot be kept in f32 output"),
         "{least}: {stderr}"
@@ -1450,14 +1451,7 @@ fn inputs_are_read_as_tessellate_and_analyze_agree() {
     )
     .unwrap();
     let tiny = tiny.to_str().unwrap();
-    let at = |t: &str| {
-        sh(&format!(
-            "$B tessellate {tiny} --backend cpu --tolerance {t} -o /dev/null"
-        ))
-    };
-    let out = at("1.2e-38");
-    assert_eq!(out.status.code(), Some(2));
-    let message = String::from_utf8_lossy(&out.stderr).into_owned();
+    let message = refused(tiny, "1.2e-38");
     let named = message
         .split("keeps tolerances of ")
         .nth(1)
@@ -1465,7 +1459,9 @@ fn inputs_are_read_as_tessellate_and_analyze_agree() {
         .unwrap_or_else(|| panic!("{message}"));
     let mantissa = named.split('e').next().unwrap().replace('.', "");
     assert!(mantissa.trim_start_matches('0').len() <= 4, "{message}");
-    named_tolerance_is_kept(&message, ("keeps tolerances of ", " or more"), at);
+    named_tolerance_is_kept(&message, ("keeps tolerances of ", " or more"), |t| {
+        at(tiny, t)
+    });
     // analyze refuses what tessellate refuses.
     let huge = scratch("huge.json");
     std::fs::write(&huge, r#"{ "segments": [ { "bezier": [[0, 0], [1e308, 1e308], [2, 0]] }, { "bezier": [[2, 0], [3, 1]] } ] }"#).unwrap();

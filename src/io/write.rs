@@ -513,9 +513,9 @@ impl Number {
 }
 
 /// The SVG root and group start tags for `view_box`, the stroke width a
-/// thousandth of its larger side.
+/// thousandth of its larger side (1 for a view box of no size).
 fn write_svg_header(w: &mut dyn Write, [x, y, width, height]: [f64; 4]) -> io::Result<()> {
-    let stroke = (width.max(height) / 1000.0).max(1e-9);
+    let stroke = stroke_width(width, height);
     writeln!(
         w,
         "<svg xmlns=\"http://www.w3.org/2000/svg\" viewBox=\"{x} {y} {width} {height}\" width=\"{width}\" height=\"{height}\">"
@@ -524,6 +524,12 @@ fn write_svg_header(w: &mut dyn Write, [x, y, width, height]: [f64; 4]) -> io::R
         w,
         "<g fill=\"none\" stroke=\"black\" stroke-width=\"{stroke}\" stroke-linejoin=\"round\">"
     )
+}
+
+/// A thousandth of the larger side, at any size (1 for none: a point).
+fn stroke_width(width: f64, height: f64) -> f64 {
+    let side = width.max(height);
+    if side > 0.0 { side / 1000.0 } else { 1.0 }
 }
 
 /// Writes a whole tessellation of `scene` (one slice) to `w`: [`Writer`] in one
@@ -556,6 +562,14 @@ pub const BIN_MAGIC: [u8; 8] = *b"CSTLJAU\0";
 mod tests {
     use super::*;
     use crate::{Bezier, tessellate_cpu};
+
+    #[test]
+    fn svg_strokes_are_a_thousandth_of_the_drawing_at_any_size() {
+        assert_eq!(stroke_width(2000.0, 500.0), 2.0);
+        // (A floor of 1e-9 made a 4e-11 drawing's strokes 25 times its size.)
+        assert_eq!(stroke_width(4e-11, 1e-11), 4e-14);
+        assert_eq!(stroke_width(0.0, 0.0), 1.0);
+    }
 
     #[test]
     fn binary_counts_are_written_where_the_output_starts() {

@@ -1040,15 +1040,14 @@ fn outputs_are_written_where_they_point_and_keep_their_mode() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(String::from_utf8_lossy(&out.stdout).starts_with("{\"tolerance\""));
-    // A path to a descriptor is written through it, as -o - is: /dev/stdout to a
-    // pipe (its link names no file), and to a file opened for appending by the
-    // shell (kept, not replaced); /dev/fd/3 likewise, and /dev/stderr.
+    // A path to descriptor 1 is stdout, written through it as -o - is:
+    // /dev/stdout to a pipe (its link names no file), and to a file the shell
+    // opened for appending (kept, not replaced); /proc/PID/fd/1 likewise.
     let obj = "--backend cpu --format obj";
     let out = sh(&format!(
         "echo old > {d}/log && $B -q tessellate $IN {obj} -o /dev/stdout >> {d}/log \
-         && $B -q tessellate $IN {obj} -o /dev/fd/3 3>> {d}/log \
          && $B -q tessellate $IN {obj} -o /dev/stdout | cat >> {d}/log \
-         && $B -q tessellate $IN {obj} -o /dev/stderr 2>> {d}/log"
+         && sh -c 'exec \"$0\" -q tessellate \"$1\" {obj} -o /proc/$$/fd/1' $B $IN >> {d}/log"
     ));
     assert!(
         out.status.success(),
@@ -1057,7 +1056,15 @@ fn outputs_are_written_where_they_point_and_keep_their_mode() {
     );
     let log = std::fs::read_to_string(format!("{d}/log")).unwrap();
     assert!(log.starts_with("old\n# casteljau"), "{log}");
-    assert_eq!(log.matches("# casteljau").count(), 4, "{log}");
+    assert_eq!(log.matches("# casteljau").count(), 3, "{log}");
+    // Another descriptor's is refused: stderr carries the messages, and one the
+    // process opened itself may be its input (/dev/fd/0 here).
+    for target in ["/dev/stderr", "/dev/fd/0", "/dev/fd/5"] {
+        let out = sh(&format!("$B tessellate $IN {obj} -o {target} < $IN"));
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{target}: {stderr}");
+        assert!(stderr.contains("only stdout"), "{target}: {stderr}");
+    }
     // Bad paths are exit 2 with a message; write errors exit 1; nothing left behind.
     for (target, code, says) in [
         (format!("{d}/missing/x.json"), 2, "does not exist"),
@@ -1146,12 +1153,26 @@ fn a_signal_leaves_no_temporary_file() {
     json.push_str("{\"bezier\": [[0, 0], [1, 1]]}]}");
     let input = scratch("signal.json");
     std::fs::write(&input, json).unwrap();
-    for (signal, code) in [("TERM", 143), ("INT", 130), ("HUP", 129)] {
-        let dir = scratch(&format!("signal-{signal}"));
+    // The last: SIGHUP ignored from the start (as under nohup) stays ignored, and
+    // the run finishes.
+    for (signal, code) in [("TERM", 143), ("INT", 130), ("HUP", 129), ("HUP", 0)] {
+        let ignored = code == 0;
+        let dir = scratch(&format!("signal-{signal}-{code}"));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
         let target = dir.join("out.json");
-        let mut child = bin()
+        let mut command = if ignored {
+            let mut sh = Command::new("sh");
+            sh.args([
+                "-c",
+                "trap '' HUP; exec \"$0\" \"$@\"",
+                env!("CARGO_BIN_EXE_casteljau"),
+            ]);
+            sh
+        } else {
+            bin()
+        };
+        let mut child = command
             .args([
                 "tessellate",
                 input.to_str().unwrap(),
@@ -1193,7 +1214,7 @@ fn a_signal_leaves_no_temporary_file() {
             "SIG{signal}: {} left behind",
             temp.display()
         );
-        assert!(!target.exists());
+        assert_eq!(target.exists(), ignored, "SIG{signal}");
     }
 }
 
@@ -1408,13 +1429,15 @@ fn inputs_are_read_as_tessellate_and_analyze_agree() {
     let out = sh("WGPU_BACKEND=bogus $B tessellate $IN -o /dev/null");
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("WGPU_BACKEND=bogus"));
-    // An empty one is taken as unset, by the library too (the adapter is found).
-    let out = sh("WGPU_BACKEND= $B tessellate $IN --backend gpu -o /dev/null");
-    assert!(
-        out.status.success() || (out.status.code() == Some(3) && !in_ci()),
-        "{:?}: {}",
-        out.status,
-        String::from_utf8_lossy(&out.stderr)
+    // An empty one is taken as unset, by the library too: the same adapter found
+    // (or none) as with it set.
+    let set = sh("$B tessellate $IN --backend gpu -o /dev/null");
+    let empty = sh("WGPU_BACKEND= $B tessellate $IN --backend gpu -o /dev/null");
+    assert_eq!(
+        empty.status.code(),
+        set.status.code(),
+        "{}",
+        String::from_utf8_lossy(&empty.stderr)
     );
     // The ends of the tolerance's range, as its refusal names them, are
     // accepted (f32::MAX's shortest digits, 3.4028235e38, read back above it).

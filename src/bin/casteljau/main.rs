@@ -43,10 +43,11 @@ missing or unwritable TMPDIR for a spool or spill file) or output path, a tolera
 
 Outputs: a regular file (or a new one) is written to a temporary file beside it and
 renamed into place (an existing file keeps its mode, a new one gets 0666 less the
-umask; a symlink's target is replaced); stdout (-, or /dev/stdout), devices and
-FIFOs are written directly, as the input is read (an error in a later part of a
-large input leaves what was written before it there; the exit code says).
-SIGINT, SIGTERM and SIGHUP remove the temporary file (exit 130, 143, 129).";
+umask; a symlink's target is replaced); stdout (-, or /dev/stdout; another
+descriptor's path is refused), devices and FIFOs are written directly, as the
+input is read (an error in a later part of a large input leaves what was written
+before it there; the exit code says). SIGINT, SIGTERM and SIGHUP remove the
+temporary file (exit 130, 143, 129).";
 
 const AFTER_RENDER: &str = "\
 Examples:
@@ -530,13 +531,15 @@ fn four_digits_up(x: f64) -> f64 {
         return x;
     }
     let e = x.log10().floor() as i32 - 3;
-    let mut digits = (x / 10f64.powi(e)).ceil() as u64;
+    // From one below the quotient's ceiling (which the division's rounding may
+    // put one above: 1e-5 / 1e-9), the least whose decimal is not below x.
+    let mut digits = ((x / 10f64.powi(e)).ceil() as u64).saturating_sub(1);
     loop {
-        match format!("{digits}e{e}").parse::<f64>() {
-            Ok(v) if v >= x => return v,
-            Ok(_) => digits += 1,
-            Err(_) => return x,
+        let v: f64 = format!("{digits}e{e}").parse().unwrap_or(f64::INFINITY);
+        if v >= x {
+            return v;
         }
+        digits += 1;
     }
 }
 
@@ -1120,7 +1123,7 @@ impl Drawing {
         {
             return Err(bad_input(format!(
                 "{name}: the drawing's extent, {} × {}, is too small to map onto {width} × \
-                 {height} pixels in f32 (a scale past 3.4e38)",
+                 {height} pixels in f32 (a scale or offset past f32's range)",
                 casteljau::Readable(view[2]),
                 casteljau::Readable(view[3])
             )));

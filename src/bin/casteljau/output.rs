@@ -1,8 +1,8 @@
 //! Writing an output: whole or not at all where it is a regular file (a temporary
 //! file beside it, renamed into place, with the mode an existing file had or the
 //! umask's for a new one), directly where it is stdout, a character device or a
-//! FIFO (or a path to one of the process's descriptors, `/dev/stdout`); symlinks
-//! followed. A temporary file is removed on SIGINT, SIGTERM and SIGHUP.
+//! FIFO (and `/dev/stdout`, a path to descriptor 1; one to another descriptor is
+//! refused); symlinks followed. A temporary file is removed on SIGINT, SIGTERM and SIGHUP.
 
 use std::fs::{self, File, OpenOptions};
 use std::io::{self, BufWriter, Write};
@@ -177,10 +177,15 @@ fn direct(
 }
 
 /// Removes the pending temporary file and exits 128 + signal on SIGINT, SIGTERM
-/// or SIGHUP (a closed terminal or session).
+/// or SIGHUP (a closed terminal or session); a signal the process started with
+/// ignored (`nohup`, a background job's SIGINT) stays ignored.
 pub fn remove_temporary_files_on_signals() {
     use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
-    let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP]) else {
+    let handled: Vec<i32> = [SIGINT, SIGTERM, SIGHUP]
+        .into_iter()
+        .filter(|&s| !ignored(s))
+        .collect();
+    let Ok(mut signals) = signal_hook::iterator::Signals::new(handled) else {
         return;
     };
     std::thread::spawn(move || {
@@ -191,6 +196,19 @@ pub fn remove_temporary_files_on_signals() {
             std::process::exit(128 + signal);
         }
     });
+}
+
+/// Whether `signal` is ignored in this process, from the `SigIgn` mask in
+/// `/proc/self/status` (false where it cannot be read).
+fn ignored(signal: i32) -> bool {
+    let Ok(status) = fs::read_to_string("/proc/self/status") else {
+        return false;
+    };
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("SigIgn:"))
+        .and_then(|mask| u64::from_str_radix(mask.trim(), 16).ok())
+        .is_some_and(|mask| (1..=64).contains(&signal) && mask & (1 << (signal - 1)) != 0)
 }
 
 /// Follows symlinks (relative ones from their own directory) to the path that is
@@ -222,12 +240,25 @@ fn resolve(path: &Path) -> Result<PathBuf, WriteFailure> {
     )))
 }
 
-/// The descriptor that `path` names, for `/proc/self/fd/N` and `/dev/fd/N`.
+/// The descriptor that `path` names: `N` of `/dev/fd/N`, or of `/proc/P/fd/N` with
+/// `P` `self`, `thread-self` or this process's id.
 fn descriptor(path: &Path) -> Option<u32> {
-    let name = path.to_str()?;
-    let n = name
-        .strip_prefix("/proc/self/fd/")
-        .or_else(|| name.strip_prefix("/dev/fd/"))?;
+    use std::path::Component::{Normal, RootDir};
+    let parts: Vec<_> = path.components().collect();
+    let n = match parts.as_slice() {
+        [RootDir, Normal(dev), Normal(fd), Normal(n)] if *dev == "dev" && *fd == "fd" => n,
+        [RootDir, Normal(proc), Normal(who), Normal(fd), Normal(n)]
+            if *proc == "proc"
+                && *fd == "fd"
+                && (*who == "self"
+                    || *who == "thread-self"
+                    || who.to_str() == Some(&std::process::id().to_string())) =>
+        {
+            n
+        }
+        _ => return None,
+    };
+    let n = n.to_str()?;
     n.parse()
         .ok()
         .filter(|_| n.bytes().all(|b| b.is_ascii_digit()))
@@ -239,10 +270,9 @@ pub fn is_stdout(path: &str) -> bool {
 }
 
 /// Writes `write`'s output to `path` (`-` is stdout); `seek`: the writer seeks
-/// back in what it wrote. A path to one of the process's descriptors
-/// (`/dev/stdout`, `/dev/stderr`, `/dev/fd/N`) is written through it as it is, as
-/// `-` is: stdout and stderr through the descriptors themselves (so a shell's
-/// `>>` appends), another reopened for appending.
+/// back in what it wrote. A path to descriptor 1 (`/dev/stdout`,
+/// `/proc/self/fd/1`) is stdout, written through the descriptor as `-` is (so a
+/// shell's `>>` appends); a path to another descriptor is refused.
 pub fn write_to(
     path: &str,
     seek: bool,
@@ -273,20 +303,13 @@ pub fn write_to(
                 .map_err(|e| failed(format!("{path}: {e}")))?;
             return direct(File::from(fd), path, seek, write);
         }
-        Some(2) => {
-            use std::os::fd::AsFd;
-            let fd = io::stderr()
-                .as_fd()
-                .try_clone_to_owned()
-                .map_err(|e| failed(format!("{path}: {e}")))?;
-            return direct(File::from(fd), path, seek, write);
-        }
-        Some(_) => {
-            let file = OpenOptions::new()
-                .append(true)
-                .open(&target)
-                .map_err(|e| bad_path(format!("{path}: {e}")))?;
-            return direct(file, path, seek, write);
+        // stderr carries the messages; another descriptor may be one this process
+        // opened itself (its input).
+        Some(n) => {
+            return Err(bad_path(format!(
+                "{path}: descriptor {n}: only stdout is written through its descriptor \
+                 (/dev/stdout, or -o -); name a file"
+            )));
         }
         None => {}
     }

@@ -1153,9 +1153,24 @@ fn a_signal_leaves_no_temporary_file() {
     json.push_str("{\"bezier\": [[0, 0], [1, 1]]}]}");
     let input = scratch("signal.json");
     std::fs::write(&input, json).unwrap();
-    // The last: SIGHUP ignored from the start (as under nohup) stays ignored, and
-    // the run finishes.
-    for (signal, code) in [("TERM", 143), ("INT", 130), ("HUP", 129), ("HUP", 0)] {
+    // A signal ignored from the start (as under nohup, or SIGINT in a script's
+    // background job, where this test may run: the child inherits it) stays
+    // ignored, and the run finishes; the last run ignores SIGHUP so.
+    let ignored_here = |n: u32| {
+        std::fs::read_to_string("/proc/self/status")
+            .unwrap()
+            .lines()
+            .find_map(|l| l.strip_prefix("SigIgn:"))
+            .and_then(|m| u64::from_str_radix(m.trim(), 16).ok())
+            .is_some_and(|m| m & (1 << (n - 1)) != 0)
+    };
+    let code = |n: u32| if ignored_here(n) { 0 } else { 128 + n as i32 };
+    for (signal, code) in [
+        ("TERM", code(15)),
+        ("INT", code(2)),
+        ("HUP", code(1)),
+        ("HUP", 0),
+    ] {
         let ignored = code == 0;
         let dir = scratch(&format!("signal-{signal}-{code}"));
         let _ = std::fs::remove_dir_all(&dir);

@@ -1113,8 +1113,8 @@ impl Drawing {
                 8,
             ),
         };
-        // (A drawing whose extent is too small for f32 pixels: a scale past f32's
-        // range.)
+        // (A drawing whose extent is too small for f32 pixels: a scale, or an
+        // offset for where it lies, past f32's range.)
         if !transform
             .scale
             .iter()

@@ -1935,6 +1935,27 @@ fn render_draws_png_images() {
         stderr.contains("too-small.json") && stderr.contains("too small to map"),
         "{stderr}"
     );
+    // One that fits, at a pixel tolerance below f32's range in its own units:
+    // the file and the flag named.
+    std::fs::write(
+        &tiny,
+        r#"{ "segments": [ { "bezier": [[0, 0], [1e-30, 3e-30], [3e-30, 0]] } ] }"#,
+    )
+    .unwrap();
+    let r = run(&[
+        "render",
+        tiny.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--tolerance",
+        "1e-9",
+    ]);
+    let stderr = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("too-small.json: --tolerance 1e-9 pixels at scale"),
+        "{stderr}"
+    );
     // tessellate writes PNG by --format or by the extension.
     let out = scratch("tessellated.png");
     let r = run(&[

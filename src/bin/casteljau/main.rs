@@ -1136,7 +1136,9 @@ impl Drawing {
                     let px = casteljau::Readable(px);
                     let e = argument(e);
                     let scale = f32_text(transform.scale[0]);
-                    bad_input(format!("--tolerance {px} pixels at scale {scale}: {e}"))
+                    bad_input(format!(
+                        "{name}: --tolerance {px} pixels at scale {scale}: {e}"
+                    ))
                 })?
                 .with_subdivision(options.subdivision)
                 .with_max_level(options.max_level)

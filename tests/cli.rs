@@ -1916,42 +1916,33 @@ fn render_draws_png_images() {
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     assert_eq!(png_size(&std::fs::read(&out).unwrap()), (200, 100));
     // A drawing too small for f32 pixels (1024 / 2e-37 is past f32's range) is
-    // refused, naming the file and why.
+    // refused, naming the file and why; one that fits, at a pixel tolerance below
+    // f32's range in its own units, names the file and the flag.
     let tiny = scratch("too-small.json");
-    std::fs::write(
-        &tiny,
-        r#"{ "segments": [ { "bezier": [[0, 0], [1e-37, 1e-37], [2e-37, 0]] } ] }"#,
-    )
-    .unwrap();
-    let r = run(&[
-        "render",
-        tiny.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-    ]);
-    let stderr = String::from_utf8_lossy(&r.stderr);
-    assert_eq!(r.status.code(), Some(2), "{stderr}");
+    let refused = |points: &str, flags: &[&str]| {
+        let segments = format!(r#"{{ "segments": [ {{ "bezier": {points} }} ] }}"#);
+        std::fs::write(&tiny, segments).unwrap();
+        let mut args = vec![
+            "render",
+            tiny.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ];
+        args.extend(flags);
+        let r = run(&args);
+        let stderr = String::from_utf8_lossy(&r.stderr).into_owned();
+        assert_eq!(r.status.code(), Some(2), "{stderr}");
+        stderr
+    };
+    let stderr = refused("[[0, 0], [1e-37, 1e-37], [2e-37, 0]]", &[]);
     assert!(
         stderr.contains("too-small.json") && stderr.contains("too small to map"),
         "{stderr}"
     );
-    // One that fits, at a pixel tolerance below f32's range in its own units:
-    // the file and the flag named.
-    std::fs::write(
-        &tiny,
-        r#"{ "segments": [ { "bezier": [[0, 0], [1e-30, 3e-30], [3e-30, 0]] } ] }"#,
-    )
-    .unwrap();
-    let r = run(&[
-        "render",
-        tiny.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--tolerance",
-        "1e-9",
-    ]);
-    let stderr = String::from_utf8_lossy(&r.stderr);
-    assert_eq!(r.status.code(), Some(2), "{stderr}");
+    let stderr = refused(
+        "[[0, 0], [1e-30, 3e-30], [3e-30, 0]]",
+        &["--tolerance", "1e-9"],
+    );
     assert!(
         stderr.contains("too-small.json: --tolerance 1e-9 pixels at scale"),
         "{stderr}"

@@ -652,6 +652,19 @@ fn caller_supplied_device() {
     let (device, queue) =
         pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor::default())).unwrap();
     let mine = GpuTessellator::new(GpuContext::from_device(device, queue)).unwrap();
+    // One opened with downlevel limits (4 storage buffers a stage, the passes bind
+    // 8) is refused at once, naming the limit.
+    let (small, small_queue) =
+        pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            required_limits: wgpu::Limits::downlevel_defaults(),
+            ..Default::default()
+        }))
+        .unwrap();
+    let err = GpuTessellator::new(GpuContext::from_device(small, small_queue)).unwrap_err();
+    assert!(
+        matches!(err, Error::InvalidArgument(_)) && err.to_string().contains("storage buffers"),
+        "{err}"
+    );
     // Over 2^16 segments: packed by one thread per core, each part into staging
     // memory of its own (this device does not map storage buffers).
     let segments = random_batch(21, 70_000);
@@ -1921,6 +1934,16 @@ mod rendering {
         let indices = r.line_list(&resident).unwrap();
         let list = r.render_line_list(&resident, &indices, &view, &ro).unwrap();
         assert_eq!(list, indirect);
+        // Buffers of another length than the chunks are another tessellation's:
+        // refused, not drawn in part.
+        assert!(matches!(
+            r.render_lines(&resident, &args[..0], &view, &ro),
+            Err(Error::InvalidArgument(_))
+        ));
+        assert!(matches!(
+            r.render_line_list(&resident, &[], &view, &ro),
+            Err(Error::InvalidArgument(_))
+        ));
         // And the buffer holds every chord once, in order (an image can hide a
         // chord drawn over by others).
         let want: Vec<u32> = host

@@ -940,6 +940,10 @@ fn cpu_threads_and_reused_buffers_change_nothing() {
             .is_err()
         );
         assert!(xy.is_empty() && ranges.is_empty());
+        // And tessellate_cpu_into's, which held a result.
+        assert!(tessellate_cpu_into(&segments, &too_fine, &mut reused).is_err());
+        assert!(reused.vertices.is_empty() && reused.segments.is_empty());
+        tessellate_cpu_into(&segments, &options, &mut reused).unwrap();
     }
     // From f32 points: the same as from the Segments of the same points, cubics
     // (the fused count and emit) and quadratics (the general path), 2D and 3D.

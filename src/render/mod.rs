@@ -328,6 +328,20 @@ impl Image {
     }
 }
 
+/// That `given` (`what`: buffers made for `tessellation`) has one per chunk: a
+/// list of another length is for another tessellation, and would draw some
+/// chunks with another's buffers or leave them out.
+fn one_per_chunk(tessellation: &GpuTessellation, given: usize, what: &str) -> Result<()> {
+    let chunks = tessellation.chunks.len();
+    if given != chunks {
+        return Err(Error::InvalidArgument(format!(
+            "{given} {what} for a tessellation of {chunks} chunks (one per chunk: made for it \
+             by the renderer)"
+        )));
+    }
+    Ok(())
+}
+
 /// 3×5 digits, one row per byte (bit 2 the left column).
 const DIGITS: [[u8; 5]; 10] = [
     [0b111, 0b101, 0b101, 0b101, 0b111],
@@ -473,7 +487,8 @@ impl Renderer {
     /// joined instead of capped; a closed path's first segment continues its
     /// last), `None` where segment `i` starts a path ([`joins`] finds them). Empty
     /// means every segment stands alone. Joins across chunks of the tessellation
-    /// are capped instead.
+    /// are capped instead. Blocks until the GPU has written the triangles (one
+    /// submission per chunk, waited for).
     pub fn stroke(
         &self,
         tessellation: &GpuTessellation,
@@ -583,6 +598,8 @@ impl Renderer {
     /// u32) per segment, written by the GPU from the ranges: a `LineStrip`
     /// pipeline draws the chunk with `multi_draw_indirect(buffer, 0,
     /// segment_count)` and no read-back. Usages `INDIRECT | STORAGE | COPY_SRC`.
+    /// Blocks until the GPU has written them (one submission per chunk, waited
+    /// for): make them once per tessellation, not per frame.
     pub fn draw_args(&self, tessellation: &GpuTessellation) -> Result<Vec<wgpu::Buffer>> {
         tessellation
             .chunks
@@ -597,6 +614,7 @@ impl Renderer {
     /// Per chunk of `tessellation`, a `u32` index buffer for a `LineList` draw of
     /// every chord (two indices each, segment after segment) and its index count:
     /// one plain `draw_indexed` per chunk. Usages `INDEX | STORAGE | COPY_SRC`.
+    /// Blocks until the GPU has written them, as [`Renderer::draw_args`] does.
     pub fn line_list(&self, tessellation: &GpuTessellation) -> Result<Vec<(wgpu::Buffer, u32)>> {
         tessellation
             .chunks
@@ -663,6 +681,7 @@ impl Renderer {
         transform: &Transform,
         options: &RenderOptions,
     ) -> Result<Image> {
+        one_per_chunk(tessellation, draw_args.len(), "draw_args")?;
         let pipeline = self.line_pipeline(tessellation.layout, true)?;
         let view = self.view(options, Some(transform), false);
         self.render(options, view, |pass| {
@@ -683,6 +702,7 @@ impl Renderer {
         transform: &Transform,
         options: &RenderOptions,
     ) -> Result<Image> {
+        one_per_chunk(tessellation, indices.len(), "indices")?;
         let pipeline = self.line_pipeline(tessellation.layout, false)?;
         let view = self.view(options, Some(transform), false);
         self.render(options, view, |pass| {

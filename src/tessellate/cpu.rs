@@ -132,22 +132,26 @@ fn thread_count(segments: usize) -> usize {
 
 /// [`tessellate_cpu`] into `out`, reusing its buffers (a renderer that
 /// re-tessellates every frame allocates, and faults in, its memory once). On an
-/// error `out` holds no result (its contents are unspecified).
+/// error `out` is left empty (its capacity kept), as the GPU's
+/// `tessellate_into` leaves it.
 ///
 /// The batch is counted (every segment prepared and counted) and emitted in
 /// chunks of 1,024 segments, on up to one thread per core (one per 8,192
 /// segments): as far as `out`'s vertices already reach, each chunk is emitted
 /// right after its count, once the chunk before it has taken its run of them;
 /// the vertices beyond (all of them, for an empty `out`) after `out` has grown to
-/// the total. A call that fails (a segment's error, the vertex budget) may have
-/// written part of the vertices `out` held. The results do not depend on the
-/// number of threads.
+/// the total. The results do not depend on the number of threads.
 pub fn tessellate_cpu_into(
     segments: &[Segment],
     options: &TessellationOptions,
     out: &mut Tessellation,
 ) -> Result<()> {
-    run::<_, [f32; 4], 4>(segments, options, &mut out.vertices, &mut out.segments)
+    let result = run::<_, [f32; 4], 4>(segments, options, &mut out.vertices, &mut out.segments);
+    if result.is_err() {
+        out.vertices.clear();
+        out.segments.clear();
+    }
+    result
 }
 
 /// [`tessellate_cpu_into`] with the vertices in `layout` — `[x, y, z, t]`,

@@ -120,7 +120,9 @@ impl VertexLayout {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Pod, Zeroable)]
 pub struct GpuRange {
-    /// First vertex (chunk base included).
+    /// First vertex: in a resident chunk ([`GpuChunk::ranges`](super::GpuChunk)),
+    /// from the start of that chunk's vertex buffer; as read back, from the start
+    /// of the whole output.
     pub first: u32,
     /// Vertex count.
     pub count: u32,
@@ -178,18 +180,34 @@ pub struct Packed {
 /// (converted to `f64` exactly) as [`budget::prepare`] prepares a [`Segment`], so
 /// both give the same packed form, counts and vertices.
 ///
+/// Built by [`BezierF32::new`] (or `new_2d`, `new_3d`), which checks the
+/// dimension, the degree and the length; its fields are private so that nothing
+/// skips those checks (a degree of 8 or a dimension of 4 would misread the points).
+///
 /// [`budget::prepare`]: crate::tessellate::budget::prepare
 #[derive(Debug, Clone, Copy)]
 pub struct BezierF32<'a> {
-    /// The control points' coordinates.
-    pub points: &'a [f32],
-    /// 2 or 3.
-    pub dimension: usize,
-    /// 1 (lines) to 7.
-    pub degree: usize,
+    points: &'a [f32],
+    dimension: usize,
+    degree: usize,
 }
 
 impl<'a> BezierF32<'a> {
+    /// The control points' coordinates.
+    pub fn points(&self) -> &'a [f32] {
+        self.points
+    }
+
+    /// 2 or 3.
+    pub fn dimension(&self) -> usize {
+        self.dimension
+    }
+
+    /// 1 (lines) to 7.
+    pub fn degree(&self) -> usize {
+        self.degree
+    }
+
     /// 2D segments of `degree` (1..=7) from `[x, y]` points.
     pub fn new_2d(points: &'a [[f32; 2]], degree: usize) -> Result<Self> {
         Self::new(bytemuck::cast_slice(points), 2, degree)

@@ -63,6 +63,8 @@ const LISTED: u32 = 16;
 /// ends an invocation's loops after 65535 iterations, all loops together).
 const LOOP_VERTICES: u32 = 32768;
 const MAX_GROUPS: u32 = 65535;
+/// The most storage buffers one pass binds (the emit's; adaptive mode's count).
+const STORAGE_BUFFERS: u32 = 8;
 
 /// Time spent per phase, summed over chunks (wall clock on the host, each phase
 /// waited for).
@@ -416,6 +418,16 @@ impl GpuTessellator {
     /// mapping) are built on first use.
     pub fn new(ctx: GpuContext) -> Result<Self> {
         let device = ctx.device().clone();
+        // (A caller's device may have been opened with fewer: downlevel limits
+        // allow 4.)
+        let storage = device.limits().max_storage_buffers_per_shader_stage;
+        if storage < STORAGE_BUFFERS {
+            return Err(Error::InvalidArgument(format!(
+                "the device allows {storage} storage buffers per shader stage; the emit pass and \
+                 adaptive mode's count bind {STORAGE_BUFFERS} (open it with \
+                 wgpu::Limits::default() or the adapter's limits)"
+            )));
+        }
         let [scan_blocks, add_block_offsets] = ctx.scoped(|| {
             [
                 build_pipeline(&device, "scan", shaders::SCAN, "scan_blocks"),
@@ -765,7 +777,8 @@ impl GpuTessellator {
     }
 
     /// Copies a resident tessellation back to the host (ranges made global). Its
-    /// layout must be [`VertexLayout::Vec4`]; [`GpuTessellator::read_into`] reads any.
+    /// layout must be [`VertexLayout::Vec4`]; [`GpuTessellator::read_into`] reads any
+    /// (and says when the `u32` ranges cannot index it).
     pub fn read_resident(&self, resident: &GpuTessellation) -> Result<Tessellation> {
         if resident.layout != VertexLayout::Vec4 {
             return Err(Error::InvalidArgument(format!(
@@ -780,7 +793,9 @@ impl GpuTessellator {
 
     /// Copies a resident tessellation back into `vertices` (`V` the size of its
     /// layout's vertex) and `ranges` (made global), both reused, their contents
-    /// replaced (on an error both are left empty).
+    /// replaced (on an error both are left empty). Ranges index the vertices with
+    /// `u32`: a resident tessellation of more than `u32::MAX` vertices (which its
+    /// chunks hold) is an error here; read its chunks' buffers instead.
     pub fn read_into<V: bytemuck::Pod>(
         &self,
         resident: &GpuTessellation,

@@ -236,10 +236,36 @@ pub(crate) fn check_interval(start: f64, end: f64) -> Result<()> {
 #[derive(Debug, Clone, Copy)]
 pub struct Readable(pub f64);
 
+/// [`Readable`] for an f32: by the same rule, the shortest digits that read back
+/// as the same f32 ("1.1377778", "3.36e32").
+#[doc(hidden)]
+#[derive(Debug, Clone, Copy)]
+pub struct ReadableF32(pub f32);
+
+/// Whether [`Readable`] and [`ReadableF32`] write `x` plainly: zero, not finite,
+/// or from 1e-4 to below 1e6, compared in `x`'s own type (the f32 nearest 1e-4
+/// lies below 1e-4 as an f64, and reads "0.0001").
+macro_rules! plain {
+    ($x:expr) => {
+        $x == 0.0 || !$x.is_finite() || (1e-4..1e6).contains(&$x.abs())
+    };
+}
+
 impl std::fmt::Display for Readable {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let x = self.0;
-        if x == 0.0 || !x.is_finite() || (1e-4..1e6).contains(&x.abs()) {
+        if plain!(x) {
+            write!(f, "{x}")
+        } else {
+            write!(f, "{x:e}")
+        }
+    }
+}
+
+impl std::fmt::Display for ReadableF32 {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let x = self.0;
+        if plain!(x) {
             write!(f, "{x}")
         } else {
             write!(f, "{x:e}")
@@ -266,6 +292,13 @@ mod tests {
         for x in [0.1, 1.0 / 3.0, 6.0701638169497275e-5, 3.4028234663852886e38] {
             assert_eq!(read(x).parse::<f64>().unwrap(), x);
         }
+        // An f32 in its own shortest digits, by the same rule.
+        let read32 = |x: f32| ReadableF32(x).to_string();
+        assert_eq!(read32(1.1377778), "1.1377778");
+        assert_eq!(read32(1e-4), "0.0001");
+        assert_eq!(read32(3.36e32), "3.36e32");
+        assert_eq!(read32(0.001008), "0.001008");
+        assert_eq!(read32(f32::MAX), "3.4028235e38");
         let e = Error::ToleranceTooFine {
             segment: 3,
             tolerance: 0.25,

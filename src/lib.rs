@@ -26,9 +26,9 @@ mod error;
 
 pub use crate::curve::continuity::{Bridge, Continuity, Extension, Joint};
 pub use crate::curve::{Bezier, Curve, EndDerivatives, Hermite};
-#[doc(hidden)]
-pub use crate::error::Readable;
 pub use crate::error::{Error, Result};
+#[doc(hidden)]
+pub use crate::error::{Readable, ReadableF32};
 pub mod render;
 pub mod tessellate;
 

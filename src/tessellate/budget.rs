@@ -135,8 +135,8 @@ fn prepare_in_range(geometry: &[DVec3]) -> Prepared {
 /// count checks a batch in the caller's buffers
 /// ([`GpuBatch::from_buffers`](crate::tessellate::gpu::GpuBatch::from_buffers),
 /// whose `start` and `end` nothing else vouches for): the end (`"start"` or
-/// `"end"`), its written value and the curve's end `origin + q` in f64 (`q` the
-/// first or last relative control point).
+/// `"end"`), the index of its control point `q` (0 or the degree), its written
+/// value and the curve's end `origin + q` in f64.
 ///
 /// Each coordinate of a written end `v` must lie within `u·(2|oᵢ| + 3|qᵢ|) + 2^-122`
 /// of `oᵢ + qᵢ`. Then `|v − (o + q)| ≤ 2u·|o| + 3u·R + 2^-120`, within the error
@@ -155,22 +155,21 @@ fn prepare_in_range(geometry: &[DVec3]) -> Prepared {
 /// 2^-10)` of it plus `2^-123`, and the same overflow: so everything the GPU
 /// refuses for its ends is named here (and an end between the two thresholds,
 /// which the GPU passes, is named in place of a refusal for the tolerance).
-pub(crate) fn misplaced_end(p: &Prepared) -> Option<(&'static str, [f32; 3], [f64; 3])> {
+pub(crate) fn misplaced_end(p: &Prepared) -> Option<(&'static str, usize, [f32; 3], [f64; 3])> {
     let o = p.origin;
-    [
-        ("start", p.start, p.points[0]),
-        ("end", p.end, p.points[p.degree]),
-    ]
-    .into_iter()
-    .find_map(|(what, v, q)| {
-        let exact: [f64; 3] = std::array::from_fn(|i| f64::from(o[i]) + f64::from(q[i]));
-        let off = (0..3).any(|i| {
-            let first = UNIT_ROUNDOFF * (2.0 * f64::from(o[i]).abs() + 3.0 * f64::from(q[i]).abs());
-            let allowed = first * (1.0 - 1.0 / 1024.0) + pow2(-123);
-            (f64::from(v[i]) - exact[i]).abs() > allowed || (o[i] + q[i]).is_infinite()
-        });
-        off.then_some((what, v, exact))
-    })
+    [("start", 0, p.start), ("end", p.degree, p.end)]
+        .into_iter()
+        .find_map(|(what, k, v)| {
+            let q = p.points[k];
+            let exact: [f64; 3] = std::array::from_fn(|i| f64::from(o[i]) + f64::from(q[i]));
+            let off = (0..3).any(|i| {
+                let first =
+                    UNIT_ROUNDOFF * (2.0 * f64::from(o[i]).abs() + 3.0 * f64::from(q[i]).abs());
+                let allowed = first * (1.0 - 1.0 / 1024.0) + pow2(-123);
+                (f64::from(v[i]) - exact[i]).abs() > allowed || (o[i] + q[i]).is_infinite()
+            });
+            off.then_some((what, k, v, exact))
+        })
 }
 
 /// The tolerance as the GPU sees it: the largest f32 not above `tolerance`.

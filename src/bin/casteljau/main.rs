@@ -374,8 +374,8 @@ fn open_input(
         .extension()
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase);
+    // (`-` has no extension: stdin is typed by its content.)
     let is_svg = match extension.as_deref() {
-        _ if input == "-" => first == Some(b'<') || first == Some(0x1f),
         Some("svg" | "svgz") => true,
         Some("json") => false,
         _ => first == Some(b'<') || first == Some(0x1f),
@@ -499,16 +499,6 @@ fn all_allow(first: usize, last: usize, finest: f64, unit: &str) -> String {
     }
     let finest = casteljau::Readable(finest);
     format!("; segments {first} to {last} all allow tolerances just above {finest}{unit}")
-}
-
-/// An f32 in its shortest digits, as [`casteljau::Readable`] writes an f64 (an
-/// exponent outside 1e-4 to 1e6).
-fn f32_text(x: f32) -> String {
-    if x == 0.0 || !x.is_finite() || (1e-4..1e6).contains(&x.abs()) {
-        format!("{x}")
-    } else {
-        format!("{x:e}")
-    }
 }
 
 /// The finest tolerance that each of `segments` keeps within
@@ -1135,7 +1125,7 @@ impl Drawing {
                 .map_err(|e| {
                     let px = casteljau::Readable(px);
                     let e = argument(e);
-                    let scale = f32_text(transform.scale[0]);
+                    let scale = casteljau::ReadableF32(transform.scale[0]);
                     bad_input(format!(
                         "{name}: --tolerance {px} pixels at scale {scale}: {e}"
                     ))
@@ -1166,7 +1156,7 @@ impl Drawing {
                 "{name}: segment {segment}: --tolerance {} pixels ({} in the drawing's units, at {} pixels a unit) cannot be kept in f32 output; the finest this segment allows is just above {} pixels{}",
                 casteljau::Readable(self.pixel_tolerance.unwrap_or_default()),
                 casteljau::Readable(options.tolerance),
-                f32_text(transform.scale[0]),
+                casteljau::ReadableF32(transform.scale[0]),
                 casteljau::Readable(finest * scale),
                 keep_hint(
                     (0, last),

@@ -269,6 +269,22 @@ pub fn is_stdout(path: &str) -> bool {
     path == "-" || resolve(Path::new(path)).is_ok_and(|t| descriptor(&t) == Some(1))
 }
 
+/// A duplicate of the stdout taken at the start, for `-o -` and `/dev/stdout`;
+/// `prefix` leads the message where it was closed, `name` a failed duplicate's.
+fn stdout_file(prefix: &str, name: &str) -> Result<File, WriteFailure> {
+    let fd = STDOUT
+        .get()
+        .and_then(|fd| fd.as_ref())
+        .ok_or_else(|| {
+            failed(format!(
+                "{prefix}stdout is closed: the output would be lost"
+            ))
+        })?
+        .try_clone()
+        .map_err(|e| failed(format!("{name}: {e}")))?;
+    Ok(File::from(fd))
+}
+
 /// Writes `write`'s output to `path` (`-` is stdout); `seek`: the writer seeks
 /// back in what it wrote. A path to descriptor 1 (`/dev/stdout`,
 /// `/proc/self/fd/1`) is stdout, written through the descriptor as `-` is (so a
@@ -280,28 +296,13 @@ pub fn write_to(
 ) -> Result<(), WriteFailure> {
     not_empty(path)?;
     if path == "-" {
-        let fd = STDOUT
-            .get()
-            .and_then(|fd| fd.as_ref())
-            .ok_or_else(|| failed("stdout is closed: the output would be lost".into()))?
-            .try_clone()
-            .map_err(|e| failed(format!("stdout: {e}")))?;
-        return direct(File::from(fd), "stdout", seek, write);
+        return direct(stdout_file("", "stdout")?, "stdout", seek, write);
     }
     let target = resolve(Path::new(path))?;
     match descriptor(&target) {
         Some(1) => {
-            let fd = STDOUT
-                .get()
-                .and_then(|fd| fd.as_ref())
-                .ok_or_else(|| {
-                    failed(format!(
-                        "{path}: stdout is closed: the output would be lost"
-                    ))
-                })?
-                .try_clone()
-                .map_err(|e| failed(format!("{path}: {e}")))?;
-            return direct(File::from(fd), path, seek, write);
+            let file = stdout_file(&format!("{path}: "), path)?;
+            return direct(file, path, seek, write);
         }
         // stderr carries the messages; another descriptor may be one this process
         // opened itself (its input).

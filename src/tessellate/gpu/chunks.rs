@@ -238,8 +238,7 @@ impl GpuTessellator {
             Source::Batch(b) => self.read_prepared(b, index).and_then(|p| {
                 // (The caller's buffers: what the count refuses as an end point
                 // written away from the curve's end.)
-                if let Some((what, v, exact)) = budget::misplaced_end(&p) {
-                    let k = if what == "start" { 0 } else { p.degree };
+                if let Some((what, k, v, exact)) = budget::misplaced_end(&p) {
                     return Err(Error::Segment {
                         segment: index,
                         source: Box::new(Error::InvalidArgument(format!(

@@ -11,7 +11,7 @@ pub enum Error {
         got: usize,
     },
     /// A point has a number of coordinates other than 2 or 3.
-    #[error("point {point} has {got} coordinates; points have 2 or 3")]
+    #[error("point {point} has {got} coordinate{}; points have 2 or 3", if *.got == 1 { "" } else { "s" })]
     BadDimension {
         /// Index of the point within its segment.
         point: usize,
@@ -152,6 +152,18 @@ pub enum Error {
     /// Any other failure reported by wgpu.
     #[error("GPU error: {0}")]
     Gpu(String),
+    /// Writing output failed (disk full, a closed pipe): the I/O error's message.
+    #[error("{0}")]
+    Io(String),
+    /// A coordinate is beyond what the f32 output can hold (finite, but its f32
+    /// value, or a convex combination of such values, would not be).
+    #[error("{what} is outside the f32 range of the output (|coordinate| ≤ {max:e})")]
+    OutOfRange {
+        /// Which input: e.g. "control point 2", "Hermite t0".
+        what: String,
+        /// The largest |coordinate| accepted.
+        max: f64,
+    },
 }
 
 impl Error {

@@ -721,6 +721,21 @@ fn error_paths() {
         2,
         "segment 0: hermite p1 has 3 coordinates",
     );
+    let short = write(
+        "short.json",
+        r#"{"segments":[{"hermite":[[0,0],[1,1],[1,0]]}]}"#,
+    );
+    assert_fails(
+        &["tessellate", &short],
+        2,
+        "invalid length 3, expected a Hermite segment: 4 points, [p0, p1, t0, t1]",
+    );
+    let flat = write("flat.json", r#"{"segments":[{"bezier":[[0,0],[1]]}]}"#);
+    assert_fails(
+        &["tessellate", &flat],
+        2,
+        "segment 0: point 1 has 1 coordinate; points have 2 or 3",
+    );
     let huge = write(
         "huge.json",
         r#"{"segments":[{"bezier":[[0,0],[1e400,0]]}]}"#,
@@ -730,7 +745,7 @@ fn error_paths() {
     assert_fails(
         &["tessellate", &far, "--backend", "cpu"],
         2,
-        "far.json: segment 0: invalid argument: control point 1 is outside the f32 range",
+        "far.json: segment 0: control point 1 is outside the f32 range of the output (|coordinate| ≤ 3.",
     );
     let svg = write(
         "broken.svg",

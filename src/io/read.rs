@@ -17,7 +17,10 @@ struct JsonSegment {
 }
 
 #[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(
+    deny_unknown_fields,
+    expecting = "a Hermite segment: 4 points, [p0, p1, t0, t1] or {\"p0\", \"p1\", \"t0\", \"t1\"}"
+)]
 struct JsonHermite {
     p0: Vec<f64>,
     p1: Vec<f64>,
@@ -191,12 +194,14 @@ fn segment_from_json(i: usize, s: JsonSegment) -> Result<Segment, InputError> {
             for (name, d) in ["p0", "p1", "t0", "t1"].iter().zip(&dims) {
                 if *d != 2 && *d != 3 {
                     return Err(fail(format!(
-                        "hermite {name} has {d} coordinates; points have 2 or 3"
+                        "hermite {name} has {}; points have 2 or 3",
+                        coordinates(*d)
                     )));
                 }
                 if *d != dims[0] {
                     return Err(fail(format!(
-                        "hermite {name} has {d} coordinates but p0 has {}; one segment has one dimension",
+                        "hermite {name} has {} but p0 has {}; one segment has one dimension",
+                        coordinates(*d),
                         dims[0]
                     )));
                 }
@@ -213,6 +218,11 @@ fn segment_from_json(i: usize, s: JsonSegment) -> Result<Segment, InputError> {
 }
 
 /// serde_json appends " at line L column C"; the caller puts the position first.
+/// "1 coordinate", "4 coordinates".
+fn coordinates(n: usize) -> String {
+    format!("{n} coordinate{}", if n == 1 { "" } else { "s" })
+}
+
 fn strip_position(message: &str) -> &str {
     match message.rfind(" at line ") {
         Some(i) => &message[..i],

@@ -526,10 +526,17 @@ fn write_svg_header(w: &mut dyn Write, [x, y, width, height]: [f64; 4]) -> io::R
     )
 }
 
-/// A thousandth of the larger side, at any size (1 for none: a point).
+/// A thousandth of the larger side, at any size (1 for none: a point), to four
+/// significant digits (written short: 0.00208, not 0.0020800000000000003).
 fn stroke_width(width: f64, height: f64) -> f64 {
     let side = width.max(height);
-    if side > 0.0 { side / 1000.0 } else { 1.0 }
+    if side > 0.0 {
+        format!("{:.3e}", side / 1000.0)
+            .parse()
+            .unwrap_or(side / 1000.0)
+    } else {
+        1.0
+    }
 }
 
 /// Writes a whole tessellation of `scene` (one slice) to `w`: [`Writer`] in one
@@ -569,6 +576,8 @@ mod tests {
         // (A floor of 1e-9 made a 4e-11 drawing's strokes 25 times its size.)
         assert_eq!(stroke_width(4e-11, 1e-11), 4e-14);
         assert_eq!(stroke_width(0.0, 0.0), 1.0);
+        assert_eq!(stroke_width(2.08, 1.0).to_string(), "0.00208");
+        assert_eq!(stroke_width(3.4e38, 1.0), 3.4e35);
     }
 
     #[test]

@@ -324,7 +324,10 @@ impl Image {
                 self.height,
                 image::ExtendedColorType::Rgba8,
             )
-            .map_err(|e| Error::InvalidArgument(format!("PNG encoding: {e}")))
+            .map_err(|e| match e {
+                image::ImageError::IoError(e) => Error::Io(e.to_string()),
+                e => Error::InvalidArgument(format!("PNG encoding: {e}")),
+            })
     }
 }
 
@@ -1054,6 +1057,22 @@ mod tests {
         im.draw_level_legend(&levels, WHITE);
         assert!(swatch(&im, 0, 0));
         assert_eq!(im.pixel(30, 30), [204, 204, 204, 255]);
+    }
+
+    #[cfg(feature = "png")]
+    #[test]
+    fn a_failed_png_write_is_an_io_error() {
+        let image = Image {
+            width: 64,
+            height: 64,
+            pixels: vec![255; 64 * 64 * 4],
+        };
+        let mut full = [0u8; 16];
+        let e = image.write_png(&mut full[..]).unwrap_err();
+        assert!(matches!(e, Error::Io(_)), "{e:?}");
+        let mut png = Vec::new();
+        image.write_png(&mut png).unwrap();
+        assert!(png.starts_with(b"\x89PNG"));
     }
 
     #[test]

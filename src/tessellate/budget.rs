@@ -90,10 +90,10 @@ pub(crate) fn prepare_points(
     debug_assert!((2..=MAX_DEGREE + 1).contains(&geometry.len()));
     for (i, g) in geometry.iter().enumerate() {
         if g.abs().max_element() > MAX_COORDINATE {
-            return Err(Error::InvalidArgument(format!(
-                "{} is outside the f32 range of the output (|coordinate| ≤ {MAX_COORDINATE:e})",
-                what(i)
-            )));
+            return Err(Error::OutOfRange {
+                what: what(i),
+                max: MAX_COORDINATE,
+            });
         }
     }
     Ok(prepare_in_range(geometry))
@@ -1058,7 +1058,7 @@ mod tests {
         let huge = Bezier::from_2d(&[[0.0, 0.0], [3.4e38, 0.0]]).unwrap();
         assert!(matches!(
             prepare(&huge.into()),
-            Err(Error::InvalidArgument(_))
+            Err(Error::OutOfRange { what, max }) if what == "control point 1" && max == MAX_COORDINATE
         ));
     }
 

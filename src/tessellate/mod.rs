@@ -309,10 +309,10 @@ impl Segment {
                 return Err(Error::NonFinite { what: what() });
             }
             if !v.as_vec3().is_finite() {
-                return Err(Error::InvalidArgument(format!(
-                    "{} is outside the f32 range of the output",
-                    what()
-                )));
+                return Err(Error::OutOfRange {
+                    what: what(),
+                    max: budget::MAX_COORDINATE,
+                });
             }
         }
         Ok(())

@@ -56,8 +56,9 @@ Examples:
 
 SVG input: its canvas (width × height, the viewBox mapped into it as a browser
 does) fills the image, aspect kept, centred (transforms applied).
-JSON input: the curves' bounds with an 8-pixel margin. Strokes: miter joins
-(limit 4) between segments of one path that meet, butt caps. Needs a GPU adapter
+JSON input: its control points' bounds (the curves lie within them) with an
+8-pixel margin, y pointing down as in SVG. Strokes: miter joins (limit 4)
+between segments of one path that meet, butt caps. Needs a GPU adapter
 (lavapipe will do); exit code 3 without one.";
 
 #[derive(Parser)]
@@ -184,7 +185,7 @@ struct TessellateArgs {
     /// Merge segments of one path that meet end to start into one polyline (dropping the duplicate vertex)
     #[arg(long)]
     join: bool,
-    /// Print counts (segments, paths as runs of consecutive segments of one path, vertices tessellated and, with --join, written), a histogram of levels, the time per phase and the peak memory on stderr
+    /// Print counts (segments, paths as runs of consecutive segments of one path, vertices tessellated and, with --join, written), a histogram of levels, the time per phase and the peak memory on stderr (--quiet silences them too)
     #[arg(long)]
     stats: bool,
 }

@@ -730,6 +730,23 @@ fn error_paths() {
         2,
         "invalid length 3, expected a Hermite segment: 4 points, [p0, p1, t0, t1]",
     );
+    // No curves is not an error, but it is said (not with --quiet).
+    let none = write("none.json", r#"{"segments":[]}"#);
+    for command in ["tessellate", "analyze"] {
+        let out =
+            run(&[command, &none, "--backend", "cpu"][..if command == "analyze" { 2 } else { 4 }]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{command}: {stderr}");
+        assert!(
+            stderr.contains("none.json: no curves in the input"),
+            "{command}: {stderr}"
+        );
+        let quiet = run(&["-q", command, &none]);
+        assert!(
+            quiet.status.success() && quiet.stderr.is_empty(),
+            "{command}"
+        );
+    }
     let flat = write("flat.json", r#"{"segments":[{"bezier":[[0,0],[1]]}]}"#);
     assert_fails(
         &["tessellate", &flat],

@@ -417,8 +417,8 @@ fn open_input(
 /// A whole input in memory (`analyze`).
 fn read_input(input: &str, strict: bool, quiet: bool) -> Result<Scene, Failure> {
     let (name, opened, _) = open_input(input, strict, quiet, Default::default())?;
-    match opened {
-        Input::Scene(scene) => Ok(scene),
+    let scene = match opened {
+        Input::Scene(scene) => scene,
         Input::Json(reader) => {
             let mut scene = Scene::default();
             io::read_json_slices(reader, SLICE, |part| {
@@ -427,9 +427,19 @@ fn read_input(input: &str, strict: bool, quiet: bool) -> Result<Scene, Failure> 
                 Ok(())
             })
             .map_err(|e| bad_input(format!("{name}: {e}")))?;
-            Ok(scene)
+            scene
         }
+    };
+    if scene.segments.is_empty() && !quiet {
+        note_no_curves(&name);
     }
+    Ok(scene)
+}
+
+/// The notice for an input without a curve (not an error: an empty drawing is
+/// one), so that an empty output is not taken for a silent failure.
+fn note_no_curves(name: &str) {
+    note!("casteljau: {name}: no curves in the input");
 }
 
 /// `WGPU_BACKEND`, when set (and not empty, which is taken as unset), must name
@@ -943,6 +953,9 @@ fn tessellate(args: &TessellateArgs, quiet: bool) -> Result<(), Failure> {
         write_time += t.elapsed();
         Ok(())
     })?;
+    if run.segments == 0 && !quiet {
+        note_no_curves(run.name);
+    }
     if args.stats && !quiet {
         print_stats(&run, args.join.then_some(written), read_time, write_time);
     }

@@ -502,12 +502,18 @@ impl<W: Write + Seek> Writer<W> {
     }
 }
 
-/// Shortest round-trip decimal text of an f32 (ryu), without a trailing `.0`.
+/// The decimal text of an f32 that reads back as that f32 whether it is read as
+/// an f32 or as an f64: the shortest that round-trips the f32's value as an f64
+/// (ryu), without a trailing `.0`. (The shortest that round-trips as an f32 can
+/// lie up to half an f32 step from the value — `-43566310` for the f32
+/// -43566312, whose steps are 4 — so a reader that keeps the decimal as an f64
+/// would see vertices that far from the ones written, beyond the rounding the
+/// tolerance's budget allows for.)
 struct Number(ryu::Buffer);
 
 impl Number {
     fn format(&mut self, x: f32) -> &str {
-        let text = self.0.format(x);
+        let text = self.0.format(f64::from(x));
         text.strip_suffix(".0").unwrap_or(text)
     }
 }
@@ -569,6 +575,44 @@ pub const BIN_MAGIC: [u8; 8] = *b"CSTLJAU\0";
 mod tests {
     use super::*;
     use crate::{Bezier, tessellate_cpu};
+
+    #[test]
+    fn numbers_read_back_as_the_f32_written_as_f32_and_as_f64() {
+        let mut number = Number(ryu::Buffer::new());
+        let mut check = |x: f32| {
+            let text = number.format(x);
+            assert_eq!(
+                text.parse::<f32>().unwrap().to_bits(),
+                x.to_bits(),
+                "{text}"
+            );
+            assert_eq!(text.parse::<f64>().unwrap(), f64::from(x), "{text}");
+        };
+        // The f32 shortest of -43566312 is -43566310, a tie between two f32s.
+        for x in [
+            -43566312.0,
+            0.1,
+            1.0,
+            0.0,
+            -0.0,
+            f32::MAX,
+            f32::MIN_POSITIVE,
+            1e-45,
+        ] {
+            check(x);
+        }
+        let mut bits = 0x9e37_79b9u32;
+        for _ in 0..100_000 {
+            bits = bits.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            let x = f32::from_bits(bits);
+            if x.is_finite() {
+                check(x);
+            }
+        }
+        assert_eq!(number.format(-43566312.0), "-43566312");
+        assert_eq!(number.format(0.5), "0.5");
+        assert_eq!(number.format(1024.0), "1024");
+    }
 
     #[test]
     fn svg_strokes_are_a_thousandth_of_the_drawing_at_any_size() {

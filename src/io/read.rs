@@ -217,12 +217,12 @@ fn segment_from_json(i: usize, s: JsonSegment) -> Result<Segment, InputError> {
     })
 }
 
-/// serde_json appends " at line L column C"; the caller puts the position first.
 /// "1 coordinate", "4 coordinates".
 fn coordinates(n: usize) -> String {
     format!("{n} coordinate{}", if n == 1 { "" } else { "s" })
 }
 
+/// serde_json appends " at line L column C"; the caller puts the position first.
 fn strip_position(message: &str) -> &str {
     match message.rfind(" at line ") {
         Some(i) => &message[..i],

@@ -1,7 +1,8 @@
 //! The CPU tessellator in f64: the oracle for the GPU one. Its passes mirror the
-//! GPU's (count, scan, emit) with the same names and the same counts: the count
-//! from the same f32 form of each segment ([`budget::prepare`]) with the same
-//! bound, the scan in u64 (within chunks of 1,024 segments, the chunks' totals
+//! GPU's (count, scan, emit) with the same names and the same counts (but at
+//! ties, where the bound's roundings, f64 here and f32 there, fall on either side
+//! of a piece boundary): the count from the same f32 form of each segment
+//! ([`budget::prepare`]) with the same bound, the scan in u64 (within chunks of 1,024 segments, the chunks' totals
 //! added in order), the emit from the f64 curve rounded to f32 once. Each chunk is
 //! emitted right after its count where the output held reaches (see `run`).
 //!

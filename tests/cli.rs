@@ -682,54 +682,51 @@ fn error_paths() {
             draw,
         );
     }
-    let mixed = write(
-        "mixed.json",
-        r#"{"segments":[{"bezier":[[0,0],[1,1]]},{"bezier":[[0,0],[1,2,3]]}]}"#,
-    );
-    assert_fails(
-        &["tessellate", &mixed],
-        2,
-        "segment 1: point 1 has 3 coordinates",
-    );
-    let nine = write(
-        "nine.json",
-        r#"{"segments":[{"bezier":[[0,0],[1,1],[2,2],[3,3],[4,4],[5,5],[6,6],[7,7],[8,8]]}]}"#,
-    );
-    assert_fails(
-        &["tessellate", &nine],
-        2,
-        "segment 0: \"bezier\" takes 2 to 8 control points, got 9",
-    );
-    let one = write("one.json", r#"{"segments":[{"bezier":[[0,0]]}]}"#);
-    assert_fails(
-        &["tessellate", &one],
-        2,
-        "takes 2 to 8 control points, got 1",
-    );
-    let neither = write("neither.json", r#"{"segments":[{"path":3}]}"#);
-    assert_fails(
-        &["tessellate", &neither],
-        2,
-        "segment 0: needs \"bezier\" or \"hermite\"",
-    );
-    let herm = write(
-        "herm.json",
-        r#"{"segments":[{"hermite":{"p0":[0,0],"p1":[1,1,1],"t0":[0,0],"t1":[0,0]}}]}"#,
-    );
-    assert_fails(
-        &["tessellate", &herm],
-        2,
-        "segment 0: hermite p1 has 3 coordinates",
-    );
-    let short = write(
-        "short.json",
-        r#"{"segments":[{"hermite":[[0,0],[1,1],[1,0]]}]}"#,
-    );
-    assert_fails(
-        &["tessellate", &short],
-        2,
-        "invalid length 3, expected a Hermite segment: 4 points, [p0, p1, t0, t1]",
-    );
+    // Bad segments: exit 2, the message naming what is wrong and where.
+    for (name, json, says) in [
+        (
+            "mixed.json",
+            r#"{"segments":[{"bezier":[[0,0],[1,1]]},{"bezier":[[0,0],[1,2,3]]}]}"#,
+            "segment 1: point 1 has 3 coordinates",
+        ),
+        (
+            "nine.json",
+            r#"{"segments":[{"bezier":[[0,0],[1,1],[2,2],[3,3],[4,4],[5,5],[6,6],[7,7],[8,8]]}]}"#,
+            "segment 0: \"bezier\" takes 2 to 8 control points, got 9",
+        ),
+        (
+            "one.json",
+            r#"{"segments":[{"bezier":[[0,0]]}]}"#,
+            "takes 2 to 8 control points, got 1",
+        ),
+        (
+            "neither.json",
+            r#"{"segments":[{"path":3}]}"#,
+            "segment 0: needs \"bezier\" or \"hermite\"",
+        ),
+        (
+            "herm.json",
+            r#"{"segments":[{"hermite":{"p0":[0,0],"p1":[1,1,1],"t0":[0,0],"t1":[0,0]}}]}"#,
+            "segment 0: hermite p1 has 3 coordinates",
+        ),
+        (
+            "short.json",
+            r#"{"segments":[{"hermite":[[0,0],[1,1],[1,0]]}]}"#,
+            "invalid length 3, expected a Hermite segment: 4 points, [p0, p1, t0, t1]",
+        ),
+        (
+            "flat.json",
+            r#"{"segments":[{"bezier":[[0,0],[1]]}]}"#,
+            "segment 0: point 1 has 1 coordinate; points have 2 or 3",
+        ),
+        (
+            "huge.json",
+            r#"{"segments":[{"bezier":[[0,0],[1e400,0]]}]}"#,
+            "huge.json: line 1",
+        ),
+    ] {
+        assert_fails(&["tessellate", &write(name, json)], 2, says);
+    }
     // No curves is not an error, but it is said (not with --quiet).
     let none = write("none.json", r#"{"segments":[]}"#);
     for command in ["tessellate", "analyze"] {
@@ -747,17 +744,6 @@ fn error_paths() {
             "{command}"
         );
     }
-    let flat = write("flat.json", r#"{"segments":[{"bezier":[[0,0],[1]]}]}"#);
-    assert_fails(
-        &["tessellate", &flat],
-        2,
-        "segment 0: point 1 has 1 coordinate; points have 2 or 3",
-    );
-    let huge = write(
-        "huge.json",
-        r#"{"segments":[{"bezier":[[0,0],[1e400,0]]}]}"#,
-    );
-    assert_fails(&["tessellate", &huge], 2, "huge.json: line 1");
     let far = write("far.json", r#"{"segments":[{"bezier":[[0,0],[1e300,0]]}]}"#);
     assert_fails(
         &["tessellate", &far, "--backend", "cpu"],

@@ -729,9 +729,12 @@ fn error_paths() {
     }
     // No curves is not an error, but it is said (not with --quiet).
     let none = write("none.json", r#"{"segments":[]}"#);
-    for command in ["tessellate", "analyze"] {
-        let out =
-            run(&[command, &none, "--backend", "cpu"][..if command == "analyze" { 2 } else { 4 }]);
+    for args in [
+        &["tessellate", &none, "--backend", "cpu"][..],
+        &["analyze", &none],
+    ] {
+        let command = args[0];
+        let out = run(args);
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert!(out.status.success(), "{command}: {stderr}");
         assert!(

@@ -2,9 +2,10 @@
 //! GPU's (count, scan, emit) with the same names and the same counts (but at
 //! ties, where the bound's roundings, f64 here and f32 there, fall on either side
 //! of a piece boundary): the count from the same f32 form of each segment
-//! ([`budget::prepare`]) with the same bound, the scan in u64 (within chunks of 1,024 segments, the chunks' totals
-//! added in order), the emit from the f64 curve rounded to f32 once. Each chunk is
-//! emitted right after its count where the output held reaches (see `run`).
+//! ([`budget::prepare`]) with the same bound, the scan in u64 (within chunks of
+//! 1,024 segments, the chunks' totals added in order), the emit from the f64
+//! curve rounded to f32 once. Each chunk is emitted right after its count where
+//! the output held reaches (see `run`).
 //!
 //! Cubics (Bézier and Hermite) in pow2 and exact mode are counted by
 //! [`budget::CubicCount`]: the general path's operations for four points, fused,

@@ -969,6 +969,74 @@ fn a_tolerance_f32_cannot_keep_is_exit_2_naming_the_file_and_segment() {
     tessellate_to(input.to_str().unwrap(), &output, &["--tolerance", "2"]);
 }
 
+/// The JSON output read as f64, as a checker in Python reads it (no rounding to
+/// f32), keeps the tolerance: each decimal is the f32 written. (The shortest
+/// decimals that round-trip as f32 lay up to half an f32 step off it: an outside
+/// check found this cubic's chords 1.19× the tolerance read that way, pow2 on
+/// the GPU, just above the finest tolerance it allows, 0.25026980507711366.)
+#[test]
+fn json_read_as_f64_keeps_the_tolerance() {
+    let p = [
+        [-2097217.528324021, -31.800667641773728],
+        [-2097241.989844039, 5.78092011396695],
+        [-2097240.223667951, 2.2226928582039847],
+        [-2097184.766592276, -12.725319563853034],
+    ];
+    let input = scratch("near-the-limit.json");
+    let segment = serde_json::json!({ "segments": [{ "bezier": p }] });
+    std::fs::write(&input, segment.to_string()).unwrap();
+    // The exact curve (in f64: its rounding here is below 1e-9, the margin
+    // checked 3e-3).
+    let curve = |t: f64| {
+        let lerp = |a: [f64; 2], b: [f64; 2]| [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
+        let (a, b, c) = (lerp(p[0], p[1]), lerp(p[1], p[2]), lerp(p[2], p[3]));
+        let (d, e) = (lerp(a, b), lerp(b, c));
+        lerp(d, e)
+    };
+    let tolerance = 0.2503;
+    for backend in ["cpu", "gpu"] {
+        for mode in ["pow2", "exact"] {
+            let out = run(&[
+                "tessellate",
+                input.to_str().unwrap(),
+                "--backend",
+                backend,
+                "--subdivision",
+                mode,
+                "--tolerance",
+                "0.2503",
+            ]);
+            if out.status.code() == Some(3) && !in_ci() {
+                continue;
+            }
+            let what = format!("{backend} {mode}");
+            assert!(
+                out.status.success(),
+                "{what}: {}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            let json: Value = serde_json::from_slice(&out.stdout).unwrap();
+            let vertices: Vec<[f64; 4]> =
+                serde_json::from_value(json["segments"][0]["vertices"].clone()).unwrap();
+            assert!(vertices.len() > 100, "{what}");
+            // Sampled, each chord's largest distance at the same parameter (a
+            // lower bound of it: any excess found is real).
+            let mut worst = 0.0f64;
+            for w in vertices.windows(2) {
+                for k in 0..=8 {
+                    let s = k as f64 / 8.0;
+                    let t = w[0][3] + s * (w[1][3] - w[0][3]);
+                    let q = curve(t);
+                    let x = w[0][0] + s * (w[1][0] - w[0][0]);
+                    let y = w[0][1] + s * (w[1][1] - w[0][1]);
+                    worst = worst.max((q[0] - x).hypot(q[1] - y));
+                }
+            }
+            assert!(worst <= tolerance, "{what}: a chord {worst} from the curve");
+        }
+    }
+}
+
 // ---------------------------------------------------------------- reliability
 
 const SMALL: &str = r#"{ "segments": [ { "bezier": [[0, 0], [1, 2], [3, 3], [4, 0]] } ] }"#;

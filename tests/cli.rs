@@ -985,8 +985,8 @@ fn json_read_as_f64_keeps_the_tolerance() {
     let input = scratch("near-the-limit.json");
     let segment = serde_json::json!({ "segments": [{ "bezier": p }] });
     std::fs::write(&input, segment.to_string()).unwrap();
-    // The exact curve (in f64: its rounding here is below 1e-9, the margin
-    // checked 3e-3).
+    // The curve, in f64: its rounding here is below 1e-9, and the output's worst
+    // chord lies 3.5e-3 inside the tolerance.
     let curve = |t: f64| {
         let lerp = |a: [f64; 2], b: [f64; 2]| [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
         let (a, b, c) = (lerp(p[0], p[1]), lerp(p[1], p[2]), lerp(p[2], p[3]));

@@ -11,7 +11,7 @@ pub enum Error {
         got: usize,
     },
     /// A point has a number of coordinates other than 2 or 3.
-    #[error("point {point} has {got} coordinate{}; points have 2 or 3", if *.got == 1 { "" } else { "s" })]
+    #[error("point {point} has {}; points have 2 or 3", coordinates(*.got))]
     BadDimension {
         /// Index of the point within its segment.
         point: usize,
@@ -156,13 +156,15 @@ pub enum Error {
     #[error("{0}")]
     Io(String),
     /// A coordinate is beyond what the f32 output can hold (finite, but its f32
-    /// value, or a convex combination of such values, would not be).
-    #[error("{what} is outside the f32 range of the output (|coordinate| ≤ {max:e})")]
+    /// value, or a convex combination of such values, would not be): past
+    /// [`MAX_COORDINATE`](crate::tessellate::budget::MAX_COORDINATE).
+    #[error(
+        "{what} is outside the f32 range of the output (|coordinate| ≤ {:e})",
+        crate::tessellate::budget::MAX_COORDINATE
+    )]
     OutOfRange {
         /// Which input: e.g. "control point 2", "Hermite t0".
         what: String,
-        /// The largest |coordinate| accepted.
-        max: f64,
     },
 }
 
@@ -205,6 +207,11 @@ impl Error {
             other => other,
         }
     }
+}
+
+/// "1 coordinate", "4 coordinates".
+pub(crate) fn coordinates(n: usize) -> String {
+    format!("{n} coordinate{}", if n == 1 { "" } else { "s" })
 }
 
 /// Result with [`Error`].

@@ -5,6 +5,7 @@ use serde::Deserialize;
 
 use super::{InputError, Scene};
 use crate::curve::{Bezier, Hermite};
+use crate::error::coordinates;
 use crate::tessellate::{MAX_DEGREE, Segment};
 
 #[derive(Deserialize)]
@@ -215,11 +216,6 @@ fn segment_from_json(i: usize, s: JsonSegment) -> Result<Segment, InputError> {
         (Some(_), Some(_)) => return Err(fail("has both \"bezier\" and \"hermite\"".into())),
         (None, None) => return Err(fail("needs \"bezier\" or \"hermite\"".into())),
     })
-}
-
-/// "1 coordinate", "4 coordinates".
-fn coordinates(n: usize) -> String {
-    format!("{n} coordinate{}", if n == 1 { "" } else { "s" })
 }
 
 /// serde_json appends " at line L column C"; the caller puts the position first.

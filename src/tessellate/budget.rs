@@ -90,10 +90,7 @@ pub(crate) fn prepare_points(
     debug_assert!((2..=MAX_DEGREE + 1).contains(&geometry.len()));
     for (i, g) in geometry.iter().enumerate() {
         if g.abs().max_element() > MAX_COORDINATE {
-            return Err(Error::OutOfRange {
-                what: what(i),
-                max: MAX_COORDINATE,
-            });
+            return Err(Error::OutOfRange { what: what(i) });
         }
     }
     Ok(prepare_in_range(geometry))
@@ -1056,10 +1053,14 @@ mod tests {
         assert_eq!(p.points[1], [-0.5, 0.5, 0.0]);
         assert_eq!(p.points[2], [1.5, -0.5, 0.0]);
         let huge = Bezier::from_2d(&[[0.0, 0.0], [3.4e38, 0.0]]).unwrap();
-        assert!(matches!(
-            prepare(&huge.into()),
-            Err(Error::OutOfRange { what, max }) if what == "control point 1" && max == MAX_COORDINATE
-        ));
+        let e = prepare(&huge.into()).unwrap_err();
+        assert!(matches!(&e, Error::OutOfRange { what } if what == "control point 1"));
+        assert_eq!(
+            e.to_string(),
+            format!(
+                "control point 1 is outside the f32 range of the output (|coordinate| ≤ {MAX_COORDINATE:e})"
+            )
+        );
     }
 
     #[test]

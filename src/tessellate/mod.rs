@@ -309,10 +309,7 @@ impl Segment {
                 return Err(Error::NonFinite { what: what() });
             }
             if !v.as_vec3().is_finite() {
-                return Err(Error::OutOfRange {
-                    what: what(),
-                    max: budget::MAX_COORDINATE,
-                });
+                return Err(Error::OutOfRange { what: what() });
             }
         }
         Ok(())

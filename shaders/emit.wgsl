@@ -1,8 +1,9 @@
 // Emit pass: vertices (x, y, z, t), stored by `store` in the output layout
 // (shaders/store_vec4.wgsl, store_vec3.wgsl or store_vec2.wgsl, prepended, with
-// the control points' `point` from shaders/points_xyz.wgsl, or points_xy.wgsl for
-// vec2; and shaders/placement.wgsl) by de Casteljau's algorithm in f32 on the
-// control points relative to the segment's origin, plus each segment's range
+// the segments' `load_segment` and the control points' `point` from
+// shaders/points_xyz.wgsl, or points_xy.wgsl for vec2; and
+// shaders/placement.wgsl) by de Casteljau's algorithm in f32 on the control
+// points relative to the segment's origin, plus each segment's range
 // (DESIGN.md §6.4). The parameters are k/N rounded to the nearest multiple of
 // 2^-24 in integer arithmetic (src/tessellate/budget.rs `parameter` mirrors it),
 // so t and 1 − t are exact and every de Casteljau step is a convex combination
@@ -20,8 +21,8 @@
 // invocation, used or not: about a third of the pass).
 
 @group(0) @binding(0) var<uniform> params: Params;
-@group(0) @binding(1) var<storage, read> segments: array<Segment>;
-// Binding 2, the control points (`point`): shaders/points_xyz.wgsl or points_xy.wgsl.
+// Bindings 1 and 2, the segments (`load_segment`) and their control points
+// (`point`): shaders/points_xyz.wgsl or points_xy.wgsl.
 @group(0) @binding(3) var<storage, read> counts: array<u32>;
 // Each segment's level; in adaptive mode also, from params.placement_base, its
 // placement (written by the count; shaders/placement.wgsl).
@@ -228,7 +229,7 @@ fn emit_per_segment(
         return;
     }
     let index = params.segment_start + local;
-    let segment = segments[index];
+    let segment = load_segment(index);
     let count = counts[index];
     let first = offsets[index] - params.vertex_start;
     write_range(local, index, first, count);
@@ -243,7 +244,9 @@ fn emit_per_segment(
         emit_placed(segment, index, first, pieces);
         return;
     }
-    if (segment.info & 0xffu) != 3u {
+    // (A batch of cubics alone skips the test and the load of the degree: on
+    // lavapipe each coordinate loaded per invocation costs about 5 % of the pass.)
+    if !CUBICS_ONLY && (segment.info & 0xffu) != 3u {
         emit_other_degrees(segment, first, pieces);
         return;
     }
@@ -274,7 +277,7 @@ fn emit_grouped(
         return;
     }
     let index = params.segment_start + local;
-    let segment = segments[index];
+    let segment = load_segment(index);
     let count = counts[index];
     let first = offsets[index] - params.vertex_start;
     if lane == 0u {
@@ -319,7 +322,7 @@ fn emit_per_vertex(
         }
     }
     let index = lo;
-    let segment = segments[index];
+    let segment = load_segment(index);
     let count = counts[index];
     let first = offsets[index] - params.vertex_start;
     let k = v - first;

@@ -1,8 +1,29 @@
-// The emit's control points for output layout vec2: x and y only, through a
-// vec2 view of the vec4 array (on lavapipe a load costs per component loaded).
-// De Casteljau works coordinate by coordinate, so x and y are the same bits as
-// with z; the z given here (0) is never stored.
+// The emit's segments and control points for output layout vec2: x and y only,
+// through views of the words of the `Segment` array and of the vec4 points (on
+// lavapipe a load costs per component loaded: the z of the three header points
+// cost the vec2 emit of 1M cubics about 5 %). De Casteljau works coordinate by
+// coordinate, so x and y are the same bits as with z; the z given here (0) is
+// never stored.
+@group(0) @binding(1) var<storage, read> segment_words: array<u32>;
 @group(0) @binding(2) var<storage, read> points: array<vec2<f32>>;
+
+// Word w of `Segment` i as an f32 (shaders/common.wgsl: 12 words, origin at 0,
+// start at 4, end at 8).
+fn segment_word(i: u32, w: u32) -> f32 {
+    return bitcast<f32>(segment_words[12u * i + w]);
+}
+
+fn load_segment(i: u32) -> Segment {
+    let at = 12u * i;
+    return Segment(
+        vec3<f32>(segment_word(i, 0u), segment_word(i, 1u), 0.0),
+        segment_words[at + 3u],
+        vec3<f32>(segment_word(i, 4u), segment_word(i, 5u), 0.0),
+        segment_words[at + 7u],
+        vec3<f32>(segment_word(i, 8u), segment_word(i, 9u), 0.0),
+        0u,
+    );
+}
 
 fn point(i: u32) -> vec3<f32> {
     return vec3<f32>(points[2u * i], 0.0);

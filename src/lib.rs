@@ -5,8 +5,8 @@
 //! The f64 reference geometry lives in [`curve`] (re-exported flat):
 //!
 //! ```
+//! use casteljau::glam::DVec3;
 //! use casteljau::{Bezier, Curve, Hermite};
-//! use glam::DVec3;
 //!
 //! let cubic = Bezier::from_2d(&[[0.0, 0.0], [2.0, 2.0], [6.0, 4.0], [8.0, 2.0]])?;
 //! // Three evaluations that must agree: Q(1/4) = (29/16, 23/16).
@@ -23,6 +23,13 @@
 
 pub mod curve;
 mod error;
+
+/// The glam this crate's geometry is written in (`DVec3` points), so that a caller
+/// names the same version: `casteljau::glam::DVec3`.
+pub use glam;
+/// The wgpu this crate's GPU tessellator runs on (the `Device`, `Queue` and
+/// `Buffer`s it takes and returns), so that a renderer names the same version.
+pub use wgpu;
 
 pub use crate::curve::continuity::{Bridge, Continuity, Extension, Joint};
 pub use crate::curve::{Bezier, Curve, EndDerivatives, Hermite};

@@ -245,7 +245,7 @@ fn emit_per_segment(
         return;
     }
     // (A batch of cubics alone skips the test and the load of the degree: on
-    // lavapipe each coordinate loaded per invocation costs about 5 % of the pass.)
+    // lavapipe, about 5 % of the vec2 pass on 1M cubics.)
     if !CUBICS_ONLY && (segment.info & 0xffu) != 3u {
         emit_other_degrees(segment, first, pieces);
         return;

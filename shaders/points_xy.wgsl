@@ -7,20 +7,21 @@
 @group(0) @binding(1) var<storage, read> segment_words: array<u32>;
 @group(0) @binding(2) var<storage, read> points: array<vec2<f32>>;
 
-// Word w of `Segment` i as an f32 (shaders/common.wgsl: 12 words, origin at 0,
-// start at 4, end at 8).
-fn segment_word(i: u32, w: u32) -> f32 {
-    return bitcast<f32>(segment_words[12u * i + w]);
+// Word `at` of the segments as an f32.
+fn segment_word(at: u32) -> f32 {
+    return bitcast<f32>(segment_words[at]);
 }
 
+// `Segment` i (shaders/common.wgsl, 12 words: origin at 0, first_point 3, start
+// 4, info 7, end 8) with the z of its points 0.
 fn load_segment(i: u32) -> Segment {
     let at = 12u * i;
     return Segment(
-        vec3<f32>(segment_word(i, 0u), segment_word(i, 1u), 0.0),
+        vec3<f32>(segment_word(at), segment_word(at + 1u), 0.0),
         segment_words[at + 3u],
-        vec3<f32>(segment_word(i, 4u), segment_word(i, 5u), 0.0),
+        vec3<f32>(segment_word(at + 4u), segment_word(at + 5u), 0.0),
         segment_words[at + 7u],
-        vec3<f32>(segment_word(i, 8u), segment_word(i, 9u), 0.0),
+        vec3<f32>(segment_word(at + 8u), segment_word(at + 9u), 0.0),
         0u,
     );
 }

@@ -45,6 +45,47 @@ fn add_saturating(a: u32, b: u32) -> u32 {
     return x + y;
 }
 
+// values[i], 0 past the end.
+fn load1(i: u32) -> u32 {
+    if i < scan_params.n {
+        return values[i];
+    }
+    return 0u;
+}
+
+fn load4(i: u32) -> vec4<u32> {
+    return vec4<u32>(load1(i), load1(i + 1u), load1(i + 2u), load1(i + 3u));
+}
+
+// `run` plus the four values, in order.
+fn sum4(run: u32, v: vec4<u32>) -> u32 {
+    return add_saturating(add_saturating(add_saturating(add_saturating(run, v.x), v.y), v.z), v.w);
+}
+
+fn max4(v: vec4<u32>) -> u32 {
+    return max(max(v.x, v.y), max(v.z, v.w));
+}
+
+// Stores the exclusive prefix `acc` of the four values from values[i] (those
+// before the end); returns the prefix after them.
+fn write4(i: u32, acc: u32, v: vec4<u32>) -> u32 {
+    var a = acc;
+    store1(i, a);
+    a = add_saturating(a, v.x);
+    store1(i + 1u, a);
+    a = add_saturating(a, v.y);
+    store1(i + 2u, a);
+    a = add_saturating(a, v.z);
+    store1(i + 3u, a);
+    return add_saturating(a, v.w);
+}
+
+fn store1(i: u32, x: u32) {
+    if i < scan_params.n {
+        values[i] = x;
+    }
+}
+
 var<workgroup> sums: array<u32, 64>;
 var<workgroup> maxima: array<u32, 64>;
 
@@ -54,16 +95,16 @@ fn scan_blocks(
     @builtin(workgroup_id) wid: vec3<u32>,
 ) {
     let base = wid.x * BLOCK + lid.x * PER;
-    let n = scan_params.n;
-    var run = 0u;
-    var largest = 0u;
-    for (var j = 0u; j < PER; j += 1u) {
-        if base + j < n {
-            let v = values[base + j];
-            run = add_saturating(run, v);
-            largest = max(largest, v);
-        }
-    }
+    // The invocation's PER values, loaded once and kept for the second half (0
+    // past the end: they add nothing), in straight-line code (on lavapipe every
+    // load is a loop over the lanes; a loop's run-time index would keep an array
+    // of them in memory).
+    let a = load4(base);
+    let b = load4(base + 4u);
+    let c = load4(base + 8u);
+    let d = load4(base + 12u);
+    let run = sum4(sum4(sum4(sum4(0u, a), b), c), d);
+    let largest = max(max(max4(a), max4(b)), max(max4(c), max4(d)));
     sums[lid.x] = run;
     maxima[lid.x] = largest;
     workgroupBarrier();
@@ -82,14 +123,7 @@ fn scan_blocks(
     }
     workgroupBarrier();
     let prefix = sums[lid.x];
-    var acc = prefix;
-    for (var j = 0u; j < PER; j += 1u) {
-        if base + j < n {
-            let v = values[base + j];
-            values[base + j] = acc;
-            acc = add_saturating(acc, v);
-        }
-    }
+    write4(base + 12u, write4(base + 8u, write4(base + 4u, write4(base, prefix, a), b), c), d);
     if lid.x == 63u {
         block_sums[wid.x] = add_saturating(prefix, run);
     }

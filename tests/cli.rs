@@ -1160,6 +1160,13 @@ fn outputs_are_written_where_they_point_and_keep_their_mode() {
         (format!("{d}/nodir/"), 2, "no such directory"),
         (d.to_string(), 2, "is a directory"),
         ("/dev/full".to_string(), 1, "No space left"),
+        // A regular file in a directory that takes no new files (procfs): the
+        // message says why a file is created there at all.
+        (
+            "/proc/version".to_string(),
+            2,
+            "cannot create a temporary file in /proc (the output is written there",
+        ),
     ] {
         let out = sh(&format!("$B tessellate $IN --backend cpu -o {target}"));
         let stderr = String::from_utf8_lossy(&out.stderr);

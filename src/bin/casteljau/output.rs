@@ -370,7 +370,8 @@ fn atomically(
         .open(&temp)
         .map_err(|e| {
             bad_path(format!(
-                "{path}: cannot create a file in {}: {e}",
+                "{path}: cannot create a temporary file in {} (the output is written \
+                 there and renamed into place when complete): {e}",
                 dir.display()
             ))
         })?;

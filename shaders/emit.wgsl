@@ -1,7 +1,7 @@
 // Emit pass: vertices (x, y, z, t), stored by `store` in the output layout
 // (shaders/store_vec4.wgsl, store_vec3.wgsl or store_vec2.wgsl, prepended, with
 // the segments' `load_segment` and the control points' `point` from
-// shaders/points_xyz.wgsl, or points_xy.wgsl for vec2; and
+// shaders/points_xyz.wgsl, or points_xy.wgsl for vec2 and planar chunks; and
 // shaders/placement.wgsl) by de Casteljau's algorithm in f32 on the control
 // points relative to the segment's origin, plus each segment's range
 // (DESIGN.md §6.4). The parameters are k/N rounded to the nearest multiple of

@@ -1,9 +1,12 @@
-// The emit's segments and control points for output layout vec2: x and y only,
-// through views of the words of the `Segment` array and of the vec4 points (on
-// lavapipe a load costs per component loaded: the z of the three header points
-// cost the vec2 emit of 1M cubics about 5 %). De Casteljau works coordinate by
-// coordinate, so x and y are the same bits as with z; the z given here (0) is
-// never stored.
+// The emit's segments and control points for output layout vec2, and for a
+// planar chunk's (every z it holds +0: src/tessellate/gpu/layout.rs `Shape`) in
+// any layout: x and y only, through views of the words of the `Segment` array and
+// of the vec4 points (on lavapipe a load costs per component loaded: the z of the
+// three header points cost the vec2 emit of 1M cubics about 5 %, and the z loads
+// and arithmetic the vec4 emit about a quarter). De Casteljau works coordinate by
+// coordinate, so x and y are the same bits as with z; the z given here is either
+// never stored (vec2) or the +0 that every z of the chunk is, and that de
+// Casteljau's convex combinations of +0 give.
 @group(0) @binding(1) var<storage, read> segment_words: array<u32>;
 @group(0) @binding(2) var<storage, read> points: array<vec2<f32>>;
 

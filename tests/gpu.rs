@@ -470,6 +470,31 @@ fn adaptive_mode_on_both_backends() {
 /// quadratic, on the host path and uploaded (counted twice from the bounds packed
 /// with it), and in 2D positions; and the counts are the CPU
 /// reference's.
+/// Where the first `n` segments of `a` and `b` differ: the first range, else the
+/// first vertex (bits, so that -0 is not +0), with both sides.
+fn first_difference(
+    a: &casteljau::Tessellation,
+    b: &casteljau::Tessellation,
+    n: usize,
+) -> Option<String> {
+    if let Some(i) = (0..n).find(|&i| a.segments[i] != b.segments[i]) {
+        return Some(format!(
+            "range {i}: {:?} against {:?}",
+            a.segments[i], b.segments[i]
+        ));
+    }
+    let end: usize = a.segments[..n].iter().map(|r| r.count as usize).sum();
+    let same = |x: &[f32; 4], y: &[f32; 4]| x.map(f32::to_bits) == y.map(f32::to_bits);
+    (0..end)
+        .find(|&k| !same(&a.vertices[k], &b.vertices[k]))
+        .map(|k| {
+            format!(
+                "vertex {k}: {:?} against {:?}",
+                a.vertices[k], b.vertices[k]
+            )
+        })
+}
+
 #[test]
 fn a_batch_of_cubics_alone_tessellates_as_in_a_mixed_batch() {
     let Some(gpu) = gpu() else { return };
@@ -480,26 +505,6 @@ fn a_batch_of_cubics_alone_tessellates_as_in_a_mixed_batch() {
     let vec2 = GpuTessellator::new(gpu.context().clone())
         .unwrap()
         .with_layout(casteljau::tessellate::gpu::VertexLayout::Vec2);
-    // Where the first `n` segments of `a` and `b` differ: the first range, else
-    // the first vertex (bits, so that -0 is not +0), with both sides.
-    let first_difference = |a: &casteljau::Tessellation, b: &casteljau::Tessellation, n: usize| {
-        if let Some(i) = (0..n).find(|&i| a.segments[i] != b.segments[i]) {
-            return Some(format!(
-                "range {i}: {:?} against {:?}",
-                a.segments[i], b.segments[i]
-            ));
-        }
-        let end: usize = a.segments[..n].iter().map(|r| r.count as usize).sum();
-        let same = |x: &[f32; 4], y: &[f32; 4]| x.map(f32::to_bits) == y.map(f32::to_bits);
-        (0..end)
-            .find(|&k| !same(&a.vertices[k], &b.vertices[k]))
-            .map(|k| {
-                format!(
-                    "vertex {k}: {:?} against {:?}",
-                    a.vertices[k], b.vertices[k]
-                )
-            })
-    };
     for subdivision in [Subdivision::Pow2, Subdivision::Exact, Subdivision::Adaptive] {
         for tolerance in [0.25, 0.01] {
             let opts = options(tolerance, subdivision);
@@ -545,6 +550,82 @@ fn a_batch_of_cubics_alone_tessellates_as_in_a_mixed_batch() {
             let cpu = tessellate_cpu(&kept, &opts).unwrap();
             assert_matches(&kept, &opts, &alone, &cpu);
         }
+    }
+}
+
+/// A planar chunk (every z it packs +0) takes the emits that load x and y alone
+/// (shaders/points_xy.wgsl) in vec4 and vec3 too: the same bits as the general
+/// emit's, which the chunk takes with one segment off the plane, on the host path
+/// and uploaded; and a segment written at z = -0 keeps its -0.
+#[test]
+fn a_planar_batch_tessellates_as_in_a_batch_off_the_plane() {
+    use casteljau::tessellate::gpu::VertexLayout;
+    let Some(gpu) = gpu() else { return };
+    let flat: Vec<Segment> = random_batch(36, 6000)
+        .into_iter()
+        .filter(|s| common::bezier_points(s).iter().all(|p| p.z == 0.0))
+        .collect();
+    let vec3 = GpuTessellator::new(gpu.context().clone())
+        .unwrap()
+        .with_layout(VertexLayout::Vec3);
+    let cubic = |z: f64| -> Segment {
+        Bezier::new(vec![
+            DVec3::new(0.0, 0.0, z),
+            DVec3::new(5.0, 9.0, z),
+            DVec3::new(10.0, -3.0, z),
+            DVec3::new(14.0, 2.0, -z),
+        ])
+        .unwrap()
+        .into()
+    };
+    for subdivision in [Subdivision::Pow2, Subdivision::Exact, Subdivision::Adaptive] {
+        let opts = options(0.25, subdivision);
+        let what = format!("{subdivision:?}");
+        let (kept, _) = honourable(flat.clone(), &opts.with_subdivision(Subdivision::Exact));
+        assert!(kept.len() > 1000, "{} planar segments kept", kept.len());
+        let n = kept.len();
+        let mut off = kept.clone();
+        off.push(cubic(3.0));
+        let planar = gpu.tessellate(&kept, &opts).unwrap();
+        let general = gpu.tessellate(&off, &opts).unwrap();
+        assert_eq!(first_difference(&planar, &general, n), None, "{what}");
+        assert_matches(&off, &opts, &general, &tessellate_cpu(&off, &opts).unwrap());
+        assert_matches(
+            &kept,
+            &opts,
+            &planar,
+            &tessellate_cpu(&kept, &opts).unwrap(),
+        );
+        let batch = gpu.upload(&kept).unwrap();
+        let read = gpu
+            .read_resident(&gpu.tessellate_batch(&batch, &opts).unwrap())
+            .unwrap();
+        assert_eq!(
+            first_difference(&read, &planar, n),
+            None,
+            "{what}: uploaded"
+        );
+        let (mut xyz, mut ranges) = (Vec::<[f32; 3]>::new(), Vec::new());
+        vec3.tessellate_vertices_into(&kept, &opts, &mut xyz, &mut ranges)
+            .unwrap();
+        let want: Vec<[u32; 3]> = planar
+            .vertices
+            .iter()
+            .map(|v| [v[0].to_bits(), v[1].to_bits(), v[2].to_bits()])
+            .collect();
+        let got: Vec<[u32; 3]> = xyz.iter().map(|v| v.map(f32::to_bits)).collect();
+        assert!(got == want, "{what}: vec3 differs from vec4");
+        // At z = -0 the first and last vertex are -0 (the rounded end points).
+        let mut negative = kept.clone();
+        negative.push(cubic(-0.0));
+        let t = gpu.tessellate(&negative, &opts).unwrap();
+        assert_eq!(first_difference(&t, &planar, n), None, "{what}: -0");
+        let last = t.segments[n];
+        let ends = [
+            t.vertices[last.first as usize][2],
+            t.vertices[(last.first + last.count - 1) as usize][2],
+        ];
+        assert_eq!(ends.map(f32::to_bits), [(-0.0f32).to_bits(), 0], "{what}");
     }
 }
 

@@ -85,6 +85,7 @@ impl GpuTessellator {
                     n: n as u32,
                     bounds: chunk.bounds.clone(),
                     degrees: chunk.degrees,
+                    planar: chunk.planar,
                 })
             }
             Source::Host(s) => {
@@ -103,8 +104,8 @@ impl GpuTessellator {
                     let points = plan.points as u64;
                     let (segments, points_buffer, bounds) = self.host_input(ws, n, points);
                     let packed = self.pack_host(s, &plan, (&segments, &points_buffer, &bounds), n);
-                    let degrees = match packed {
-                        Ok(Some(degrees)) => degrees,
+                    let (degrees, planar) = match packed {
+                        Ok(Some(shape)) => shape,
                         Ok(None) => {
                             plan = layout::PackPlan::new(s, range.clone());
                             continue;
@@ -119,6 +120,7 @@ impl GpuTessellator {
                         n: n as u32,
                         bounds: Some(bounds),
                         degrees,
+                        planar,
                     });
                 }
             }
@@ -135,7 +137,7 @@ impl GpuTessellator {
         plan: &layout::PackPlan,
         (segments, points, bounds): (&wgpu::Buffer, &wgpu::Buffer, &wgpu::Buffer),
         n: u64,
-    ) -> Result<Option<shaders::Degrees>> {
+    ) -> Result<Option<(shaders::Degrees, bool)>> {
         let queue = self.ctx.queue();
         let h_bytes = n * std::mem::size_of::<GpuSegment>() as u64;
         let p_bytes = plan.points as u64 * 16;
@@ -590,6 +592,7 @@ impl GpuTessellator {
                 self.mapping,
                 call.placed(),
                 input.degrees,
+                input.planar,
             ))?),
             None => None,
         };
@@ -732,6 +735,7 @@ impl GpuTessellator {
                     total: 0,
                     max_count: 0,
                     degrees: input.degrees,
+                    planar: input.planar,
                 },
                 submission,
             )
@@ -788,6 +792,7 @@ impl GpuTessellator {
             mapping,
             call.placed(),
             counted.degrees,
+            counted.planar,
         ))?;
         let (output, submission) = self.ctx.scoped(|| {
             let params = GpuParams {

@@ -370,7 +370,7 @@ fn pack_planned(
     plan: &PackPlan,
     index_base: usize,
     out: &mut Packed,
-) -> Result<Option<Degrees>> {
+) -> Result<Option<(Degrees, bool)>> {
     out.segments.clear();
     out.points.clear();
     out.segments.resize(segments.len(), GpuSegment::zeroed());
@@ -549,15 +549,17 @@ impl PartViews for (&mut [u8], &mut [u8]) {
 /// straight into the views that `views(header bytes, point bytes, bound bytes)`
 /// gives for it (asked for in order: the ranges are contiguous, from 0).
 /// `index_base + i` names segment `range.start + i` in errors; on invalid
-/// segments the error is the first in batch order. Returns the degrees that the range holds, or `None` where a
-/// strided plan met a segment of more points than its room (what was written is
-/// then of no use).
+/// segments the error is the first in batch order. Returns the degrees that the
+/// range holds and whether it is planar (every z it packs, of the points, origins,
+/// starts and ends, is +0: [`super::shaders::emit`]), or `None` where a strided
+/// plan met a segment of more points than its room (what was written is then of
+/// no use).
 pub(crate) fn pack_into<S: PackSource + ?Sized, V: PartViews>(
     segments: &S,
     plan: &PackPlan,
     index_base: usize,
     mut views: impl FnMut(Range<u64>, Range<u64>, Range<u64>) -> Result<V>,
-) -> Result<Option<Degrees>> {
+) -> Result<Option<(Degrees, bool)>> {
     let base = plan.range.start;
     let name = move |i: usize| index_base + (i - base);
     let header = std::mem::size_of::<GpuSegment>() as u64;
@@ -584,14 +586,59 @@ pub(crate) fn pack_into<S: PackSource + ?Sized, V: PartViews>(
     // The views are dropped here, on the calling thread: a staging view's drop
     // submits its write, whose errors the caller's error scopes (this thread's)
     // catch.
-    let mut packed = Ok(Some((usize::MAX, 0)));
+    let mut packed = Ok(Some(Shape::default()));
     for (result, views) in done {
         drop(views);
-        if let Ok(Some((least, most))) = packed {
-            packed = result.map(|r| r.map(|(l, m)| (least.min(l), most.max(m))));
+        if let Ok(Some(shape)) = packed {
+            packed = result.map(|r| r.map(|part| shape.and(part)));
         }
     }
-    packed.map(|r| r.map(|(least, most)| Degrees::of_points(least, most)))
+    packed.map(|r| r.map(|s| (Degrees::of_points(s.least, s.most), s.planar)))
+}
+
+/// What [`pack_part`] found of the segments it packed: the fewest and the most
+/// points of one (`usize::MAX` and 0 for none), and whether every z it wrote is
+/// +0.
+#[derive(Debug, Clone, Copy)]
+struct Shape {
+    least: usize,
+    most: usize,
+    planar: bool,
+}
+
+impl Default for Shape {
+    fn default() -> Self {
+        Shape {
+            least: usize::MAX,
+            most: 0,
+            planar: true,
+        }
+    }
+}
+
+impl Shape {
+    /// The shape of two parts together.
+    fn and(self, other: Shape) -> Shape {
+        Shape {
+            least: self.least.min(other.least),
+            most: self.most.max(other.most),
+            planar: self.planar && other.planar,
+        }
+    }
+
+    /// Adds a prepared segment of `k` points. +0 is tested by its bits: a -0
+    /// written as the first or last vertex must stay -0, which a planar emit
+    /// (writing z as +0) would not keep.
+    fn add(&mut self, p: &budget::Prepared, k: usize) {
+        self.least = self.least.min(k);
+        self.most = self.most.max(k);
+        let zero = |z: f32| z.to_bits() == 0;
+        self.planar = self.planar
+            && zero(p.origin[2])
+            && zero(p.start[2])
+            && zero(p.end[2])
+            && p.points[..k].iter().all(|q| zero(q[2]));
+    }
 }
 
 /// Packs the segments `range`, whose first point is `first` of the packed range,
@@ -599,9 +646,8 @@ pub(crate) fn pack_into<S: PackSource + ?Sized, V: PartViews>(
 /// written where it goes, as it is made (and each bound, where there is a view
 /// for them, a block at a time: [`BoundBlock`]); `stride`, each segment's room
 /// and the flag that the parts raise at a segment of more points (`None`: each
-/// its own points). Returns the fewest and the most points of a segment (`usize::MAX`
-/// and 0 for none), or `None` at the first segment of more points than its room,
-/// or once another part raised the flag.
+/// its own points). Returns their [`Shape`], or `None` at the first segment of more
+/// points than its room, or once another part raised the flag.
 fn pack_part<S: PackSource + ?Sized>(
     segments: &S,
     range: Range<usize>,
@@ -609,13 +655,13 @@ fn pack_part<S: PackSource + ?Sized>(
     stride: Option<(usize, &std::sync::atomic::AtomicBool)>,
     name: &(dyn Fn(usize) -> usize + Sync),
     (headers, points, bounds): Views<'_>,
-) -> Result<Option<(usize, usize)>> {
+) -> Result<Option<Shape>> {
     const HEADER: usize = std::mem::size_of::<GpuSegment>();
     let mut headers = headers.into_chunks::<HEADER>().0.into_iter();
     let mut points = points.into_chunks::<16>().0.into_iter();
     let mut bounds = bounds.map(|b| b.into_chunks::<16>().0.into_iter());
     let mut next = first;
-    let (mut least, mut most) = (usize::MAX, 0);
+    let mut shape = Shape::default();
     let mut block = BoundBlock::new();
     for i in range {
         let p = segments.prepare(i).map_err(|e| Error::Segment {
@@ -623,8 +669,7 @@ fn pack_part<S: PackSource + ?Sized>(
             source: Box::new(e),
         })?;
         let k = p.degree + 1;
-        least = least.min(k);
-        most = most.max(k);
+        shape.add(&p, k);
         // The slots past the degree are written too (`Prepared` zeroes them).
         let room = match stride {
             Some((room, wider)) => {
@@ -669,7 +714,7 @@ fn pack_part<S: PackSource + ?Sized>(
             view.write(bytemuck::cast(*bound));
         }
     }
-    Ok(Some((least, most)))
+    Ok(Some(shape))
 }
 
 /// Segments whose bounds [`pack_part`] computes together.
@@ -996,7 +1041,7 @@ pub(crate) mod tests {
             ],
         );
         assert_layout(
-            &shaders::emit(VertexLayout::Vec4, true, shaders::Degrees::Any),
+            &shaders::emit(VertexLayout::Vec4, true, shaders::Degrees::Any, false),
             "Range",
             size_of::<GpuRange>(),
             &[
@@ -1193,6 +1238,39 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn a_range_is_planar_where_every_z_it_packs_is_plus_zero() {
+        use crate::Bezier;
+        use glam::DVec3;
+        let cubic = |i: usize, z: [f64; 4]| -> Segment {
+            let pts = (0..4)
+                .map(|k| DVec3::new(i as f64 + k as f64, (k * k) as f64, z[k]))
+                .collect();
+            Bezier::new(pts).unwrap().into()
+        };
+        // Enough segments for several parts (threads): each part's shape counts.
+        let mut segments: Vec<Segment> = (0..100_000).map(|i| cubic(i, [0.0; 4])).collect();
+        let shape = |s: &[Segment]| {
+            let mut p = Packed::default();
+            let dense = pack_planned(s, &PackPlan::new(&s, 0..s.len()), 0, &mut p).unwrap();
+            let strided = pack_planned(s, &PackPlan::strided(0..s.len()), 0, &mut p).unwrap();
+            assert_eq!(dense, strided);
+            dense
+        };
+        assert_eq!(shape(&segments), Some((Degrees::Cubic, true)));
+        // One z off the plane, in the last part: its points' z, or its origin's.
+        segments[99_999] = cubic(99_999, [0.0, 0.0, 1e-30, 0.0]);
+        assert_eq!(shape(&segments), Some((Degrees::Cubic, false)));
+        // -0 everywhere: the start and end stay -0 (the relative points are +0),
+        // which a planar emit would write as +0; so it is not planar.
+        segments[99_999] = cubic(99_999, [-0.0; 4]);
+        assert_eq!(shape(&segments), Some((Degrees::Cubic, false)));
+        segments[99_999] = cubic(99_999, [0.0; 4]);
+        assert_eq!(shape(&segments), Some((Degrees::Cubic, true)));
+        segments.push(Bezier::from_2d(&[[0.0, 0.0], [1.0, 1.0]]).unwrap().into());
+        assert_eq!(shape(&segments), Some((Degrees::Low, true)));
+    }
+
+    #[test]
     fn strided_packing_gives_each_segment_a_cubics_room() {
         use crate::Bezier;
         use glam::DVec3;
@@ -1209,7 +1287,10 @@ pub(crate) mod tests {
         };
         let (mut dense, mut p) = (Packed::default(), Packed::default());
         pack(&segments, 0, &mut dense).unwrap();
-        assert_eq!(strided(&segments, &mut p).unwrap(), Some(Degrees::Low));
+        assert_eq!(
+            strided(&segments, &mut p).unwrap(),
+            Some((Degrees::Low, false))
+        );
         assert_eq!(p.points.len(), 4 * segments.len());
         for (i, (h, d)) in p.segments.iter().zip(&dense.segments).enumerate() {
             assert_eq!(h.first_point as usize, 4 * i, "segment {i}");
@@ -1227,7 +1308,10 @@ pub(crate) mod tests {
             );
         }
         let cubics: Vec<Segment> = (0..100).map(|i| bezier(i, 3)).collect();
-        assert_eq!(strided(&cubics, &mut p).unwrap(), Some(Degrees::Cubic));
+        assert_eq!(
+            strided(&cubics, &mut p).unwrap(),
+            Some((Degrees::Cubic, false))
+        );
         // A segment of more points stops it (in any part; the others stop when
         // they see its flag), unless an error comes first in batch order — which
         // the dense packing after it then reports, if the flag stopped the part

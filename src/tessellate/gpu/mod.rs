@@ -175,6 +175,9 @@ struct BatchChunk {
     /// The degrees its segments have (any, for the caller's buffers, whose
     /// contents may change).
     degrees: shaders::Degrees,
+    /// Whether every z it holds is +0 ([`shaders::emit`]; never, for the
+    /// caller's buffers).
+    planar: bool,
 }
 
 impl GpuBatch {
@@ -269,6 +272,7 @@ impl GpuBatch {
                 range: 0..segment_count,
                 bounds: None,
                 degrees: shaders::Degrees::Any,
+                planar: false,
             }],
             segment_count,
         })
@@ -340,6 +344,8 @@ struct Counted {
     max_count: u32,
     /// The degrees of the chunk's segments.
     degrees: shaders::Degrees,
+    /// Whether every z of the chunk is +0.
+    planar: bool,
 }
 
 /// A chunk's input on the GPU.
@@ -351,6 +357,8 @@ struct Input {
     bounds: Option<wgpu::Buffer>,
     /// The degrees of its segments (the emit's lighter pipelines).
     degrees: shaders::Degrees,
+    /// Whether every z it holds is +0 (the same).
+    planar: bool,
 }
 
 /// Where the count takes a chunk's bounds from (its `BOUNDS` constant): 0
@@ -461,6 +469,7 @@ impl GpuTessellator {
             EmitMapping::PerSegment,
             false,
             shaders::Degrees::Any,
+            false,
         ))?;
         Ok(tessellator)
     }
@@ -672,13 +681,14 @@ impl GpuTessellator {
             segments.unmap();
             points_buffer.unmap();
             bounds.unmap();
-            let degrees = packed?.expect("a plan with each segment's own points");
+            let (degrees, planar) = packed?.expect("a plan with each segment's own points");
             chunks.push(BatchChunk {
                 segments,
                 points: points_buffer,
                 range,
                 bounds: Some(bounds),
                 degrees,
+                planar,
             });
         }
         Ok(GpuBatch {
@@ -712,7 +722,13 @@ impl GpuTessellator {
                 self.kernel(Kernel::CountAdaptiveDispatch)?;
             }
             for layout in [self.layout, VertexLayout::Vec4] {
-                self.kernel(Kernel::Emit(layout, self.mapping, adaptive, degrees))?;
+                self.kernel(Kernel::Emit(
+                    layout,
+                    self.mapping,
+                    adaptive,
+                    degrees,
+                    chunk.planar,
+                ))?;
             }
         }
         Ok(())

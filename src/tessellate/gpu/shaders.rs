@@ -95,8 +95,11 @@ fn store(layout: VertexLayout, binding: u32) -> String {
 
 /// Emit pass storing vertices in `layout` (binding 6), for adaptive mode
 /// (`placed`: with the placed parameters) or for pow2 and exact, for batches
-/// of `degrees` (its per-segment mapping takes no others).
-pub fn emit(layout: VertexLayout, placed: bool, degrees: Degrees) -> String {
+/// of `degrees` (its per-segment mapping takes no others), `planar` where every z
+/// of the chunk (its points', origins', starts' and ends') is +0: the vec3 and
+/// vec4 emits then load x and y alone and write z as +0, the same bits (on
+/// lavapipe the z loads and arithmetic cost the vec4 emit a quarter of its time).
+pub fn emit(layout: VertexLayout, placed: bool, degrees: Degrees, planar: bool) -> String {
     let placement = if placed { EMIT_PLACED } else { EMIT_UNIFORM };
     let degrees = match degrees {
         Degrees::Cubic => EMIT_DEGREES_CUBIC,
@@ -105,6 +108,7 @@ pub fn emit(layout: VertexLayout, placed: bool, degrees: Degrees) -> String {
     };
     let points = match layout {
         VertexLayout::Vec2 => POINTS_XY,
+        VertexLayout::Vec3 | VertexLayout::Vec4 if planar => POINTS_XY,
         VertexLayout::Vec3 | VertexLayout::Vec4 => POINTS_XYZ,
     };
     format!(
@@ -128,17 +132,20 @@ pub fn all() -> Vec<(String, String)> {
     for layout in VertexLayout::ALL {
         for placed in [false, true] {
             for degrees in Degrees::ALL {
-                let name = format!(
-                    "emit {}{}{}",
-                    layout.name(),
-                    if placed { " adaptive" } else { "" },
-                    match degrees {
-                        Degrees::Cubic => " cubics",
-                        Degrees::Low => " degree ≤ 3",
-                        Degrees::Any => "",
-                    }
-                );
-                all.push((name, emit(layout, placed, degrees)));
+                for planar in [false, true] {
+                    let name = format!(
+                        "emit {}{}{}{}",
+                        layout.name(),
+                        if placed { " adaptive" } else { "" },
+                        match degrees {
+                            Degrees::Cubic => " cubics",
+                            Degrees::Low => " degree ≤ 3",
+                            Degrees::Any => "",
+                        },
+                        if planar { " planar" } else { "" }
+                    );
+                    all.push((name, emit(layout, placed, degrees, planar)));
+                }
             }
         }
         all.push((format!("fill {}", layout.name()), fill(layout)));

@@ -464,12 +464,6 @@ fn adaptive_mode_on_both_backends() {
     eprintln!("ties: {ties}");
 }
 
-/// A batch of cubics alone takes pipelines without the other degrees' code (the
-/// count's and the emit's): its vertices are, bit for bit, those the general
-/// pipelines give the same cubics in a batch that also holds a line and a
-/// quadratic, on the host path and uploaded (counted twice from the bounds packed
-/// with it), and in 2D positions; and the counts are the CPU
-/// reference's.
 /// Where the first `n` segments of `a` and `b` differ: the first range, else the
 /// first vertex (bits, so that -0 is not +0), with both sides.
 fn first_difference(
@@ -495,6 +489,12 @@ fn first_difference(
         })
 }
 
+/// A batch of cubics alone takes pipelines without the other degrees' code (the
+/// count's and the emit's): its vertices are, bit for bit, those the general
+/// pipelines give the same cubics in a batch that also holds a line and a
+/// quadratic, on the host path and uploaded (counted twice from the bounds packed
+/// with it), and in 2D positions; and the counts are the CPU
+/// reference's.
 #[test]
 fn a_batch_of_cubics_alone_tessellates_as_in_a_mixed_batch() {
     let Some(gpu) = gpu() else { return };

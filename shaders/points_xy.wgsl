@@ -3,7 +3,7 @@
 // any layout: x and y only, through views of the words of the `Segment` array and
 // of the vec4 points (on lavapipe a load costs per component loaded: the z of the
 // three header points cost the vec2 emit of 1M cubics about 5 %, and the z loads
-// and arithmetic the vec4 emit about a quarter). De Casteljau works coordinate by
+// and arithmetic the vec4 emit about a fifth). De Casteljau works coordinate by
 // coordinate, so x and y are the same bits as with z; the z given here is either
 // never stored (vec2) or the +0 that every z of the chunk is, and that de
 // Casteljau's convex combinations of +0 give.

@@ -98,7 +98,7 @@ fn store(layout: VertexLayout, binding: u32) -> String {
 /// of `degrees` (its per-segment mapping takes no others), `planar` where every z
 /// of the chunk (its points', origins', starts' and ends') is +0: the vec3 and
 /// vec4 emits then load x and y alone and write z as +0, the same bits (on
-/// lavapipe the z loads and arithmetic cost the vec4 emit a quarter of its time).
+/// lavapipe the z loads and arithmetic cost the vec4 emit about a fifth).
 pub fn emit(layout: VertexLayout, placed: bool, degrees: Degrees, planar: bool) -> String {
     let placement = if placed { EMIT_PLACED } else { EMIT_UNIFORM };
     let degrees = match degrees {

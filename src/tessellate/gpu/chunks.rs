@@ -84,8 +84,7 @@ impl GpuTessellator {
                     points: chunk.points.clone(),
                     n: n as u32,
                     bounds: chunk.bounds.clone(),
-                    degrees: chunk.degrees,
-                    planar: chunk.planar,
+                    contents: chunk.contents,
                 })
             }
             Source::Host(s) => {
@@ -104,8 +103,8 @@ impl GpuTessellator {
                     let points = plan.points as u64;
                     let (segments, points_buffer, bounds) = self.host_input(ws, n, points);
                     let packed = self.pack_host(s, &plan, (&segments, &points_buffer, &bounds), n);
-                    let (degrees, planar) = match packed {
-                        Ok(Some(shape)) => shape,
+                    let contents = match packed {
+                        Ok(Some(contents)) => contents,
                         Ok(None) => {
                             plan = layout::PackPlan::new(s, range.clone());
                             continue;
@@ -119,8 +118,7 @@ impl GpuTessellator {
                         points: points_buffer,
                         n: n as u32,
                         bounds: Some(bounds),
-                        degrees,
-                        planar,
+                        contents,
                     });
                 }
             }
@@ -137,7 +135,7 @@ impl GpuTessellator {
         plan: &layout::PackPlan,
         (segments, points, bounds): (&wgpu::Buffer, &wgpu::Buffer, &wgpu::Buffer),
         n: u64,
-    ) -> Result<Option<(shaders::Degrees, bool)>> {
+    ) -> Result<Option<shaders::Contents>> {
         let queue = self.ctx.queue();
         let h_bytes = n * std::mem::size_of::<GpuSegment>() as u64;
         let p_bytes = plan.points as u64 * 16;
@@ -591,8 +589,7 @@ impl GpuTessellator {
                 call.layout,
                 self.mapping,
                 call.placed(),
-                input.degrees,
-                input.planar,
+                input.contents,
             ))?),
             None => None,
         };
@@ -605,7 +602,7 @@ impl GpuTessellator {
         let count_kernel = self.kernel(Kernel::Count {
             mode: layout::mode(call.options.subdivision),
             bounds: bounds_mode,
-            degrees: input.degrees,
+            degrees: input.contents.degrees,
         })?;
         let adaptive = call.options.subdivision == crate::Subdivision::Adaptive;
         let levels = self.levels(ws, adaptive);
@@ -616,7 +613,7 @@ impl GpuTessellator {
                 self.kernel(Kernel::CountAdaptiveDispatch)?,
                 self.kernel(Kernel::CountAdaptiveRetry {
                     bounds: bounds_mode,
-                    degrees: input.degrees,
+                    degrees: input.contents.degrees,
                 })?,
                 self.retries(ws),
             ))
@@ -734,8 +731,7 @@ impl GpuTessellator {
                     params,
                     total: 0,
                     max_count: 0,
-                    degrees: input.degrees,
-                    planar: input.planar,
+                    contents: input.contents,
                 },
                 submission,
             )
@@ -791,8 +787,7 @@ impl GpuTessellator {
             call.layout,
             mapping,
             call.placed(),
-            counted.degrees,
-            counted.planar,
+            counted.contents,
         ))?;
         let (output, submission) = self.ctx.scoped(|| {
             let params = GpuParams {

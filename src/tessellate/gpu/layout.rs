@@ -1,7 +1,7 @@
 //! GPU-side structs (mirrors of `shaders/common.wgsl`) and the packing of a batch
 //! into them.
 
-use super::shaders::Degrees;
+use super::shaders::{Contents, Degrees};
 use crate::curve::Curve;
 use crate::error::{Error, Result};
 use crate::tessellate::{
@@ -370,7 +370,7 @@ fn pack_planned(
     plan: &PackPlan,
     index_base: usize,
     out: &mut Packed,
-) -> Result<Option<(Degrees, bool)>> {
+) -> Result<Option<Contents>> {
     out.segments.clear();
     out.points.clear();
     out.segments.resize(segments.len(), GpuSegment::zeroed());
@@ -549,17 +549,16 @@ impl PartViews for (&mut [u8], &mut [u8]) {
 /// straight into the views that `views(header bytes, point bytes, bound bytes)`
 /// gives for it (asked for in order: the ranges are contiguous, from 0).
 /// `index_base + i` names segment `range.start + i` in errors; on invalid
-/// segments the error is the first in batch order. Returns the degrees that the
-/// range holds and whether it is planar (every z it packs, of the points, origins,
-/// starts and ends, is +0: [`super::shaders::emit`]), or `None` where a strided
-/// plan met a segment of more points than its room (what was written is then of
-/// no use).
+/// segments the error is the first in batch order. Returns what the range holds
+/// (its degrees, and whether it is planar: [`Contents`]), or `None` where a
+/// strided plan met a segment of more points than its room (what was written is
+/// then of no use).
 pub(crate) fn pack_into<S: PackSource + ?Sized, V: PartViews>(
     segments: &S,
     plan: &PackPlan,
     index_base: usize,
     mut views: impl FnMut(Range<u64>, Range<u64>, Range<u64>) -> Result<V>,
-) -> Result<Option<(Degrees, bool)>> {
+) -> Result<Option<Contents>> {
     let base = plan.range.start;
     let name = move |i: usize| index_base + (i - base);
     let header = std::mem::size_of::<GpuSegment>() as u64;
@@ -593,7 +592,12 @@ pub(crate) fn pack_into<S: PackSource + ?Sized, V: PartViews>(
             packed = result.map(|r| r.map(|part| shape.and(part)));
         }
     }
-    packed.map(|r| r.map(|s| (Degrees::of_points(s.least, s.most), s.planar)))
+    packed.map(|r| {
+        r.map(|s| Contents {
+            degrees: Degrees::of_points(s.least, s.most),
+            planar: s.planar,
+        })
+    })
 }
 
 /// What [`pack_part`] found of the segments it packed: the fewest and the most
@@ -1041,7 +1045,7 @@ pub(crate) mod tests {
             ],
         );
         assert_layout(
-            &shaders::emit(VertexLayout::Vec4, true, shaders::Degrees::Any, false),
+            &shaders::emit(VertexLayout::Vec4, true, shaders::Contents::ANY),
             "Range",
             size_of::<GpuRange>(),
             &[
@@ -1247,6 +1251,7 @@ pub(crate) mod tests {
                 .collect();
             Bezier::new(pts).unwrap().into()
         };
+        let held = |degrees, planar| Some(Contents { degrees, planar });
         // Enough segments for several parts (threads): each part's shape counts.
         let mut segments: Vec<Segment> = (0..100_000).map(|i| cubic(i, [0.0; 4])).collect();
         let shape = |s: &[Segment]| {
@@ -1256,18 +1261,18 @@ pub(crate) mod tests {
             assert_eq!(dense, strided);
             dense
         };
-        assert_eq!(shape(&segments), Some((Degrees::Cubic, true)));
+        assert_eq!(shape(&segments), held(Degrees::Cubic, true));
         // One z off the plane, in the last part: its points' z, or its origin's.
         segments[99_999] = cubic(99_999, [0.0, 0.0, 1e-30, 0.0]);
-        assert_eq!(shape(&segments), Some((Degrees::Cubic, false)));
+        assert_eq!(shape(&segments), held(Degrees::Cubic, false));
         // -0 everywhere: the start and end stay -0 (the relative points are +0),
         // which a planar emit would write as +0; so it is not planar.
         segments[99_999] = cubic(99_999, [-0.0; 4]);
-        assert_eq!(shape(&segments), Some((Degrees::Cubic, false)));
+        assert_eq!(shape(&segments), held(Degrees::Cubic, false));
         segments[99_999] = cubic(99_999, [0.0; 4]);
-        assert_eq!(shape(&segments), Some((Degrees::Cubic, true)));
+        assert_eq!(shape(&segments), held(Degrees::Cubic, true));
         segments.push(Bezier::from_2d(&[[0.0, 0.0], [1.0, 1.0]]).unwrap().into());
-        assert_eq!(shape(&segments), Some((Degrees::Low, true)));
+        assert_eq!(shape(&segments), held(Degrees::Low, true));
     }
 
     #[test]
@@ -1285,11 +1290,12 @@ pub(crate) mod tests {
         let strided = |s: &[Segment], out: &mut Packed| {
             pack_planned(s, &PackPlan::strided(0..s.len()), 5, out)
         };
+        let held = |degrees, planar| Some(Contents { degrees, planar });
         let (mut dense, mut p) = (Packed::default(), Packed::default());
         pack(&segments, 0, &mut dense).unwrap();
         assert_eq!(
             strided(&segments, &mut p).unwrap(),
-            Some((Degrees::Low, false))
+            held(Degrees::Low, false)
         );
         assert_eq!(p.points.len(), 4 * segments.len());
         for (i, (h, d)) in p.segments.iter().zip(&dense.segments).enumerate() {
@@ -1310,7 +1316,7 @@ pub(crate) mod tests {
         let cubics: Vec<Segment> = (0..100).map(|i| bezier(i, 3)).collect();
         assert_eq!(
             strided(&cubics, &mut p).unwrap(),
-            Some((Degrees::Cubic, false))
+            held(Degrees::Cubic, false)
         );
         // A segment of more points stops it (in any part; the others stop when
         // they see its flag), unless an error comes first in batch order — which

@@ -172,12 +172,9 @@ struct BatchChunk {
     /// caller's buffers, whose geometry may change between calls (counted in
     /// full every time).
     bounds: Option<wgpu::Buffer>,
-    /// The degrees its segments have (any, for the caller's buffers, whose
-    /// contents may change).
-    degrees: shaders::Degrees,
-    /// Whether every z it holds is +0 ([`shaders::emit`]; never, for the
-    /// caller's buffers).
-    planar: bool,
+    /// The degrees its segments have and whether it is planar (anything, for the
+    /// caller's buffers, whose contents may change).
+    contents: shaders::Contents,
 }
 
 impl GpuBatch {
@@ -271,8 +268,7 @@ impl GpuBatch {
                 points,
                 range: 0..segment_count,
                 bounds: None,
-                degrees: shaders::Degrees::Any,
-                planar: false,
+                contents: shaders::Contents::ANY,
             }],
             segment_count,
         })
@@ -342,10 +338,8 @@ struct Counted {
     total: u32,
     /// The largest vertex count of one segment in the chunk.
     max_count: u32,
-    /// The degrees of the chunk's segments.
-    degrees: shaders::Degrees,
-    /// Whether every z of the chunk is +0.
-    planar: bool,
+    /// The degrees of the chunk's segments, and whether it is planar.
+    contents: shaders::Contents,
 }
 
 /// A chunk's input on the GPU.
@@ -355,10 +349,9 @@ struct Input {
     n: u32,
     /// The segments' bounds, packed with them (none for the caller's buffers).
     bounds: Option<wgpu::Buffer>,
-    /// The degrees of its segments (the emit's lighter pipelines).
-    degrees: shaders::Degrees,
-    /// Whether every z it holds is +0 (the same).
-    planar: bool,
+    /// The degrees of its segments and whether it is planar (the lighter
+    /// pipelines).
+    contents: shaders::Contents,
 }
 
 /// Where the count takes a chunk's bounds from (its `BOUNDS` constant): 0
@@ -468,8 +461,7 @@ impl GpuTessellator {
             VertexLayout::Vec4,
             EmitMapping::PerSegment,
             false,
-            shaders::Degrees::Any,
-            false,
+            shaders::Contents::ANY,
         ))?;
         Ok(tessellator)
     }
@@ -681,14 +673,13 @@ impl GpuTessellator {
             segments.unmap();
             points_buffer.unmap();
             bounds.unmap();
-            let (degrees, planar) = packed?.expect("a plan with each segment's own points");
+            let contents = packed?.expect("a plan with each segment's own points");
             chunks.push(BatchChunk {
                 segments,
                 points: points_buffer,
                 range,
                 bounds: Some(bounds),
-                degrees,
-                planar,
+                contents,
             });
         }
         Ok(GpuBatch {
@@ -710,7 +701,7 @@ impl GpuTessellator {
         let mode = layout::mode(options.subdivision);
         let adaptive = options.subdivision == Subdivision::Adaptive;
         for chunk in &batch.chunks {
-            let degrees = chunk.degrees;
+            let degrees = chunk.contents.degrees;
             let bounds = bounds_mode(chunk.bounds.as_ref());
             self.kernel(Kernel::Count {
                 mode,
@@ -722,13 +713,7 @@ impl GpuTessellator {
                 self.kernel(Kernel::CountAdaptiveDispatch)?;
             }
             for layout in [self.layout, VertexLayout::Vec4] {
-                self.kernel(Kernel::Emit(
-                    layout,
-                    self.mapping,
-                    adaptive,
-                    degrees,
-                    chunk.planar,
-                ))?;
+                self.kernel(Kernel::Emit(layout, self.mapping, adaptive, chunk.contents))?;
             }
         }
         Ok(())

@@ -16,8 +16,8 @@ use crate::error::{Error, Result};
 pub(super) enum Kernel {
     /// The emit pass storing in a layout with a thread mapping, for adaptive mode
     /// (`true`: placed parameters) or for pow2 and exact, for batches of some
-    /// degrees, planar or not ([`shaders::emit`]).
-    Emit(VertexLayout, EmitMapping, bool, shaders::Degrees, bool),
+    /// contents ([`shaders::emit`]).
+    Emit(VertexLayout, EmitMapping, bool, shaders::Contents),
     /// The store-only ceiling in a layout.
     Fill(VertexLayout),
     /// The count of a subdivision mode (shaders/count.wgsl `MODE`: 0 pow2, 1
@@ -161,7 +161,7 @@ impl GpuTessellator {
         }
         let device = self.ctx.device();
         let pipeline = self.ctx.scoped(|| match kernel {
-            Kernel::Emit(layout, mapping, placed, degrees, planar) => {
+            Kernel::Emit(layout, mapping, placed, contents) => {
                 let entry = match mapping {
                     EmitMapping::PerSegment => "emit_per_segment",
                     EmitMapping::Grouped => "emit_grouped",
@@ -171,7 +171,7 @@ impl GpuTessellator {
                 build_specialized(
                     device,
                     "emit",
-                    &shaders::emit(layout, placed, degrees, planar),
+                    &shaders::emit(layout, placed, contents),
                     entry,
                     if placed { &listed } else { &[] },
                 )

@@ -77,6 +77,24 @@ impl Degrees {
         }
     }
 }
+/// What a chunk holds that its emit pipeline may leave the code of others out for:
+/// its degrees, and whether it is planar (every z it holds, of its points,
+/// origins, starts and ends, is +0: [`emit`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Contents {
+    /// The degrees of its segments.
+    pub degrees: Degrees,
+    /// Whether every z it holds is +0.
+    pub planar: bool,
+}
+
+impl Contents {
+    /// Anything: the caller's buffers, whose contents may change.
+    pub const ANY: Contents = Contents {
+        degrees: Degrees::Any,
+        planar: false,
+    };
+}
 const FILL: &str = include_str!("../../../shaders/fill.wgsl");
 /// The emit's control points: x, y and z.
 const POINTS_XYZ: &str = include_str!("../../../shaders/points_xyz.wgsl");
@@ -94,12 +112,13 @@ fn store(layout: VertexLayout, binding: u32) -> String {
 }
 
 /// Emit pass storing vertices in `layout` (binding 6), for adaptive mode
-/// (`placed`: with the placed parameters) or for pow2 and exact, for batches
-/// of `degrees` (its per-segment mapping takes no others), `planar` where every z
-/// of the chunk (its points', origins', starts' and ends') is +0: the vec3 and
-/// vec4 emits then load x and y alone and write z as +0, the same bits (on
-/// lavapipe the z loads and arithmetic cost the vec4 emit about a fifth).
-pub fn emit(layout: VertexLayout, placed: bool, degrees: Degrees, planar: bool) -> String {
+/// (`placed`: with the placed parameters) or for pow2 and exact, for chunks of
+/// `contents`: of its degrees (its per-segment mapping takes no others), and where
+/// planar (every z of the chunk +0), in vec3 and vec4 too loading x and y alone
+/// and writing z as +0, the same bits (on lavapipe the z loads and arithmetic cost
+/// the vec4 emit about a fifth).
+pub fn emit(layout: VertexLayout, placed: bool, contents: Contents) -> String {
+    let Contents { degrees, planar } = contents;
     let placement = if placed { EMIT_PLACED } else { EMIT_UNIFORM };
     let degrees = match degrees {
         Degrees::Cubic => EMIT_DEGREES_CUBIC,
@@ -144,7 +163,7 @@ pub fn all() -> Vec<(String, String)> {
                         },
                         if planar { " planar" } else { "" }
                     );
-                    all.push((name, emit(layout, placed, degrees, planar)));
+                    all.push((name, emit(layout, placed, Contents { degrees, planar })));
                 }
             }
         }

@@ -79,16 +79,16 @@ fn adaptive_count(index: u32, n: u32, e: i32, tau: f32, ratio: f32, deferring: b
     var total = pieces;
     var placed = 0u;
     if (n == 2u || is_cubic(n)) && pieces >= 2u && pieces <= ADAPTIVE_PIECES {
-        let base = segments[index].first_point;
-        let q0 = scale3(points[base].xyz, -e);
-        let q1 = scale3(points[base + 1u].xyz, -e);
-        let q2 = scale3(points[base + 2u].xyz, -e);
+        let base = segment_texel(index, 0u).w;
+        let q0 = scale3(point_of(base), -e);
+        let q1 = scale3(point_of(base + 1u), -e);
+        let q2 = scale3(point_of(base + 2u), -e);
         var h: Hodograph;
         h.e0 = q1 - q0;
         h.e1 = q2 - q1;
         h.cubic = is_cubic(n);
         if h.cubic {
-            h.e2 = scale3(points[base + 3u].xyz, -e) - q2;
+            h.e2 = scale3(point_of(base + 3u), -e) - q2;
         }
         h.largest = max(max(length(h.e0), length(h.e1)), length(h.e2));
         placed = adaptive_placement(index, h, tau, pieces, deferring);

@@ -47,6 +47,9 @@ struct Params {
     // adaptive mode: where the placements start in `levels` (after one level per
     // segment of the workspace; shaders/placement.wgsl)
     placement_base: u32,
+    // count: the control points the chunk's points buffer holds (the caller's
+    // buffers: a segment whose points run past them is refused)
+    point_count: u32,
 }
 
 // Whether `count` vertices from `first` fit the output buffer.

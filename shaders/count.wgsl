@@ -36,8 +36,7 @@ fn is_cubic(n: u32) -> bool {
 }
 
 @group(0) @binding(0) var<uniform> params: Params;
-@group(0) @binding(1) var<storage, read> segments: array<Segment>;
-@group(0) @binding(2) var<storage, read> points: array<vec4<f32>>;
+// Bindings 1 and 2, the segments and their control points: shaders/input.wgsl.
 @group(0) @binding(3) var<storage, read_write> counts: array<u32>;
 // Each segment's level; in adaptive mode also, from params.placement_base, its
 // placement (PLACEMENT_WORDS words, shaders/placement.wgsl).
@@ -48,8 +47,9 @@ fn is_cubic(n: u32) -> bool {
 // scale exponent e + 1024 and the degree << 16; then as f32 bits the bound on
 // max|Q''| in units of 2^e, R in units of 2^e, and the origin's rounding term
 // (BOUNDS 1: packed with the segments on the host, src/tessellate/gpu/layout.rs
-// `stored_bound`, this pass's formulas in f64 rounded to f32 once each).
-@group(0) @binding(6) var<storage, read> bounds: array<vec4<u32>>;
+// `stored_bound`, this pass's formulas in f64 rounded to f32 once each), one
+// texel per segment, laid out as shaders/input.wgsl's.
+@group(0) @binding(6) var bound_texels: texture_2d<u32>;
 
 // Unit roundoff of f32.
 const U: f32 = 0x1p-24f;
@@ -218,22 +218,23 @@ fn count_segment(index: u32, deferring: bool) {
     var m2 = 0.0;
     var origin_term = 0.0;
     if BOUNDS == 1u {
-        let b = bounds[index];
+        let b = textureLoad(bound_texels, texel_coords(index), 0);
         e = i32(b.x & 0xffffu) - 1024;
         n = b.x >> 16u;
         m2 = bitcast<f32>(b.y);
         r = bitcast<f32>(b.z);
         origin_term = bitcast<f32>(b.w);
     } else {
-        let segment = segments[index];
+        let segment = segment_of(index);
         n = segment.info & 0xffu;
         let base = segment.first_point;
         // The caller's buffers (the only ones counted here) are not checked on the
-        // host: a degree outside 1 to 7, a coordinate that is not finite or an end
-        // point written away from the curve's end (`written_at`) is refused, never
-        // tessellated.
+        // host: a degree outside 1 to 7, control points past the buffer's, a
+        // coordinate that is not finite or an end point written away from the
+        // curve's end (`written_at`) is refused, never tessellated.
         let ends = finite3(segment.origin) && finite3(segment.start) && finite3(segment.end);
-        if n < 1u || n > 7u || !ends {
+        let held = base < params.point_count && n < params.point_count - base;
+        if n < 1u || n > 7u || !ends || !held {
             refuse(index);
             return;
         }
@@ -245,10 +246,10 @@ fn count_segment(index: u32, deferring: bool) {
         // (the same bits), without its per-lane trip counts.
         var d = 0.0;
         if is_cubic(n) {
-            let p0 = points[base].xyz;
-            let p1 = points[base + 1u].xyz;
-            let p2 = points[base + 2u].xyz;
-            let p3 = points[base + 3u].xyz;
+            let p0 = point_of(base);
+            let p1 = point_of(base + 1u);
+            let p2 = point_of(base + 2u);
+            let p3 = point_of(base + 3u);
             let written = written_at(segment.start, segment.origin, p0)
                 && written_at(segment.end, segment.origin, p3);
             if !(finite3(p0) && finite3(p1) && finite3(p2) && finite3(p3) && written) {
@@ -269,12 +270,12 @@ fn count_segment(index: u32, deferring: bool) {
             var m = 0.0;
             var finite = true;
             for (var i = 0u; i <= n; i += 1u) {
-                let p = points[base + i].xyz;
+                let p = point_of(base + i);
                 finite = finite && finite3(p);
                 m = max(m, largest(p));
             }
-            let written = written_at(segment.start, segment.origin, points[base].xyz)
-                && written_at(segment.end, segment.origin, points[base + n].xyz);
+            let written = written_at(segment.start, segment.origin, point_of(base))
+                && written_at(segment.end, segment.origin, point_of(base + n));
             if !(finite && written) {
                 refuse(index);
                 return;
@@ -285,7 +286,7 @@ fn count_segment(index: u32, deferring: bool) {
             var q1 = vec3<f32>(0.0);
             var q2 = vec3<f32>(0.0);
             for (var i = 0u; i <= n; i += 1u) {
-                let q = scale3(points[base + i].xyz, -e);
+                let q = scale3(point_of(base + i), -e);
                 r = max(r, length(q));
                 if i >= 2u {
                     d = max(d, length(q2 - 2.0 * q1 + q));

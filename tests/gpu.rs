@@ -1549,8 +1549,8 @@ fn a_batch_in_the_callers_buffers() {
         gpu.tessellate(&segments, &fine).unwrap_err()
     );
     // What is not a segment is refused, named, in every mode: a point or an end
-    // that is not finite, a degree outside 1 to 7 (on the host path these never
-    // reach the GPU).
+    // that is not finite, a degree outside 1 to 7, points past the buffer's (on
+    // the host path these never reach the GPU).
     let bad = |edit: &dyn Fn(&mut Packed)| {
         let mut broken = packed.clone();
         edit(&mut broken);
@@ -1578,7 +1578,7 @@ fn a_batch_in_the_callers_buffers() {
             let v = if last { &mut s.end } else { &mut s.start };
             v[i] = (o + q + 4.0 * allowed) as f32;
         };
-        let cases: [(Edit, &str); 9] = [
+        let cases: [(Edit, &str); 11] = [
             (
                 &|p| p.points[first + 1][1] = f32::NAN,
                 "packed control point 1",
@@ -1596,6 +1596,16 @@ fn a_batch_in_the_callers_buffers() {
             (&|p| p.segments[k].end[0] -= 1.0, "packed end"),
             (&|p| nudged(p, false, 1), "packed start"),
             (&|p| nudged(p, true, 2), "packed end"),
+            // Control points past the buffer's: the last one, and far past (where
+            // first_point + degree would wrap in u32).
+            (
+                &|p| p.segments[k].first_point = p.points.len() as u32 - 1,
+                "run past the points buffer",
+            ),
+            (
+                &|p| p.segments[k].first_point = u32::MAX - 1,
+                "run past the points buffer",
+            ),
         ];
         for (edit, says) in cases {
             let batch = bad(edit);
@@ -1610,6 +1620,43 @@ fn a_batch_in_the_callers_buffers() {
                 );
             }
         }
+    }
+    // Points past the buffer's are refused by the count itself, whatever the
+    // texels there hold: on a fresh tessellator they are zeros, which would
+    // make this line of zeros, drawn from texels 2 and 3 of a buffer of two
+    // points, a segment that passes every other check.
+    {
+        let fresh = GpuTessellator::from_env().unwrap();
+        let device = fresh.context().device();
+        let make = |contents: &[u8]| {
+            device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("caller's"),
+                contents,
+                usage,
+            })
+        };
+        let header = casteljau::tessellate::gpu::layout::GpuSegment {
+            origin: [0.0; 3],
+            first_point: 2,
+            start: [0.0; 3],
+            info: 1,
+            end: [0.0; 3],
+            _pad: 0,
+        };
+        let batch = GpuBatch::from_buffers(
+            make(bytemuck::bytes_of(&header)),
+            make(bytemuck::cast_slice(&[[0.0f32; 4]; 2])),
+            1,
+        )
+        .unwrap();
+        let mut out = casteljau::Tessellation::default();
+        let err = fresh
+            .tessellate_batch_into(&batch, &opts, &mut out)
+            .unwrap_err();
+        assert!(
+            err.to_string().contains("run past the points buffer"),
+            "{err}"
+        );
     }
     // The check sums origin and point without error: a start 2^-23 below an
     // origin of 1 + 2^-11, with a first point of 3·2^-26 (which the f32 sum

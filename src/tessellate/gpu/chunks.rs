@@ -20,7 +20,7 @@ impl GpuTessellator {
         let mut workspace = self.workspace.lock().unwrap_or_else(|e| e.into_inner());
         let chunks = match call.source {
             Source::Host(s) => {
-                let max_points = (self.ctx.max_binding_bytes() / 16) as usize;
+                let max_points = self.max_chunk_points();
                 plan::plan_chunks(
                     s.len(),
                     |i| s.points_of(i),
@@ -79,12 +79,40 @@ impl GpuTessellator {
                 let chunk = b.chunks.iter().find(|c| c.range == range).ok_or_else(|| {
                     Error::LimitExceeded("no uploaded chunk for this range".into())
                 })?;
+                let (textures, copy_points) = match &chunk.textures {
+                    Some(t) => (t.clone(), None),
+                    None => {
+                        // The caller's buffers, copied whole (any point may be
+                        // used) in the count's submission.
+                        let points = chunk.points.size() / textures::TEXEL_BYTES;
+                        let most = textures::max_texels(self.ctx.device());
+                        if n * textures::SEGMENT_TEXELS > most || points > most {
+                            return Err(bad_buffer(
+                                if points > most {
+                                    "points buffer"
+                                } else {
+                                    "segments buffer"
+                                },
+                                format!(
+                                    "{n} segments and {points} points are more than the \
+                                     device's input textures hold ({} segments, {most} points)",
+                                    most / textures::SEGMENT_TEXELS
+                                ),
+                            ));
+                        }
+                        let mut t = self.input_textures(ws, n, points, false);
+                        t.bounds = None;
+                        (t, Some(points))
+                    }
+                };
                 Ok(Input {
                     segments: chunk.segments.clone(),
                     points: chunk.points.clone(),
                     n: n as u32,
                     bounds: chunk.bounds.clone(),
                     contents: chunk.contents,
+                    textures,
+                    copy_points,
                 })
             }
             Source::Host(s) => {
@@ -113,12 +141,15 @@ impl GpuTessellator {
                     };
                     timings.upload += t0.elapsed();
                     // The bounds were packed with the points: the count loads them.
+                    let textures = self.input_textures(ws, n, points, true);
                     return Ok(Input {
                         segments,
                         points: points_buffer,
                         n: n as u32,
                         bounds: Some(bounds),
                         contents,
+                        textures,
+                        copy_points: Some(points),
                     });
                 }
             }
@@ -290,6 +321,17 @@ impl GpuTessellator {
             return Err(Error::Segment {
                 segment: index,
                 source: Box::new(Error::InvalidArgument(format!("packed degree {degree}"))),
+            });
+        }
+        let held = chunk.points.size() / 16;
+        let last = header.first_point as u64 + degree as u64;
+        if last >= held {
+            return Err(Error::Segment {
+                segment: index,
+                source: Box::new(Error::InvalidArgument(format!(
+                    "packed control points {} to {last} run past the points buffer's {held}",
+                    header.first_point
+                ))),
             });
         }
         let bytes = self.read_buffer(
@@ -622,11 +664,17 @@ impl GpuTessellator {
         };
         let placement_base = ws.segment_capacity as u32;
         let ws = &*ws;
-        let bounds_buffer = input.bounds.as_ref().unwrap_or(&ws.no_bounds);
+        let bounds_view = input
+            .textures
+            .bounds
+            .as_ref()
+            .unwrap_or(&ws.no_bounds)
+            .view();
         let (counted, submission) = self.ctx.scoped(|| {
             let params = GpuParams {
                 bounds: bounds_mode,
                 placement_base,
+                point_count: (input.points.size() / 16).min(u32::MAX as u64) as u32,
                 ..layout::params(call.options, n as u32, 0)
             };
             queue.write_buffer(&ws.params, 0, bytemuck::bytes_of(&params));
@@ -656,29 +704,40 @@ impl GpuTessellator {
             }
 
             let mut encoder = device.create_command_encoder(&Default::default());
+            if let Some(points) = input.copy_points {
+                input.textures.copy_from(
+                    &mut encoder,
+                    (&input.segments, &input.points, input.bounds.as_ref()),
+                    n,
+                    points,
+                );
+            }
             let mut bindings = vec![
                 (0, &ws.params),
-                (1, &input.segments),
-                (2, &input.points),
                 (3, &ws.counts),
                 (4, &levels),
                 (5, &ws.status),
-                (6, bounds_buffer),
+            ];
+            let views = [
+                (1, input.textures.segments.view()),
+                (2, input.textures.points.view()),
+                (6, bounds_view),
             ];
             if let Some((_, _, (retries, _))) = &retry {
                 encoder.clear_buffer(retries, 0, Some(4));
                 bindings.push((7, retries));
             }
-            self.encode_pass(&mut encoder, &count_kernel, &bindings, n);
+            self.encode_pass(&mut encoder, &count_kernel, &bindings, &views, n);
             if let Some((dispatch, kernel, (retries, groups))) = &retry {
                 // The second count, over the deferred segments alone.
                 self.encode_pass(
                     &mut encoder,
                     dispatch,
                     &[(0, &ws.params), (7, retries), (8, groups)],
+                    &[],
                     1,
                 );
-                let group = self.bind_at(kernel, &bindings);
+                let group = self.bind_at(kernel, &bindings, &views);
                 let mut pass = encoder.begin_compute_pass(&Default::default());
                 pass.set_pipeline(kernel);
                 pass.set_bind_group(0, &group, &[]);
@@ -705,8 +764,6 @@ impl GpuTessellator {
                     kernel,
                     &[
                         (0, &ws.emit_params),
-                        (1, &input.segments),
-                        (2, &input.points),
                         (3, &ws.counts),
                         (4, &levels),
                         (5, &ws.offsets),
@@ -714,6 +771,7 @@ impl GpuTessellator {
                         (7, &t.ranges),
                         (8, &ws.status),
                     ],
+                    &views[..2],
                     invocations,
                 );
             }
@@ -721,8 +779,7 @@ impl GpuTessellator {
             let submission = queue.submit([encoder.finish()]);
             (
                 Counted {
-                    segments: input.segments.clone(),
-                    points: input.points.clone(),
+                    textures: input.textures.clone(),
                     counts: ws.counts.clone(),
                     levels: levels.clone(),
                     offsets: ws.offsets.clone(),
@@ -839,14 +896,16 @@ impl GpuTessellator {
                 &pipeline,
                 &[
                     (0, &counted.emit_params),
-                    (1, &counted.segments),
-                    (2, &counted.points),
                     (3, &counted.counts),
                     (4, &counted.levels),
                     (5, &counted.offsets),
                     (6, &output.vertices),
                     (7, &output.ranges),
                     (8, &counted.status),
+                ],
+                &[
+                    (1, counted.textures.segments.view()),
+                    (2, counted.textures.points.view()),
                 ],
                 invocations,
             );

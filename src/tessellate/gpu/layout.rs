@@ -66,6 +66,9 @@ pub struct GpuParams {
     /// Adaptive mode: where the placements start in the levels buffer (its
     /// segment capacity: one level per segment, then 16 words per segment).
     pub placement_base: u32,
+    /// Count: the control points the chunk's points buffer holds (a segment of
+    /// the caller's buffers whose points run past them is refused).
+    pub point_count: u32,
 }
 
 /// How the emit pass stores each vertex in a vertex buffer.
@@ -935,6 +938,7 @@ pub fn params(options: &TessellationOptions, segment_count: u32, vertex_base: u3
         speculative: 0,
         bounds: 0,
         placement_base: 0,
+        point_count: 0,
     }
 }
 
@@ -1042,6 +1046,7 @@ pub(crate) mod tests {
                 ("speculative", offset_of!(GpuParams, speculative)),
                 ("bounds", offset_of!(GpuParams, bounds)),
                 ("placement_base", offset_of!(GpuParams, placement_base)),
+                ("point_count", offset_of!(GpuParams, point_count)),
             ],
         );
         assert_layout(

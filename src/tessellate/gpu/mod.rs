@@ -22,6 +22,7 @@ pub mod layout;
 pub(crate) mod passes;
 pub mod plan;
 pub mod shaders;
+mod textures;
 
 pub use context::{DEFAULT_TIMEOUT, GpuContext, list_adapters};
 pub use layout::{BezierF32, VertexLayout};
@@ -33,6 +34,7 @@ use std::time::{Duration, Instant};
 use self::layout::{GpuParams, GpuRange, GpuSegment, GpuStatus, PackSource, ScanParams};
 use self::passes::{Kernel, Kernels, Pool, Workspace, bad_buffer, build_pipeline, write_pod_at};
 use self::plan::{SATURATE, scan_level_sizes};
+use self::textures::InputTextures;
 use crate::error::{Error, Result};
 use crate::tessellate::budget::{self, CountFailure};
 use crate::tessellate::cpu::{count_error, index_overflow, largest, prepare_and_count};
@@ -175,6 +177,9 @@ struct BatchChunk {
     /// The degrees its segments have and whether it is planar (anything, for the
     /// caller's buffers, whose contents may change).
     contents: shaders::Contents,
+    /// The buffers copied into the textures the passes read, at the upload;
+    /// `None` for the caller's buffers, copied into the workspace's in every call.
+    textures: Option<InputTextures>,
 }
 
 impl GpuBatch {
@@ -215,28 +220,32 @@ impl GpuBatch {
     /// few roundings of those sums pass too (as [`layout::pack`] writes them: its
     /// input's end points rounded): each coordinate within about
     /// `2^-24·(2|origin| + 3|point|)`, inside the error the count budgets for
-    /// every written vertex. A segment whose degree is outside 1..=7, with a
-    /// coordinate that is not finite, or with an end further off is refused by
+    /// every written vertex. A segment whose degree is outside 1..=7, whose
+    /// control points run past the points buffer, with a coordinate that is not
+    /// finite, or with an end further off is refused by
     /// the count, never tessellated: the call fails with [`Error::Segment`]
     /// naming it (read back through the `COPY_SRC` usage). A renderer that
     /// animates geometry on the GPU writes these buffers from its own compute
     /// pass and never touches the host.
     ///
-    /// Both buffers need usages `STORAGE | COPY_SRC` (the copy is used only to
-    /// read a refused segment back for its error) and must fit one storage
-    /// binding of the device.
+    /// Both buffers need usage `COPY_SRC`: every call copies them, whole, into
+    /// the textures the passes read (and reads a refused segment back from them
+    /// for its error). The copies hold at most 2048 × the device's
+    /// `max_texture_dimension_2d` texels of 16 bytes each (16.7M points, 5.5M
+    /// segments at `wgpu::Limits::default()`'s 8192); a call on larger buffers
+    /// fails with [`Error::InvalidArgument`] naming them.
     pub fn from_buffers(
         segments: wgpu::Buffer,
         points: wgpu::Buffer,
         segment_count: usize,
     ) -> Result<GpuBatch> {
-        let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC;
+        let usage = wgpu::BufferUsages::COPY_SRC;
         for (what, b) in [("segments buffer", &segments), ("points buffer", &points)] {
             if !b.usage().contains(usage) {
                 return Err(bad_buffer(
                     what,
                     format!(
-                        "usages {:?} lack {:?} (STORAGE | COPY_SRC are needed)",
+                        "usages {:?} lack {:?} (COPY_SRC is needed)",
                         b.usage(),
                         usage.difference(b.usage())
                     ),
@@ -269,6 +278,7 @@ impl GpuBatch {
                 range: 0..segment_count,
                 bounds: None,
                 contents: shaders::Contents::ANY,
+                textures: None,
             }],
             segment_count,
         })
@@ -326,8 +336,8 @@ pub struct GpuTessellator {
 /// `params.vertex_start`).
 #[derive(Clone)]
 struct Counted {
-    segments: wgpu::Buffer,
-    points: wgpu::Buffer,
+    /// The input as the passes read it.
+    textures: InputTextures,
     counts: wgpu::Buffer,
     levels: wgpu::Buffer,
     offsets: wgpu::Buffer,
@@ -352,6 +362,12 @@ struct Input {
     /// The degrees of its segments and whether it is planar (the lighter
     /// pipelines).
     contents: shaders::Contents,
+    /// The textures the passes read it from.
+    textures: InputTextures,
+    /// Where the buffers are copied into the textures in the count's submission
+    /// (the host path, the caller's buffers): the points to copy, with the `n`
+    /// headers and their bounds.
+    copy_points: Option<u64>,
 }
 
 /// Where the count takes a chunk's bounds from (its `BOUNDS` constant): 0
@@ -625,7 +641,7 @@ impl GpuTessellator {
 
     fn upload_source(&self, source: &dyn PackSource) -> Result<GpuBatch> {
         self.ctx.check_health()?;
-        let max_points = (self.ctx.max_binding_bytes() / 16) as usize;
+        let max_points = self.max_chunk_points();
         let max_segments = self.max_chunk_segments();
         let ranges = plan::plan_chunks(
             source.len(),
@@ -674,12 +690,28 @@ impl GpuTessellator {
             points_buffer.unmap();
             bounds.unmap();
             let contents = packed?.expect("a plan with each segment's own points");
+            // Copied once into the textures every pass reads.
+            let n = range.len() as u64;
+            let textures = self.ctx.scoped(|| {
+                let device = self.ctx.device();
+                let textures = InputTextures::new(device, n, points, true);
+                let mut encoder = device.create_command_encoder(&Default::default());
+                textures.copy_from(
+                    &mut encoder,
+                    (&segments, &points_buffer, Some(&bounds)),
+                    n,
+                    points,
+                );
+                self.ctx.queue().submit([encoder.finish()]);
+                textures
+            })?;
             chunks.push(BatchChunk {
                 segments,
                 points: points_buffer,
                 range,
                 bounds: Some(bounds),
                 contents,
+                textures: Some(textures),
             });
         }
         Ok(GpuBatch {
@@ -958,13 +990,22 @@ impl GpuTessellator {
     }
 
     /// The most segments of one chunk: the configured size, within one binding of
-    /// the largest per-segment array (adaptive mode's levels and placements).
+    /// the largest per-segment array (adaptive mode's levels and placements)
+    /// and within one input texture of headers.
     fn max_chunk_segments(&self) -> usize {
         let per_segment =
             (std::mem::size_of::<GpuSegment>() as u64).max(4 + passes::PLACEMENT_BYTES);
+        let texels = textures::max_texels(self.ctx.device()) / textures::SEGMENT_TEXELS;
         self.chunk_segments
-            .min((self.ctx.max_binding_bytes() / per_segment) as usize)
+            .min((self.ctx.max_binding_bytes() / per_segment).min(texels) as usize)
             .max(1)
+    }
+
+    /// The most control points of one chunk: one binding of them, and one input
+    /// texture.
+    fn max_chunk_points(&self) -> usize {
+        (self.ctx.max_binding_bytes() / textures::TEXEL_BYTES)
+            .min(textures::max_texels(self.ctx.device())) as usize
     }
 
     /// The store-only ceiling for the emit pass: counts the batch as
@@ -1014,6 +1055,7 @@ impl GpuTessellator {
                         (2, &counted.offsets),
                         (3, &vertices),
                     ],
+                    &[],
                     counted.params.segment_count as u64,
                 )
             })?;

@@ -8,6 +8,7 @@ use bytemuck::Zeroable;
 
 use super::layout::{GpuParams, GpuRange, GpuSegment, ScanParams, VertexLayout};
 use super::plan::{SCAN_BLOCK, scan_level_sizes};
+use super::textures::{self, InputTextures, Texels};
 use super::{EmitMapping, GpuTessellator, MAX_GROUPS, WORKGROUP, shaders};
 use crate::error::{Error, Result};
 
@@ -92,9 +93,12 @@ pub(super) struct Workspace {
     pub scan_params: wgpu::Buffer,
     /// Host input: (segments, points, bounds, segment capacity, point capacity).
     pub input: Option<HostInput>,
+    /// The textures the host path's input and the caller's buffers are copied
+    /// into, grown as needed.
+    pub textures: Option<InputTextures>,
     /// Bound to the count's bounds binding where the count computes them (the
     /// caller's buffers: none packed).
-    pub no_bounds: wgpu::Buffer,
+    pub no_bounds: Texels,
     /// Adaptive mode's list of the segments its first count deferred to the
     /// second (a count, then one index per segment), and the second count's
     /// indirect dispatch; made on first use.
@@ -298,13 +302,16 @@ impl GpuTessellator {
                 .enumerate()
                 .map(|(i, b)| (i as u32, *b))
                 .collect::<Vec<_>>(),
+            &[],
         )
     }
 
+    /// A bind group of `pipeline`: `buffers` and texture `views` at their bindings.
     pub(super) fn bind_at(
         &self,
         pipeline: &wgpu::ComputePipeline,
         buffers: &[(u32, &wgpu::Buffer)],
+        views: &[(u32, &wgpu::TextureView)],
     ) -> wgpu::BindGroup {
         let entries: Vec<wgpu::BindGroupEntry> = buffers
             .iter()
@@ -312,6 +319,10 @@ impl GpuTessellator {
                 binding: *i,
                 resource: b.as_entire_binding(),
             })
+            .chain(views.iter().map(|(i, v)| wgpu::BindGroupEntry {
+                binding: *i,
+                resource: wgpu::BindingResource::TextureView(v),
+            }))
             .collect();
         self.ctx
             .device()
@@ -322,16 +333,17 @@ impl GpuTessellator {
             })
     }
 
-    /// Binds `buffers` to `pipeline` (bindings 0, 1, …) and dispatches
-    /// `invocations` 64-wide invocations in a pass of `encoder`.
+    /// Binds `buffers` and texture `views` to `pipeline` at their bindings and
+    /// dispatches `invocations` 64-wide invocations in a pass of `encoder`.
     pub(super) fn encode_pass(
         &self,
         encoder: &mut wgpu::CommandEncoder,
         pipeline: &wgpu::ComputePipeline,
         buffers: &[(u32, &wgpu::Buffer)],
+        views: &[(u32, &wgpu::TextureView)],
         invocations: u64,
     ) {
-        let group = self.bind_at(pipeline, buffers);
+        let group = self.bind_at(pipeline, buffers, views);
         let mut pass = encoder.begin_compute_pass(&Default::default());
         pass.set_pipeline(pipeline);
         pass.set_bind_group(0, &group, &[]);
@@ -343,13 +355,14 @@ impl GpuTessellator {
         &self,
         pipeline: &wgpu::ComputePipeline,
         buffers: &[(u32, &wgpu::Buffer)],
+        views: &[(u32, &wgpu::TextureView)],
         invocations: u64,
     ) -> wgpu::SubmissionIndex {
         let mut encoder = self
             .ctx
             .device()
             .create_command_encoder(&Default::default());
-        self.encode_pass(&mut encoder, pipeline, buffers, invocations);
+        self.encode_pass(&mut encoder, pipeline, buffers, views, invocations);
         self.ctx.queue().submit([encoder.finish()])
     }
 
@@ -396,7 +409,8 @@ impl GpuTessellator {
             scan_levels,
             scan_params: self.uniform("scan params", std::mem::size_of::<ScanParams>() as u64),
             input: None,
-            no_bounds: self.storage("no bounds", 16, wgpu::BufferUsages::empty()),
+            textures: None,
+            no_bounds: Texels::new(self.ctx.device(), "no bounds", 1),
             retries: None,
         }
     }
@@ -423,6 +437,32 @@ impl GpuTessellator {
             ws.levels = self.storage("levels and placements", bytes, wgpu::BufferUsages::empty());
         }
         ws.levels.clone()
+    }
+
+    /// The workspace's input textures, for `segments` segments and `points` points
+    /// (and their bounds where `bounds`), grown by half again within one texture.
+    pub(super) fn input_textures(
+        &self,
+        ws: &mut Workspace,
+        segments: u64,
+        points: u64,
+        bounds: bool,
+    ) -> InputTextures {
+        if let Some(t) = &ws.textures {
+            if t.hold(segments, points, bounds) {
+                return t.clone();
+            }
+        }
+        let most = textures::max_texels(self.ctx.device());
+        let grown = |n: u64, per: u64| (n + n / 2).min(most / per).max(n);
+        let t = InputTextures::new(
+            self.ctx.device(),
+            grown(segments, textures::SEGMENT_TEXELS),
+            grown(points, 1),
+            true,
+        );
+        ws.textures = Some(t.clone());
+        t
     }
 
     /// The host path's input buffers, for `segments` segments and `points` points

@@ -9,10 +9,13 @@ pub const COMMON: &str = concat!(
     include_str!("../../../shaders/ranges.wgsl"),
     include_str!("../../../shaders/common.wgsl")
 );
+/// The count's and emit's input textures (bindings 1 and 2) and their loads.
+const INPUT: &str = include_str!("../../../shaders/input.wgsl");
 /// Count pass (pow2 and exact).
 pub const COUNT: &str = concat!(
     include_str!("../../../shaders/ranges.wgsl"),
     include_str!("../../../shaders/common.wgsl"),
+    include_str!("../../../shaders/input.wgsl"),
     include_str!("../../../shaders/count.wgsl"),
     include_str!("../../../shaders/adaptive_stub.wgsl")
 );
@@ -20,6 +23,7 @@ pub const COUNT: &str = concat!(
 pub const COUNT_ADAPTIVE: &str = concat!(
     include_str!("../../../shaders/ranges.wgsl"),
     include_str!("../../../shaders/common.wgsl"),
+    include_str!("../../../shaders/input.wgsl"),
     include_str!("../../../shaders/placement.wgsl"),
     include_str!("../../../shaders/count.wgsl"),
     include_str!("../../../shaders/adaptive.wgsl")
@@ -131,7 +135,7 @@ pub fn emit(layout: VertexLayout, placed: bool, contents: Contents) -> String {
         VertexLayout::Vec3 | VertexLayout::Vec4 => POINTS_XYZ,
     };
     format!(
-        "{COMMON}{}{points}{PLACEMENT}{EMIT}{placement}{degrees}",
+        "{COMMON}{}{INPUT}{points}{PLACEMENT}{EMIT}{placement}{degrees}",
         store(layout, 6)
     )
 }

@@ -1,0 +1,168 @@
+//! The count's and emit's input in textures (shaders/input.wgsl): the packed
+//! headers, points and bounds are written to buffers (the layout
+//! [`GpuBatch::from_buffers`](super::GpuBatch::from_buffers) documents), then
+//! copied on the GPU into `Rgba32Uint` textures, whose texel fetches the passes
+//! read. On lavapipe a storage-buffer load whose address differs between lanes is
+//! a loop over the lanes, about 4 ms per word per 1M segments; a texel fetch of
+//! four words costs about 2 ms (BENCHMARKS.md, "Input in textures"). An uploaded
+//! batch is copied once, at the upload; the host path's and the caller's buffers
+//! in every call, into the workspace's textures.
+
+/// Texels per row (shaders/input.wgsl `ROW_BITS`): texel k at (k mod 2048, k / 2048).
+pub(super) const ROW_TEXELS: u32 = 2048;
+/// Bytes per texel: four 32-bit words.
+pub(super) const TEXEL_BYTES: u64 = 16;
+/// Texels per segment header ([`GpuSegment`](super::layout::GpuSegment), 48 bytes).
+pub(super) const SEGMENT_TEXELS: u64 = 3;
+
+/// The most texels one input texture holds on `device`: whole rows, as many as
+/// its largest 2D texture has.
+pub(super) fn max_texels(device: &wgpu::Device) -> u64 {
+    ROW_TEXELS as u64 * device.limits().max_texture_dimension_2d as u64
+}
+
+/// One input texture: rows of [`ROW_TEXELS`] texels, room for `capacity`.
+#[derive(Debug, Clone)]
+pub(super) struct Texels {
+    texture: wgpu::Texture,
+    view: wgpu::TextureView,
+    capacity: u64,
+}
+
+impl Texels {
+    /// A texture with room for `texels` texels (at least one), at most
+    /// [`max_texels`].
+    pub fn new(device: &wgpu::Device, label: &str, texels: u64) -> Texels {
+        let texels = texels.max(1);
+        let row = ROW_TEXELS as u64;
+        let texture = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some(label),
+            size: wgpu::Extent3d {
+                width: texels.min(row) as u32,
+                height: texels.div_ceil(row) as u32,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: wgpu::TextureFormat::Rgba32Uint,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            view_formats: &[],
+        });
+        let view = texture.create_view(&Default::default());
+        Texels {
+            texture,
+            view,
+            capacity: texels,
+        }
+    }
+
+    /// How many texels it holds.
+    pub fn capacity(&self) -> u64 {
+        self.capacity
+    }
+
+    /// The view the passes bind.
+    pub fn view(&self) -> &wgpu::TextureView {
+        &self.view
+    }
+
+    /// Encodes the copy of the first `texels` texels (16 bytes each) of `buffer`
+    /// (usage `COPY_SRC`) into texels 0 to `texels` − 1: the whole rows, then the
+    /// last row's part. `texels` is at most the capacity and the buffer's.
+    pub fn copy_from(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        buffer: &wgpu::Buffer,
+        texels: u64,
+    ) {
+        debug_assert!(texels <= self.capacity && texels * TEXEL_BYTES <= buffer.size());
+        let row = ROW_TEXELS as u64;
+        let rows = texels / row;
+        let rest = texels % row;
+        let mut copy = |first_row: u64, width: u64, height: u64| {
+            encoder.copy_buffer_to_texture(
+                wgpu::TexelCopyBufferInfo {
+                    buffer,
+                    layout: wgpu::TexelCopyBufferLayout {
+                        offset: first_row * row * TEXEL_BYTES,
+                        bytes_per_row: Some((row * TEXEL_BYTES) as u32),
+                        rows_per_image: None,
+                    },
+                },
+                wgpu::TexelCopyTextureInfo {
+                    texture: &self.texture,
+                    mip_level: 0,
+                    origin: wgpu::Origin3d {
+                        x: 0,
+                        y: first_row as u32,
+                        z: 0,
+                    },
+                    aspect: wgpu::TextureAspect::All,
+                },
+                wgpu::Extent3d {
+                    width: width as u32,
+                    height: height as u32,
+                    depth_or_array_layers: 1,
+                },
+            );
+        };
+        if rows > 0 {
+            copy(0, row, rows);
+        }
+        if rest > 0 {
+            copy(rows, rest, 1);
+        }
+    }
+}
+
+/// A chunk's input textures: the segment headers ([`SEGMENT_TEXELS`] a segment),
+/// the control points (one each) and, where they were packed with them, the
+/// bounds (one a segment).
+#[derive(Debug, Clone)]
+pub(super) struct InputTextures {
+    pub segments: Texels,
+    pub points: Texels,
+    pub bounds: Option<Texels>,
+}
+
+impl InputTextures {
+    /// Textures for `segments` segments and `points` points, and their bounds
+    /// where `bounds`.
+    pub fn new(device: &wgpu::Device, segments: u64, points: u64, bounds: bool) -> InputTextures {
+        InputTextures {
+            segments: Texels::new(device, "segment texels", segments * SEGMENT_TEXELS),
+            points: Texels::new(device, "point texels", points),
+            bounds: bounds.then(|| Texels::new(device, "bound texels", segments)),
+        }
+    }
+
+    /// Whether they hold `segments` segments and `points` points (and bounds).
+    pub fn hold(&self, segments: u64, points: u64, bounds: bool) -> bool {
+        self.segments.capacity() >= segments * SEGMENT_TEXELS
+            && self.points.capacity() >= points
+            && (!bounds
+                || self
+                    .bounds
+                    .as_ref()
+                    .is_some_and(|b| b.capacity() >= segments))
+    }
+
+    /// Encodes the copies of `segments` headers, `points` points and (where both
+    /// are given) as many bounds as headers from the buffers into them.
+    pub fn copy_from(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        buffers: (&wgpu::Buffer, &wgpu::Buffer, Option<&wgpu::Buffer>),
+        segments: u64,
+        points: u64,
+    ) {
+        let (headers, point_buffer, bound_buffer) = buffers;
+        self.segments
+            .copy_from(encoder, headers, segments * SEGMENT_TEXELS);
+        self.points.copy_from(encoder, point_buffer, points);
+        if let (Some(texels), Some(buffer)) = (&self.bounds, bound_buffer) {
+            texels.copy_from(encoder, buffer, segments);
+        }
+    }
+}

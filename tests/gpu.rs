@@ -251,6 +251,34 @@ fn resident_output_reads_back_the_same() {
     );
 }
 
+/// The input textures' copies (rows of 2,048 texels): chunks of 2,048 cubics fill
+/// whole rows of headers (three texels a segment), points (four) and bounds
+/// (one), with nothing left over; 2,047 and 2,049 end each in a part row; 6,145
+/// segments end in a short chunk. Uploaded (copied once) and from the host
+/// (copied into the workspace's textures each call), against the CPU.
+#[test]
+fn input_textures_are_copied_in_whole_rows_and_part_rows() {
+    let Some(gpu) = gpu() else { return };
+    let mut rng = Rng(2048);
+    let segments: Vec<Segment> = (0..6145)
+        .map(|_| random_bezier(&mut rng, 3, 0.0, 100.0))
+        .collect();
+    let opts = options(0.1, Subdivision::Exact);
+    let cpu = casteljau::tessellate_cpu(&segments, &opts).unwrap();
+    for chunk in [2048, 2047, 2049] {
+        let t = GpuTessellator::new(gpu.context().clone())
+            .unwrap()
+            .with_chunk_segments(chunk);
+        let host = t.tessellate(&segments, &opts).unwrap();
+        assert_eq!(assert_matches(&segments, &opts, &host, &cpu), 0, "{chunk}");
+        let batch = t.upload(&segments).unwrap();
+        let mut uploaded = casteljau::Tessellation::default();
+        t.tessellate_batch_into(&batch, &opts, &mut uploaded)
+            .unwrap();
+        assert_eq!(uploaded, host, "{chunk}");
+    }
+}
+
 #[test]
 fn chunking_is_transparent() {
     let Some(gpu) = gpu() else { return };

@@ -23,11 +23,28 @@
 @group(0) @binding(0) var<uniform> params: Params;
 // Bindings 1 and 2, the segments (`load_segment`) and their control points
 // (`point`): shaders/points_xyz.wgsl or points_xy.wgsl.
-@group(0) @binding(3) var<storage, read> counts: array<u32>;
-// Each segment's level; in adaptive mode also, from params.placement_base, its
-// placement (written by the count; shaders/placement.wgsl).
+// Each segment's vertex count, first vertex (the scan's offset) and level, as
+// the count and scan wrote them, copied into R32Uint textures after the scan and
+// laid out as shaders/input.wgsl's (on lavapipe three fetches cost about half
+// the three storage loads: src/tessellate/gpu/textures.rs `SegmentTexels`).
+@group(0) @binding(3) var count_texels: texture_2d<u32>;
+@group(0) @binding(5) var offset_texels: texture_2d<u32>;
+@group(0) @binding(9) var level_texels: texture_2d<u32>;
+// Adaptive mode's pipelines only: from params.placement_base, each segment's
+// placement (written by the count; shaders/placement.wgsl, emit_placed.wgsl).
 @group(0) @binding(4) var<storage, read> levels: array<u32>;
-@group(0) @binding(5) var<storage, read> offsets: array<u32>;
+
+fn count_of(i: u32) -> u32 {
+    return textureLoad(count_texels, texel_coords(i), 0).x;
+}
+
+fn offset_of(i: u32) -> u32 {
+    return textureLoad(offset_texels, texel_coords(i), 0).x;
+}
+
+fn level_of(i: u32) -> u32 {
+    return textureLoad(level_texels, texel_coords(i), 0).x;
+}
 // Each segment's `Range`, stored as one vec4 (one store, not four).
 @group(0) @binding(7) var<storage, read_write> ranges: array<vec4<u32>>;
 // The count's status: the chunk's scanned vertex total, then the first segment
@@ -211,7 +228,7 @@ fn vertex(segment: Segment, c: Curve, k: u32, pieces: u32, fixed: u32) -> vec4<f
 
 // Ranges are indexed within the window; `first` is the window-local first vertex.
 fn write_range(local: u32, index: u32, first: u32, count: u32) {
-    ranges[local] = vec4<u32>(params.vertex_base + first, count, levels[index], 0u);
+    ranges[local] = vec4<u32>(params.vertex_base + first, count, level_of(index), 0u);
 }
 
 // One invocation per segment, looping over its vertices; the parameter advances
@@ -230,8 +247,8 @@ fn emit_per_segment(
     }
     let index = params.segment_start + local;
     let segment = load_segment(index);
-    let count = counts[index];
-    let first = offsets[index] - params.vertex_start;
+    let count = count_of(index);
+    let first = offset_of(index) - params.vertex_start;
     write_range(local, index, first, count);
     // A refused segment (count 0) writes nothing.
     if count < 2u || !fits(first, count) {
@@ -278,8 +295,8 @@ fn emit_grouped(
     }
     let index = params.segment_start + local;
     let segment = load_segment(index);
-    let count = counts[index];
-    let first = offsets[index] - params.vertex_start;
+    let count = count_of(index);
+    let first = offset_of(index) - params.vertex_start;
     if lane == 0u {
         write_range(local, index, first, count);
     }
@@ -315,7 +332,7 @@ fn emit_per_vertex(
     var hi = params.segment_start + params.segment_count;
     while hi - lo > 1u {
         let mid = (lo + hi) / 2u;
-        if offsets[mid] <= global {
+        if offset_of(mid) <= global {
             lo = mid;
         } else {
             hi = mid;
@@ -323,8 +340,8 @@ fn emit_per_vertex(
     }
     let index = lo;
     let segment = load_segment(index);
-    let count = counts[index];
-    let first = offsets[index] - params.vertex_start;
+    let count = count_of(index);
+    let first = offset_of(index) - params.vertex_start;
     let k = v - first;
     if k == 0u {
         write_range(index - params.segment_start, index, first, count);

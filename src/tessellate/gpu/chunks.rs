@@ -747,6 +747,8 @@ impl GpuTessellator {
             self.encode_scan(&mut encoder, &sizes, &uniforms, &values, &ws.status);
             // The top level's single block sum is the total.
             encoder.copy_buffer_to_buffer(values[scans], 0, &ws.status, 0, 4);
+            ws.per_segment
+                .copy_from(&mut encoder, (&ws.counts, &ws.offsets, &levels), n);
             if let (Some(t), Some(kernel)) = (target, &emit_kernel) {
                 let emit = GpuParams {
                     vertex_base,
@@ -762,16 +764,14 @@ impl GpuTessellator {
                 self.encode_pass(
                     &mut encoder,
                     kernel,
-                    &[
-                        (0, &ws.emit_params),
-                        (3, &ws.counts),
-                        (4, &levels),
-                        (5, &ws.offsets),
-                        (6, &t.vertices),
-                        (7, &t.ranges),
-                        (8, &ws.status),
-                    ],
-                    &views[..2],
+                    &emit_buffers(
+                        &ws.emit_params,
+                        &levels,
+                        (&t.vertices, &t.ranges),
+                        &ws.status,
+                        call.placed(),
+                    ),
+                    &emit_views(&input.textures, &ws.per_segment),
                     invocations,
                 );
             }
@@ -780,6 +780,7 @@ impl GpuTessellator {
             (
                 Counted {
                     textures: input.textures.clone(),
+                    per_segment: ws.per_segment.clone(),
                     counts: ws.counts.clone(),
                     levels: levels.clone(),
                     offsets: ws.offsets.clone(),
@@ -894,19 +895,14 @@ impl GpuTessellator {
             };
             let submission = self.submit_pass(
                 &pipeline,
-                &[
-                    (0, &counted.emit_params),
-                    (3, &counted.counts),
-                    (4, &counted.levels),
-                    (5, &counted.offsets),
-                    (6, &output.vertices),
-                    (7, &output.ranges),
-                    (8, &counted.status),
-                ],
-                &[
-                    (1, counted.textures.segments.view()),
-                    (2, counted.textures.points.view()),
-                ],
+                &emit_buffers(
+                    &counted.emit_params,
+                    &counted.levels,
+                    (&output.vertices, &output.ranges),
+                    &counted.status,
+                    call.placed(),
+                ),
+                &emit_views(&counted.textures, &counted.per_segment),
                 invocations,
             );
             (output, submission)
@@ -916,4 +912,36 @@ impl GpuTessellator {
         timings.separate += 1;
         Ok(output)
     }
+}
+
+/// The emit's buffers: its parameters, the placements (adaptive mode's
+/// pipelines only, in the levels buffer after the levels), the output (vertices,
+/// ranges) and the count's status.
+fn emit_buffers<'a>(
+    params: &'a wgpu::Buffer,
+    levels: &'a wgpu::Buffer,
+    (vertices, ranges): (&'a wgpu::Buffer, &'a wgpu::Buffer),
+    status: &'a wgpu::Buffer,
+    placed: bool,
+) -> Vec<(u32, &'a wgpu::Buffer)> {
+    let mut buffers = vec![(0, params), (6, vertices), (7, ranges), (8, status)];
+    if placed {
+        buffers.push((4, levels));
+    }
+    buffers
+}
+
+/// The emit's textures: the input's segments and points, and the counts,
+/// offsets and levels.
+fn emit_views<'a>(
+    input: &'a InputTextures,
+    per_segment: &'a textures::SegmentTexels,
+) -> [(u32, &'a wgpu::TextureView); 5] {
+    [
+        (1, input.segments.view()),
+        (2, input.points.view()),
+        (3, per_segment.counts.view()),
+        (5, per_segment.offsets.view()),
+        (9, per_segment.levels.view()),
+    ]
 }

@@ -338,6 +338,8 @@ pub struct GpuTessellator {
 struct Counted {
     /// The input as the passes read it.
     textures: InputTextures,
+    /// The counts, offsets and levels as the emit reads them.
+    per_segment: textures::SegmentTexels,
     counts: wgpu::Buffer,
     levels: wgpu::Buffer,
     offsets: wgpu::Buffer,

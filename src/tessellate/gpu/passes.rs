@@ -8,7 +8,7 @@ use bytemuck::Zeroable;
 
 use super::layout::{GpuParams, GpuRange, GpuSegment, ScanParams, VertexLayout};
 use super::plan::{SCAN_BLOCK, scan_level_sizes};
-use super::textures::{self, InputTextures, Texels};
+use super::textures::{self, InputTextures, SegmentTexels, Texels};
 use super::{EmitMapping, GpuTessellator, MAX_GROUPS, WORKGROUP, shaders};
 use crate::error::{Error, Result};
 
@@ -96,6 +96,8 @@ pub(super) struct Workspace {
     /// The textures the host path's input and the caller's buffers are copied
     /// into, grown as needed.
     pub textures: Option<InputTextures>,
+    /// The counts, offsets and levels as the emit fetches them.
+    pub per_segment: SegmentTexels,
     /// Bound to the count's bounds binding where the count computes them (the
     /// caller's buffers: none packed).
     pub no_bounds: Texels,
@@ -389,7 +391,7 @@ impl GpuTessellator {
             params: self.uniform("params", std::mem::size_of::<GpuParams>() as u64),
             emit_params: self.uniform("emit params", std::mem::size_of::<GpuParams>() as u64),
             counts: self.storage("counts", segments * 4, wgpu::BufferUsages::COPY_SRC),
-            levels: self.storage("levels", segments * 4, wgpu::BufferUsages::empty()),
+            levels: self.storage("levels", segments * 4, wgpu::BufferUsages::COPY_SRC),
             offsets: self.storage(
                 "offsets",
                 segments * 4,
@@ -410,6 +412,7 @@ impl GpuTessellator {
             scan_params: self.uniform("scan params", std::mem::size_of::<ScanParams>() as u64),
             input: None,
             textures: None,
+            per_segment: SegmentTexels::new(self.ctx.device(), segments),
             no_bounds: Texels::new(self.ctx.device(), "no bounds", 1),
             retries: None,
         }
@@ -434,7 +437,7 @@ impl GpuTessellator {
     pub(super) fn levels(&self, ws: &mut Workspace, adaptive: bool) -> wgpu::Buffer {
         let bytes = ws.segment_capacity * (4 + PLACEMENT_BYTES);
         if adaptive && ws.levels.size() < bytes {
-            ws.levels = self.storage("levels and placements", bytes, wgpu::BufferUsages::empty());
+            ws.levels = self.storage("levels and placements", bytes, wgpu::BufferUsages::COPY_SRC);
         }
         ws.levels.clone()
     }

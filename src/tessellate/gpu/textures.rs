@@ -27,12 +27,28 @@ pub(super) struct Texels {
     texture: wgpu::Texture,
     view: wgpu::TextureView,
     capacity: u64,
+    /// Bytes per texel: 16 (`Rgba32Uint`) or 4 (`R32Uint`).
+    texel_bytes: u64,
 }
 
 impl Texels {
-    /// A texture with room for `texels` texels (at least one), at most
-    /// [`max_texels`].
+    /// An `Rgba32Uint` texture with room for `texels` texels (at least one), at
+    /// most [`max_texels`].
     pub fn new(device: &wgpu::Device, label: &str, texels: u64) -> Texels {
+        Texels::with_format(device, label, texels, wgpu::TextureFormat::Rgba32Uint)
+    }
+
+    /// An `R32Uint` texture, one word a texel: a per-segment array's.
+    pub fn words(device: &wgpu::Device, label: &str, texels: u64) -> Texels {
+        Texels::with_format(device, label, texels, wgpu::TextureFormat::R32Uint)
+    }
+
+    fn with_format(
+        device: &wgpu::Device,
+        label: &str,
+        texels: u64,
+        format: wgpu::TextureFormat,
+    ) -> Texels {
         let texels = texels.max(1);
         let row = ROW_TEXELS as u64;
         let texture = device.create_texture(&wgpu::TextureDescriptor {
@@ -45,7 +61,7 @@ impl Texels {
             mip_level_count: 1,
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
-            format: wgpu::TextureFormat::Rgba32Uint,
+            format,
             usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
             view_formats: &[],
         });
@@ -54,6 +70,7 @@ impl Texels {
             texture,
             view,
             capacity: texels,
+            texel_bytes: format.block_copy_size(None).map_or(TEXEL_BYTES, u64::from),
         }
     }
 
@@ -67,16 +84,18 @@ impl Texels {
         &self.view
     }
 
-    /// Encodes the copy of the first `texels` texels (16 bytes each) of `buffer`
-    /// (usage `COPY_SRC`) into texels 0 to `texels` − 1: the whole rows, then the
-    /// last row's part. `texels` is at most the capacity and the buffer's.
+    /// Encodes the copy of the first `texels` texels (16 or 4 bytes each) of
+    /// `buffer` (usage `COPY_SRC`) into texels 0 to `texels` − 1: the whole rows,
+    /// then the last row's part. `texels` is at most the capacity and the
+    /// buffer's.
     pub fn copy_from(
         &self,
         encoder: &mut wgpu::CommandEncoder,
         buffer: &wgpu::Buffer,
         texels: u64,
     ) {
-        debug_assert!(texels <= self.capacity && texels * TEXEL_BYTES <= buffer.size());
+        let texel_bytes = self.texel_bytes;
+        debug_assert!(texels <= self.capacity && texels * texel_bytes <= buffer.size());
         let row = ROW_TEXELS as u64;
         let rows = texels / row;
         let rest = texels % row;
@@ -85,8 +104,8 @@ impl Texels {
                 wgpu::TexelCopyBufferInfo {
                     buffer,
                     layout: wgpu::TexelCopyBufferLayout {
-                        offset: first_row * row * TEXEL_BYTES,
-                        bytes_per_row: Some((row * TEXEL_BYTES) as u32),
+                        offset: first_row * row * texel_bytes,
+                        bytes_per_row: Some((row * texel_bytes) as u32),
                         rows_per_image: None,
                     },
                 },
@@ -164,5 +183,38 @@ impl InputTextures {
         if let (Some(texels), Some(buffer)) = (&self.bounds, bound_buffer) {
             texels.copy_from(encoder, buffer, segments);
         }
+    }
+}
+
+/// The count's and scan's results per segment, copied from their buffers after
+/// the scan for the emit to fetch (one word a texel, segment i at texel i):
+/// vertex counts, first-vertex offsets, levels.
+#[derive(Debug, Clone)]
+pub(super) struct SegmentTexels {
+    pub counts: Texels,
+    pub offsets: Texels,
+    pub levels: Texels,
+}
+
+impl SegmentTexels {
+    /// Room for `segments` segments.
+    pub fn new(device: &wgpu::Device, segments: u64) -> SegmentTexels {
+        SegmentTexels {
+            counts: Texels::words(device, "count texels", segments),
+            offsets: Texels::words(device, "offset texels", segments),
+            levels: Texels::words(device, "level texels", segments),
+        }
+    }
+
+    /// Encodes the copies of the first `segments` words of each buffer.
+    pub fn copy_from(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        (counts, offsets, levels): (&wgpu::Buffer, &wgpu::Buffer, &wgpu::Buffer),
+        segments: u64,
+    ) {
+        self.counts.copy_from(encoder, counts, segments);
+        self.offsets.copy_from(encoder, offsets, segments);
+        self.levels.copy_from(encoder, levels, segments);
     }
 }

@@ -13,12 +13,7 @@
 // Control point i: texel i (x, y, z, unused).
 @group(0) @binding(2) var point_texels: texture_2d<u32>;
 
-// Texels per row of an input texture: 2^ROW_BITS (textures.rs `ROW_TEXELS`).
-const ROW_BITS: u32 = 11u;
-
-fn texel_coords(k: u32) -> vec2<u32> {
-    return vec2<u32>(k & ((1u << ROW_BITS) - 1u), k >> ROW_BITS);
-}
+// (Texel k's coordinates: shaders/ranges.wgsl `texel_coords`.)
 
 // Texel `k` (0, 1 or 2) of segment i.
 fn segment_texel(i: u32, k: u32) -> vec4<u32> {

@@ -1,7 +1,13 @@
-// Scan pass: exclusive prefix sum of the vertex counts, one level of a
-// multi-level scan. `scan_blocks` scans each block of 1024 values in place and
-// writes the block's sum; the sums are scanned the same way; `add_block_offsets`
-// adds each block's scanned sum back. Within a block each of 64 invocations
+// Scan pass (shaders/ranges.wgsl prepended): exclusive prefix sum of the vertex
+// counts, one level of a multi-level scan. `scan_blocks` scans each block of 1024
+// values in place and writes the block's sum; the sums are scanned the same way;
+// `add_block_offsets` adds each block's scanned sum back. The first level, over
+// one value per segment, reads its values from textures instead, four to a
+// texel (on lavapipe a storage load is a loop over the lanes, a texel fetch is
+// not: src/tessellate/gpu/textures.rs): `scan_counts` scans the counts copied
+// into `count_quads` and writes the block-local prefixes to `values`;
+// `add_block_offsets_quads` adds the block sums to those prefixes, copied into
+// `scanned_quads`, and writes the offsets to `values`. Within a block each of 64 invocations
 // scans 16 consecutive values serially, and one invocation scans the 64 partial
 // sums between two barriers: few barriers, which is what a software rasterizer's
 // compute (lavapipe runs a workgroup's invocations as loops split at barriers)
@@ -86,6 +92,18 @@ fn store1(i: u32, x: u32) {
     }
 }
 
+// The first level's inputs, four values a texel (texel q: values 4q to 4q + 3;
+// the last texel's words past n are not the level's).
+@group(0) @binding(4) var count_quads: texture_2d<u32>;
+@group(0) @binding(5) var scanned_quads: texture_2d<u32>;
+
+// Texel q of `quads`, its words from value n on 0.
+fn quad(quads: texture_2d<u32>, q: u32) -> vec4<u32> {
+    let v = textureLoad(quads, texel_coords(q), 0);
+    let at = vec4<u32>(4u * q) + vec4<u32>(0u, 1u, 2u, 3u);
+    return select(v, vec4<u32>(0u), at >= vec4<u32>(scan_params.n));
+}
+
 var<workgroup> sums: array<u32, 64>;
 var<workgroup> maxima: array<u32, 64>;
 
@@ -99,16 +117,37 @@ fn scan_blocks(
     // past the end: they add nothing), in straight-line code (on lavapipe every
     // load is a loop over the lanes; a loop's run-time index would keep an array
     // of them in memory).
-    let a = load4(base);
-    let b = load4(base + 4u);
-    let c = load4(base + 8u);
-    let d = load4(base + 12u);
+    scan_block(lid.x, wid.x, load4(base), load4(base + 4u), load4(base + 8u), load4(base + 12u));
+}
+
+// The first level: the same, its values fetched from `count_quads`.
+@compute @workgroup_size(64)
+fn scan_counts(
+    @builtin(local_invocation_id) lid: vec3<u32>,
+    @builtin(workgroup_id) wid: vec3<u32>,
+) {
+    let q = (wid.x * BLOCK + lid.x * PER) / 4u;
+    scan_block(
+        lid.x,
+        wid.x,
+        quad(count_quads, q),
+        quad(count_quads, q + 1u),
+        quad(count_quads, q + 2u),
+        quad(count_quads, q + 3u),
+    );
+}
+
+// Scans block `block`'s values, invocation `lane` holding its PER values a to d
+// (from value block·BLOCK + lane·PER): their exclusive prefixes to `values`, the
+// block's sum to `block_sums`.
+fn scan_block(lane: u32, block: u32, a: vec4<u32>, b: vec4<u32>, c: vec4<u32>, d: vec4<u32>) {
+    let base = block * BLOCK + lane * PER;
     let run = sum4(sum4(sum4(sum4(0u, a), b), c), d);
     let largest = max(max(max4(a), max4(b)), max(max4(c), max4(d)));
-    sums[lid.x] = run;
-    maxima[lid.x] = largest;
+    sums[lane] = run;
+    maxima[lane] = largest;
     workgroupBarrier();
-    if lid.x == 0u {
+    if lane == 0u {
         var acc = 0u;
         var m = 0u;
         for (var k = 0u; k < 64u; k += 1u) {
@@ -122,10 +161,10 @@ fn scan_blocks(
         }
     }
     workgroupBarrier();
-    let prefix = sums[lid.x];
+    let prefix = sums[lane];
     write4(base + 12u, write4(base + 8u, write4(base + 4u, write4(base, prefix, a), b), c), d);
-    if lid.x == 63u {
-        block_sums[wid.x] = add_saturating(prefix, run);
+    if lane == 63u {
+        block_sums[block] = add_saturating(prefix, run);
     }
 }
 
@@ -140,5 +179,24 @@ fn add_block_offsets(
         if i < scan_params.n {
             values[i] = add_saturating(values[i], offset);
         }
+    }
+}
+
+// The first level's: the block-local prefixes fetched from `scanned_quads`, four
+// a texel, the sums added, the offsets stored to `values`.
+@compute @workgroup_size(64)
+fn add_block_offsets_quads(
+    @builtin(local_invocation_id) lid: vec3<u32>,
+    @builtin(workgroup_id) wid: vec3<u32>,
+) {
+    let offset = block_sums[wid.x];
+    for (var j = 0u; j < PER / 4u; j += 1u) {
+        let q = wid.x * (BLOCK / 4u) + j * 64u + lid.x;
+        let v = quad(scanned_quads, q);
+        let i = 4u * q;
+        store1(i, add_saturating(v.x, offset));
+        store1(i + 1u, add_saturating(v.y, offset));
+        store1(i + 2u, add_saturating(v.z, offset));
+        store1(i + 3u, add_saturating(v.w, offset));
     }
 }

@@ -743,8 +743,15 @@ impl GpuTessellator {
                 pass.set_bind_group(0, &group, &[]);
                 pass.dispatch_workgroups_indirect(groups, 0);
             }
-            encoder.copy_buffer_to_buffer(&ws.counts, 0, &ws.offsets, 0, n.max(1) * 4);
-            self.encode_scan(&mut encoder, &sizes, &uniforms, &values, &ws.status);
+            self.encode_scan(
+                &mut encoder,
+                &sizes,
+                &uniforms,
+                &values,
+                &ws.status,
+                &ws.counts,
+                &ws.scan_quads,
+            );
             // The top level's single block sum is the total.
             encoder.copy_buffer_to_buffer(values[scans], 0, &ws.status, 0, 4);
             ws.per_segment

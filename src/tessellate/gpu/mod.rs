@@ -313,6 +313,9 @@ pub struct GpuTessellator {
     ctx: GpuContext,
     scan_blocks: wgpu::ComputePipeline,
     add_block_offsets: wgpu::ComputePipeline,
+    /// The scan's first level, over the counts as textures.
+    scan_counts: wgpu::ComputePipeline,
+    add_block_offsets_quads: wgpu::ComputePipeline,
     /// Count, emit and fill kernels, built on first use.
     kernels: Kernels,
     mapping: EmitMapping,
@@ -447,16 +450,26 @@ impl GpuTessellator {
                  wgpu::Limits::default() or the adapter's limits)"
             )));
         }
-        let [scan_blocks, add_block_offsets] = ctx.scoped(|| {
+        let [
+            scan_blocks,
+            add_block_offsets,
+            scan_counts,
+            add_block_offsets_quads,
+        ] = ctx.scoped(|| {
             [
-                build_pipeline(&device, "scan", shaders::SCAN, "scan_blocks"),
-                build_pipeline(&device, "scan", shaders::SCAN, "add_block_offsets"),
+                "scan_blocks",
+                "add_block_offsets",
+                "scan_counts",
+                "add_block_offsets_quads",
             ]
+            .map(|entry| build_pipeline(&device, "scan", shaders::SCAN, entry))
         })?;
         let tessellator = GpuTessellator {
             ctx,
             scan_blocks,
             add_block_offsets,
+            scan_counts,
+            add_block_offsets_quads,
             kernels: Default::default(),
             mapping: EmitMapping::default(),
             layout: VertexLayout::default(),

@@ -8,7 +8,7 @@ use bytemuck::Zeroable;
 
 use super::layout::{GpuParams, GpuRange, GpuSegment, ScanParams, VertexLayout};
 use super::plan::{SCAN_BLOCK, scan_level_sizes};
-use super::textures::{self, InputTextures, SegmentTexels, Texels};
+use super::textures::{self, InputTextures, ScanQuads, SegmentTexels, Texels};
 use super::{EmitMapping, GpuTessellator, MAX_GROUPS, WORKGROUP, shaders};
 use crate::error::{Error, Result};
 
@@ -98,6 +98,8 @@ pub(super) struct Workspace {
     pub textures: Option<InputTextures>,
     /// The counts, offsets and levels as the emit fetches them.
     pub per_segment: SegmentTexels,
+    /// The scan's first level as it reads it.
+    pub scan_quads: ScanQuads,
     /// Bound to the count's bounds binding where the count computes them (the
     /// caller's buffers: none packed).
     pub no_bounds: Texels,
@@ -390,11 +392,15 @@ impl GpuTessellator {
             segment_capacity: segments,
             params: self.uniform("params", std::mem::size_of::<GpuParams>() as u64),
             emit_params: self.uniform("emit params", std::mem::size_of::<GpuParams>() as u64),
-            counts: self.storage("counts", segments * 4, wgpu::BufferUsages::COPY_SRC),
+            counts: self.storage(
+                "counts",
+                textures::quad_bytes(segments),
+                wgpu::BufferUsages::COPY_SRC,
+            ),
             levels: self.storage("levels", segments * 4, wgpu::BufferUsages::COPY_SRC),
             offsets: self.storage(
                 "offsets",
-                segments * 4,
+                textures::quad_bytes(segments),
                 wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC,
             ),
             status: self.storage(
@@ -413,6 +419,7 @@ impl GpuTessellator {
             input: None,
             textures: None,
             per_segment: SegmentTexels::new(self.ctx.device(), segments),
+            scan_quads: ScanQuads::new(self.ctx.device(), segments),
             no_bounds: Texels::new(self.ctx.device(), "no bounds", 1),
             retries: None,
         }
@@ -502,9 +509,13 @@ impl GpuTessellator {
         (s, p, b)
     }
 
-    /// Encodes the scan of `values[0]` (sizes from [`scan_level_sizes`]; one
-    /// uniform per level but the top, one values buffer per level): block scans up
-    /// the levels, block offsets added back down.
+    /// Encodes the exclusive scan of the `sizes[0]` words of `counts` into
+    /// `values[0]` (sizes from [`scan_level_sizes`]; one uniform per level but
+    /// the top, one values buffer per level, those above the first for the block
+    /// sums): block scans up the levels, block offsets added back down. The first
+    /// level reads its values from `quads`, copied there from `counts` and from
+    /// `values[0]` (both with room for [`textures::quad_bytes`] of the level).
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn encode_scan(
         &self,
         encoder: &mut wgpu::CommandEncoder,
@@ -512,27 +523,61 @@ impl GpuTessellator {
         uniforms: &[&wgpu::Buffer],
         values: &[&wgpu::Buffer],
         status: &wgpu::Buffer,
+        counts: &wgpu::Buffer,
+        quads: &ScanQuads,
     ) {
         let scans = sizes.len() - 1;
+        let quad_texels = sizes[0].div_ceil(4);
+        quads.counts.copy_from(encoder, counts, quad_texels);
+        let groups = |k: usize| sizes[k].div_ceil(SCAN_BLOCK) as u32;
+        {
+            let mut pass = encoder.begin_compute_pass(&Default::default());
+            pass.set_pipeline(&self.scan_counts);
+            let group = self.bind_at(
+                &self.scan_counts,
+                &[
+                    (0, uniforms[0]),
+                    (1, values[0]),
+                    (2, values[1]),
+                    (3, status),
+                ],
+                &[(4, quads.counts.view())],
+            );
+            pass.set_bind_group(0, &group, &[]);
+            pass.dispatch_workgroups(groups(0), 1, 1);
+            pass.set_pipeline(&self.scan_blocks);
+            for k in 1..scans {
+                let group = self.bind(
+                    &self.scan_blocks,
+                    &[uniforms[k], values[k], values[k + 1], status],
+                );
+                pass.set_bind_group(0, &group, &[]);
+                pass.dispatch_workgroups(groups(k), 1, 1);
+            }
+            pass.set_pipeline(&self.add_block_offsets);
+            for k in (1..scans.saturating_sub(1)).rev() {
+                let group = self.bind(
+                    &self.add_block_offsets,
+                    &[uniforms[k], values[k], values[k + 1]],
+                );
+                pass.set_bind_group(0, &group, &[]);
+                pass.dispatch_workgroups(groups(k), 1, 1);
+            }
+        }
+        // One block: its prefixes are the offsets.
+        if scans < 2 {
+            return;
+        }
+        quads.scanned.copy_from(encoder, values[0], quad_texels);
         let mut pass = encoder.begin_compute_pass(&Default::default());
-        pass.set_pipeline(&self.scan_blocks);
-        for k in 0..scans {
-            let group = self.bind(
-                &self.scan_blocks,
-                &[uniforms[k], values[k], values[k + 1], status],
-            );
-            pass.set_bind_group(0, &group, &[]);
-            pass.dispatch_workgroups(sizes[k].div_ceil(SCAN_BLOCK) as u32, 1, 1);
-        }
-        pass.set_pipeline(&self.add_block_offsets);
-        for k in (0..scans.saturating_sub(1)).rev() {
-            let group = self.bind(
-                &self.add_block_offsets,
-                &[uniforms[k], values[k], values[k + 1]],
-            );
-            pass.set_bind_group(0, &group, &[]);
-            pass.dispatch_workgroups(sizes[k].div_ceil(SCAN_BLOCK) as u32, 1, 1);
-        }
+        pass.set_pipeline(&self.add_block_offsets_quads);
+        let group = self.bind_at(
+            &self.add_block_offsets_quads,
+            &[(0, uniforms[0]), (1, values[0]), (2, values[1])],
+            &[(5, quads.scanned.view())],
+        );
+        pass.set_bind_group(0, &group, &[]);
+        pass.dispatch_workgroups(groups(0), 1, 1);
     }
 
     /// Runs the scan passes alone on `counts` (synthetic vertex counts, for tests:
@@ -547,15 +592,21 @@ impl GpuTessellator {
             let queue = self.ctx.queue();
             let values: Vec<wgpu::Buffer> = sizes
                 .iter()
-                .map(|size| {
+                .map(|&size| {
                     self.storage(
                         "scan values",
-                        size * 4,
+                        textures::quad_bytes(size),
                         wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC,
                     )
                 })
                 .collect();
-            queue.write_buffer(&values[0], 0, bytemuck::cast_slice(counts));
+            let counts_buffer = self.storage(
+                "scan counts",
+                textures::quad_bytes(n),
+                wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC,
+            );
+            queue.write_buffer(&counts_buffer, 0, bytemuck::cast_slice(counts));
+            let quads = ScanQuads::new(self.ctx.device(), n);
             let uniforms: Vec<wgpu::Buffer> = sizes[..scans]
                 .iter()
                 .map(|&size| {
@@ -580,6 +631,8 @@ impl GpuTessellator {
                 &uniforms.iter().collect::<Vec<_>>(),
                 &values.iter().collect::<Vec<_>>(),
                 &status,
+                &counts_buffer,
+                &quads,
             );
             let bytes = (n * 4).max(4);
             let staging = self.ctx.device().create_buffer(&wgpu::BufferDescriptor {

@@ -31,7 +31,10 @@ pub const COUNT_ADAPTIVE: &str = concat!(
 /// Adaptive mode's placements (count and emit).
 const PLACEMENT: &str = include_str!("../../../shaders/placement.wgsl");
 /// Scan pass.
-pub const SCAN: &str = include_str!("../../../shaders/scan.wgsl");
+pub const SCAN: &str = concat!(
+    include_str!("../../../shaders/ranges.wgsl"),
+    include_str!("../../../shaders/scan.wgsl")
+);
 const EMIT: &str = include_str!("../../../shaders/emit.wgsl");
 /// The emit's placed parameters (adaptive mode's pipelines).
 const EMIT_PLACED: &str = include_str!("../../../shaders/emit_placed.wgsl");

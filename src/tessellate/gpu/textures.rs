@@ -218,3 +218,29 @@ impl SegmentTexels {
         self.levels.copy_from(encoder, levels, segments);
     }
 }
+
+/// The scan's first level read as textures, four values a texel: the counts,
+/// and the block-local prefixes before the block sums are added
+/// (shaders/scan.wgsl `scan_counts`, `add_block_offsets_quads`).
+#[derive(Debug, Clone)]
+pub(super) struct ScanQuads {
+    pub counts: Texels,
+    pub scanned: Texels,
+}
+
+impl ScanQuads {
+    /// Room for `values` values.
+    pub fn new(device: &wgpu::Device, values: u64) -> ScanQuads {
+        let texels = values.div_ceil(4);
+        ScanQuads {
+            counts: Texels::new(device, "count quads", texels),
+            scanned: Texels::new(device, "scanned quads", texels),
+        }
+    }
+}
+
+/// The bytes of a buffer of `values` words that the scan copies four to a texel:
+/// whole texels.
+pub(super) fn quad_bytes(values: u64) -> u64 {
+    values.div_ceil(4) * TEXEL_BYTES
+}

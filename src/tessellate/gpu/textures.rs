@@ -1,14 +1,21 @@
-//! The count's and emit's input in textures (shaders/input.wgsl): the packed
-//! headers, points and bounds are written to buffers (the layout
-//! [`GpuBatch::from_buffers`](super::GpuBatch::from_buffers) documents), then
-//! copied on the GPU into `Rgba32Uint` textures, whose texel fetches the passes
-//! read. On lavapipe a storage-buffer load whose address differs between lanes is
-//! a loop over the lanes, about 4 ms per word per 1M segments; a texel fetch of
-//! four words costs about 2 ms (BENCHMARKS.md, "Input in textures"). An uploaded
-//! batch is copied once, at the upload; the host path's and the caller's buffers
-//! in every call, into the workspace's textures.
+//! What the passes read in textures rather than storage buffers. On lavapipe a
+//! storage-buffer load whose address differs between lanes is a loop over the
+//! lanes, about 4 ms per word per 1M segments; a texel fetch of four words costs
+//! about 2 ms (BENCHMARKS.md, "Input in textures"). Everything is written to
+//! buffers as before and copied on the GPU into textures of [`ROW_TEXELS`] texels
+//! a row:
+//!
+//! * The count's and emit's input (shaders/input.wgsl, [`InputTextures`]): the
+//!   packed headers, points and bounds, in the layout
+//!   [`GpuBatch::from_buffers`](super::GpuBatch::from_buffers) documents. An
+//!   uploaded batch is copied once, at the upload; the host path's and the
+//!   caller's buffers in every call, into the workspace's textures.
+//! * The scan's first level ([`ScanQuads`]): the counts, and the block-local
+//!   prefixes, four to a texel.
+//! * The emit's per-segment words ([`SegmentTexels`]): counts, offsets and
+//!   levels, copied after the scan.
 
-/// Texels per row (shaders/input.wgsl `ROW_BITS`): texel k at (k mod 2048, k / 2048).
+/// Texels per row (shaders/ranges.wgsl `ROW_BITS`): texel k at (k mod 2048, k / 2048).
 pub(super) const ROW_TEXELS: u32 = 2048;
 /// Bytes per texel: four 32-bit words.
 pub(super) const TEXEL_BYTES: u64 = 16;

@@ -5,9 +5,9 @@
 // degree 1..7 whose control points are points[first_point .. first_point +
 // degree + 1], stored relative to `origin` (the centre of their bounding box) so
 // that f32 keeps the precision of the segment's extent; `start` and `end` are P0
-// and Pn rounded to f32, written as the first and last vertex. 12 words, which
-// shaders/points_xy.wgsl `load_segment` reads by their offsets: change both
-// together.
+// and Pn rounded to f32, written as the first and last vertex. 12 words, three
+// texels, which shaders/input.wgsl `segment_of` reads by their offsets: change
+// both together.
 struct Segment {
     origin: vec3<f32>,
     first_point: u32,

@@ -21,8 +21,9 @@
 // invocation, used or not: about a third of the pass).
 
 @group(0) @binding(0) var<uniform> params: Params;
-// Bindings 1 and 2, the segments (`load_segment`) and their control points
-// (`point`): shaders/points_xyz.wgsl or points_xy.wgsl.
+// Bindings 1 and 2, the segments and their control points: shaders/input.wgsl,
+// read through `load_segment` and `point` (shaders/points_xyz.wgsl or
+// points_xy.wgsl).
 // Each segment's vertex count, first vertex (the scan's offset) and level, as
 // the count and scan wrote them, copied into R32Uint textures after the scan and
 // laid out as shaders/input.wgsl's (on lavapipe three fetches cost about half

@@ -761,15 +761,38 @@ fn caller_supplied_device() {
     let (device, queue) =
         pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor::default())).unwrap();
     let mine = GpuTessellator::new(GpuContext::from_device(device, queue)).unwrap();
-    // One opened with downlevel limits (4 storage buffers a stage, the passes bind
-    // 8) is refused at once, naming the limit.
-    let (small, small_queue) =
+    // One opened with downlevel limits (4 storage buffers a stage, what the
+    // passes bind, and 2D textures of 2,048 texels a side) tessellates as the
+    // shared one; one with WebGL 2's (no storage buffers) is refused at once,
+    // naming the limit.
+    let limited = |limits| {
         pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
-            required_limits: wgpu::Limits::downlevel_defaults(),
+            required_limits: limits,
             ..Default::default()
         }))
-        .unwrap();
-    let err = GpuTessellator::new(GpuContext::from_device(small, small_queue)).unwrap_err();
+        .unwrap()
+    };
+    let (small, small_queue) = limited(wgpu::Limits::downlevel_defaults());
+    let small = GpuTessellator::new(GpuContext::from_device(small, small_queue)).unwrap();
+    let some = random_batch(22, 3000);
+    for subdivision in [Subdivision::Exact, Subdivision::Adaptive] {
+        let opts = options(0.25, subdivision);
+        assert_eq!(
+            small.tessellate(&some, &opts).unwrap(),
+            gpu.tessellate(&some, &opts).unwrap()
+        );
+        let batch = small.upload(&some).unwrap();
+        assert_eq!(
+            small
+                .tessellate_batch(&batch, &opts)
+                .map(|r| small.read_resident(&r))
+                .unwrap()
+                .unwrap(),
+            gpu.tessellate(&some, &opts).unwrap()
+        );
+    }
+    let (tiny, tiny_queue) = limited(wgpu::Limits::downlevel_webgl2_defaults());
+    let err = GpuTessellator::new(GpuContext::from_device(tiny, tiny_queue)).unwrap_err();
     assert!(
         matches!(err, Error::InvalidArgument(_)) && err.to_string().contains("storage buffers"),
         "{err}"

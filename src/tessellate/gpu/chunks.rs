@@ -64,6 +64,15 @@ impl GpuTessellator {
         timings: &mut Timings,
     ) -> Result<Input> {
         let n = range.len() as u64;
+        if let Source::Batch(b) = call.source {
+            if let Some(chunk) = b
+                .chunks
+                .iter()
+                .find(|c| c.range == range && c.textures.is_none())
+            {
+                self.check_callers_chunk(chunk, n)?;
+            }
+        }
         let fits = workspace.as_ref().is_some_and(|w| w.segment_capacity >= n);
         if !fits {
             let input = workspace.take().and_then(|w| w.input);
@@ -82,24 +91,10 @@ impl GpuTessellator {
                 let (textures, copy_points) = match &chunk.textures {
                     Some(t) => (t.clone(), None),
                     None => {
-                        // The caller's buffers, copied whole (any point may be
-                        // used) in the count's submission.
+                        // The caller's buffers (checked above against the
+                        // textures), copied whole (any point may be used) in the
+                        // count's submission.
                         let points = chunk.points.size() / textures::TEXEL_BYTES;
-                        let most = textures::max_texels(self.ctx.device());
-                        if n * textures::SEGMENT_TEXELS > most || points > most {
-                            return Err(bad_buffer(
-                                if points > most {
-                                    "points buffer"
-                                } else {
-                                    "segments buffer"
-                                },
-                                format!(
-                                    "{n} segments and {points} points are more than the \
-                                     device's input textures hold ({} segments, {most} points)",
-                                    most / textures::SEGMENT_TEXELS
-                                ),
-                            ));
-                        }
                         let mut t = self.input_textures(ws, n, points, false);
                         t.bounds = None;
                         (t, Some(points))
@@ -109,7 +104,7 @@ impl GpuTessellator {
                     segments: chunk.segments.clone(),
                     points: chunk.points.clone(),
                     n: n as u32,
-                    bounds: chunk.bounds.clone(),
+                    bounds: None,
                     contents: chunk.contents,
                     textures,
                     copy_points,
@@ -121,8 +116,8 @@ impl GpuTessellator {
                 // segments to count theirs), where that room fits one binding
                 // (chunks are planned for the points themselves); packed again,
                 // back to back, as counted, when a segment has more.
-                let room = n * layout::STRIDE as u64 * 16;
-                let mut plan = if room <= self.ctx.max_binding_bytes() {
+                let room = n * layout::STRIDE as u64;
+                let mut plan = if room <= self.max_chunk_points() as u64 {
                     layout::PackPlan::strided(range.clone())
                 } else {
                     layout::PackPlan::new(s, range.clone())
@@ -154,6 +149,28 @@ impl GpuTessellator {
                 }
             }
         }
+    }
+
+    /// Fails, naming the buffer, where the caller's `chunk` of `n` segments does
+    /// not fit the device's input textures (its points buffer copied whole).
+    fn check_callers_chunk(&self, chunk: &BatchChunk, n: u64) -> Result<()> {
+        let points = chunk.points.size() / textures::TEXEL_BYTES;
+        let most = textures::max_texels(self.ctx.device());
+        if n * textures::SEGMENT_TEXELS <= most && points <= most {
+            return Ok(());
+        }
+        Err(bad_buffer(
+            if points > most {
+                "points buffer"
+            } else {
+                "segments buffer"
+            },
+            format!(
+                "{n} segments and {points} points are more than the device's input textures \
+                 hold ({} segments, {most} points)",
+                most / textures::SEGMENT_TEXELS
+            ),
+        ))
     }
 
     /// Packs `plan` of the host's `s` into the input buffers `(segments, points,
@@ -640,7 +657,7 @@ impl GpuTessellator {
         };
         // The bounds packed with the segments are loaded (the caller's buffers'
         // computed).
-        let bounds_mode = super::bounds_mode(input.bounds.as_ref());
+        let bounds_mode = super::bounds_mode(Some(&input.textures));
         let count_kernel = self.kernel(Kernel::Count {
             mode: layout::mode(call.options.subdivision),
             bounds: bounds_mode,

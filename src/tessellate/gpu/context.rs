@@ -122,9 +122,9 @@ impl GpuContext {
     /// [`Error::Gpu`](crate::Error::Gpu) from the next casteljau call. casteljau's
     /// own work runs inside error scopes, so a renderer may set its handler again
     /// after this call; only errors outside those scopes then go unseen by
-    /// casteljau. The device needs at least 8 storage buffers per
+    /// casteljau. The device needs at least 4 storage buffers per
     /// shader stage ([`GpuTessellator::new`](super::GpuTessellator::new) says so
-    /// otherwise; `wgpu::Limits::default()` has them).
+    /// otherwise; `wgpu::Limits::downlevel_defaults()` has them).
     /// Input and output go through staging memory unless the device was opened
     /// with `Features::MAPPABLE_PRIMARY_BUFFERS` and its adapter works in the
     /// host's memory (a CPU adapter or an integrated GPU): then the buffers

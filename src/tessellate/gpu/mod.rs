@@ -1,5 +1,6 @@
 //! The GPU tessellator: count, scan and emit passes in WGSL compute shaders
-//! (`shaders/`), batches chunked to the device's binding and dispatch limits.
+//! (`shaders/`), batches chunked to the device's binding, texture and dispatch
+//! limits.
 //!
 //! Per chunk, one submission counts, scans and emits: the output goes into a
 //! buffer already held (the previous call's, pooled), written only if the whole
@@ -65,8 +66,9 @@ const LISTED: u32 = 16;
 /// ends an invocation's loops after 65535 iterations, all loops together).
 const LOOP_VERTICES: u32 = 32768;
 const MAX_GROUPS: u32 = 65535;
-/// The most storage buffers one pass binds (the emit's; adaptive mode's count).
-const STORAGE_BUFFERS: u32 = 8;
+/// The most storage buffers one pass binds (the emit, adaptive mode's count and
+/// the stroke pass bind four; their input is in textures).
+const STORAGE_BUFFERS: u32 = 4;
 
 /// Time spent per phase, summed over chunks (wall clock on the host, each phase
 /// waited for).
@@ -169,16 +171,15 @@ struct BatchChunk {
     points: wgpu::Buffer,
     /// The chunk's segments in the batch.
     range: Range<usize>,
-    /// Each segment's tolerance-independent bound (16 bytes), packed with it
-    /// ([`layout::stored_bound`]) and loaded by every count; `None` for the
-    /// caller's buffers, whose geometry may change between calls (counted in
-    /// full every time).
-    bounds: Option<wgpu::Buffer>,
     /// The degrees its segments have and whether it is planar (anything, for the
     /// caller's buffers, whose contents may change).
     contents: shaders::Contents,
-    /// The buffers copied into the textures the passes read, at the upload;
-    /// `None` for the caller's buffers, copied into the workspace's in every call.
+    /// The buffers copied into the textures the passes read, at the upload, with
+    /// each segment's tolerance-independent bound (16 bytes, packed with it:
+    /// [`layout::stored_bound`]; its buffer is dropped after the copy), loaded by
+    /// every count; `None` for the caller's buffers, whose geometry may change
+    /// between calls: copied into the workspace's textures and counted in full
+    /// every call.
     textures: Option<InputTextures>,
 }
 
@@ -276,7 +277,6 @@ impl GpuBatch {
                 segments,
                 points,
                 range: 0..segment_count,
-                bounds: None,
                 contents: shaders::Contents::ANY,
                 textures: None,
             }],
@@ -295,11 +295,12 @@ impl GpuBatch {
     }
 
     /// The buffers of each chunk (segments, points) and the chunk's segments in the
-    /// batch: one chunk unless the batch exceeded one binding or the tessellator's
-    /// chunk size at upload. Read them, never write them: an uploaded batch's
-    /// segments' bounds were packed with them, and changed geometry would be
-    /// counted with the old bounds (use [`GpuBatch::from_buffers`] for geometry that
-    /// changes on the GPU: it is counted in full every call).
+    /// batch: one chunk unless the batch exceeded one binding, one input texture
+    /// or the tessellator's chunk size at upload. An uploaded batch's passes read
+    /// copies of them made at the upload (textures), with its segments' bounds:
+    /// writing them changes nothing that is tessellated (use
+    /// [`GpuBatch::from_buffers`] for geometry that changes on the GPU: it is
+    /// copied and counted in full every call).
     pub fn chunks(&self) -> impl Iterator<Item = (&wgpu::Buffer, &wgpu::Buffer, Range<usize>)> {
         self.chunks
             .iter()
@@ -362,7 +363,9 @@ struct Input {
     segments: wgpu::Buffer,
     points: wgpu::Buffer,
     n: u32,
-    /// The segments' bounds, packed with them (none for the caller's buffers).
+    /// The segments' bounds packed with them, to copy into the textures (the
+    /// host path; an uploaded batch's were copied at the upload, and the
+    /// caller's buffers have none).
     bounds: Option<wgpu::Buffer>,
     /// The degrees of its segments and whether it is planar (the lighter
     /// pipelines).
@@ -377,9 +380,10 @@ struct Input {
 
 /// Where the count takes a chunk's bounds from (its `BOUNDS` constant): 0
 /// computes them (the caller's buffers, whose contents may change), 1 loads them
-/// (packed with the segments: the host path and uploaded batches).
-fn bounds_mode(bounds: Option<&wgpu::Buffer>) -> u32 {
-    u32::from(bounds.is_some())
+/// (packed with the segments: the host path and uploaded batches, whose input
+/// `textures` hold them).
+fn bounds_mode(textures: Option<&InputTextures>) -> u32 {
+    u32::from(textures.is_some_and(|t| t.bounds.is_some()))
 }
 
 /// Output buffers: (vertices, ranges), and whether they came from the recycled
@@ -447,7 +451,7 @@ impl GpuTessellator {
             return Err(Error::InvalidArgument(format!(
                 "the device allows {storage} storage buffers per shader stage; the emit pass and \
                  adaptive mode's count bind {STORAGE_BUFFERS} (open it with \
-                 wgpu::Limits::default() or the adapter's limits)"
+                 wgpu::Limits::downlevel_defaults() or more)"
             )));
         }
         let [
@@ -545,7 +549,7 @@ impl GpuTessellator {
 
     /// The same tessellator with at most `segments` segments per chunk (1 to the
     /// default, 2^20: larger values are taken as 2^20); chunks are also bounded by
-    /// the device's binding size.
+    /// the device's binding size and its largest 2D texture (2048 texels a row).
     pub fn with_chunk_segments(mut self, segments: usize) -> Self {
         self.chunk_segments = segments.clamp(1, DEFAULT_CHUNK_SEGMENTS);
         self
@@ -724,7 +728,6 @@ impl GpuTessellator {
                 segments,
                 points: points_buffer,
                 range,
-                bounds: Some(bounds),
                 contents,
                 textures: Some(textures),
             });
@@ -749,7 +752,7 @@ impl GpuTessellator {
         let adaptive = options.subdivision == Subdivision::Adaptive;
         for chunk in &batch.chunks {
             let degrees = chunk.contents.degrees;
-            let bounds = bounds_mode(chunk.bounds.as_ref());
+            let bounds = bounds_mode(chunk.textures.as_ref());
             self.kernel(Kernel::Count {
                 mode,
                 bounds,

@@ -374,10 +374,12 @@ impl GpuTessellator {
     /// but never past one binding (chunks are cut to fit).
     pub(super) fn new_workspace(&self, segments: u64) -> Workspace {
         let max = self.ctx.max_binding_bytes();
-        // The largest per-segment array is adaptive mode's levels and placements.
+        // The largest per-segment array is adaptive mode's levels and placements;
+        // the per-segment textures hold one texel a segment.
         let segment_bytes = (std::mem::size_of::<GpuSegment>() as u64).max(4 + PLACEMENT_BYTES);
         let segments = (segments + segments / 2)
             .min(max / segment_bytes)
+            .min(textures::max_texels(self.ctx.device()))
             .max(segments);
         let scan_levels = scan_level_sizes(segments)[1..]
             .iter()

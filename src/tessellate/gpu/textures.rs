@@ -251,3 +251,26 @@ impl ScanQuads {
 pub(super) fn quad_bytes(values: u64) -> u64 {
     values.div_ceil(4) * TEXEL_BYTES
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_shaders_rows_are_these_rows() {
+        assert!(ROW_TEXELS.is_power_of_two());
+        let row_bits = format!("const ROW_BITS: u32 = {}u;", ROW_TEXELS.trailing_zeros());
+        assert!(
+            super::super::shaders::RANGES.contains(&row_bits),
+            "{row_bits}"
+        );
+    }
+
+    #[test]
+    fn whole_texels_hold_every_value() {
+        assert_eq!(quad_bytes(0), 0);
+        assert_eq!(quad_bytes(1), 16);
+        assert_eq!(quad_bytes(4), 16);
+        assert_eq!(quad_bytes(5), 32);
+    }
+}

@@ -232,7 +232,7 @@ impl GpuBatch {
     /// Both buffers need usage `COPY_SRC`: every call copies them, whole, into
     /// the textures the passes read (and reads a refused segment back from them
     /// for its error). The copies hold at most 2048 × the device's
-    /// `max_texture_dimension_2d` texels of 16 bytes each (16.7M points, 5.5M
+    /// `max_texture_dimension_2d` texels of 16 bytes each (16.7M points, 5.59M
     /// segments at `wgpu::Limits::default()`'s 8192); a call on larger buffers
     /// fails with [`Error::InvalidArgument`] naming them.
     pub fn from_buffers(

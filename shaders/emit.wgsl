@@ -25,18 +25,23 @@
 // read through `load_segment` and `point` (shaders/points_xyz.wgsl or
 // points_xy.wgsl).
 // Each segment's vertex count, first vertex (the scan's offset) and level, as
-// the count and scan wrote them, copied into R32Uint textures after the scan and
-// laid out as shaders/input.wgsl's (on lavapipe three fetches cost about half
-// the three storage loads: src/tessellate/gpu/textures.rs `SegmentTexels`).
-@group(0) @binding(3) var count_texels: texture_2d<u32>;
+// the count and scan wrote them, in textures laid out as shaders/input.wgsl's:
+// the counts the scan's copy, four to a texel (shaders/scan.wgsl `count_quads`),
+// the offsets and levels R32Uint copies made after the scan (on lavapipe three
+// fetches cost about half the three storage loads:
+// src/tessellate/gpu/textures.rs `SegmentTexels`).
+@group(0) @binding(3) var count_quads: texture_2d<u32>;
 @group(0) @binding(5) var offset_texels: texture_2d<u32>;
 @group(0) @binding(9) var level_texels: texture_2d<u32>;
 // Adaptive mode's pipelines only: from params.placement_base, each segment's
 // placement (written by the count; shaders/placement.wgsl, emit_placed.wgsl).
 @group(0) @binding(4) var<storage, read> levels: array<u32>;
 
+// Word i mod 4 of texel i / 4.
 fn count_of(i: u32) -> u32 {
-    return textureLoad(count_texels, texel_coords(i), 0).x;
+    let v = textureLoad(count_quads, texel_coords(i >> 2u), 0);
+    let j = i & 3u;
+    return select(select(v.x, v.y, j == 1u), select(v.z, v.w, j == 3u), j >= 2u);
 }
 
 fn offset_of(i: u32) -> u32 {

@@ -64,15 +64,20 @@ impl GpuTessellator {
         timings: &mut Timings,
     ) -> Result<Input> {
         let n = range.len() as u64;
-        if let Source::Batch(b) = call.source {
-            if let Some(chunk) = b
-                .chunks
-                .iter()
-                .find(|c| c.range == range && c.textures.is_none())
-            {
-                self.check_callers_chunk(chunk, n)?;
+        // An uploaded chunk, or the caller's (checked against the textures before
+        // the workspace is sized for it).
+        let batch_chunk = match call.source {
+            Source::Batch(b) => {
+                let chunk = b.chunks.iter().find(|c| c.range == range).ok_or_else(|| {
+                    Error::LimitExceeded("no uploaded chunk for this range".into())
+                })?;
+                if chunk.textures.is_none() {
+                    self.check_callers_chunk(chunk, n)?;
+                }
+                Some(chunk)
             }
-        }
+            Source::Host(_) => None,
+        };
         let fits = workspace.as_ref().is_some_and(|w| w.segment_capacity >= n);
         if !fits {
             let input = workspace.take().and_then(|w| w.input);
@@ -83,11 +88,8 @@ impl GpuTessellator {
         let Some(ws) = workspace.as_mut() else {
             unreachable!("workspace was just created");
         };
-        match call.source {
-            Source::Batch(b) => {
-                let chunk = b.chunks.iter().find(|c| c.range == range).ok_or_else(|| {
-                    Error::LimitExceeded("no uploaded chunk for this range".into())
-                })?;
+        match (call.source, batch_chunk) {
+            (Source::Batch(_), Some(chunk)) => {
                 let (textures, copy_points) = match &chunk.textures {
                     Some(t) => (t.clone(), None),
                     None => {
@@ -110,7 +112,8 @@ impl GpuTessellator {
                     copy_points,
                 })
             }
-            Source::Host(s) => {
+            (Source::Batch(_), None) => unreachable!("a batch's chunk was found above"),
+            (Source::Host(s), _) => {
                 let t0 = Instant::now();
                 // Room for a cubic's points per segment first (no pass over the
                 // segments to count theirs), where that room fits one binding
@@ -772,7 +775,7 @@ impl GpuTessellator {
             // The top level's single block sum is the total.
             encoder.copy_buffer_to_buffer(values[scans], 0, &ws.status, 0, 4);
             ws.per_segment
-                .copy_from(&mut encoder, (&ws.counts, &ws.offsets, &levels), n);
+                .copy_from(&mut encoder, (&ws.offsets, &levels), n);
             if let (Some(t), Some(kernel)) = (target, &emit_kernel) {
                 let emit = GpuParams {
                     vertex_base,

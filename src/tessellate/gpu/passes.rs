@@ -390,6 +390,7 @@ impl GpuTessellator {
                 )
             })
             .collect();
+        let scan_quads = ScanQuads::new(self.ctx.device(), segments);
         Workspace {
             segment_capacity: segments,
             params: self.uniform("params", std::mem::size_of::<GpuParams>() as u64),
@@ -420,8 +421,8 @@ impl GpuTessellator {
             scan_params: self.uniform("scan params", std::mem::size_of::<ScanParams>() as u64),
             input: None,
             textures: None,
-            per_segment: SegmentTexels::new(self.ctx.device(), segments),
-            scan_quads: ScanQuads::new(self.ctx.device(), segments),
+            per_segment: SegmentTexels::new(self.ctx.device(), segments, &scan_quads),
+            scan_quads,
             no_bounds: Texels::new(self.ctx.device(), "no bounds", 1),
             retries: None,
         }

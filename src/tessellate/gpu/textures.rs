@@ -12,8 +12,8 @@
 //!   caller's buffers in every call, into the workspace's textures.
 //! * The scan's first level ([`ScanQuads`]): the counts, and the block-local
 //!   prefixes, four to a texel.
-//! * The emit's per-segment words ([`SegmentTexels`]): counts, offsets and
-//!   levels, copied after the scan.
+//! * The emit's per-segment words ([`SegmentTexels`]): the scan's counts, and
+//!   the offsets and levels, copied after the scan.
 
 /// Texels per row (shaders/ranges.wgsl `ROW_BITS`): texel k at (k mod 2048, k / 2048).
 pub(super) const ROW_TEXELS: u32 = 2048;
@@ -193,9 +193,10 @@ impl InputTextures {
     }
 }
 
-/// The count's and scan's results per segment, copied from their buffers after
-/// the scan for the emit to fetch (one word a texel, segment i at texel i):
-/// vertex counts, first-vertex offsets, levels.
+/// The count's and scan's results per segment as the emit fetches them: the
+/// vertex counts in the scan's copy ([`ScanQuads::counts`], four to a texel),
+/// and the first-vertex offsets and levels, copied from their buffers after the
+/// scan (one word a texel, segment i at texel i).
 #[derive(Debug, Clone)]
 pub(super) struct SegmentTexels {
     pub counts: Texels,
@@ -204,23 +205,23 @@ pub(super) struct SegmentTexels {
 }
 
 impl SegmentTexels {
-    /// Room for `segments` segments.
-    pub fn new(device: &wgpu::Device, segments: u64) -> SegmentTexels {
+    /// Room for `segments` segments, with the counts in `scan`'s.
+    pub fn new(device: &wgpu::Device, segments: u64, scan: &ScanQuads) -> SegmentTexels {
         SegmentTexels {
-            counts: Texels::words(device, "count texels", segments),
+            counts: scan.counts.clone(),
             offsets: Texels::words(device, "offset texels", segments),
             levels: Texels::words(device, "level texels", segments),
         }
     }
 
-    /// Encodes the copies of the first `segments` words of each buffer.
+    /// Encodes the copies of the first `segments` words of each buffer (the
+    /// counts are copied by the scan).
     pub fn copy_from(
         &self,
         encoder: &mut wgpu::CommandEncoder,
-        (counts, offsets, levels): (&wgpu::Buffer, &wgpu::Buffer, &wgpu::Buffer),
+        (offsets, levels): (&wgpu::Buffer, &wgpu::Buffer),
         segments: u64,
     ) {
-        self.counts.copy_from(encoder, counts, segments);
         self.offsets.copy_from(encoder, offsets, segments);
         self.levels.copy_from(encoder, levels, segments);
     }

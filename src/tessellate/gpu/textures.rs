@@ -39,8 +39,8 @@ pub(super) struct Texels {
 }
 
 impl Texels {
-    /// An `Rgba32Uint` texture with room for `texels` texels (at least one), at
-    /// most [`max_texels`].
+    /// An `Rgba32Uint` texture with room for `texels` texels (at least one;
+    /// callers keep it within [`max_texels`]).
     pub fn new(device: &wgpu::Device, label: &str, texels: u64) -> Texels {
         Texels::with_format(device, label, texels, wgpu::TextureFormat::Rgba32Uint)
     }

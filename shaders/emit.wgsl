@@ -53,9 +53,12 @@ fn level_of(i: u32) -> u32 {
 }
 // Each segment's `Range`, stored as one vec4 (one store, not four).
 @group(0) @binding(7) var<storage, read_write> ranges: array<vec4<u32>>;
-// The count's status: the chunk's scanned vertex total, then the first segment
-// over max_level and the first too fine for f32 (0xffffffff: none).
-@group(0) @binding(8) var<storage, read> status: array<u32>;
+// The count's status, copied into a uniform buffer after the scan: the chunk's
+// scanned vertex total, then the first segment over max_level and the first too
+// fine for f32 (0xffffffff: none). (On lavapipe a storage load costs every lane,
+// even at one address for all: the three words read from the storage buffer cost
+// the speculative emit a quarter of its time.)
+@group(0) @binding(8) var<uniform> status: vec4<u32>;
 
 // The written parameter of vertex k of `pieces` of segment `index` (2^-24 units).
 fn parameter_of(index: u32, k: u32, pieces: u32) -> u32 {
@@ -69,7 +72,7 @@ fn parameter_of(index: u32, k: u32, pieces: u32) -> u32 {
 // or the count refused a segment (its count is 0: the call fails anyway).
 fn gives_up() -> bool {
     return params.speculative != 0u
-        && (status[0] > params.vertex_capacity || status[1] != 0xffffffffu || status[2] != 0xffffffffu);
+        && (status.x > params.vertex_capacity || status.y != 0xffffffffu || status.z != 0xffffffffu);
 }
 
 const GRID_ONE: u32 = 16777216u;

@@ -774,6 +774,7 @@ impl GpuTessellator {
             );
             // The top level's single block sum is the total.
             encoder.copy_buffer_to_buffer(values[scans], 0, &ws.status, 0, 4);
+            encoder.copy_buffer_to_buffer(&ws.status, 0, &ws.status_uniform, 0, 16);
             ws.per_segment
                 .copy_from(&mut encoder, (&ws.offsets, &levels), n);
             if let (Some(t), Some(kernel)) = (target, &emit_kernel) {
@@ -795,7 +796,7 @@ impl GpuTessellator {
                         &ws.emit_params,
                         &levels,
                         (&t.vertices, &t.ranges),
-                        &ws.status,
+                        &ws.status_uniform,
                         call.placed(),
                     ),
                     &emit_views(&input.textures, &ws.per_segment),
@@ -812,7 +813,7 @@ impl GpuTessellator {
                     levels: levels.clone(),
                     offsets: ws.offsets.clone(),
                     emit_params: ws.emit_params.clone(),
-                    status: ws.status.clone(),
+                    status: ws.status_uniform.clone(),
                     params,
                     total: 0,
                     max_count: 0,

@@ -348,7 +348,8 @@ struct Counted {
     levels: wgpu::Buffer,
     offsets: wgpu::Buffer,
     emit_params: wgpu::Buffer,
-    /// The count's status (its first word: the chunk's total).
+    /// The count's status as the emit reads it, a uniform copy (its first word:
+    /// the chunk's total).
     status: wgpu::Buffer,
     params: GpuParams,
     total: u32,

@@ -86,6 +86,8 @@ pub(super) struct Workspace {
     pub levels: wgpu::Buffer,
     pub offsets: wgpu::Buffer,
     pub status: wgpu::Buffer,
+    /// The status as the emit reads it: a uniform copy made after the scan.
+    pub status_uniform: wgpu::Buffer,
     pub status_staging: wgpu::Buffer,
     /// Per scan level above the first: its uniform and its block sums.
     pub scan_levels: Vec<(wgpu::Buffer, wgpu::Buffer)>,
@@ -411,6 +413,7 @@ impl GpuTessellator {
                 16,
                 wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
             ),
+            status_uniform: self.uniform("status copy", 16),
             status_staging: self.ctx.device().create_buffer(&wgpu::BufferDescriptor {
                 label: Some("status staging"),
                 size: 16,

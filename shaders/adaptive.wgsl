@@ -79,7 +79,7 @@ fn adaptive_count(index: u32, n: u32, e: i32, tau: f32, ratio: f32, deferring: b
     var total = pieces;
     var placed = 0u;
     if (n == 2u || is_cubic(n)) && pieces >= 2u && pieces <= ADAPTIVE_PIECES {
-        let base = segment_texel(index, 0u).w;
+        let base = first_point_of(index);
         let q0 = scale3(point_of(base), -e);
         let q1 = scale3(point_of(base + 1u), -e);
         let q2 = scale3(point_of(base + 2u), -e);

@@ -211,8 +211,8 @@ struct Cubic {
 }
 
 fn load_cubic(segment: Segment) -> Cubic {
-    let b = segment.first_point;
-    return Cubic(segment.origin, point(b), point(b + 1u), point(b + 2u), point(b + 3u));
+    let p = points4(segment.first_point);
+    return Cubic(segment.origin, p.p0, p.p1, p.p2, p.p3);
 }
 
 // The cubic's vertex at t: its point (as `cubic_point`) and t.

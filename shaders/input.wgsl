@@ -7,10 +7,20 @@
 // segments; a texel fetch, all four words, costs about 2 ms (BENCHMARKS.md,
 // "Input in textures"). The words are the buffers' bits: bitcast, never
 // converted.
+//
+// Two layouts, the pipeline's `PLANAR` constant says which (src/tessellate/gpu/
+// layout.rs `PackPlan`): the wide one (three texels a header, one a point) and,
+// for a chunk every z of which is +0, the planar one (two texels a header,
+// `GpuPlanarSegment`, and two points a texel, each segment's from an even index):
+// a cubic's header and points in four fetches instead of seven. The planar
+// layout's z are given as +0, the bits every z of such a chunk has.
+override PLANAR: bool = false;
 
-// Segment i: texels 3i to 3i + 2 (origin and first_point, start and info, end).
+// Segment i: texels 3i to 3i + 2 (origin and first_point, start and info, end);
+// planar, texels 2i and 2i + 1 (origin.xy and start.xy; end.xy, first_point and
+// info).
 @group(0) @binding(1) var segment_texels: texture_2d<u32>;
-// Control point i: texel i (x, y, z, unused).
+// Control point i: texel i (x, y, z, unused); planar, half i mod 2 of texel i / 2.
 @group(0) @binding(2) var point_texels: texture_2d<u32>;
 
 // (Texel k's coordinates: shaders/ranges.wgsl `texel_coords`.)
@@ -20,8 +30,18 @@ fn segment_texel(i: u32, k: u32) -> vec4<u32> {
     return textureLoad(segment_texels, texel_coords(3u * i + k), 0);
 }
 
+// x and y of `v` (bits), z +0.
+fn planar_point(v: vec2<u32>) -> vec3<f32> {
+    return vec3<f32>(bitcast<vec2<f32>>(v), 0.0);
+}
+
 // Segment i, every word.
 fn segment_of(i: u32) -> Segment {
+    if PLANAR {
+        let a = textureLoad(segment_texels, texel_coords(2u * i), 0);
+        let b = textureLoad(segment_texels, texel_coords(2u * i + 1u), 0);
+        return Segment(planar_point(a.xy), b.z, planar_point(a.zw), b.w, planar_point(b.xy), 0u);
+    }
     let a = segment_texel(i, 0u);
     let b = segment_texel(i, 1u);
     let c = segment_texel(i, 2u);
@@ -35,7 +55,37 @@ fn segment_of(i: u32) -> Segment {
     );
 }
 
+// Where segment i's control points start (one fetch).
+fn first_point_of(i: u32) -> u32 {
+    if PLANAR {
+        return textureLoad(segment_texels, texel_coords(2u * i + 1u), 0).z;
+    }
+    return segment_texel(i, 0u).w;
+}
+
 // Control point i (relative to its segment's origin).
 fn point_of(i: u32) -> vec3<f32> {
+    if PLANAR {
+        let v = textureLoad(point_texels, texel_coords(i >> 1u), 0);
+        return planar_point(select(v.xy, v.zw, (i & 1u) == 1u));
+    }
     return bitcast<vec3<f32>>(textureLoad(point_texels, texel_coords(i), 0).xyz);
+}
+
+// A cubic's four control points, from point i (a segment's first: even in the
+// planar layout, two texels).
+struct Points4 {
+    p0: vec3<f32>,
+    p1: vec3<f32>,
+    p2: vec3<f32>,
+    p3: vec3<f32>,
+}
+
+fn points4_of(i: u32) -> Points4 {
+    if PLANAR {
+        let a = textureLoad(point_texels, texel_coords(i >> 1u), 0);
+        let b = textureLoad(point_texels, texel_coords((i >> 1u) + 1u), 0);
+        return Points4(planar_point(a.xy), planar_point(a.zw), planar_point(b.xy), planar_point(b.zw));
+    }
+    return Points4(point_of(i), point_of(i + 1u), point_of(i + 2u), point_of(i + 3u));
 }

@@ -1,5 +1,5 @@
 // The emit's segments and control points for output layout vec2, and for a
-// planar chunk's (every z it holds +0: src/tessellate/gpu/layout.rs `Shape`) in
+// planar chunk's (every z it holds +0, in shaders/input.wgsl's planar layout) in
 // any layout: x and y only, from shaders/input.wgsl, z given as 0, so that the
 // compiler drops the z arithmetic (on lavapipe the z loads and arithmetic cost
 // the vec4 emit about a fifth, when the input was read from storage buffers).
@@ -22,4 +22,9 @@ fn load_segment(i: u32) -> Segment {
 
 fn point(i: u32) -> vec3<f32> {
     return vec3<f32>(point_of(i).xy, 0.0);
+}
+
+fn points4(i: u32) -> Points4 {
+    let p = points4_of(i);
+    return Points4(vec3<f32>(p.p0.xy, 0.0), vec3<f32>(p.p1.xy, 0.0), vec3<f32>(p.p2.xy, 0.0), vec3<f32>(p.p3.xy, 0.0));
 }

@@ -8,3 +8,7 @@ fn load_segment(i: u32) -> Segment {
 fn point(i: u32) -> vec3<f32> {
     return point_of(i);
 }
+
+fn points4(i: u32) -> Points4 {
+    return points4_of(i);
+}

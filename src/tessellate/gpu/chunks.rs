@@ -97,7 +97,7 @@ impl GpuTessellator {
                         // textures), copied whole (any point may be used) in the
                         // count's submission.
                         let points = chunk.points.size() / textures::TEXEL_BYTES;
-                        let mut t = self.input_textures(ws, n, points, false);
+                        let mut t = self.input_textures(ws, n, points, false, false);
                         t.bounds = None;
                         (t, Some(points))
                     }
@@ -119,27 +119,30 @@ impl GpuTessellator {
                 // segments to count theirs), where that room fits one binding
                 // (chunks are planned for the points themselves); packed again,
                 // back to back, as counted, when a segment has more.
+                // Planar first (2D input, what SVG and fonts give), packed again
+                // wide at the first z that is not +0.
                 let room = n * layout::STRIDE as u64;
                 let mut plan = if room <= self.max_chunk_points() as u64 {
-                    layout::PackPlan::strided(range.clone())
+                    layout::PackPlan::strided(range.clone(), true)
                 } else {
-                    layout::PackPlan::new(s, range.clone())
+                    layout::PackPlan::new(s, range.clone(), true)
                 };
                 loop {
                     let points = plan.points as u64;
+                    // (Sized for the wide layout, which holds the planar one.)
                     let (segments, points_buffer, bounds) = self.host_input(ws, n, points);
                     let packed = self.pack_host(s, &plan, (&segments, &points_buffer, &bounds), n);
                     let contents = match packed {
-                        Ok(Some(contents)) => contents,
-                        Ok(None) => {
-                            plan = layout::PackPlan::new(s, range.clone());
+                        Ok(layout::Packing::Done(contents)) => contents,
+                        Ok(layout::Packing::Again(again)) => {
+                            plan = plan.again(s, again);
                             continue;
                         }
                         Err(e) => return Err(first_error(s, e, call.options, range)),
                     };
                     timings.upload += t0.elapsed();
                     // The bounds were packed with the points: the count loads them.
-                    let textures = self.input_textures(ws, n, points, true);
+                    let textures = self.input_textures(ws, n, points, true, contents.planar);
                     return Ok(Input {
                         segments,
                         points: points_buffer,
@@ -186,10 +189,10 @@ impl GpuTessellator {
         plan: &layout::PackPlan,
         (segments, points, bounds): (&wgpu::Buffer, &wgpu::Buffer, &wgpu::Buffer),
         n: u64,
-    ) -> Result<Option<shaders::Contents>> {
+    ) -> Result<layout::Packing> {
         let queue = self.ctx.queue();
-        let h_bytes = n * std::mem::size_of::<GpuSegment>() as u64;
-        let p_bytes = plan.points as u64 * 16;
+        let h_bytes = n * plan.header_bytes();
+        let p_bytes = plan.points as u64 * plan.point_bytes();
         let b_bytes = n * 16;
         let in_place =
             segments.usage().contains(wgpu::BufferUsages::MAP_WRITE) && h_bytes > 0 && p_bytes > 0;
@@ -332,10 +335,25 @@ impl GpuTessellator {
             .iter()
             .find(|c| c.range.contains(&index))
             .ok_or_else(|| Error::InvalidArgument(format!("no segment {index} in the batch")))?;
-        let size = std::mem::size_of::<GpuSegment>() as u64;
+        let planar = chunk.contents.planar;
+        let size = layout::header_bytes(planar);
         let local = (index - chunk.range.start) as u64;
-        let header: GpuSegment =
-            bytemuck::pod_read_unaligned(&self.read_buffer(&chunk.segments, local * size, size)?);
+        let bytes = self.read_buffer(&chunk.segments, local * size, size)?;
+        let header: GpuSegment = if planar {
+            // (Every z of a planar chunk is +0.)
+            let h: layout::GpuPlanarSegment = bytemuck::pod_read_unaligned(&bytes);
+            let xy = |v: [f32; 2]| [v[0], v[1], 0.0];
+            GpuSegment {
+                origin: xy(h.origin),
+                first_point: h.first_point,
+                start: xy(h.start),
+                info: h.info,
+                end: xy(h.end),
+                _pad: 0,
+            }
+        } else {
+            bytemuck::pod_read_unaligned(&bytes)
+        };
         let degree = (header.info & 0xff) as usize;
         if !(1..=crate::tessellate::MAX_DEGREE).contains(&degree) {
             return Err(Error::Segment {
@@ -343,7 +361,8 @@ impl GpuTessellator {
                 source: Box::new(Error::InvalidArgument(format!("packed degree {degree}"))),
             });
         }
-        let held = chunk.points.size() / 16;
+        let point = layout::point_bytes(planar);
+        let held = chunk.points.size() / point;
         let last = header.first_point as u64 + degree as u64;
         if last >= held {
             return Err(Error::Segment {
@@ -356,13 +375,18 @@ impl GpuTessellator {
         }
         let bytes = self.read_buffer(
             &chunk.points,
-            header.first_point as u64 * 16,
-            (degree as u64 + 1) * 16,
+            header.first_point as u64 * point,
+            (degree as u64 + 1) * point,
         )?;
         let mut points = [[0.0f32; 3]; crate::tessellate::MAX_DEGREE + 1];
-        for (p, q) in points.iter_mut().zip(bytes.chunks_exact(16)) {
-            let q: [f32; 4] = bytemuck::pod_read_unaligned(q);
-            *p = [q[0], q[1], q[2]];
+        for (p, q) in points.iter_mut().zip(bytes.chunks_exact(point as usize)) {
+            *p = if planar {
+                let q: [f32; 2] = bytemuck::pod_read_unaligned(q);
+                [q[0], q[1], 0.0]
+            } else {
+                let q: [f32; 4] = bytemuck::pod_read_unaligned(q);
+                [q[0], q[1], q[2]]
+            };
         }
         // (The caller's buffers: what the count refuses as not finite.)
         let named = [
@@ -664,7 +688,7 @@ impl GpuTessellator {
         let count_kernel = self.kernel(Kernel::Count {
             mode: layout::mode(call.options.subdivision),
             bounds: bounds_mode,
-            degrees: input.contents.degrees,
+            contents: input.contents,
         })?;
         let adaptive = call.options.subdivision == crate::Subdivision::Adaptive;
         let levels = self.levels(ws, adaptive);
@@ -675,7 +699,7 @@ impl GpuTessellator {
                 self.kernel(Kernel::CountAdaptiveDispatch)?,
                 self.kernel(Kernel::CountAdaptiveRetry {
                     bounds: bounds_mode,
-                    degrees: input.contents.degrees,
+                    contents: input.contents,
                 })?,
                 self.retries(ws),
             ))
@@ -728,8 +752,8 @@ impl GpuTessellator {
                 input.textures.copy_from(
                     &mut encoder,
                     (&input.segments, &input.points, input.bounds.as_ref()),
-                    n,
-                    points,
+                    (n, points),
+                    input.contents.planar,
                 );
             }
             let mut bindings = vec![

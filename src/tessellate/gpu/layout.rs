@@ -32,6 +32,26 @@ pub struct GpuSegment {
     pub _pad: u32,
 }
 
+/// A planar chunk's header (every z it holds +0: [`PackPlan::planar`]), two
+/// texels where [`GpuSegment`] takes three, read by shaders/input.wgsl with
+/// `PLANAR`: x and y of the origin, start and end, then where the control points
+/// start (an even index: a cubic's four points are two texels) and the degree.
+/// Its control points are `[x, y]`, 8 bytes each, two to a texel.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
+pub struct GpuPlanarSegment {
+    /// Local origin, x and y.
+    pub origin: [f32; 2],
+    /// The first vertex, x and y.
+    pub start: [f32; 2],
+    /// The last vertex, x and y.
+    pub end: [f32; 2],
+    /// Index of the first control point (even).
+    pub first_point: u32,
+    /// Bits 0..7: the degree (1–7).
+    pub info: u32,
+}
+
 /// WGSL `Params`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
@@ -363,7 +383,7 @@ impl PackSource for BezierF32<'_> {
 ///
 /// [`budget::prepare`]: crate::tessellate::budget::prepare
 pub fn pack(segments: &[Segment], index_base: usize, out: &mut Packed) -> Result<()> {
-    let plan = PackPlan::new(&segments, 0..segments.len());
+    let plan = PackPlan::new(&segments, 0..segments.len(), false);
     pack_planned(segments, &plan, index_base, out).map(|_| ())
 }
 
@@ -373,7 +393,8 @@ fn pack_planned(
     plan: &PackPlan,
     index_base: usize,
     out: &mut Packed,
-) -> Result<Option<Contents>> {
+) -> Result<Packing> {
+    debug_assert!(!plan.planar, "`Packed` holds the wide layout");
     out.segments.clear();
     out.points.clear();
     out.segments.resize(segments.len(), GpuSegment::zeroed());
@@ -392,7 +413,11 @@ fn pack_planned(
 }
 
 /// How a range of the batch is packed: its parts (one per thread, for large
-/// ranges), each with the index of its first point, and the range's point total.
+/// ranges), each with the index of its first point, the range's point total, and
+/// its layout: [`GpuSegment`] headers and `[f32; 4]` points, or planar
+/// ([`GpuPlanarSegment`] and `[x, y]` points, each segment's from an even index:
+/// 80 bytes a cubic with its bound, against 128), which packing gives up at the
+/// first z that is not +0 ([`Packing::Again`]).
 /// A plan from [`PackPlan::new`] packs the points back to back; counting them
 /// reads every segment (about 15 ms for 1M `Segment`s on one core), done once, on
 /// all cores, for both the buffer's size and the parts. One from
@@ -409,15 +434,71 @@ pub(crate) struct PackPlan {
     /// `Some(k)`: room for `k` points per segment, segment `i`'s (of the range)
     /// from point `k·i` on, the slots past its degree zero.
     stride: Option<usize>,
+    /// The planar layout.
+    pub planar: bool,
 }
 
 /// The room a strided plan gives each segment: a cubic's points.
 pub(crate) const STRIDE: usize = 4;
 
+/// The points' room of a segment of `points` points: in the planar layout a
+/// whole number of texels (two points each), so that every segment's first
+/// point is even.
+fn point_room(points: usize, planar: bool) -> usize {
+    if planar {
+        points.next_multiple_of(2)
+    } else {
+        points
+    }
+}
+
+/// Bytes per header in a layout ([`PackPlan::planar`]).
+pub(crate) fn header_bytes(planar: bool) -> u64 {
+    if planar {
+        std::mem::size_of::<GpuPlanarSegment>() as u64
+    } else {
+        std::mem::size_of::<GpuSegment>() as u64
+    }
+}
+
+/// Bytes per control point in a layout.
+pub(crate) fn point_bytes(planar: bool) -> u64 {
+    if planar { 8 } else { 16 }
+}
+
+/// What [`pack_into`] did: packed the range (what it holds, [`Contents`]), or
+/// gave up on the plan (what was written is then of no use).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Packing {
+    Done(Contents),
+    Again(Again),
+}
+
+/// Why a plan was given up: a segment of more points than a strided plan's
+/// room, or a z that is not +0 in a planar plan (both can be met, by different
+/// parts).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct Again {
+    pub wider: bool,
+    pub off_plane: bool,
+}
+
+/// The flags of [`Again`], raised by the part that meets the segment (the others
+/// stop when they see one).
+const WIDER: u8 = 1;
+const OFF_PLANE: u8 = 2;
+
 impl PackPlan {
-    pub(crate) fn new<S: PackSource + ?Sized>(segments: &S, range: Range<usize>) -> Self {
+    pub(crate) fn new<S: PackSource + ?Sized>(
+        segments: &S,
+        range: Range<usize>,
+        planar: bool,
+    ) -> Self {
         let ranges = Self::part_ranges(&range);
-        let count = |r: Range<usize>| r.map(|i| segments.points_of(i)).sum::<usize>();
+        let count = |r: Range<usize>| {
+            r.map(|i| point_room(segments.points_of(i), planar))
+                .sum::<usize>()
+        };
         let counts = run_parallel(ranges.clone(), count);
         let mut points = 0;
         let mut parts = Vec::with_capacity(ranges.len());
@@ -430,6 +511,7 @@ impl PackPlan {
             parts,
             points,
             stride: None,
+            planar,
         }
     }
 
@@ -439,7 +521,7 @@ impl PackPlan {
     /// from the host every time (the plan's pass over the segments cost about a
     /// fifth of the packing), not for an upload kept on the GPU, whose lines and
     /// quadratics would keep the room they do not use.
-    pub(crate) fn strided(range: Range<usize>) -> Self {
+    pub(crate) fn strided(range: Range<usize>, planar: bool) -> Self {
         let parts = Self::part_ranges(&range)
             .into_iter()
             .map(|r| {
@@ -452,7 +534,30 @@ impl PackPlan {
             range,
             parts,
             stride: Some(STRIDE),
+            planar,
         }
+    }
+
+    /// The plan to pack with after this one gave up (`again`): no longer planar
+    /// where a z was off the plane, each segment's own points where one had more
+    /// than its room.
+    pub(crate) fn again<S: PackSource + ?Sized>(&self, segments: &S, again: Again) -> Self {
+        let planar = self.planar && !again.off_plane;
+        if again.wider || self.stride.is_none() {
+            PackPlan::new(segments, self.range.clone(), planar)
+        } else {
+            PackPlan::strided(self.range.clone(), planar)
+        }
+    }
+
+    /// Bytes per header: [`GpuSegment`]'s, or planar [`GpuPlanarSegment`]'s.
+    pub(crate) fn header_bytes(&self) -> u64 {
+        header_bytes(self.planar)
+    }
+
+    /// Bytes per control point: `[f32; 4]`, or planar `[f32; 2]`.
+    pub(crate) fn point_bytes(&self) -> u64 {
+        point_bytes(self.planar)
     }
 
     /// The parts of `range`: one per core (at most 8) for 65,536 segments and
@@ -545,26 +650,28 @@ impl PartViews for (&mut [u8], &mut [u8]) {
     }
 }
 
-/// Packs `plan.range` of `segments`: one [`GpuSegment`] each into the headers,
-/// their control points into the points (room for `plan.points`) and, where the
-/// views have them, their bounds ([`stored_bound`], 16 bytes each). Each of the
-/// plan's parts (one per core for large ranges) is packed by its own thread,
-/// straight into the views that `views(header bytes, point bytes, bound bytes)`
-/// gives for it (asked for in order: the ranges are contiguous, from 0).
-/// `index_base + i` names segment `range.start + i` in errors; on invalid
-/// segments the error is the first in batch order. Returns what the range holds
-/// (its degrees, and whether it is planar: [`Contents`]), or `None` where a
-/// strided plan met a segment of more points than its room (what was written is
-/// then of no use).
+/// Packs `plan.range` of `segments`: a header each ([`GpuSegment`], or in a
+/// planar plan [`GpuPlanarSegment`]) into the headers, their control points into
+/// the points (room for `plan.points`) and, where the views have them, their
+/// bounds ([`stored_bound`], 16 bytes each). Each of the plan's parts (one per
+/// core for large ranges) is packed by its own thread, straight into the views
+/// that `views(header bytes, point bytes, bound bytes)` gives for it (asked for
+/// in order: the ranges are contiguous, from 0). `index_base + i` names segment
+/// `range.start + i` in errors; on invalid segments the error is the first in
+/// batch order. Returns what the range holds (its degrees, and whether it is
+/// packed planar: [`Contents`]), or that the plan was given up ([`Again`]: a
+/// strided plan met a segment of more points than its room, or a planar plan a z
+/// that is not +0).
 pub(crate) fn pack_into<S: PackSource + ?Sized, V: PartViews>(
     segments: &S,
     plan: &PackPlan,
     index_base: usize,
     mut views: impl FnMut(Range<u64>, Range<u64>, Range<u64>) -> Result<V>,
-) -> Result<Option<Contents>> {
+) -> Result<Packing> {
     let base = plan.range.start;
     let name = move |i: usize| index_base + (i - base);
-    let header = std::mem::size_of::<GpuSegment>() as u64;
+    let header = plan.header_bytes();
+    let point = plan.point_bytes();
     let mut parts = Vec::with_capacity(plan.parts.len());
     for (k, (r, first)) in plan.parts.iter().enumerate() {
         if r.is_empty() {
@@ -572,19 +679,43 @@ pub(crate) fn pack_into<S: PackSource + ?Sized, V: PartViews>(
         }
         let end = plan.parts.get(k + 1).map_or(plan.points, |(_, next)| *next);
         let h = (r.start - base) as u64 * header..(r.end - base) as u64 * header;
-        let p = *first as u64 * 16..end as u64 * 16;
+        let p = *first as u64 * point..end as u64 * point;
         let b = (r.start - base) as u64 * 16..(r.end - base) as u64 * 16;
         parts.push((r.clone(), *first, views(h, p, b)?));
     }
-    let stride = plan.stride;
-    // Set by the part that meets a segment wider than the stride: the others stop.
-    let wider = std::sync::atomic::AtomicBool::new(false);
+    // Raised by the part that meets a segment the plan has no room for (WIDER,
+    // OFF_PLANE): the others stop.
+    let stop = std::sync::atomic::AtomicU8::new(0);
+    let part_plan = PartPlan {
+        stride: plan.stride,
+        planar: plan.planar,
+        stop: &stop,
+    };
     let done = run_parallel(parts, |(r, first, mut v)| {
-        let room = stride.map(|k| (k, &wider));
-        (pack_part(segments, r, first, room, &name, v.views()), v)
+        let (headers, points, bounds) = v.views();
+        let packed = if plan.planar {
+            pack_part::<S, 32, 8>(
+                segments,
+                r,
+                first,
+                &part_plan,
+                &name,
+                (headers, points, bounds),
+            )
+        } else {
+            pack_part::<S, 48, 16>(
+                segments,
+                r,
+                first,
+                &part_plan,
+                &name,
+                (headers, points, bounds),
+            )
+        };
+        (packed, v)
     });
-    // The parts are in batch order, and each stops at its first error (or
-    // segment too wide for a strided plan): the first part that stopped decides.
+    // The parts are in batch order, and each stops at its first error (or at a
+    // segment the plan has no room for): the first part that stopped decides.
     // The views are dropped here, on the calling thread: a staging view's drop
     // submits its write, whose errors the caller's error scopes (this thread's)
     // catch.
@@ -595,12 +726,27 @@ pub(crate) fn pack_into<S: PackSource + ?Sized, V: PartViews>(
             packed = result.map(|r| r.map(|part| shape.and(part)));
         }
     }
-    packed.map(|r| {
-        r.map(|s| Contents {
+    let flags = stop.into_inner();
+    packed.map(|r| match r {
+        Some(s) => Packing::Done(Contents {
             degrees: Degrees::of_points(s.least, s.most),
-            planar: s.planar,
-        })
+            // (A planar plan gave up at any z off the plane; a wide one may hold
+            // only +0 too, but is read as wide.)
+            planar: plan.planar,
+        }),
+        None => Packing::Again(Again {
+            wider: flags & WIDER != 0,
+            off_plane: flags & OFF_PLANE != 0,
+        }),
     })
+}
+
+/// What every part of a plan packs by: the room a strided plan gives each
+/// segment, the layout, and the flags the parts stop at.
+struct PartPlan<'a> {
+    stride: Option<usize>,
+    planar: bool,
+    stop: &'a std::sync::atomic::AtomicU8,
 }
 
 /// What [`pack_part`] found of the segments it packed: the fewest and the most
@@ -649,23 +795,26 @@ impl Shape {
 }
 
 /// Packs the segments `range`, whose first point is `first` of the packed range,
-/// into views that start at that segment and that point: each header and point
-/// written where it goes, as it is made (and each bound, where there is a view
-/// for them, a block at a time: [`BoundBlock`]); `stride`, each segment's room
-/// and the flag that the parts raise at a segment of more points (`None`: each
-/// its own points). Returns their [`Shape`], or `None` at the first segment of more
-/// points than its room, or once another part raised the flag.
-fn pack_part<S: PackSource + ?Sized>(
+/// into views that start at that segment and that point: each header (`H`
+/// bytes) and point (`P` bytes: 48 and 16, or planar 32 and 8) written where it
+/// goes, as it is made (and each bound, where there is a view for them, a block
+/// at a time: [`BoundBlock`]), by the plan's room and layout. Returns their
+/// [`Shape`], or `None` at the first segment the plan has no room for (more
+/// points than a strided plan's room, a z that is not +0 in a planar plan:
+/// raising the flag), or once another part raised one.
+fn pack_part<S: PackSource + ?Sized, const H: usize, const P: usize>(
     segments: &S,
     range: Range<usize>,
     first: usize,
-    stride: Option<(usize, &std::sync::atomic::AtomicBool)>,
+    plan: &PartPlan<'_>,
     name: &(dyn Fn(usize) -> usize + Sync),
     (headers, points, bounds): Views<'_>,
 ) -> Result<Option<Shape>> {
-    const HEADER: usize = std::mem::size_of::<GpuSegment>();
-    let mut headers = headers.into_chunks::<HEADER>().0.into_iter();
-    let mut points = points.into_chunks::<16>().0.into_iter();
+    use std::sync::atomic::Ordering::Relaxed;
+    debug_assert_eq!(H as u64, header_bytes(plan.planar));
+    debug_assert_eq!(P as u64, point_bytes(plan.planar));
+    let mut headers = headers.into_chunks::<H>().0.into_iter();
+    let mut points = points.into_chunks::<P>().0.into_iter();
     let mut bounds = bounds.map(|b| b.into_chunks::<16>().0.into_iter());
     let mut next = first;
     let mut shape = Shape::default();
@@ -677,34 +826,49 @@ fn pack_part<S: PackSource + ?Sized>(
         })?;
         let k = p.degree + 1;
         shape.add(&p, k);
-        // The slots past the degree are written too (`Prepared` zeroes them).
-        let room = match stride {
-            Some((room, wider)) => {
-                use std::sync::atomic::Ordering::Relaxed;
-                if k > room {
-                    wider.store(true, Relaxed);
-                    return Ok(None);
-                }
-                if wider.load(Relaxed) {
-                    return Ok(None);
-                }
-                room
-            }
-            None => k,
+        let flag = if plan.planar && !shape.planar {
+            OFF_PLANE
+        } else if plan.stride.is_some_and(|room| k > room) {
+            WIDER
+        } else {
+            0
         };
+        if flag != 0 {
+            plan.stop.fetch_or(flag, Relaxed);
+            return Ok(None);
+        }
+        if plan.stop.load(Relaxed) != 0 {
+            return Ok(None);
+        }
+        // The slots past the degree are written too (`Prepared` zeroes them).
+        let room = plan.stride.unwrap_or(point_room(k, plan.planar));
         for q in &p.points[..room] {
             let point = points.next().expect("the plan's points");
-            point.write(bytemuck::cast([q[0], q[1], q[2], 0.0f32]));
+            point.write(if plan.planar {
+                pod_bytes([q[0], q[1]])
+            } else {
+                pod_bytes([q[0], q[1], q[2], 0.0f32])
+            });
         }
         let header = headers.next().expect("the plan's segments");
-        header.write(bytemuck::cast(GpuSegment {
-            origin: p.origin,
-            first_point: next as u32,
-            start: p.start,
-            info: p.degree as u32,
-            end: p.end,
-            _pad: 0,
-        }));
+        header.write(if plan.planar {
+            pod_bytes(GpuPlanarSegment {
+                origin: [p.origin[0], p.origin[1]],
+                start: [p.start[0], p.start[1]],
+                end: [p.end[0], p.end[1]],
+                first_point: next as u32,
+                info: p.degree as u32,
+            })
+        } else {
+            pod_bytes(GpuSegment {
+                origin: p.origin,
+                first_point: next as u32,
+                start: p.start,
+                info: p.degree as u32,
+                end: p.end,
+                _pad: 0,
+            })
+        });
         if let Some(bounds) = bounds.as_mut() {
             if block.push(&p) {
                 for bound in block.finish() {
@@ -722,6 +886,13 @@ fn pack_part<S: PackSource + ?Sized>(
         }
     }
     Ok(Some(shape))
+}
+
+/// `value`'s bytes as an array of `N` (its size: checked where monomorphized).
+fn pod_bytes<T: Pod, const N: usize>(value: T) -> [u8; N] {
+    let mut bytes = [0u8; N];
+    bytes.copy_from_slice(bytemuck::bytes_of(&value));
+    bytes
 }
 
 /// Segments whose bounds [`pack_part`] computes together.
@@ -1246,8 +1417,95 @@ pub(crate) mod tests {
         ));
     }
 
+    /// Packs `plan` of `s` into host memory: what [`pack_into`] returned, the
+    /// headers' bytes and the points' bytes.
+    fn pack_bytes(s: &[Segment], plan: &PackPlan) -> (Result<Packing>, Vec<u8>, Vec<u8>) {
+        let mut headers = vec![0u8; s.len() * plan.header_bytes() as usize];
+        let mut points = vec![0u8; plan.points * plan.point_bytes() as usize];
+        let packed = {
+            let (mut h, mut p) = (&mut headers[..], &mut points[..]);
+            pack_into(&s, plan, 0, |hr, pr, _| {
+                let (part, rest) =
+                    std::mem::take(&mut h).split_at_mut((hr.end - hr.start) as usize);
+                h = rest;
+                let (points_part, rest) =
+                    std::mem::take(&mut p).split_at_mut((pr.end - pr.start) as usize);
+                p = rest;
+                Ok((part, points_part))
+            })
+        };
+        (packed, headers, points)
+    }
+
+    /// Packs `s` by `plan`, and by the plans after it until one is done: the
+    /// plans' layouts and strides in order, and the last one's contents.
+    fn pack_until_done(s: &[Segment], mut plan: PackPlan) -> (Vec<(bool, bool)>, Contents) {
+        let mut plans = Vec::new();
+        loop {
+            plans.push((plan.planar, plan.stride.is_some()));
+            match pack_bytes(s, &plan).0.unwrap() {
+                Packing::Done(contents) => return (plans, contents),
+                Packing::Again(again) => plan = plan.again(&s, again),
+            }
+        }
+    }
+
     #[test]
-    fn a_range_is_planar_where_every_z_it_packs_is_plus_zero() {
+    fn a_planar_plan_packs_two_texels_a_header_and_two_points_a_texel() {
+        use crate::Bezier;
+        use glam::DVec3;
+        let bezier = |i: usize, n: usize| -> Segment {
+            let pts = (0..=n)
+                .map(|k| DVec3::new(i as f64 + k as f64 * 0.37, (k * k) as f64 + 0.1, 0.0))
+                .collect();
+            Bezier::new(pts).unwrap().into()
+        };
+        // Degrees 1 to 3 (2 to 4 points), enough segments for several parts.
+        let segments: Vec<Segment> = (0..100_000).map(|i| bezier(i, 1 + i % 3)).collect();
+        let mut wide = Packed::default();
+        pack(&segments, 0, &mut wide).unwrap();
+        for plan in [
+            PackPlan::new(&segments.as_slice(), 0..segments.len(), true),
+            PackPlan::strided(0..segments.len(), true),
+        ] {
+            let strided = plan.stride.is_some();
+            let (packed, headers, points) = pack_bytes(&segments, &plan);
+            assert_eq!(
+                packed.unwrap(),
+                Packing::Done(Contents {
+                    degrees: Degrees::Low,
+                    planar: true
+                })
+            );
+            let headers: &[GpuPlanarSegment] = bytemuck::cast_slice(&headers);
+            let points: &[[f32; 2]] = bytemuck::cast_slice(&points);
+            let mut next = 0;
+            for (i, (h, w)) in headers.iter().zip(&wide.segments).enumerate() {
+                let xy = |v: [f32; 3]| [v[0], v[1]];
+                assert_eq!(
+                    (h.origin, h.start, h.end, h.info),
+                    (xy(w.origin), xy(w.start), xy(w.end), w.info),
+                    "segment {i}"
+                );
+                let k = w.info as usize + 1;
+                // Each from an even point: 4 each (strided), or its own points
+                // rounded up to a whole texel.
+                let room = if strided { 4 } else { k.next_multiple_of(2) };
+                assert_eq!(h.first_point as usize, next, "segment {i}");
+                let at = w.first_point as usize;
+                let mine = &points[next..next + room];
+                for (q, p) in mine.iter().zip(&wide.points[at..at + k]) {
+                    assert_eq!(*q, [p[0], p[1]], "segment {i}");
+                }
+                assert!(mine[k..].iter().all(|q| *q == [0.0; 2]), "segment {i}");
+                next += room;
+            }
+            assert_eq!(next, plan.points);
+        }
+    }
+
+    #[test]
+    fn a_planar_plan_is_given_up_at_a_z_that_is_not_plus_zero() {
         use crate::Bezier;
         use glam::DVec3;
         let cubic = |i: usize, z: [f64; 4]| -> Segment {
@@ -1256,28 +1514,65 @@ pub(crate) mod tests {
                 .collect();
             Bezier::new(pts).unwrap().into()
         };
-        let held = |degrees, planar| Some(Contents { degrees, planar });
-        // Enough segments for several parts (threads): each part's shape counts.
+        // Enough segments for several parts (threads): each part's segments count.
         let mut segments: Vec<Segment> = (0..100_000).map(|i| cubic(i, [0.0; 4])).collect();
-        let shape = |s: &[Segment]| {
-            let mut p = Packed::default();
-            let dense = pack_planned(s, &PackPlan::new(&s, 0..s.len()), 0, &mut p).unwrap();
-            let strided = pack_planned(s, &PackPlan::strided(0..s.len()), 0, &mut p).unwrap();
-            assert_eq!(dense, strided);
-            dense
+        let n = segments.len();
+        let planar = |degrees| Contents {
+            degrees,
+            planar: true,
         };
-        assert_eq!(shape(&segments), held(Degrees::Cubic, true));
-        // One z off the plane, in the last part: its points' z, or its origin's.
-        segments[99_999] = cubic(99_999, [0.0, 0.0, 1e-30, 0.0]);
-        assert_eq!(shape(&segments), held(Degrees::Cubic, false));
+        let wide = |degrees| Contents {
+            degrees,
+            planar: false,
+        };
+        let strided = || PackPlan::strided(0..n, true);
+        assert_eq!(
+            pack_until_done(&segments, strided()),
+            (vec![(true, true)], planar(Degrees::Cubic))
+        );
+        // A wide plan is read as wide, whatever it holds.
+        assert_eq!(
+            pack_bytes(&segments, &PackPlan::strided(0..n, false))
+                .0
+                .unwrap(),
+            Packing::Done(wide(Degrees::Cubic))
+        );
+        // One z off the plane, in the last part: its points' z, or its origin's;
+        // then packed wide, strided still.
+        for z in [[0.0, 0.0, 1e-30, 0.0], [1.0; 4]] {
+            segments[n - 1] = cubic(n - 1, z);
+            assert_eq!(
+                pack_bytes(&segments, &strided()).0.unwrap(),
+                Packing::Again(Again {
+                    wider: false,
+                    off_plane: true
+                })
+            );
+            assert_eq!(
+                pack_until_done(&segments, strided()),
+                (vec![(true, true), (false, true)], wide(Degrees::Cubic))
+            );
+        }
         // -0 everywhere: the start and end stay -0 (the relative points are +0),
-        // which a planar emit would write as +0; so it is not planar.
-        segments[99_999] = cubic(99_999, [-0.0; 4]);
-        assert_eq!(shape(&segments), held(Degrees::Cubic, false));
-        segments[99_999] = cubic(99_999, [0.0; 4]);
-        assert_eq!(shape(&segments), held(Degrees::Cubic, true));
-        segments.push(Bezier::from_2d(&[[0.0, 0.0], [1.0, 1.0]]).unwrap().into());
-        assert_eq!(shape(&segments), held(Degrees::Low, true));
+        // which the planar layout would give as +0; so it is not planar.
+        segments[n - 1] = cubic(n - 1, [-0.0; 4]);
+        assert_eq!(
+            pack_until_done(&segments, strided()).1,
+            wide(Degrees::Cubic)
+        );
+        // A segment of more points too (another part): whichever the parts met
+        // first, the plans end in the wide, dense one.
+        segments[30_000] = Bezier::from_2d(&[[0.0, 0.0]; 6]).unwrap().into();
+        let (plans, contents) = pack_until_done(&segments, strided());
+        assert_eq!(plans.last(), Some(&(false, false)));
+        assert!(plans.len() <= 3, "{plans:?}");
+        assert_eq!(contents, wide(Degrees::Any));
+        // Planar, a dense plan from the start.
+        segments[n - 1] = cubic(n - 1, [0.0; 4]);
+        assert_eq!(
+            pack_until_done(&segments, strided()),
+            (vec![(true, true), (true, false)], planar(Degrees::Any))
+        );
     }
 
     #[test]
@@ -1293,9 +1588,13 @@ pub(crate) mod tests {
         // Degrees 1 to 3, enough segments for several parts (threads).
         let mut segments: Vec<Segment> = (0..100_000).map(|i| bezier(i, 1 + i % 3)).collect();
         let strided = |s: &[Segment], out: &mut Packed| {
-            pack_planned(s, &PackPlan::strided(0..s.len()), 5, out)
+            pack_planned(s, &PackPlan::strided(0..s.len(), false), 5, out)
         };
-        let held = |degrees, planar| Some(Contents { degrees, planar });
+        let held = |degrees, planar| Packing::Done(Contents { degrees, planar });
+        const WIDER_AGAIN: Packing = Packing::Again(Again {
+            wider: true,
+            off_plane: false,
+        });
         let (mut dense, mut p) = (Packed::default(), Packed::default());
         pack(&segments, 0, &mut dense).unwrap();
         assert_eq!(
@@ -1328,10 +1627,10 @@ pub(crate) mod tests {
         // the dense packing after it then reports, if the flag stopped the part
         // before the error.
         segments[70_000] = bezier(70_000, 5);
-        assert_eq!(strided(&segments, &mut p).unwrap(), None);
+        assert_eq!(strided(&segments, &mut p).unwrap(), WIDER_AGAIN);
         let far = || -> Segment { Bezier::from_2d(&[[0.0, 0.0], [1e300, 0.0]]).unwrap().into() };
         segments[90_000] = far();
-        assert_eq!(strided(&segments, &mut p).unwrap(), None);
+        assert_eq!(strided(&segments, &mut p).unwrap(), WIDER_AGAIN);
         segments[20_000] = far();
         let first_error = |r: Result<()>| {
             matches!(
@@ -1343,7 +1642,7 @@ pub(crate) mod tests {
             )
         };
         match strided(&segments, &mut p) {
-            Ok(None) => assert!(first_error(pack(&segments, 5, &mut p))),
+            Ok(Packing::Again(_)) => assert!(first_error(pack(&segments, 5, &mut p))),
             other => {
                 let shown = format!("{other:?}");
                 assert!(first_error(other.map(|_| ())), "{shown}");

@@ -165,14 +165,15 @@ pub struct GpuBatch {
 
 #[derive(Debug)]
 struct BatchChunk {
-    /// [`GpuSegment`] headers.
+    /// [`GpuSegment`] headers (planar chunks: [`layout::GpuPlanarSegment`]).
     segments: wgpu::Buffer,
-    /// Control points, `[f32; 4]` each.
+    /// Control points, `[f32; 4]` each (planar chunks: `[f32; 2]`).
     points: wgpu::Buffer,
     /// The chunk's segments in the batch.
     range: Range<usize>,
-    /// The degrees its segments have and whether it is planar (anything, for the
-    /// caller's buffers, whose contents may change).
+    /// The degrees its segments have and whether it is planar, packed in the
+    /// planar layout (anything, for the caller's buffers, whose contents may
+    /// change).
     contents: shaders::Contents,
     /// The buffers copied into the textures the passes read, at the upload, with
     /// each segment's tolerance-independent bound (16 bytes, packed with it:
@@ -300,7 +301,10 @@ impl GpuBatch {
     /// copies of them made at the upload (textures), with its segments' bounds:
     /// writing them changes nothing that is tessellated (use
     /// [`GpuBatch::from_buffers`] for geometry that changes on the GPU: it is
-    /// copied and counted in full every call).
+    /// copied and counted in full every call). An uploaded chunk every z of which
+    /// is +0 (2D input) is packed planar: [`layout::GpuPlanarSegment`] headers (32
+    /// bytes) and `[f32; 2]` points, each segment's from an even index; any other,
+    /// and the caller's, in the layout [`GpuBatch::from_buffers`] documents.
     pub fn chunks(&self) -> impl Iterator<Item = (&wgpu::Buffer, &wgpu::Buffer, Range<usize>)> {
         self.chunks
             .iter()
@@ -491,7 +495,7 @@ impl GpuTessellator {
         tessellator.kernel(Kernel::Count {
             mode: layout::mode(Subdivision::default()),
             bounds: 1,
-            degrees: shaders::Degrees::Any,
+            contents: shaders::Contents::ANY,
         })?;
         tessellator.kernel(Kernel::Emit(
             VertexLayout::Vec4,
@@ -672,55 +676,63 @@ impl GpuTessellator {
         );
         let mut chunks = Vec::with_capacity(ranges.len());
         for range in ranges {
-            let plan = layout::PackPlan::new(source, range.clone());
+            // Planar first (2D input), packed again wide at the first z that is not
+            // +0 (the buffers are made for the plan's layout).
+            let mut plan = layout::PackPlan::new(source, range.clone(), true);
+            let (segments, points_buffer, bounds, contents) = loop {
+                let points = plan.points as u64;
+                let (segments, points_buffer, bounds) = self.ctx.scoped(|| {
+                    // Where the device maps its storage buffers (lavapipe), they are
+                    // mapped at creation themselves; otherwise wgpu maps a staging
+                    // buffer of the same size, zeroes it and copies it over at the
+                    // unmap (on lavapipe that doubled the upload's time).
+                    let mappable = if self.ctx.maps_primary_buffers() {
+                        wgpu::BufferUsages::MAP_WRITE
+                    } else {
+                        wgpu::BufferUsages::empty()
+                    };
+                    let usage =
+                        wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | mappable;
+                    let create = |label, size: u64| {
+                        self.ctx.device().create_buffer(&wgpu::BufferDescriptor {
+                            label: Some(label),
+                            size: size.max(16),
+                            usage,
+                            mapped_at_creation: true,
+                        })
+                    };
+                    (
+                        create("segments", range.len() as u64 * plan.header_bytes()),
+                        create("points", points * plan.point_bytes()),
+                        create("bounds", range.len() as u64 * 16),
+                    )
+                })?;
+                // The bounds packed with the points: every count loads them.
+                let packed = layout::pack_into(source, &plan, range.start, |h, p, b| {
+                    layout::mapped_views((&segments, h), (&points_buffer, p), Some((&bounds, b)))
+                });
+                segments.unmap();
+                points_buffer.unmap();
+                bounds.unmap();
+                match packed? {
+                    layout::Packing::Done(contents) => {
+                        break (segments, points_buffer, bounds, contents);
+                    }
+                    layout::Packing::Again(again) => plan = plan.again(source, again),
+                }
+            };
             let points = plan.points as u64;
-            let (segments, points_buffer, bounds) = self.ctx.scoped(|| {
-                // Where the device maps its storage buffers (lavapipe), they are
-                // mapped at creation themselves; otherwise wgpu maps a staging
-                // buffer of the same size, zeroes it and copies it over at the
-                // unmap (on lavapipe that doubled the upload's time).
-                let mappable = if self.ctx.maps_primary_buffers() {
-                    wgpu::BufferUsages::MAP_WRITE
-                } else {
-                    wgpu::BufferUsages::empty()
-                };
-                let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | mappable;
-                let create = |label, size: u64| {
-                    self.ctx.device().create_buffer(&wgpu::BufferDescriptor {
-                        label: Some(label),
-                        size: size.max(16),
-                        usage,
-                        mapped_at_creation: true,
-                    })
-                };
-                (
-                    create(
-                        "segments",
-                        range.len() as u64 * std::mem::size_of::<GpuSegment>() as u64,
-                    ),
-                    create("points", points * 16),
-                    create("bounds", range.len() as u64 * 16),
-                )
-            })?;
-            // The bounds packed with the points: every count loads them.
-            let packed = layout::pack_into(source, &plan, range.start, |h, p, b| {
-                layout::mapped_views((&segments, h), (&points_buffer, p), Some((&bounds, b)))
-            });
-            segments.unmap();
-            points_buffer.unmap();
-            bounds.unmap();
-            let contents = packed?.expect("a plan with each segment's own points");
             // Copied once into the textures every pass reads.
             let n = range.len() as u64;
             let textures = self.ctx.scoped(|| {
                 let device = self.ctx.device();
-                let textures = InputTextures::new(device, n, points, true);
+                let textures = InputTextures::new(device, n, points, true, contents.planar);
                 let mut encoder = device.create_command_encoder(&Default::default());
                 textures.copy_from(
                     &mut encoder,
                     (&segments, &points_buffer, Some(&bounds)),
-                    n,
-                    points,
+                    (n, points),
+                    contents.planar,
                 );
                 self.ctx.queue().submit([encoder.finish()]);
                 textures
@@ -752,15 +764,15 @@ impl GpuTessellator {
         let mode = layout::mode(options.subdivision);
         let adaptive = options.subdivision == Subdivision::Adaptive;
         for chunk in &batch.chunks {
-            let degrees = chunk.contents.degrees;
+            let contents = chunk.contents;
             let bounds = bounds_mode(chunk.textures.as_ref());
             self.kernel(Kernel::Count {
                 mode,
                 bounds,
-                degrees,
+                contents,
             })?;
             if adaptive {
-                self.kernel(Kernel::CountAdaptiveRetry { bounds, degrees })?;
+                self.kernel(Kernel::CountAdaptiveRetry { bounds, contents })?;
                 self.kernel(Kernel::CountAdaptiveDispatch)?;
             }
             for layout in [self.layout, VertexLayout::Vec4] {

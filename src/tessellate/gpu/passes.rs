@@ -23,17 +23,18 @@ pub(super) enum Kernel {
     Fill(VertexLayout),
     /// The count of a subdivision mode (shaders/count.wgsl `MODE`: 0 pow2, 1
     /// exact, 2 adaptive) taking its bounds as `BOUNDS` says (0 computes them, 1
-    /// loads them, packed with the segments), for a chunk of some degrees.
+    /// loads them, packed with the segments), for a chunk of some contents (its
+    /// degrees, and the input's layout: shaders/input.wgsl `PLANAR`).
     Count {
         mode: u32,
         bounds: u32,
-        degrees: shaders::Degrees,
+        contents: shaders::Contents,
     },
     /// Adaptive mode's second count, of the segments the first deferred (its
     /// constants as the first's).
     CountAdaptiveRetry {
         bounds: u32,
-        degrees: shaders::Degrees,
+        contents: shaders::Contents,
     },
     /// The workgroups of adaptive mode's second count.
     CountAdaptiveDispatch,
@@ -177,25 +178,29 @@ impl GpuTessellator {
                     EmitMapping::Grouped => "emit_grouped",
                     EmitMapping::PerVertex => "emit_per_vertex",
                 };
-                let listed = [("LISTED", self.listed.into())];
+                let constants = [
+                    ("PLANAR", f64::from(u8::from(contents.planar))),
+                    ("LISTED", self.listed.into()),
+                ];
                 build_specialized(
                     device,
                     "emit",
                     &shaders::emit(layout, placed, contents),
                     entry,
-                    if placed { &listed } else { &[] },
+                    if placed { &constants } else { &constants[..1] },
                 )
             }
             Kernel::Fill(layout) => build_pipeline(device, "fill", &shaders::fill(layout), "fill"),
             Kernel::Count {
                 mode,
                 bounds,
-                degrees,
+                contents,
             } => {
                 let constants = [
                     ("MODE", mode.into()),
                     ("BOUNDS", bounds.into()),
-                    ("DEGREES", degrees.constant()),
+                    ("DEGREES", contents.degrees.constant()),
+                    ("PLANAR", f64::from(u8::from(contents.planar))),
                     ("LISTED", self.listed.into()),
                 ];
                 if mode == 2 {
@@ -207,10 +212,10 @@ impl GpuTessellator {
                         &constants,
                     )
                 } else {
-                    build_specialized(device, "count", shaders::COUNT, "count", &constants[..3])
+                    build_specialized(device, "count", shaders::COUNT, "count", &constants[..4])
                 }
             }
-            Kernel::CountAdaptiveRetry { bounds, degrees } => build_specialized(
+            Kernel::CountAdaptiveRetry { bounds, contents } => build_specialized(
                 device,
                 "count adaptive retry",
                 shaders::COUNT_ADAPTIVE,
@@ -218,7 +223,8 @@ impl GpuTessellator {
                 &[
                     ("MODE", 2.0),
                     ("BOUNDS", bounds.into()),
-                    ("DEGREES", degrees.constant()),
+                    ("DEGREES", contents.degrees.constant()),
+                    ("PLANAR", f64::from(u8::from(contents.planar))),
                     ("LISTED", self.listed.into()),
                 ],
             ),
@@ -456,19 +462,22 @@ impl GpuTessellator {
     }
 
     /// The workspace's input textures, for `segments` segments and `points` points
-    /// (and their bounds where `bounds`), grown by half again within one texture.
+    /// in a layout (`planar`; and their bounds where `bounds`), grown by half again
+    /// within one texture.
     pub(super) fn input_textures(
         &self,
         ws: &mut Workspace,
         segments: u64,
         points: u64,
         bounds: bool,
+        planar: bool,
     ) -> InputTextures {
         if let Some(t) = &ws.textures {
-            if t.hold(segments, points, bounds) {
+            if t.hold(segments, points, bounds, planar) {
                 return t.clone();
             }
         }
+        // Sized for the wide layout, which holds the planar one's too.
         let most = textures::max_texels(self.ctx.device());
         let grown = |n: u64, per: u64| (n + n / 2).min(most / per).max(n);
         let t = InputTextures::new(
@@ -476,6 +485,7 @@ impl GpuTessellator {
             grown(segments, textures::SEGMENT_TEXELS),
             grown(points, 1),
             true,
+            false,
         );
         ws.textures = Some(t.clone());
         t

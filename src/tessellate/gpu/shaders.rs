@@ -84,14 +84,16 @@ impl Degrees {
         }
     }
 }
-/// What a chunk holds that its emit pipeline may leave the code of others out for:
+/// What a chunk holds that its pipelines may leave the code of others out for:
 /// its degrees, and whether it is planar (every z it holds, of its points,
-/// origins, starts and ends, is +0: [`emit`]).
+/// origins, starts and ends, is +0: [`emit`]), which is then packed in the
+/// planar layout (src/tessellate/gpu/layout.rs `PackPlan`, read with
+/// shaders/input.wgsl `PLANAR`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct Contents {
     /// The degrees of its segments.
     pub degrees: Degrees,
-    /// Whether every z it holds is +0.
+    /// Whether every z it holds is +0, packed in the planar layout.
     pub planar: bool,
 }
 
@@ -121,9 +123,10 @@ fn store(layout: VertexLayout, binding: u32) -> String {
 /// Emit pass storing vertices in `layout` (binding 6), for adaptive mode
 /// (`placed`: with the placed parameters) or for pow2 and exact, for chunks of
 /// `contents`: of its degrees (its per-segment mapping takes no others), and where
-/// planar (every z of the chunk +0), in vec3 and vec4 too loading x and y alone
-/// and writing z as +0, the same bits (on lavapipe the z loads and arithmetic cost
-/// the vec4 emit about a fifth).
+/// planar (every z of the chunk +0, in the planar layout: the pipeline's `PLANAR`
+/// constant), in vec3 and vec4 too loading x and y alone and writing z as +0, the
+/// same bits (on lavapipe the z loads and arithmetic cost the vec4 emit about a
+/// fifth).
 pub fn emit(layout: VertexLayout, placed: bool, contents: Contents) -> String {
     let Contents { degrees, planar } = contents;
     let placement = if placed { EMIT_PLACED } else { EMIT_UNIFORM };

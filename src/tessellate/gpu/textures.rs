@@ -19,8 +19,21 @@
 pub(super) const ROW_TEXELS: u32 = 2048;
 /// Bytes per texel: four 32-bit words.
 pub(super) const TEXEL_BYTES: u64 = 16;
-/// Texels per segment header ([`GpuSegment`](super::layout::GpuSegment), 48 bytes).
+/// Texels per segment header ([`GpuSegment`](super::layout::GpuSegment), 48
+/// bytes; the most of either layout).
 pub(super) const SEGMENT_TEXELS: u64 = 3;
+
+/// Texels per header in a layout: three, or planar
+/// ([`GpuPlanarSegment`](super::layout::GpuPlanarSegment)) two.
+pub(super) fn header_texels(planar: bool) -> u64 {
+    if planar { 2 } else { SEGMENT_TEXELS }
+}
+
+/// Texels of `points` control points in a layout: one each, or planar two to a
+/// texel.
+pub(super) fn point_texels(points: u64, planar: bool) -> u64 {
+    if planar { points.div_ceil(2) } else { points }
+}
 
 /// The most texels one input texture holds on `device`: whole rows, as many as
 /// its largest 2D texture has.
@@ -142,9 +155,9 @@ impl Texels {
     }
 }
 
-/// A chunk's input textures: the segment headers ([`SEGMENT_TEXELS`] a segment),
-/// the control points (one each) and, where they were packed with them, the
-/// bounds (one a segment).
+/// A chunk's input textures: the segment headers ([`header_texels`] a
+/// segment), the control points ([`point_texels`]) and, where they were packed
+/// with them, the bounds (one a segment).
 #[derive(Debug, Clone)]
 pub(super) struct InputTextures {
     pub segments: Texels,
@@ -153,20 +166,27 @@ pub(super) struct InputTextures {
 }
 
 impl InputTextures {
-    /// Textures for `segments` segments and `points` points, and their bounds
-    /// where `bounds`.
-    pub fn new(device: &wgpu::Device, segments: u64, points: u64, bounds: bool) -> InputTextures {
+    /// Textures for `segments` segments and `points` points in a layout
+    /// (`planar`), and their bounds where `bounds`.
+    pub fn new(
+        device: &wgpu::Device,
+        segments: u64,
+        points: u64,
+        bounds: bool,
+        planar: bool,
+    ) -> InputTextures {
         InputTextures {
-            segments: Texels::new(device, "segment texels", segments * SEGMENT_TEXELS),
-            points: Texels::new(device, "point texels", points),
+            segments: Texels::new(device, "segment texels", segments * header_texels(planar)),
+            points: Texels::new(device, "point texels", point_texels(points, planar)),
             bounds: bounds.then(|| Texels::new(device, "bound texels", segments)),
         }
     }
 
-    /// Whether they hold `segments` segments and `points` points (and bounds).
-    pub fn hold(&self, segments: u64, points: u64, bounds: bool) -> bool {
-        self.segments.capacity() >= segments * SEGMENT_TEXELS
-            && self.points.capacity() >= points
+    /// Whether they hold `segments` segments and `points` points in a layout (and
+    /// bounds).
+    pub fn hold(&self, segments: u64, points: u64, bounds: bool, planar: bool) -> bool {
+        self.segments.capacity() >= segments * header_texels(planar)
+            && self.points.capacity() >= point_texels(points, planar)
             && (!bounds
                 || self
                     .bounds
@@ -174,19 +194,21 @@ impl InputTextures {
                     .is_some_and(|b| b.capacity() >= segments))
     }
 
-    /// Encodes the copies of `segments` headers, `points` points and (where both
-    /// are given) as many bounds as headers from the buffers into them.
+    /// Encodes the copies of `segments` headers, `points` points in a layout
+    /// (`planar`) and (where both are given) as many bounds as headers from the
+    /// buffers into them.
     pub fn copy_from(
         &self,
         encoder: &mut wgpu::CommandEncoder,
         buffers: (&wgpu::Buffer, &wgpu::Buffer, Option<&wgpu::Buffer>),
-        segments: u64,
-        points: u64,
+        (segments, points): (u64, u64),
+        planar: bool,
     ) {
         let (headers, point_buffer, bound_buffer) = buffers;
         self.segments
-            .copy_from(encoder, headers, segments * SEGMENT_TEXELS);
-        self.points.copy_from(encoder, point_buffer, points);
+            .copy_from(encoder, headers, segments * header_texels(planar));
+        self.points
+            .copy_from(encoder, point_buffer, point_texels(points, planar));
         if let (Some(texels), Some(buffer)) = (&self.bounds, bound_buffer) {
             texels.copy_from(encoder, buffer, segments);
         }

@@ -33,9 +33,8 @@
 @group(0) @binding(3) var count_quads: texture_2d<u32>;
 @group(0) @binding(5) var offset_texels: texture_2d<u32>;
 @group(0) @binding(9) var level_texels: texture_2d<u32>;
-// Adaptive mode's pipelines only: from params.placement_base, each segment's
-// placement (written by the count; shaders/placement.wgsl, emit_placed.wgsl).
-@group(0) @binding(4) var<storage, read> levels: array<u32>;
+// (Binding 4, adaptive mode's pipelines only: each segment's placement, as the
+// count wrote it, in a texture: shaders/emit_placed.wgsl.)
 
 // Word i mod 4 of texel i / 4.
 fn count_of(i: u32) -> u32 {

@@ -706,7 +706,12 @@ impl GpuTessellator {
         } else {
             None
         };
-        let placement_base = ws.segment_capacity as u32;
+        let placement_base = ws.placement_base() as u32;
+        let placements = if adaptive {
+            Some(self.placements(ws, n)?)
+        } else {
+            None
+        };
         let ws = &*ws;
         let bounds_view = input
             .textures
@@ -787,6 +792,15 @@ impl GpuTessellator {
                 pass.set_bind_group(0, &group, &[]);
                 pass.dispatch_workgroups_indirect(groups, 0);
             }
+            if let Some(t) = &placements {
+                // Adaptive mode's emit fetches the placements from a texture.
+                t.copy_from_at(
+                    &mut encoder,
+                    &levels,
+                    placement_base as u64 * 4,
+                    n * textures::PLACEMENT_TEXELS,
+                );
+            }
             self.encode_scan(
                 &mut encoder,
                 &sizes,
@@ -818,12 +832,10 @@ impl GpuTessellator {
                     kernel,
                     &emit_buffers(
                         &ws.emit_params,
-                        &levels,
                         (&t.vertices, &t.ranges),
                         &ws.status_uniform,
-                        call.placed(),
                     ),
-                    &emit_views(&input.textures, &ws.per_segment),
+                    &emit_views(&input.textures, &ws.per_segment, placements.as_ref()),
                     invocations,
                 );
             }
@@ -834,10 +846,10 @@ impl GpuTessellator {
                     textures: input.textures.clone(),
                     per_segment: ws.per_segment.clone(),
                     counts: ws.counts.clone(),
-                    levels: levels.clone(),
                     offsets: ws.offsets.clone(),
                     emit_params: ws.emit_params.clone(),
                     status: ws.status_uniform.clone(),
+                    placements: placements.clone(),
                     params,
                     total: 0,
                     max_count: 0,
@@ -949,12 +961,14 @@ impl GpuTessellator {
                 &pipeline,
                 &emit_buffers(
                     &counted.emit_params,
-                    &counted.levels,
                     (&output.vertices, &output.ranges),
                     &counted.status,
-                    call.placed(),
                 ),
-                &emit_views(&counted.textures, &counted.per_segment),
+                &emit_views(
+                    &counted.textures,
+                    &counted.per_segment,
+                    counted.placements.as_ref(),
+                ),
                 invocations,
             );
             (output, submission)
@@ -966,34 +980,32 @@ impl GpuTessellator {
     }
 }
 
-/// The emit's buffers: its parameters, the placements (adaptive mode's
-/// pipelines only, in the levels buffer after the levels), the output (vertices,
-/// ranges) and the count's status.
+/// The emit's buffers: its parameters, the output (vertices, ranges) and the
+/// count's status.
 fn emit_buffers<'a>(
     params: &'a wgpu::Buffer,
-    levels: &'a wgpu::Buffer,
     (vertices, ranges): (&'a wgpu::Buffer, &'a wgpu::Buffer),
     status: &'a wgpu::Buffer,
-    placed: bool,
-) -> Vec<(u32, &'a wgpu::Buffer)> {
-    let mut buffers = vec![(0, params), (6, vertices), (7, ranges), (8, status)];
-    if placed {
-        buffers.push((4, levels));
-    }
-    buffers
+) -> [(u32, &'a wgpu::Buffer); 4] {
+    [(0, params), (6, vertices), (7, ranges), (8, status)]
 }
 
-/// The emit's textures: the input's segments and points, and the counts,
-/// offsets and levels.
+/// The emit's textures: the input's segments and points, the counts, offsets
+/// and levels, and adaptive mode's placements (its pipelines only).
 fn emit_views<'a>(
     input: &'a InputTextures,
     per_segment: &'a textures::SegmentTexels,
-) -> [(u32, &'a wgpu::TextureView); 5] {
-    [
+    placements: Option<&'a textures::Texels>,
+) -> Vec<(u32, &'a wgpu::TextureView)> {
+    let mut views = vec![
         (1, input.segments.view()),
         (2, input.points.view()),
         (3, per_segment.counts.view()),
         (5, per_segment.offsets.view()),
         (9, per_segment.levels.view()),
-    ]
+    ];
+    if let Some(p) = placements {
+        views.push((4, p.view()));
+    }
+    views
 }

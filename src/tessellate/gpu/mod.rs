@@ -349,12 +349,13 @@ struct Counted {
     /// The counts, offsets and levels as the emit reads them.
     per_segment: textures::SegmentTexels,
     counts: wgpu::Buffer,
-    levels: wgpu::Buffer,
     offsets: wgpu::Buffer,
     emit_params: wgpu::Buffer,
     /// The count's status as the emit reads it, a uniform copy (its first word:
     /// the chunk's total).
     status: wgpu::Buffer,
+    /// Adaptive mode's placements as its emit fetches them.
+    placements: Option<textures::Texels>,
     params: GpuParams,
     total: u32,
     /// The largest vertex count of one segment in the chunk.
@@ -1021,14 +1022,16 @@ impl GpuTessellator {
     }
 
     /// The most segments of one chunk: the configured size, within one binding of
-    /// the largest per-segment array (adaptive mode's levels and placements)
-    /// and within one input texture of headers.
+    /// the largest per-segment array (adaptive mode's levels and placements, less
+    /// the placements' padding to a whole texel) and within one texture of
+    /// headers and of placements.
     fn max_chunk_segments(&self) -> usize {
         let per_segment =
             (std::mem::size_of::<GpuSegment>() as u64).max(4 + passes::PLACEMENT_BYTES);
-        let texels = textures::max_texels(self.ctx.device()) / textures::SEGMENT_TEXELS;
+        let texels = textures::max_texels(self.ctx.device())
+            / textures::SEGMENT_TEXELS.max(textures::PLACEMENT_TEXELS);
         self.chunk_segments
-            .min((self.ctx.max_binding_bytes() / per_segment).min(texels) as usize)
+            .min(((self.ctx.max_binding_bytes() - 16) / per_segment).min(texels) as usize)
             .max(1)
     }
 

@@ -110,6 +110,17 @@ pub(super) struct Workspace {
     /// second (a count, then one index per segment), and the second count's
     /// indirect dispatch; made on first use.
     pub retries: Option<(wgpu::Buffer, wgpu::Buffer)>,
+    /// Adaptive mode's placements as its emit fetches them (copied after the
+    /// count, [`textures::PLACEMENT_TEXELS`] a segment); made on first use.
+    pub placements: Option<Texels>,
+}
+
+impl Workspace {
+    /// Where the placements start in the levels buffer (words): after a level
+    /// per segment, at a whole texel (their copy into a texture starts there).
+    pub fn placement_base(&self) -> u64 {
+        self.segment_capacity.next_multiple_of(4)
+    }
 }
 
 /// The host path's input buffers: the headers, the points and the segments'
@@ -385,8 +396,10 @@ impl GpuTessellator {
         // The largest per-segment array is adaptive mode's levels and placements;
         // the per-segment textures hold one texel a segment.
         let segment_bytes = (std::mem::size_of::<GpuSegment>() as u64).max(4 + PLACEMENT_BYTES);
+        // (Less 16 bytes: the placements start at a whole texel, after up to three
+        // words of padding: `Workspace::placement_base`.)
         let segments = (segments + segments / 2)
-            .min(max / segment_bytes)
+            .min((max - 16) / segment_bytes)
             .min(textures::max_texels(self.ctx.device()))
             .max(segments);
         let scan_levels = scan_level_sizes(segments)[1..]
@@ -434,7 +447,34 @@ impl GpuTessellator {
             scan_quads,
             no_bounds: Texels::new(self.ctx.device(), "no bounds", 1),
             retries: None,
+            placements: None,
         }
+    }
+
+    /// Adaptive mode's placement texture, for `n` segments (the workspace's
+    /// capacity where one texture holds it): made on first use; an error where
+    /// one texture does not hold `n` (a caller's chunk of more than a quarter of
+    /// the device's texels).
+    pub(super) fn placements(&self, ws: &mut Workspace, n: u64) -> Result<Texels> {
+        let need = n * textures::PLACEMENT_TEXELS;
+        if let Some(t) = &ws.placements {
+            if t.capacity() >= need {
+                return Ok(t.clone());
+            }
+        }
+        let most = textures::max_texels(self.ctx.device());
+        if need > most {
+            return Err(Error::LimitExceeded(format!(
+                "adaptive mode places at most {} segments in one chunk, {n} given",
+                most / textures::PLACEMENT_TEXELS
+            )));
+        }
+        let texels = (ws.segment_capacity * textures::PLACEMENT_TEXELS)
+            .min(most)
+            .max(need);
+        let t = Texels::new(self.ctx.device(), "placement texels", texels);
+        ws.placements = Some(t.clone());
+        Ok(t)
     }
 
     /// Adaptive mode's list of deferred segments and the second count's dispatch
@@ -452,9 +492,9 @@ impl GpuTessellator {
     }
 
     /// The levels buffer, grown on adaptive mode's first use to hold the
-    /// placements after the levels (from `segment_capacity`).
+    /// placements after the levels (from [`Workspace::placement_base`]).
     pub(super) fn levels(&self, ws: &mut Workspace, adaptive: bool) -> wgpu::Buffer {
-        let bytes = ws.segment_capacity * (4 + PLACEMENT_BYTES);
+        let bytes = ws.placement_base() * 4 + ws.segment_capacity * PLACEMENT_BYTES;
         if adaptive && ws.levels.size() < bytes {
             ws.levels = self.storage("levels and placements", bytes, wgpu::BufferUsages::COPY_SRC);
         }

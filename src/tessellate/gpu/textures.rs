@@ -23,6 +23,10 @@ pub(super) const TEXEL_BYTES: u64 = 16;
 /// bytes; the most of either layout).
 pub(super) const SEGMENT_TEXELS: u64 = 3;
 
+/// Texels per segment of adaptive mode's placements (16 words:
+/// shaders/placement.wgsl `PLACEMENT_WORDS`).
+pub(super) const PLACEMENT_TEXELS: u64 = 4;
+
 /// Texels per header in a layout: three, or planar
 /// ([`GpuPlanarSegment`](super::layout::GpuPlanarSegment)) two.
 pub(super) fn header_texels(planar: bool) -> u64 {
@@ -114,8 +118,21 @@ impl Texels {
         buffer: &wgpu::Buffer,
         texels: u64,
     ) {
+        self.copy_from_at(encoder, buffer, 0, texels);
+    }
+
+    /// [`Texels::copy_from`] from byte `offset` of `buffer` (a whole number of
+    /// texels).
+    pub fn copy_from_at(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        buffer: &wgpu::Buffer,
+        offset: u64,
+        texels: u64,
+    ) {
         let texel_bytes = self.texel_bytes;
-        debug_assert!(texels <= self.capacity && texels * texel_bytes <= buffer.size());
+        debug_assert!(offset % texel_bytes == 0);
+        debug_assert!(texels <= self.capacity && offset + texels * texel_bytes <= buffer.size());
         let row = ROW_TEXELS as u64;
         let rows = texels / row;
         let rest = texels % row;
@@ -124,7 +141,7 @@ impl Texels {
                 wgpu::TexelCopyBufferInfo {
                     buffer,
                     layout: wgpu::TexelCopyBufferLayout {
-                        offset: first_row * row * texel_bytes,
+                        offset: offset + first_row * row * texel_bytes,
                         bytes_per_row: Some((row * texel_bytes) as u32),
                         rows_per_image: None,
                     },

@@ -32,7 +32,7 @@ pub struct GpuSegment {
     pub _pad: u32,
 }
 
-/// A planar chunk's header (every z it holds +0: [`PackPlan::planar`]), two
+/// A planar chunk's header (every z it holds +0: 2D input), two
 /// texels where [`GpuSegment`] takes three, read by shaders/input.wgsl with
 /// `PLANAR`: x and y of the origin, start and end, then where the control points
 /// start (an even index: a cubic's four points are two texels) and the degree.

@@ -45,7 +45,8 @@ struct Params {
     // value)
     bounds: u32,
     // adaptive mode: where the placements start in `levels` (after one level per
-    // segment of the workspace; shaders/placement.wgsl)
+    // segment of the workspace, rounded up to a multiple of four words;
+    // shaders/placement.wgsl)
     placement_base: u32,
     // count: the control points the chunk's points buffer holds (the caller's
     // buffers: a segment whose points run past them is refused)

@@ -791,6 +791,39 @@ fn caller_supplied_device() {
             gpu.tessellate(&some, &opts).unwrap()
         );
     }
+    // The caller's buffers of one segment more than the device's textures hold
+    // placements for (2,048² texels, four a segment) are refused in adaptive mode
+    // by name, before anything is copied; in exact mode they are counted (and
+    // refused there, their zeroed headers being no segments).
+    let n = 2048 * 2048 / 4 + 1;
+    let buffer = |size| {
+        small
+            .context()
+            .device()
+            .create_buffer(&wgpu::BufferDescriptor {
+                label: None,
+                size,
+                usage: wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            })
+    };
+    let callers =
+        casteljau::tessellate::gpu::GpuBatch::from_buffers(buffer(n * 48), buffer(64), n as usize)
+            .unwrap();
+    let err = small
+        .tessellate_batch(&callers, &options(0.25, Subdivision::Adaptive))
+        .unwrap_err();
+    assert!(
+        matches!(err, Error::InvalidArgument(_))
+            && err.to_string().contains("segments buffer")
+            && err.to_string().contains("in adaptive mode"),
+        "{err}"
+    );
+    let err = small
+        .tessellate_batch(&callers, &options(0.25, Subdivision::Exact))
+        .unwrap_err();
+    assert!(matches!(err, Error::Segment { segment: 0, .. }), "{err}");
+    drop(callers);
     let (tiny, tiny_queue) = limited(wgpu::Limits::downlevel_webgl2_defaults());
     let err = GpuTessellator::new(GpuContext::from_device(tiny, tiny_queue)).unwrap_err();
     assert!(

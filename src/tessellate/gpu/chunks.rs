@@ -72,7 +72,7 @@ impl GpuTessellator {
                     Error::LimitExceeded("no uploaded chunk for this range".into())
                 })?;
                 if chunk.textures.is_none() {
-                    self.check_callers_chunk(chunk, n)?;
+                    self.check_callers_chunk(chunk, n, call.placed())?;
                 }
                 Some(chunk)
             }
@@ -129,8 +129,8 @@ impl GpuTessellator {
                 };
                 loop {
                     let points = plan.points as u64;
-                    // (Sized for the wide layout, which holds the planar one.)
-                    let (segments, points_buffer, bounds) = self.host_input(ws, n, points);
+                    let (segments, points_buffer, bounds) =
+                        self.host_input(ws, n, points * plan.point_bytes());
                     let packed = self.pack_host(s, &plan, (&segments, &points_buffer, &bounds), n);
                     let contents = match packed {
                         Ok(layout::Packing::Done(contents)) => contents,
@@ -158,11 +158,21 @@ impl GpuTessellator {
     }
 
     /// Fails, naming the buffer, where the caller's `chunk` of `n` segments does
-    /// not fit the device's input textures (its points buffer copied whole).
-    fn check_callers_chunk(&self, chunk: &BatchChunk, n: u64) -> Result<()> {
+    /// not fit the device's input textures (its points buffer copied whole) or,
+    /// in adaptive mode (`placed`), its placements' texture and binding.
+    fn check_callers_chunk(&self, chunk: &BatchChunk, n: u64, placed: bool) -> Result<()> {
         let points = chunk.points.size() / textures::TEXEL_BYTES;
         let most = textures::max_texels(self.ctx.device());
-        if n * textures::SEGMENT_TEXELS <= most && points <= most {
+        let (per_segment, max_segments) = if placed {
+            // Four texels a segment, and a level and a placement in one binding
+            // (less the placements' padding to a whole texel).
+            let bytes = (self.ctx.max_binding_bytes() - 16) / (4 + passes::PLACEMENT_BYTES);
+            (textures::PLACEMENT_TEXELS, bytes)
+        } else {
+            (textures::SEGMENT_TEXELS, u64::MAX)
+        };
+        let segments = (most / per_segment).min(max_segments);
+        if n <= segments && points <= most {
             return Ok(());
         }
         Err(bad_buffer(
@@ -173,8 +183,8 @@ impl GpuTessellator {
             },
             format!(
                 "{n} segments and {points} points are more than the device's input textures \
-                 hold ({} segments, {most} points)",
-                most / textures::SEGMENT_TEXELS
+                 hold ({segments} segments{}, {most} points)",
+                if placed { " in adaptive mode" } else { "" }
             ),
         ))
     }
@@ -723,7 +733,8 @@ impl GpuTessellator {
             let params = GpuParams {
                 bounds: bounds_mode,
                 placement_base,
-                point_count: (input.points.size() / 16).min(u32::MAX as u64) as u32,
+                point_count: (input.points.size() / layout::point_bytes(input.contents.planar))
+                    .min(u32::MAX as u64) as u32,
                 ..layout::params(call.options, n as u32, 0)
             };
             queue.write_buffer(&ws.params, 0, bytemuck::bytes_of(&params));

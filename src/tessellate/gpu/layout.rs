@@ -83,8 +83,9 @@ pub struct GpuParams {
     /// count's pipeline is built with this as its `BOUNDS` constant and reads
     /// that; the field records it.)
     pub bounds: u32,
-    /// Adaptive mode: where the placements start in the levels buffer (its
-    /// segment capacity: one level per segment, then 16 words per segment).
+    /// Adaptive mode: where the placements start in the levels buffer (words:
+    /// one level per segment of its capacity, rounded up to a whole texel of
+    /// four; then 16 words per segment).
     pub placement_base: u32,
     /// Count: the control points the chunk's points buffer holds (a segment of
     /// the caller's buffers whose points run past them is refused).
@@ -517,7 +518,7 @@ impl PackPlan {
 
     /// A plan that reads no segment: [`STRIDE`] points' room for each. Packing
     /// with it stops at a segment of more points (degree 4 or above), and the
-    /// caller packs again with [`PackPlan::new`]. For the calls that pack a batch
+    /// caller packs again with [`PackPlan::again`]. For the calls that pack a batch
     /// from the host every time (the plan's pass over the segments cost about a
     /// fifth of the packing), not for an upload kept on the GPU, whose lines and
     /// quadratics would keep the room they do not use.

@@ -234,8 +234,10 @@ impl GpuBatch {
     /// the textures the passes read (and reads a refused segment back from them
     /// for its error). The copies hold at most 2048 × the device's
     /// `max_texture_dimension_2d` texels of 16 bytes each (16.7M points, 5.59M
-    /// segments at `wgpu::Limits::default()`'s 8192); a call on larger buffers
-    /// fails with [`Error::InvalidArgument`] naming them.
+    /// segments at `wgpu::Limits::default()`'s 8192; in adaptive mode, whose
+    /// placements take four texels a segment and 68 bytes of one binding, 4.19M
+    /// segments and the binding's 68th part); a call on larger buffers fails with
+    /// [`Error::InvalidArgument`] naming them.
     pub fn from_buffers(
         segments: wgpu::Buffer,
         points: wgpu::Buffer,
@@ -295,21 +297,39 @@ impl GpuBatch {
         self.segment_count == 0
     }
 
-    /// The buffers of each chunk (segments, points) and the chunk's segments in the
-    /// batch: one chunk unless the batch exceeded one binding, one input texture
-    /// or the tessellator's chunk size at upload. An uploaded batch's passes read
-    /// copies of them made at the upload (textures), with its segments' bounds:
-    /// writing them changes nothing that is tessellated (use
-    /// [`GpuBatch::from_buffers`] for geometry that changes on the GPU: it is
-    /// copied and counted in full every call). An uploaded chunk every z of which
-    /// is +0 (2D input) is packed planar: [`layout::GpuPlanarSegment`] headers (32
-    /// bytes) and `[f32; 2]` points, each segment's from an even index; any other,
-    /// and the caller's, in the layout [`GpuBatch::from_buffers`] documents.
-    pub fn chunks(&self) -> impl Iterator<Item = (&wgpu::Buffer, &wgpu::Buffer, Range<usize>)> {
-        self.chunks
-            .iter()
-            .map(|c| (&c.segments, &c.points, c.range.clone()))
+    /// The buffers of each chunk and the chunk's segments in the batch: one chunk
+    /// unless the batch exceeded one binding, one input texture or the
+    /// tessellator's chunk size at upload. An uploaded batch's passes read copies
+    /// of them made at the upload (textures), with its segments' bounds: writing
+    /// them changes nothing that is tessellated (use [`GpuBatch::from_buffers`]
+    /// for geometry that changes on the GPU: it is copied and counted in full
+    /// every call). An uploaded chunk every z of which is +0 (2D input) is
+    /// packed planar ([`ChunkBuffers::planar`]), which `from_buffers` does not
+    /// take; any other, and the caller's, in the layout `from_buffers` documents.
+    pub fn chunks(&self) -> impl Iterator<Item = ChunkBuffers<'_>> {
+        self.chunks.iter().map(|c| ChunkBuffers {
+            segments: &c.segments,
+            points: &c.points,
+            range: c.range.clone(),
+            planar: c.contents.planar,
+        })
     }
+}
+
+/// One chunk of a [`GpuBatch`]: its buffers, its segments in the batch and
+/// their layout ([`GpuBatch::chunks`]).
+#[derive(Debug, Clone)]
+pub struct ChunkBuffers<'a> {
+    /// The headers: [`GpuSegment`] (48 bytes each), or where `planar`
+    /// [`layout::GpuPlanarSegment`] (32 bytes).
+    pub segments: &'a wgpu::Buffer,
+    /// The control points: `[f32; 4]` (x, y, z, 0) each, or where `planar` `[f32;
+    /// 2]` (x, y), each segment's from an even index.
+    pub points: &'a wgpu::Buffer,
+    /// The chunk's segments in the batch.
+    pub range: Range<usize>,
+    /// Whether the chunk is packed planar (every z of an uploaded chunk +0).
+    pub planar: bool,
 }
 
 /// The GPU tessellator: pipelines built once on a [`GpuContext`], reused for every batch.

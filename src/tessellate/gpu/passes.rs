@@ -94,7 +94,7 @@ pub(super) struct Workspace {
     pub scan_levels: Vec<(wgpu::Buffer, wgpu::Buffer)>,
     /// The uniform of the first scan level.
     pub scan_params: wgpu::Buffer,
-    /// Host input: (segments, points, bounds, segment capacity, point capacity).
+    /// Host input: (segments, points, bounds, segment capacity, bytes of points).
     pub input: Option<HostInput>,
     /// The textures the host path's input and the caller's buffers are copied
     /// into, grown as needed.
@@ -125,7 +125,7 @@ impl Workspace {
 
 /// The host path's input buffers: the headers, the points and the segments'
 /// bounds (packed on the host: [`layout::stored_bound`]), and the segments and
-/// points they hold.
+/// the bytes of points they hold.
 pub(super) type HostInput = (wgpu::Buffer, wgpu::Buffer, wgpu::Buffer, u64, u64);
 
 /// Bytes of one segment's placement.
@@ -517,13 +517,15 @@ impl GpuTessellator {
                 return t.clone();
             }
         }
-        // Sized for the wide layout, which holds the planar one's too.
+        // Room for wide headers (which holds planar ones) and for the points in
+        // the layout asked for (a planar chunk's take half the texels of its
+        // points, evened up per segment: more points than a wide chunk plans).
         let most = textures::max_texels(self.ctx.device());
         let grown = |n: u64, per: u64| (n + n / 2).min(most / per).max(n);
         let t = InputTextures::new(
             self.ctx.device(),
             grown(segments, textures::SEGMENT_TEXELS),
-            grown(points, 1),
+            grown(textures::point_texels(points, planar), 1),
             true,
             false,
         );
@@ -531,16 +533,17 @@ impl GpuTessellator {
         t
     }
 
-    /// The host path's input buffers, for `segments` segments and `points` points
+    /// The host path's input buffers, for `segments` segments (wide headers,
+    /// which hold planar ones) and `point_bytes` of points in either layout
     /// (grown by half again, within one binding): headers, points, bounds.
     pub(super) fn host_input(
         &self,
         ws: &mut Workspace,
         segments: u64,
-        points: u64,
+        point_bytes: u64,
     ) -> (wgpu::Buffer, wgpu::Buffer, wgpu::Buffer) {
         if let Some((s, p, b, sc, pc)) = &ws.input {
-            if *sc >= segments && *pc >= points {
+            if *sc >= segments && *pc >= point_bytes {
                 return (s.clone(), p.clone(), b.clone());
             }
         }
@@ -549,7 +552,10 @@ impl GpuTessellator {
         let sc = (segments + segments / 2)
             .min(max / segment_bytes)
             .max(segments);
-        let pc = (points + points / 2).min(max / 16).max(points);
+        let pc = (point_bytes + point_bytes / 2)
+            .min(max)
+            .max(point_bytes)
+            .next_multiple_of(16);
         // Where the device maps its storage buffers (lavapipe), they are packed in
         // place: no staging memory, fresh pages to fault in and copy each call.
         let mappable = if self.ctx.maps_primary_buffers() {
@@ -559,7 +565,7 @@ impl GpuTessellator {
         };
         let usage = wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC | mappable;
         let s = self.storage("segments", sc * segment_bytes, usage);
-        let p = self.storage("points", pc * 16, usage);
+        let p = self.storage("points", pc, usage);
         let b = self.storage("bounds", sc * 16, usage);
         ws.input = Some((s.clone(), p.clone(), b.clone(), sc, pc));
         (s, p, b)

@@ -7,9 +7,12 @@
 //!
 //! * The count's and emit's input (shaders/input.wgsl, [`InputTextures`]): the
 //!   packed headers, points and bounds, in the layout
-//!   [`GpuBatch::from_buffers`](super::GpuBatch::from_buffers) documents. An
-//!   uploaded batch is copied once, at the upload; the host path's and the
-//!   caller's buffers in every call, into the workspace's textures.
+//!   [`GpuBatch::from_buffers`](super::GpuBatch::from_buffers) documents or,
+//!   for a chunk every z of which is +0, the planar one
+//!   ([`GpuPlanarSegment`](super::layout::GpuPlanarSegment)). An uploaded
+//!   batch is copied once, at the upload; the host path's and the caller's
+//!   buffers in every call, into the workspace's textures.
+//! * Adaptive mode's placements, copied after the count (four texels a segment).
 //! * The scan's first level ([`ScanQuads`]): the counts, and the block-local
 //!   prefixes, four to a texel.
 //! * The emit's per-segment words ([`SegmentTexels`]): the scan's counts, and

@@ -169,6 +169,33 @@ fn every_emit_mapping_gives_the_same_vertices() {
 }
 
 #[test]
+fn the_emit_mappings_agree_over_a_two_dimensional_dispatch() {
+    // Past 65,535 workgroups of 64 in one dispatch, the grouped mapping's eight
+    // invocations a segment and the per-vertex mapping's one a vertex span two
+    // dimensions, whose index the shaders recover (shaders/ranges.wgsl
+    // `linear_index`): the same vertices as one invocation a segment.
+    let Some(gpu) = gpu() else { return };
+    let segments = common::box_cubics(31, 600_000);
+    let opts = options(1.0, Subdivision::Exact);
+    let reference = gpu.tessellate(&segments, &opts).unwrap();
+    let two_dimensions = 65_535 * 64;
+    assert!(segments.len() * 8 > two_dimensions);
+    assert!(
+        reference.vertices.len() > two_dimensions,
+        "{}",
+        reference.vertices.len()
+    );
+    for mapping in [EmitMapping::Grouped, EmitMapping::PerVertex] {
+        let other = GpuTessellator::new(gpu.context().clone())
+            .unwrap()
+            .with_mapping(mapping);
+        let t = other.tessellate(&segments, &opts).unwrap();
+        assert!(t.segments == reference.segments, "{mapping:?}");
+        assert!(t.vertices == reference.vertices, "{mapping:?}");
+    }
+}
+
+#[test]
 fn adaptive_placements_listed_or_tabled_give_the_same_vertices() {
     // Adaptive placements of at most 16 pieces are written by the count as the
     // breakpoints it checked, the others as their mass table, which the emit

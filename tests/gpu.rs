@@ -851,6 +851,24 @@ fn caller_supplied_device() {
         .unwrap_err();
     assert!(matches!(err, Error::Segment { segment: 0, .. }), "{err}");
     drop(callers);
+    // Planar quartics on it: chunks planned for their 5 points each within one
+    // texture of 2,048² texels, packed planar in rooms of 6 (whole texels of two
+    // points): more point slots than the texture has texels, but half as many
+    // texels, which is what the host path's texture is sized in.
+    let mut rng = Rng(41);
+    let quartics: Vec<Segment> = (0..900_000)
+        .map(|_| {
+            let pts = (0..5)
+                .map(|_| DVec3::new(rng.range(0.0, 50.0), rng.range(0.0, 50.0), 0.0))
+                .collect();
+            Bezier::new(pts).unwrap().into()
+        })
+        .collect();
+    let opts = options(1.0, Subdivision::Exact);
+    assert_eq!(
+        small.tessellate(&quartics, &opts).unwrap(),
+        gpu.tessellate(&quartics, &opts).unwrap()
+    );
     let (tiny, tiny_queue) = limited(wgpu::Limits::downlevel_webgl2_defaults());
     let err = GpuTessellator::new(GpuContext::from_device(tiny, tiny_queue)).unwrap_err();
     assert!(

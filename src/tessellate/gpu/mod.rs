@@ -1103,13 +1103,11 @@ impl GpuTessellator {
                 drop(pool);
                 this.submit_pass(
                     &fill,
+                    &[(0, &counted.emit_params), (3, &vertices)],
                     &[
-                        (0, &counted.emit_params),
-                        (1, &counted.counts),
-                        (2, &counted.offsets),
-                        (3, &vertices),
+                        (1, counted.per_segment.counts.view()),
+                        (2, counted.per_segment.offsets.view()),
                     ],
-                    &[],
                     counted.params.segment_count as u64,
                 )
             })?;

@@ -24,28 +24,13 @@
 // Bindings 1 and 2, the segments and their control points: shaders/input.wgsl,
 // read through `load_segment` and `point` (shaders/points_xyz.wgsl or
 // points_xy.wgsl).
-// Each segment's vertex count, first vertex (the scan's offset) and level, as
-// the count and scan wrote them, in textures laid out as shaders/input.wgsl's:
-// the counts the scan's copy, four to a texel (shaders/scan.wgsl `count_quads`),
-// the offsets and levels R32Uint copies made after the scan (on lavapipe three
-// fetches cost about half the three storage loads:
-// src/tessellate/gpu/textures.rs `SegmentTexels`).
-@group(0) @binding(3) var count_quads: texture_2d<u32>;
-@group(0) @binding(5) var offset_texels: texture_2d<u32>;
+// Bindings 3 and 5, each segment's vertex count and first vertex:
+// shaders/segment_texels.wgsl. Each segment's level, as the count wrote it, in
+// an R32Uint copy made after the scan, laid out as shaders/input.wgsl's
+// (src/tessellate/gpu/textures.rs `SegmentTexels`).
 @group(0) @binding(9) var level_texels: texture_2d<u32>;
 // (Binding 4, adaptive mode's pipelines only: each segment's placement, as the
 // count wrote it, in a texture: shaders/emit_placed.wgsl.)
-
-// Word i mod 4 of texel i / 4.
-fn count_of(i: u32) -> u32 {
-    let v = textureLoad(count_quads, texel_coords(i >> 2u), 0);
-    let j = i & 3u;
-    return select(select(v.x, v.y, j == 1u), select(v.z, v.w, j == 3u), j >= 2u);
-}
-
-fn offset_of(i: u32) -> u32 {
-    return textureLoad(offset_texels, texel_coords(i), 0).x;
-}
 
 fn level_of(i: u32) -> u32 {
     return textureLoad(level_texels, texel_coords(i), 0).x;

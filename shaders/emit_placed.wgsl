@@ -16,9 +16,7 @@ fn placement_texel(index: u32, j: u32) -> vec4<u32> {
 
 // Word w (0 to 15) of segment `index`'s placement.
 fn placement_word(index: u32, w: u32) -> u32 {
-    let v = placement_texel(index, w >> 2u);
-    let j = w & 3u;
-    return select(select(v.x, v.y, j == 1u), select(v.z, v.w, j == 3u), j >= 2u);
+    return word_of(placement_texel(index, w >> 2u), w & 3u);
 }
 
 // Segment `index`'s placement.

@@ -20,6 +20,11 @@ fn linear_index(gid: vec3<u32>, groups: vec3<u32>) -> u32 {
 // `ROW_TEXELS`): 2^ROW_BITS, texel k at (k mod 2^ROW_BITS, k / 2^ROW_BITS).
 const ROW_BITS: u32 = 11u;
 
+// Word j (0 to 3) of v.
+fn word_of(v: vec4<u32>, j: u32) -> u32 {
+    return select(select(v.x, v.y, j == 1u), select(v.z, v.w, j == 3u), j >= 2u);
+}
+
 fn texel_coords(k: u32) -> vec2<u32> {
     return vec2<u32>(k & ((1u << ROW_BITS) - 1u), k >> ROW_BITS);
 }

@@ -1103,10 +1103,10 @@ impl GpuTessellator {
                 drop(pool);
                 this.submit_pass(
                     &fill,
-                    &[(0, &counted.emit_params), (3, &vertices)],
+                    &[(0, &counted.emit_params), (6, &vertices)],
                     &[
-                        (1, counted.per_segment.counts.view()),
-                        (2, counted.per_segment.offsets.view()),
+                        (3, counted.per_segment.counts.view()),
+                        (5, counted.per_segment.offsets.view()),
                     ],
                     counted.params.segment_count as u64,
                 )

@@ -105,6 +105,8 @@ impl Contents {
     };
 }
 const FILL: &str = include_str!("../../../shaders/fill.wgsl");
+/// The emit's and the ceiling's counts and offsets (bindings 3 and 5).
+const SEGMENT_TEXELS: &str = include_str!("../../../shaders/segment_texels.wgsl");
 /// The emit's control points: x, y and z.
 const POINTS_XYZ: &str = include_str!("../../../shaders/points_xyz.wgsl");
 /// x and y only (output layout vec2).
@@ -141,14 +143,14 @@ pub fn emit(layout: VertexLayout, placed: bool, contents: Contents) -> String {
         VertexLayout::Vec3 | VertexLayout::Vec4 => POINTS_XYZ,
     };
     format!(
-        "{COMMON}{}{INPUT}{points}{PLACEMENT}{EMIT}{placement}{degrees}",
+        "{COMMON}{}{INPUT}{points}{SEGMENT_TEXELS}{PLACEMENT}{EMIT}{placement}{degrees}",
         store(layout, 6)
     )
 }
 
-/// The store-only ceiling kernel in `layout` (benches; binding 3).
+/// The store-only ceiling kernel in `layout` (benches; binding 6, as the emit's).
 pub fn fill(layout: VertexLayout) -> String {
-    format!("{COMMON}{}{FILL}", store(layout, 3))
+    format!("{COMMON}{}{SEGMENT_TEXELS}{FILL}", store(layout, 6))
 }
 
 /// Every shader with its name.

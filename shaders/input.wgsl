@@ -25,9 +25,9 @@ override PLANAR: bool = false;
 
 // (Texel k's coordinates: shaders/ranges.wgsl `texel_coords`.)
 
-// Texel `k` (0, 1 or 2) of segment i.
+// Texel `k` of segment i's header (0 to 2; planar, 0 and 1).
 fn segment_texel(i: u32, k: u32) -> vec4<u32> {
-    return textureLoad(segment_texels, texel_coords(3u * i + k), 0);
+    return textureLoad(segment_texels, texel_coords(select(3u, 2u, PLANAR) * i + k), 0);
 }
 
 // x and y of `v` (bits), z +0.
@@ -37,13 +37,11 @@ fn planar_point(v: vec2<u32>) -> vec3<f32> {
 
 // Segment i, every word.
 fn segment_of(i: u32) -> Segment {
-    if PLANAR {
-        let a = textureLoad(segment_texels, texel_coords(2u * i), 0);
-        let b = textureLoad(segment_texels, texel_coords(2u * i + 1u), 0);
-        return Segment(planar_point(a.xy), b.z, planar_point(a.zw), b.w, planar_point(b.xy), 0u);
-    }
     let a = segment_texel(i, 0u);
     let b = segment_texel(i, 1u);
+    if PLANAR {
+        return Segment(planar_point(a.xy), b.z, planar_point(a.zw), b.w, planar_point(b.xy), 0u);
+    }
     let c = segment_texel(i, 2u);
     return Segment(
         bitcast<vec3<f32>>(a.xyz),
@@ -58,7 +56,7 @@ fn segment_of(i: u32) -> Segment {
 // Where segment i's control points start (one fetch).
 fn first_point_of(i: u32) -> u32 {
     if PLANAR {
-        return textureLoad(segment_texels, texel_coords(2u * i + 1u), 0).z;
+        return segment_texel(i, 1u).z;
     }
     return segment_texel(i, 0u).w;
 }

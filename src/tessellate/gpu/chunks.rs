@@ -164,10 +164,8 @@ impl GpuTessellator {
         let points = chunk.points.size() / textures::TEXEL_BYTES;
         let most = textures::max_texels(self.ctx.device());
         let (per_segment, max_segments) = if placed {
-            // Four texels a segment, and a level and a placement in one binding
-            // (less the placements' padding to a whole texel).
-            let bytes = (self.ctx.max_binding_bytes() - 16) / (4 + passes::PLACEMENT_BYTES);
-            (textures::PLACEMENT_TEXELS, bytes)
+            // Four texels a segment, and a level and a placement in one binding.
+            (textures::PLACEMENT_TEXELS, self.segments_per_binding())
         } else {
             (textures::SEGMENT_TEXELS, u64::MAX)
         };

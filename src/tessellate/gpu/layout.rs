@@ -693,25 +693,12 @@ pub(crate) fn pack_into<S: PackSource + ?Sized, V: PartViews>(
         stop: &stop,
     };
     let done = run_parallel(parts, |(r, first, mut v)| {
-        let (headers, points, bounds) = v.views();
+        // (Each layout's header and point sizes, as constants.)
+        let views = v.views();
         let packed = if plan.planar {
-            pack_part::<S, 32, 8>(
-                segments,
-                r,
-                first,
-                &part_plan,
-                &name,
-                (headers, points, bounds),
-            )
+            pack_part::<S, 32, 8>(segments, r, first, &part_plan, &name, views)
         } else {
-            pack_part::<S, 48, 16>(
-                segments,
-                r,
-                first,
-                &part_plan,
-                &name,
-                (headers, points, bounds),
-            )
+            pack_part::<S, 48, 16>(segments, r, first, &part_plan, &name, views)
         };
         (packed, v)
     });

@@ -1046,12 +1046,10 @@ impl GpuTessellator {
     /// the placements' padding to a whole texel) and within one texture of
     /// headers and of placements.
     fn max_chunk_segments(&self) -> usize {
-        let per_segment =
-            (std::mem::size_of::<GpuSegment>() as u64).max(4 + passes::PLACEMENT_BYTES);
         let texels = textures::max_texels(self.ctx.device())
             / textures::SEGMENT_TEXELS.max(textures::PLACEMENT_TEXELS);
         self.chunk_segments
-            .min(((self.ctx.max_binding_bytes() - 16) / per_segment).min(texels) as usize)
+            .min(self.segments_per_binding().min(texels) as usize)
             .max(1)
     }
 

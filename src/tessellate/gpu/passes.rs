@@ -389,17 +389,21 @@ impl GpuTessellator {
         self.ctx.queue().submit([encoder.finish()])
     }
 
+    /// The most segments whose largest per-segment array fits one binding: adaptive
+    /// mode's levels and placements (a level and 64 bytes a segment), less the
+    /// placements' padding to a whole texel (`Workspace::placement_base`: up to
+    /// three words, 16 bytes kept), or the headers where those are larger.
+    pub(super) fn segments_per_binding(&self) -> u64 {
+        let segment_bytes = (std::mem::size_of::<GpuSegment>() as u64).max(4 + PLACEMENT_BYTES);
+        (self.ctx.max_binding_bytes() - 16) / segment_bytes
+    }
+
     /// A workspace for `segments` segments, grown by half again over the request
     /// but never past one binding (chunks are cut to fit).
     pub(super) fn new_workspace(&self, segments: u64) -> Workspace {
-        let max = self.ctx.max_binding_bytes();
-        // The largest per-segment array is adaptive mode's levels and placements;
-        // the per-segment textures hold one texel a segment.
-        let segment_bytes = (std::mem::size_of::<GpuSegment>() as u64).max(4 + PLACEMENT_BYTES);
-        // (Less 16 bytes: the placements start at a whole texel, after up to three
-        // words of padding: `Workspace::placement_base`.)
+        // (The per-segment textures hold one texel a segment.)
         let segments = (segments + segments / 2)
-            .min((max - 16) / segment_bytes)
+            .min(self.segments_per_binding())
             .min(textures::max_texels(self.ctx.device()))
             .max(segments);
         let scan_levels = scan_level_sizes(segments)[1..]

@@ -23,23 +23,25 @@ pub(super) const ROW_TEXELS: u32 = 2048;
 /// Bytes per texel: four 32-bit words.
 pub(super) const TEXEL_BYTES: u64 = 16;
 /// Texels per segment header ([`GpuSegment`](super::layout::GpuSegment), 48
-/// bytes; the most of either layout).
-pub(super) const SEGMENT_TEXELS: u64 = 3;
+/// bytes: three; the most of either layout).
+pub(super) const SEGMENT_TEXELS: u64 =
+    std::mem::size_of::<super::layout::GpuSegment>() as u64 / TEXEL_BYTES;
 
-/// Texels per segment of adaptive mode's placements (16 words:
+/// Texels per segment of adaptive mode's placements (16 words, four texels:
 /// shaders/placement.wgsl `PLACEMENT_WORDS`).
-pub(super) const PLACEMENT_TEXELS: u64 = 4;
+pub(super) const PLACEMENT_TEXELS: u64 = super::passes::PLACEMENT_BYTES / TEXEL_BYTES;
 
-/// Texels per header in a layout: three, or planar
-/// ([`GpuPlanarSegment`](super::layout::GpuPlanarSegment)) two.
+/// Texels per header in a layout ([`layout::header_bytes`](super::layout::header_bytes)):
+/// three, or planar ([`GpuPlanarSegment`](super::layout::GpuPlanarSegment)) two.
 pub(super) fn header_texels(planar: bool) -> u64 {
-    if planar { 2 } else { SEGMENT_TEXELS }
+    super::layout::header_bytes(planar) / TEXEL_BYTES
 }
 
-/// Texels of `points` control points in a layout: one each, or planar two to a
-/// texel.
+/// Texels of `points` control points in a layout
+/// ([`layout::point_bytes`](super::layout::point_bytes)): one each, or planar
+/// two to a texel.
 pub(super) fn point_texels(points: u64, planar: bool) -> u64 {
-    if planar { points.div_ceil(2) } else { points }
+    (points * super::layout::point_bytes(planar)).div_ceil(TEXEL_BYTES)
 }
 
 /// The most texels one input texture holds on `device`: whole rows, as many as

@@ -128,6 +128,55 @@ fn prepare_in_range(geometry: &[DVec3]) -> Prepared {
     }
 }
 
+/// A cubic Bézier segment in the plane z = +0, prepared: [`Prepared`]'s x and y
+/// (its z are all +0, its degree 3).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct PlanarCubic {
+    pub origin: [f32; 2],
+    pub start: [f32; 2],
+    pub end: [f32; 2],
+    pub points: [[f32; 2]; 4],
+}
+
+/// [`prepare`] of a cubic Bézier segment whose every z is +0 (its bits) and
+/// every coordinate within [`MAX_COORDINATE`], in two dimensions: the same
+/// values as [`prepare_in_range`]'s x and y (the same operations in the same
+/// order), its z all +0 (the box's z is [+0, +0], its centre +0, every
+/// difference +0). `None` for any other segment, which [`prepare`] takes. The
+/// packing's common case (2D input: SVG, fonts), without [`Prepared`]'s eight
+/// slots in three dimensions.
+#[inline(always)]
+pub(crate) fn prepare_planar_cubic(segment: &Segment) -> Option<PlanarCubic> {
+    let Segment::Bezier(b) = segment else {
+        return None;
+    };
+    let g: &[DVec3; 4] = b.control_points().try_into().ok()?;
+    // (Bitwise and, no short circuit: one branch for the four points.)
+    let fits = |p: &DVec3| {
+        (p.z.to_bits() == 0) & (p.x.abs() <= MAX_COORDINATE) & (p.y.abs() <= MAX_COORDINATE)
+    };
+    if !(fits(&g[0]) & fits(&g[1]) & fits(&g[2]) & fits(&g[3])) {
+        return None;
+    }
+    // glam's `min` and `max`, as prepare_in_range takes them.
+    let min = |a: f64, b: f64| if a < b { a } else { b };
+    let max = |a: f64, b: f64| if a > b { a } else { b };
+    let (mut lx, mut ly) = (f64::INFINITY, f64::INFINITY);
+    let (mut hx, mut hy) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
+    for p in g {
+        (lx, ly) = (min(lx, p.x), min(ly, p.y));
+        (hx, hy) = (max(hx, p.x), max(hy, p.y));
+    }
+    let origin = [(lx * 0.5 + hx * 0.5) as f32, (ly * 0.5 + hy * 0.5) as f32];
+    let (ox, oy) = (f64::from(origin[0]), f64::from(origin[1]));
+    Some(PlanarCubic {
+        origin,
+        start: [g[0].x as f32, g[0].y as f32],
+        end: [g[3].x as f32, g[3].y as f32],
+        points: g.map(|p| [(p.x - ox) as f32, (p.y - oy) as f32]),
+    })
+}
+
 /// Where a prepared segment's written end point is not its curve's end, as the
 /// count checks a batch in the caller's buffers
 /// ([`GpuBatch::from_buffers`](crate::tessellate::gpu::GpuBatch::from_buffers),

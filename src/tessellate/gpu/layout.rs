@@ -335,6 +335,13 @@ pub(crate) trait PackSource: Sync {
     fn prepare(&self, i: usize) -> Result<budget::Prepared>;
     /// Segment `i` as an f64 [`Segment`] (for the CPU mirror in errors).
     fn segment(&self, i: usize) -> Result<Segment>;
+    /// Segment `i` prepared, where it is a cubic in the plane z = +0 that
+    /// [`budget::prepare_planar_cubic`] takes (what [`PackSource::prepare`] gives
+    /// it, in two dimensions); `None` otherwise.
+    #[inline(always)]
+    fn planar_cubic(&self, _i: usize) -> Option<budget::PlanarCubic> {
+        None
+    }
 }
 
 impl PackSource for &[Segment] {
@@ -349,6 +356,10 @@ impl PackSource for &[Segment] {
     }
     fn segment(&self, i: usize) -> Result<Segment> {
         Ok(self[i].clone())
+    }
+    #[inline(always)]
+    fn planar_cubic(&self, i: usize) -> Option<budget::PlanarCubic> {
+        budget::prepare_planar_cubic(&self[i])
     }
 }
 
@@ -808,6 +819,44 @@ fn pack_part<S: PackSource + ?Sized, const H: usize, const P: usize>(
     let mut shape = Shape::default();
     let mut block = BoundBlock::new();
     for i in range {
+        // A cubic in the plane z = +0 (2D input), where the plan is planar: the
+        // same bytes as below, from its x and y alone.
+        if plan.planar {
+            if let Some(c) = segments.planar_cubic(i) {
+                shape.least = shape.least.min(4);
+                shape.most = shape.most.max(4);
+                if plan.stride.is_some_and(|room| 4 > room) {
+                    plan.stop.fetch_or(WIDER, Relaxed);
+                    return Ok(None);
+                }
+                if plan.stop.load(Relaxed) != 0 {
+                    return Ok(None);
+                }
+                let room = plan.stride.unwrap_or(point_room(4, true));
+                for k in 0..room {
+                    let point = points.next().expect("the plan's points");
+                    point.write(pod_bytes(c.points.get(k).copied().unwrap_or_default()));
+                }
+                let header = headers.next().expect("the plan's segments");
+                header.write(pod_bytes(GpuPlanarSegment {
+                    origin: c.origin,
+                    start: c.start,
+                    end: c.end,
+                    first_point: next as u32,
+                    info: 3,
+                }));
+                if let Some(bounds) = bounds.as_mut() {
+                    if block.push_planar(&c) {
+                        for bound in block.finish() {
+                            let view = bounds.next().expect("the plan's segments");
+                            view.write(bytemuck::cast(*bound));
+                        }
+                    }
+                }
+                next += room;
+                continue;
+            }
+        }
         let p = segments.prepare(i).map_err(|e| Error::Segment {
             segment: name(i),
             source: Box::new(e),
@@ -929,6 +978,21 @@ impl BoundBlock {
         } else {
             self.out[j] = stored_bound(p);
         }
+        self.len += 1;
+        self.len == BOUND_BLOCK
+    }
+
+    /// Adds the next segment, a cubic in the plane z = +0 ([`BoundBlock::push`]
+    /// of its [`budget::Prepared`]); whether the block is then full.
+    #[inline(always)]
+    fn push_planar(&mut self, c: &budget::PlanarCubic) -> bool {
+        let j = self.len;
+        self.planar[j] = true;
+        for (i, q) in c.points.iter().enumerate() {
+            self.x[i][j] = q[0];
+            self.y[i][j] = q[1];
+        }
+        self.origin[j] = origin_norm([c.origin[0], c.origin[1], 0.0]);
         self.len += 1;
         self.len == BOUND_BLOCK
     }
@@ -1403,6 +1467,177 @@ pub(crate) mod tests {
                 ..
             })
         ));
+    }
+
+    /// A source that packs every segment by [`PackSource::prepare`]: no planar
+    /// cubic taken apart.
+    struct General<'a>(&'a [Segment]);
+
+    impl PackSource for General<'_> {
+        fn len(&self) -> usize {
+            self.0.len()
+        }
+        fn points_of(&self, i: usize) -> usize {
+            packed_points(&self.0[i])
+        }
+        fn prepare(&self, i: usize) -> Result<budget::Prepared> {
+            budget::prepare(&self.0[i])
+        }
+        fn segment(&self, i: usize) -> Result<Segment> {
+            Ok(self.0[i].clone())
+        }
+    }
+
+    /// Packs `plan` of `s` into host memory with the bounds: what [`pack_into`]
+    /// returned, the headers', the points' and the bounds' bytes.
+    fn pack_with_bounds<S: PackSource>(s: &S, plan: &PackPlan) -> (Result<Packing>, [Vec<u8>; 3]) {
+        let mut headers = vec![0u8; s.len() * plan.header_bytes() as usize];
+        let mut points = vec![0u8; plan.points * plan.point_bytes() as usize];
+        let mut bounds = vec![0u8; s.len() * 16];
+        let packed = {
+            let (mut h, mut p, mut b) = (&mut headers[..], &mut points[..], &mut bounds[..]);
+            pack_into(s, plan, 0, |hr, pr, br| {
+                Ok(Triple(take(&mut h, hr), take(&mut p, pr), take(&mut b, br)))
+            })
+        };
+        (packed, [headers, points, bounds])
+    }
+
+    /// The first `r.end - r.start` bytes of `rest`, which keeps the others.
+    fn take<'a>(rest: &mut &'a mut [u8], r: Range<u64>) -> &'a mut [u8] {
+        let (part, tail) = std::mem::take(rest).split_at_mut((r.end - r.start) as usize);
+        *rest = tail;
+        part
+    }
+
+    struct Triple<'a>(&'a mut [u8], &'a mut [u8], &'a mut [u8]);
+
+    impl PartViews for Triple<'_> {
+        fn views(&mut self) -> Views<'_> {
+            (
+                (&mut *self.0).into(),
+                (&mut *self.1).into(),
+                Some((&mut *self.2).into()),
+            )
+        }
+    }
+
+    /// The planar cubics taken apart (`budget::prepare_planar_cubic`,
+    /// `BoundBlock::push_planar`) pack the same bytes, headers, points and
+    /// bounds, as the general path, in both plans, over more than one part and
+    /// with other segments among them: ±0 in x and y, -0 and other z (not taken
+    /// apart), magnitudes from f64's subnormals and f32's to a quarter of the
+    /// largest allowed, other degrees and Hermites.
+    #[test]
+    fn planar_cubics_taken_apart_pack_what_the_general_path_packs() {
+        use crate::{Bezier, Hermite};
+        use glam::DVec3;
+        let mut unit = crate::tessellate::unit_numbers(23);
+        let mut planar_z = 0;
+        let segments: Vec<Segment> = (0..70_000)
+            .map(|k| {
+                let scale = match k % 40 {
+                    0 => 1e-42,
+                    1 => budget::MAX_COORDINATE / 4.0,
+                    2 => 0.0,
+                    // (f64's subnormals.)
+                    3 => 1e-310,
+                    _ => 10f64.powi((unit() * 40.0) as i32 - 20),
+                };
+                let z = match k % 97 {
+                    0 => -0.0,
+                    1 => 1.0,
+                    _ => 0.0,
+                };
+                let centre = [unit() - 0.5, unit() - 0.5].map(|c| c * scale * 4.0);
+                let mut point = |i: usize| {
+                    let c = |v: f64| match (k + i) % 29 {
+                        0 => 0.0,
+                        1 => -0.0,
+                        _ => v,
+                    };
+                    DVec3::new(
+                        c(centre[0] + (unit() - 0.5) * scale),
+                        c(centre[1] + (unit() - 0.5) * scale),
+                        if i == 2 { z } else { 0.0 },
+                    )
+                };
+                match k % 31 {
+                    0 => Hermite::new(point(0), point(1), point(2), point(3)).into(),
+                    1 => Bezier::new((0..3).map(&mut point).collect())
+                        .unwrap()
+                        .into(),
+                    _ => {
+                        let s: Segment = Bezier::new((0..4).map(&mut point).collect())
+                            .unwrap()
+                            .into();
+                        planar_z += usize::from(budget::prepare_planar_cubic(&s).is_some());
+                        s
+                    }
+                }
+            })
+            .collect();
+        assert!(planar_z > 60_000, "{planar_z}");
+        // Beyond the largest coordinate: prepare's, for its error.
+        for far in [budget::MAX_COORDINATE * 1.01, -1e300] {
+            let s: Segment = Bezier::from_2d(&[[0.0, 0.0], [1.0, 0.0], [1.0, far], [0.0, 1.0]])
+                .unwrap()
+                .into();
+            assert!(budget::prepare(&s).is_err());
+            assert_eq!(budget::prepare_planar_cubic(&s), None, "{far}");
+        }
+        // Each taken apart is prepare's x and y, its z +0.
+        for s in &segments {
+            if let Some(c) = budget::prepare_planar_cubic(s) {
+                let p = budget::prepare(s).unwrap();
+                let xy = |v: [f32; 3]| {
+                    assert_eq!(v[2].to_bits(), 0, "{s:?}");
+                    [v[0].to_bits(), v[1].to_bits()]
+                };
+                let bits = |v: [f32; 2]| v.map(f32::to_bits);
+                assert_eq!(p.degree, 3);
+                assert_eq!(xy(p.origin), bits(c.origin), "{s:?}");
+                assert_eq!(xy(p.start), bits(c.start), "{s:?}");
+                assert_eq!(xy(p.end), bits(c.end), "{s:?}");
+                for (q, r) in p.points[..4].iter().zip(c.points) {
+                    assert_eq!(xy(*q), bits(r), "{s:?}");
+                }
+            }
+        }
+        // The segments in the plane alone (the planar plan is given up at the
+        // others), and all of them (wide), in both plans.
+        let in_plane: Vec<Segment> = segments
+            .iter()
+            .filter(|s| {
+                budget::prepare(s).is_ok_and(|p| {
+                    p.points
+                        .iter()
+                        .chain([&p.origin, &p.start, &p.end])
+                        .all(|q| q[2].to_bits() == 0)
+                })
+            })
+            .cloned()
+            .collect();
+        assert!(in_plane.len() > 60_000 && in_plane.len() < segments.len());
+        for (s, planar) in [(&in_plane, true), (&segments, false)] {
+            let s = &s[..];
+            for plan in [
+                PackPlan::strided(0..s.len(), planar),
+                PackPlan::new(&s, 0..s.len(), planar),
+            ] {
+                assert!(plan.parts.len() > 1 || crate::tessellate::cores() == 1);
+                let (fast, fast_bytes) = pack_with_bounds(&s, &plan);
+                let (general, general_bytes) = pack_with_bounds(&General(s), &plan);
+                let done = |p: Result<Packing>| match p.unwrap() {
+                    Packing::Done(c) => c,
+                    Packing::Again(a) => panic!("given up: {a:?}"),
+                };
+                assert_eq!(done(fast), done(general));
+                for (a, b) in fast_bytes.iter().zip(&general_bytes) {
+                    assert!(a == b, "planar {planar}, strided {}", plan.stride.is_some());
+                }
+            }
+        }
     }
 
     /// Packs `plan` of `s` into host memory: what [`pack_into`] returned, the

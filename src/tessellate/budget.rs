@@ -150,7 +150,12 @@ pub(crate) fn prepare_planar_cubic(segment: &Segment) -> Option<PlanarCubic> {
     let Segment::Bezier(b) = segment else {
         return None;
     };
-    let g: &[DVec3; 4] = b.control_points().try_into().ok()?;
+    prepare_planar_cubic_points(b.control_points().try_into().ok()?)
+}
+
+/// [`prepare_planar_cubic`] of a cubic Bézier segment's control points `g`.
+#[inline(always)]
+pub(crate) fn prepare_planar_cubic_points(g: &[DVec3; 4]) -> Option<PlanarCubic> {
     // (Bitwise and, no short circuit: one branch for the four points.)
     let fits = |p: &DVec3| {
         (p.z.to_bits() == 0) & (p.x.abs() <= MAX_COORDINATE) & (p.y.abs() <= MAX_COORDINATE)

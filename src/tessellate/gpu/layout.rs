@@ -386,6 +386,12 @@ impl PackSource for BezierF32<'_> {
     fn segment(&self, i: usize) -> Result<Segment> {
         Ok(crate::Bezier::new(self.control_points(i).map(|(p, _)| p).collect())?.into())
     }
+    #[inline(always)]
+    fn planar_cubic(&self, i: usize) -> Option<budget::PlanarCubic> {
+        // (A coordinate that is not finite is not within range: `prepare`'s, for
+        // its error.)
+        budget::prepare_planar_cubic_points(&self.cubic(i)?)
+    }
 }
 
 /// Packs `segments` in their prepared form ([`budget::prepare`]: degree ≤ 7,
@@ -1471,20 +1477,20 @@ pub(crate) mod tests {
 
     /// A source that packs every segment by [`PackSource::prepare`]: no planar
     /// cubic taken apart.
-    struct General<'a>(&'a [Segment]);
+    struct General<'a, S>(&'a S);
 
-    impl PackSource for General<'_> {
+    impl<S: PackSource> PackSource for General<'_, S> {
         fn len(&self) -> usize {
             self.0.len()
         }
         fn points_of(&self, i: usize) -> usize {
-            packed_points(&self.0[i])
+            self.0.points_of(i)
         }
         fn prepare(&self, i: usize) -> Result<budget::Prepared> {
-            budget::prepare(&self.0[i])
+            self.0.prepare(i)
         }
         fn segment(&self, i: usize) -> Result<Segment> {
-            Ok(self.0[i].clone())
+            self.0.segment(i)
         }
     }
 
@@ -1627,7 +1633,7 @@ pub(crate) mod tests {
             ] {
                 assert!(plan.parts.len() > 1 || crate::tessellate::cores() == 1);
                 let (fast, fast_bytes) = pack_with_bounds(&s, &plan);
-                let (general, general_bytes) = pack_with_bounds(&General(s), &plan);
+                let (general, general_bytes) = pack_with_bounds(&General(&s), &plan);
                 let done = |p: Result<Packing>| match p.unwrap() {
                     Packing::Done(c) => c,
                     Packing::Again(a) => panic!("given up: {a:?}"),
@@ -1638,6 +1644,79 @@ pub(crate) mod tests {
                 }
             }
         }
+    }
+
+    /// The same for f32 input ([`BezierF32`]): 2D cubics, 3D ones in the plane
+    /// z = +0 and 3D ones with some z -0 or off the plane; a coordinate beyond
+    /// the largest allowed or not finite is `prepare`'s error, in both.
+    #[test]
+    fn f32_cubics_taken_apart_pack_what_the_general_path_packs() {
+        let mut unit = crate::tessellate::unit_numbers(29);
+        let mut coordinate = |k: usize| -> f32 {
+            let scale = match k % 41 {
+                0 => 1e-42,
+                1 => 1e37,
+                _ => 10f64.powi((unit() * 30.0) as i32 - 15),
+            };
+            match k % 53 {
+                0 => 0.0,
+                1 => -0.0,
+                _ => ((unit() - 0.5) * scale) as f32,
+            }
+        };
+        let flat: Vec<f32> = (0..8 * 70_000).map(&mut coordinate).collect();
+        let deep: Vec<f32> = (0..12 * 70_000)
+            .map(|k| match (k % 3, k % 101) {
+                (2, 0) => -0.0,
+                (2, 1) => 1.5,
+                (2, _) => 0.0,
+                _ => coordinate(k),
+            })
+            .collect();
+        let in_plane: Vec<f32> = deep
+            .iter()
+            .enumerate()
+            .map(|(k, &c)| if k % 3 == 2 { 0.0 } else { c })
+            .collect();
+        let mut checked = 0;
+        for (points, dimension) in [(&flat, 2), (&in_plane, 3), (&deep, 3)] {
+            let s = BezierF32::new(points, dimension, 3).unwrap();
+            for planar in [true, false] {
+                for plan in [
+                    PackPlan::strided(0..s.len(), planar),
+                    PackPlan::new(&s, 0..s.len(), planar),
+                ] {
+                    let (fast, fast_bytes) = pack_with_bounds(&s, &plan);
+                    let (general, general_bytes) = pack_with_bounds(&General(&s), &plan);
+                    let given_up = |p: Result<Packing>| match p.unwrap() {
+                        Packing::Done(c) => Some(c),
+                        Packing::Again(_) => None,
+                    };
+                    let done = given_up(fast);
+                    assert_eq!(done, given_up(general));
+                    if done.is_some() {
+                        assert!(fast_bytes == general_bytes, "{dimension}D, planar {planar}");
+                        checked += 1;
+                    }
+                }
+            }
+            // The first point beyond range, then not finite: the same error.
+            for bad in [f32::MAX, f32::INFINITY, f32::NAN] {
+                let mut points = points.clone();
+                points[dimension * 4 * 1000 + 1] = bad;
+                let s = BezierF32::new(&points, dimension, 3).unwrap();
+                let plan = PackPlan::strided(0..s.len(), dimension == 2);
+                let error = |p: Result<Packing>| p.err().map(|e| e.to_string());
+                let fast = error(pack_with_bounds(&s, &plan).0);
+                assert!(
+                    fast.as_deref().is_some_and(|e| e.contains("segment 1000")),
+                    "{fast:?}"
+                );
+                assert_eq!(fast, error(pack_with_bounds(&General(&s), &plan).0));
+            }
+        }
+        // Every plan but the planar ones of the z off the plane, given up.
+        assert_eq!(checked, 10);
     }
 
     /// Packs `plan` of `s` into host memory: what [`pack_into`] returned, the

@@ -1,6 +1,6 @@
-// Count pass: one invocation per segment computes the bound on max|Q''| and the
-// f32 error bound of its written vertices, the level and the vertex count
-// (DESIGN.md §5). Mirrored step for step in f64 by src/tessellate/budget.rs
+// Count pass: for each segment (four an invocation in exact and pow2 mode, one in
+// adaptive mode: `count`) the bound on max|Q''| and the f32 error bound of its
+// written vertices, the level and the vertex count (DESIGN.md §5). Mirrored step for step in f64 by src/tessellate/budget.rs
 // (`bound`, `count`): change both together.
 
 struct Status {
@@ -37,7 +37,8 @@ fn is_cubic(n: u32) -> bool {
 
 @group(0) @binding(0) var<uniform> params: Params;
 // Bindings 1 and 2, the segments and their control points: shaders/input.wgsl.
-@group(0) @binding(3) var<storage, read_write> counts: array<u32>;
+// Four to a vector: exact and pow2 mode's count stores four at once.
+@group(0) @binding(3) var<storage, read_write> counts: array<vec4<u32>>;
 // Each segment's level; in adaptive mode also, from params.placement_base, its
 // placement (PLACEMENT_WORDS words, shaders/placement.wgsl).
 @group(0) @binding(4) var<storage, read_write> levels: array<u32>;
@@ -159,15 +160,43 @@ const DEFERRED: u32 = 0xffffffffu;
 
 // No barrier and no atomic but on a refusal: the largest count is the scan's.
 // (In adaptive mode, also one atomic per segment deferred to the second count.)
+// Exact and pow2 mode count four segments an invocation, their counts stored as
+// one vector (on lavapipe, 1M cubics: count and scan 14.3 ms against 15.2,
+// medians of eight alternations); adaptive mode one a segment (its count's
+// rounds differ between segments).
 @compute @workgroup_size(64)
 fn count(
     @builtin(global_invocation_id) gid: vec3<u32>,
     @builtin(num_workgroups) groups: vec3<u32>,
 ) {
     let index = linear_index(gid, groups);
-    if index < params.segment_count {
-        count_segment(index, true);
+    if MODE == 2u {
+        if index < params.segment_count {
+            count_segment(index, true);
+        }
+        return;
     }
+    let first = 4u * index;
+    if first >= params.segment_count {
+        return;
+    }
+    // (Straight-line code: no loop whose trip count differs between lanes.)
+    let c0 = counted_within(first);
+    let c1 = counted_within(first + 1u);
+    let c2 = counted_within(first + 2u);
+    let c3 = counted_within(first + 3u);
+    counts[index] = vec4<u32>(c0.y, c1.y, c2.y, c3.y);
+}
+
+// What `counted` gives segment `index`, its level written; 0s past the chunk
+// (their count words, which the scan reads as 0, and no level).
+fn counted_within(index: u32) -> vec2<u32> {
+    if index >= params.segment_count {
+        return vec2<u32>(0u);
+    }
+    let c = counted(index, true);
+    levels[index] = c.x;
+    return c;
 }
 
 // Whether every coordinate of v is finite (from the bits: a shader compiler may
@@ -201,17 +230,26 @@ fn opaque(x: vec3<f32>) -> vec3<f32> {
 }
 
 // A refused segment: too fine for f32, or (the caller's buffers) not a segment at
-// all. The host reads it back for its error.
-fn refuse(index: u32) {
+// all. The host reads it back for its error. Its level and count are 0.
+fn refuse(index: u32) -> vec2<u32> {
     atomicMin(&status.first_too_fine, index);
-    levels[index] = 0u;
-    counts[index] = 0u;
+    return vec2<u32>(0u);
 }
 
-// Counts segment `index`: writes its level and count, notes a refusal. In
-// adaptive mode, `deferring` leaves a segment whose first placement fails its
-// check to the second count (`count_retry`), which counts it again in full.
+// Counts segment `index`: writes its level and count.
 fn count_segment(index: u32, deferring: bool) {
+    let c = counted(index, deferring);
+    levels[index] = c.x;
+    if c.y != DEFERRED {
+        counts[index >> 2u][index & 3u] = c.y;
+    }
+}
+
+// Segment `index`'s level and vertex count, a refusal and a count over max_level
+// noted in the status. In adaptive mode, `deferring` leaves a segment whose first
+// placement fails its check to the second count (`count_retry`), which counts it
+// again in full: its count is DEFERRED, to be written by the second.
+fn counted(index: u32, deferring: bool) -> vec2<u32> {
     var n = 0u;
     var e = 0;
     var r = 0.0;
@@ -235,8 +273,7 @@ fn count_segment(index: u32, deferring: bool) {
         let ends = finite3(segment.origin) && finite3(segment.start) && finite3(segment.end);
         let held = base < params.point_count && n < params.point_count - base;
         if n < 1u || n > 7u || !ends || !held {
-            refuse(index);
-            return;
+            return refuse(index);
         }
 
         // Scale 2^e: the least power of two at or above the largest relative
@@ -253,8 +290,7 @@ fn count_segment(index: u32, deferring: bool) {
             let written = written_at(segment.start, segment.origin, p0)
                 && written_at(segment.end, segment.origin, p3);
             if !(finite3(p0) && finite3(p1) && finite3(p2) && finite3(p3) && written) {
-                refuse(index);
-                return;
+                return refuse(index);
             }
             let m = max(max(max(largest(p0), largest(p1)), largest(p2)), largest(p3));
             if m > 0.0 {
@@ -277,8 +313,7 @@ fn count_segment(index: u32, deferring: bool) {
             let written = written_at(segment.start, segment.origin, point_of(base))
                 && written_at(segment.end, segment.origin, point_of(base + n));
             if !(finite && written) {
-                refuse(index);
-                return;
+                return refuse(index);
             }
             if m > 0.0 {
                 e = exponent_of(m);
@@ -304,8 +339,7 @@ fn count_segment(index: u32, deferring: bool) {
     }
     let error = scale(a * U * r * MARGIN, e) + origin_term + SLACK;
     if !(params.tolerance > error) {
-        refuse(index);
-        return;
+        return refuse(index);
     }
     // In units of 2^e from here on: every quantity scaled before any arithmetic,
     // so that no rearrangement by the shader compiler can leave the f32 range.
@@ -318,7 +352,6 @@ fn count_segment(index: u32, deferring: bool) {
     }
 
     let level = level_for(ratio);
-    levels[index] = level;
     var vertices = 0u;
     if MODE == 0u {
         if level <= params.max_level {
@@ -332,12 +365,12 @@ fn count_segment(index: u32, deferring: bool) {
     } else {
         vertices = adaptive_count(index, n, e, tau, ratio, deferring);
         if vertices == DEFERRED {
-            return;
+            return vec2<u32>(level, DEFERRED);
         }
     }
     if vertices == 0u {
         atomicMin(&status.first_exceeding, index);
     }
-    counts[index] = vertices;
+    return vec2<u32>(level, vertices);
 }
 

@@ -785,7 +785,9 @@ impl GpuTessellator {
                 encoder.clear_buffer(retries, 0, Some(4));
                 bindings.push((7, retries));
             }
-            self.encode_pass(&mut encoder, &count_kernel, &bindings, &views, n);
+            // (Exact and pow2 mode count four segments an invocation.)
+            let invocations = if adaptive { n } else { n.div_ceil(4) };
+            self.encode_pass(&mut encoder, &count_kernel, &bindings, &views, invocations);
             if let Some((dispatch, kernel, (retries, groups))) = &retry {
                 // The second count, over the deferred segments alone.
                 self.encode_pass(

@@ -5,9 +5,10 @@
 // one value per segment, reads its values from textures instead, four to a
 // texel (on lavapipe a storage load is a loop over the lanes, a texel fetch is
 // not: src/tessellate/gpu/textures.rs): `scan_counts` scans the counts copied
-// into `count_quads` and writes the block-local prefixes to `values`;
-// `add_block_offsets_quads` adds the block sums to those prefixes, copied into
-// `scanned_quads`, and writes the offsets to `values`. Within a block each of 64 invocations
+// into `count_quads` and writes the block-local prefixes to `value_quads` (the
+// first level's values, four to a store); `add_block_offsets_quads` adds the
+// block sums to those prefixes, copied into `scanned_quads`, and writes the
+// offsets to `value_quads`. Within a block each of 64 invocations
 // scans 16 consecutive values serially, and one invocation scans the 64 partial
 // sums between two barriers: few barriers, which is what a software rasterizer's
 // compute (lavapipe runs a workgroup's invocations as loops split at barriers)
@@ -95,6 +96,13 @@ fn store1(i: u32, x: u32) {
 // The first level's inputs, four values a texel (texel q: values 4q to 4q + 3;
 // the last texel's words past n are not the level's).
 @group(0) @binding(4) var count_quads: texture_2d<u32>;
+// The first level's values (bound in place of `values`), four to a vector: the
+// first level's passes store a texel's four at once, not one by one (on lavapipe
+// each store is a loop over the lanes; 1M cubics, by timestamps in quiet
+// minutes: the scan of the counts 2.9 ms against 3.3, the pass adding the block
+// sums 1.2 against 1.6). The buffers hold whole texels
+// (src/tessellate/gpu/textures.rs `quad_bytes`).
+@group(0) @binding(6) var<storage, read_write> value_quads: array<vec4<u32>>;
 @group(0) @binding(5) var scanned_quads: texture_2d<u32>;
 
 // Texel q of `quads`, its words from value n on 0.
@@ -117,7 +125,13 @@ fn scan_blocks(
     // past the end: they add nothing), in straight-line code (on lavapipe every
     // load is a loop over the lanes; a loop's run-time index would keep an array
     // of them in memory).
-    scan_block(lid.x, wid.x, load4(base), load4(base + 4u), load4(base + 8u), load4(base + 12u));
+    let a = load4(base);
+    let b = load4(base + 4u);
+    let c = load4(base + 8u);
+    let d = load4(base + 12u);
+    let prefix = scan_block(lid.x, wid.x, a, b, c, d);
+    // Their exclusive prefixes, in place.
+    write4(base + 12u, write4(base + 8u, write4(base + 4u, write4(base, prefix, a), b), c), d);
 }
 
 // The first level: the same, its values fetched from `count_quads`.
@@ -127,21 +141,43 @@ fn scan_counts(
     @builtin(workgroup_id) wid: vec3<u32>,
 ) {
     let q = (wid.x * BLOCK + lid.x * PER) / 4u;
-    scan_block(
-        lid.x,
-        wid.x,
-        quad(count_quads, q),
-        quad(count_quads, q + 1u),
-        quad(count_quads, q + 2u),
-        quad(count_quads, q + 3u),
-    );
+    let a = quad(count_quads, q);
+    let b = quad(count_quads, q + 1u);
+    let c = quad(count_quads, q + 2u);
+    let d = quad(count_quads, q + 3u);
+    let prefix = scan_block(lid.x, wid.x, a, b, c, d);
+    // Four stores of four prefixes (the words past the level's last value as
+    // well: nothing reads them), in the texels the level holds.
+    let texels = (scan_params.n + 3u) / 4u;
+    var run = prefix;
+    if q < texels {
+        value_quads[q] = prefixes4(run, a);
+    }
+    run = sum4(run, a);
+    if q + 1u < texels {
+        value_quads[q + 1u] = prefixes4(run, b);
+    }
+    run = sum4(run, b);
+    if q + 2u < texels {
+        value_quads[q + 2u] = prefixes4(run, c);
+    }
+    run = sum4(run, c);
+    if q + 3u < texels {
+        value_quads[q + 3u] = prefixes4(run, d);
+    }
+}
+
+// The exclusive prefixes of the four values v after `run`.
+fn prefixes4(run: u32, v: vec4<u32>) -> vec4<u32> {
+    let x = add_saturating(run, v.x);
+    let y = add_saturating(x, v.y);
+    return vec4<u32>(run, x, y, add_saturating(y, v.z));
 }
 
 // Scans block `block`'s values, invocation `lane` holding its PER values a to d
-// (from value block·BLOCK + lane·PER): their exclusive prefixes to `values`, the
-// block's sum to `block_sums`.
-fn scan_block(lane: u32, block: u32, a: vec4<u32>, b: vec4<u32>, c: vec4<u32>, d: vec4<u32>) {
-    let base = block * BLOCK + lane * PER;
+// (from value block·BLOCK + lane·PER): the block's sum to `block_sums`; returns
+// the exclusive prefix of the invocation's first value.
+fn scan_block(lane: u32, block: u32, a: vec4<u32>, b: vec4<u32>, c: vec4<u32>, d: vec4<u32>) -> u32 {
     let run = sum4(sum4(sum4(sum4(0u, a), b), c), d);
     let largest = max(max(max4(a), max4(b)), max(max4(c), max4(d)));
     sums[lane] = run;
@@ -162,10 +198,10 @@ fn scan_block(lane: u32, block: u32, a: vec4<u32>, b: vec4<u32>, c: vec4<u32>, d
     }
     workgroupBarrier();
     let prefix = sums[lane];
-    write4(base + 12u, write4(base + 8u, write4(base + 4u, write4(base, prefix, a), b), c), d);
     if lane == 63u {
         block_sums[block] = add_saturating(prefix, run);
     }
+    return prefix;
 }
 
 @compute @workgroup_size(64)
@@ -182,21 +218,27 @@ fn add_block_offsets(
     }
 }
 
+
 // The first level's: the block-local prefixes fetched from `scanned_quads`, four
-// a texel, the sums added, the offsets stored to `values`.
+// a texel, the sums added, the offsets stored to `value_quads` (the words past
+// the level's last value as well: nothing reads them).
 @compute @workgroup_size(64)
 fn add_block_offsets_quads(
     @builtin(local_invocation_id) lid: vec3<u32>,
     @builtin(workgroup_id) wid: vec3<u32>,
 ) {
     let offset = block_sums[wid.x];
+    let texels = (scan_params.n + 3u) / 4u;
     for (var j = 0u; j < PER / 4u; j += 1u) {
         let q = wid.x * (BLOCK / 4u) + j * 64u + lid.x;
-        let v = quad(scanned_quads, q);
-        let i = 4u * q;
-        store1(i, add_saturating(v.x, offset));
-        store1(i + 1u, add_saturating(v.y, offset));
-        store1(i + 2u, add_saturating(v.z, offset));
-        store1(i + 3u, add_saturating(v.w, offset));
+        if q < texels {
+            let v = quad(scanned_quads, q);
+            value_quads[q] = vec4<u32>(
+                add_saturating(v.x, offset),
+                add_saturating(v.y, offset),
+                add_saturating(v.z, offset),
+                add_saturating(v.w, offset),
+            );
+        }
     }
 }

@@ -603,7 +603,7 @@ impl GpuTessellator {
                 &self.scan_counts,
                 &[
                     (0, uniforms[0]),
-                    (1, values[0]),
+                    (6, values[0]),
                     (2, values[1]),
                     (3, status),
                 ],
@@ -639,7 +639,7 @@ impl GpuTessellator {
         pass.set_pipeline(&self.add_block_offsets_quads);
         let group = self.bind_at(
             &self.add_block_offsets_quads,
-            &[(0, uniforms[0]), (1, values[0]), (2, values[1])],
+            &[(0, uniforms[0]), (6, values[0]), (2, values[1])],
             &[(5, quads.scanned.view())],
         );
         pass.set_bind_group(0, &group, &[]);

@@ -1,7 +1,8 @@
-// Count pass: for each segment (four an invocation in exact and pow2 mode, one in
-// adaptive mode: `count`) the bound on max|Q''| and the f32 error bound of its
-// written vertices, the level and the vertex count (DESIGN.md §5). Mirrored step for step in f64 by src/tessellate/budget.rs
-// (`bound`, `count`): change both together.
+// Count pass: for each segment (four an invocation in exact and pow2 mode,
+// `count_quads`; one in adaptive mode, `count`) the bound on max|Q''| and the f32
+// error bound of its written vertices, the level and the vertex count (DESIGN.md
+// §5). Mirrored step for step in f64 by src/tessellate/budget.rs (`bound`,
+// `count`): change both together.
 
 struct Status {
     // written by the scan pass
@@ -37,8 +38,13 @@ fn is_cubic(n: u32) -> bool {
 
 @group(0) @binding(0) var<uniform> params: Params;
 // Bindings 1 and 2, the segments and their control points: shaders/input.wgsl.
-// Four to a vector: exact and pow2 mode's count stores four at once.
-@group(0) @binding(3) var<storage, read_write> counts: array<vec4<u32>>;
+@group(0) @binding(3) var<storage, read_write> counts: array<u32>;
+// The same buffer, four counts to a vector, as exact and pow2 mode's count
+// (`count_quads`) stores them: a separate binding of its pipeline, not a write
+// to one component of a vector (which a compiler may make a read, an insertion
+// and a write of the whole vector, racing with the invocations that write the
+// other three).
+@group(0) @binding(9) var<storage, read_write> count_quads_out: array<vec4<u32>>;
 // Each segment's level; in adaptive mode also, from params.placement_base, its
 // placement (PLACEMENT_WORDS words, shaders/placement.wgsl).
 @group(0) @binding(4) var<storage, read_write> levels: array<u32>;
@@ -160,22 +166,28 @@ const DEFERRED: u32 = 0xffffffffu;
 
 // No barrier and no atomic but on a refusal: the largest count is the scan's.
 // (In adaptive mode, also one atomic per segment deferred to the second count.)
-// Exact and pow2 mode count four segments an invocation, their counts stored as
-// one vector (on lavapipe, 1M cubics: count and scan 14.3 ms against 15.2,
-// medians of eight alternations); adaptive mode one a segment (its count's
-// rounds differ between segments).
+// Adaptive mode's count: one segment an invocation (its rounds differ between
+// segments).
 @compute @workgroup_size(64)
 fn count(
     @builtin(global_invocation_id) gid: vec3<u32>,
     @builtin(num_workgroups) groups: vec3<u32>,
 ) {
     let index = linear_index(gid, groups);
-    if MODE == 2u {
-        if index < params.segment_count {
-            count_segment(index, true);
-        }
-        return;
+    if index < params.segment_count {
+        count_segment(index, true);
     }
+}
+
+// Exact and pow2 mode's count: four segments an invocation, their counts stored
+// as one vector (on lavapipe, 1M cubics: count and scan 14.3 ms against 15.2,
+// medians of eight alternations, against one a lane).
+@compute @workgroup_size(64)
+fn count_quads(
+    @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(num_workgroups) groups: vec3<u32>,
+) {
+    let index = linear_index(gid, groups);
     let first = 4u * index;
     if first >= params.segment_count {
         return;
@@ -185,7 +197,7 @@ fn count(
     let c1 = counted_within(first + 1u);
     let c2 = counted_within(first + 2u);
     let c3 = counted_within(first + 3u);
-    counts[index] = vec4<u32>(c0.y, c1.y, c2.y, c3.y);
+    count_quads_out[index] = vec4<u32>(c0.y, c1.y, c2.y, c3.y);
 }
 
 // What `counted` gives segment `index`, its level written; 0s past the chunk
@@ -241,7 +253,7 @@ fn count_segment(index: u32, deferring: bool) {
     let c = counted(index, deferring);
     levels[index] = c.x;
     if c.y != DEFERRED {
-        counts[index >> 2u][index & 3u] = c.y;
+        counts[index] = c.y;
     }
 }
 

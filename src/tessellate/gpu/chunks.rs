@@ -772,7 +772,9 @@ impl GpuTessellator {
             }
             let mut bindings = vec![
                 (0, &ws.params),
-                (3, &ws.counts),
+                // (Exact and pow2 mode's count stores four at once, through a
+                // binding of its own: shaders/count.wgsl `count_quads`.)
+                (if adaptive { 3 } else { 9 }, &ws.counts),
                 (4, &levels),
                 (5, &ws.status),
             ];

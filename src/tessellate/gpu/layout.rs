@@ -1679,7 +1679,9 @@ pub(crate) mod tests {
             .map(|(k, &c)| if k % 3 == 2 { 0.0 } else { c })
             .collect();
         let mut checked = 0;
-        for (points, dimension) in [(&flat, 2), (&in_plane, 3), (&deep, 3)] {
+        for (points, dimension, in_the_plane) in
+            [(&flat, 2, true), (&in_plane, 3, true), (&deep, 3, false)]
+        {
             let s = BezierF32::new(points, dimension, 3).unwrap();
             for planar in [true, false] {
                 for plan in [
@@ -1700,12 +1702,16 @@ pub(crate) mod tests {
                     }
                 }
             }
-            // The first point beyond range, then not finite: the same error.
-            for bad in [f32::MAX, f32::INFINITY, f32::NAN] {
+            // A y, then a z, beyond range, then not finite: the same error (in
+            // a planar plan where the segments before it are in the plane).
+            for (bad, axis) in [f32::MAX, f32::INFINITY, f32::NAN]
+                .into_iter()
+                .flat_map(|bad| (1..dimension).map(move |axis| (bad, axis)))
+            {
                 let mut points = points.clone();
-                points[dimension * 4 * 1000 + 1] = bad;
+                points[dimension * 4 * 1000 + axis] = bad;
                 let s = BezierF32::new(&points, dimension, 3).unwrap();
-                let plan = PackPlan::strided(0..s.len(), dimension == 2);
+                let plan = PackPlan::strided(0..s.len(), in_the_plane);
                 let error = |p: Result<Packing>| p.err().map(|e| e.to_string());
                 let fast = error(pack_with_bounds(&s, &plan).0);
                 assert!(

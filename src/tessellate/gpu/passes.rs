@@ -223,7 +223,13 @@ impl GpuTessellator {
                         &constants,
                     )
                 } else {
-                    build_specialized(device, "count", shaders::COUNT, "count", &constants[..4])
+                    build_specialized(
+                        device,
+                        "count",
+                        shaders::COUNT,
+                        "count_quads",
+                        &constants[..4],
+                    )
                 }
             }
             Kernel::CountAdaptiveRetry { bounds, contents } => build_specialized(

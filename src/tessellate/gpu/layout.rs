@@ -853,10 +853,7 @@ fn pack_part<S: PackSource + ?Sized, const H: usize, const P: usize>(
                 }));
                 if let Some(bounds) = bounds.as_mut() {
                     if block.push_planar(&c) {
-                        for bound in block.finish() {
-                            let view = bounds.next().expect("the plan's segments");
-                            view.write(bytemuck::cast(*bound));
-                        }
+                        write_bounds(block.finish(), bounds);
                     }
                 }
                 next += room;
@@ -914,21 +911,26 @@ fn pack_part<S: PackSource + ?Sized, const H: usize, const P: usize>(
         });
         if let Some(bounds) = bounds.as_mut() {
             if block.push(&p) {
-                for bound in block.finish() {
-                    let view = bounds.next().expect("the plan's segments");
-                    view.write(bytemuck::cast(*bound));
-                }
+                write_bounds(block.finish(), bounds);
             }
         }
         next += room;
     }
     if let Some(bounds) = bounds.as_mut() {
-        for bound in block.finish() {
-            let view = bounds.next().expect("the plan's segments");
-            view.write(bytemuck::cast(*bound));
-        }
+        write_bounds(block.finish(), bounds);
     }
     Ok(Some(shape))
+}
+
+/// Writes the bounds of a finished block into the next of `views`.
+fn write_bounds<'a>(
+    finished: &[[u32; 4]],
+    views: &mut impl Iterator<Item = wgpu::WriteOnly<'a, [u8; 16]>>,
+) {
+    for bound in finished {
+        let view = views.next().expect("the plan's segments");
+        view.write(bytemuck::cast(*bound));
+    }
 }
 
 /// `value`'s bytes as an array of `N` (its size: checked where monomorphized).

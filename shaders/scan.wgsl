@@ -218,7 +218,6 @@ fn add_block_offsets(
     }
 }
 
-
 // The first level's: the block-local prefixes fetched from `scanned_quads`, four
 // a texel, the sums added, the offsets stored to `value_quads` (the words past
 // the level's last value as well: nothing reads them).

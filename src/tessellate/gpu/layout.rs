@@ -754,14 +754,33 @@ struct PartPlan<'a> {
     stop: &'a std::sync::atomic::AtomicU8,
 }
 
+impl PartPlan<'_> {
+    /// Whether a part stops before its next segment, of `k` points (`off_plane`:
+    /// with a z that is not +0): raising the flag where the plan has no room for
+    /// it, or because another part raised one.
+    fn stops(&self, k: usize, off_plane: bool) -> bool {
+        use std::sync::atomic::Ordering::Relaxed;
+        let flag = if self.planar && off_plane {
+            OFF_PLANE
+        } else if self.stride.is_some_and(|room| k > room) {
+            WIDER
+        } else {
+            0
+        };
+        if flag != 0 {
+            self.stop.fetch_or(flag, Relaxed);
+            return true;
+        }
+        self.stop.load(Relaxed) != 0
+    }
+}
+
 /// What [`pack_part`] found of the segments it packed: the fewest and the most
-/// points of one (`usize::MAX` and 0 for none), and whether every z it wrote is
-/// +0.
+/// points of one (`usize::MAX` and 0 for none).
 #[derive(Debug, Clone, Copy)]
 struct Shape {
     least: usize,
     most: usize,
-    planar: bool,
 }
 
 impl Default for Shape {
@@ -769,7 +788,6 @@ impl Default for Shape {
         Shape {
             least: usize::MAX,
             most: 0,
-            planar: true,
         }
     }
 }
@@ -780,23 +798,25 @@ impl Shape {
         Shape {
             least: self.least.min(other.least),
             most: self.most.max(other.most),
-            planar: self.planar && other.planar,
         }
     }
 
-    /// Adds a prepared segment of `k` points. +0 is tested by its bits: a -0
-    /// written as the first or last vertex must stay -0, which a planar emit
-    /// (writing z as +0) would not keep.
-    fn add(&mut self, p: &budget::Prepared, k: usize) {
+    /// Adds a segment of `k` points.
+    fn add(&mut self, k: usize) {
         self.least = self.least.min(k);
         self.most = self.most.max(k);
-        let zero = |z: f32| z.to_bits() == 0;
-        self.planar = self.planar
-            && zero(p.origin[2])
-            && zero(p.start[2])
-            && zero(p.end[2])
-            && p.points[..k].iter().all(|q| zero(q[2]));
     }
+}
+
+/// Whether every z of a prepared segment of `k` points is +0, by its bits: a -0
+/// written as the first or last vertex must stay -0, which a planar emit
+/// (writing z as +0) would not keep.
+fn in_plane(p: &budget::Prepared, k: usize) -> bool {
+    let zero = |z: f32| z.to_bits() == 0;
+    zero(p.origin[2])
+        && zero(p.start[2])
+        && zero(p.end[2])
+        && p.points[..k].iter().all(|q| zero(q[2]))
 }
 
 /// Packs the segments `range`, whose first point is `first` of the packed range,
@@ -815,7 +835,6 @@ fn pack_part<S: PackSource + ?Sized, const H: usize, const P: usize>(
     name: &(dyn Fn(usize) -> usize + Sync),
     (headers, points, bounds): Views<'_>,
 ) -> Result<Option<Shape>> {
-    use std::sync::atomic::Ordering::Relaxed;
     debug_assert_eq!(H as u64, header_bytes(plan.planar));
     debug_assert_eq!(P as u64, point_bytes(plan.planar));
     let mut headers = headers.into_chunks::<H>().0.into_iter();
@@ -829,13 +848,8 @@ fn pack_part<S: PackSource + ?Sized, const H: usize, const P: usize>(
         // same bytes as below, from its x and y alone.
         if plan.planar {
             if let Some(c) = segments.planar_cubic(i) {
-                shape.least = shape.least.min(4);
-                shape.most = shape.most.max(4);
-                if plan.stride.is_some_and(|room| 4 > room) {
-                    plan.stop.fetch_or(WIDER, Relaxed);
-                    return Ok(None);
-                }
-                if plan.stop.load(Relaxed) != 0 {
+                shape.add(4);
+                if plan.stops(4, false) {
                     return Ok(None);
                 }
                 let room = plan.stride.unwrap_or(point_room(4, true));
@@ -865,19 +879,8 @@ fn pack_part<S: PackSource + ?Sized, const H: usize, const P: usize>(
             source: Box::new(e),
         })?;
         let k = p.degree + 1;
-        shape.add(&p, k);
-        let flag = if plan.planar && !shape.planar {
-            OFF_PLANE
-        } else if plan.stride.is_some_and(|room| k > room) {
-            WIDER
-        } else {
-            0
-        };
-        if flag != 0 {
-            plan.stop.fetch_or(flag, Relaxed);
-            return Ok(None);
-        }
-        if plan.stop.load(Relaxed) != 0 {
+        shape.add(k);
+        if plan.stops(k, plan.planar && !in_plane(&p, k)) {
             return Ok(None);
         }
         // The slots past the degree are written too (`Prepared` zeroes them).
@@ -1847,9 +1850,10 @@ pub(crate) mod tests {
                 .unwrap(),
             Packing::Done(wide(Degrees::Cubic))
         );
-        // One z off the plane, in the last part: its points' z, or its origin's;
-        // then packed wide, strided still.
-        for z in [[0.0, 0.0, 1e-30, 0.0], [1.0; 4]] {
+        // One z off the plane, in the last part: its origin's (and points'), all
+        // of them, or only its inner points' (the box's centre and the ends at
+        // +0); then packed wide, strided still.
+        for z in [[0.0, 0.0, 1e-30, 0.0], [1.0; 4], [0.0, 1.0, -1.0, 0.0]] {
             segments[n - 1] = cubic(n - 1, z);
             assert_eq!(
                 pack_bytes(&segments, &strided()).0.unwrap(),

@@ -190,7 +190,7 @@ impl GpuTessellator {
                     EmitMapping::PerVertex => "emit_per_vertex",
                 };
                 let constants = [
-                    ("PLANAR", f64::from(u8::from(contents.planar))),
+                    ("PLANAR", contents.planar_constant()),
                     ("LISTED", self.listed.into()),
                 ];
                 build_specialized(
@@ -211,7 +211,7 @@ impl GpuTessellator {
                     ("MODE", mode.into()),
                     ("BOUNDS", bounds.into()),
                     ("DEGREES", contents.degrees.constant()),
-                    ("PLANAR", f64::from(u8::from(contents.planar))),
+                    ("PLANAR", contents.planar_constant()),
                     ("LISTED", self.listed.into()),
                 ];
                 if mode == 2 {
@@ -241,7 +241,7 @@ impl GpuTessellator {
                     ("MODE", 2.0),
                     ("BOUNDS", bounds.into()),
                     ("DEGREES", contents.degrees.constant()),
-                    ("PLANAR", f64::from(u8::from(contents.planar))),
+                    ("PLANAR", contents.planar_constant()),
                     ("LISTED", self.listed.into()),
                 ],
             ),

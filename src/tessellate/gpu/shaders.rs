@@ -103,6 +103,11 @@ impl Contents {
         degrees: Degrees::Any,
         planar: false,
     };
+
+    /// The count's and emit's `PLANAR` constant (shaders/input.wgsl).
+    pub(crate) fn planar_constant(self) -> f64 {
+        f64::from(u8::from(self.planar))
+    }
 }
 const FILL: &str = include_str!("../../../shaders/fill.wgsl");
 /// The emit's and the ceiling's counts and offsets (bindings 3 and 5).

@@ -342,6 +342,26 @@ pub(crate) trait PackSource: Sync {
     fn planar_cubic(&self, _i: usize) -> Option<budget::PlanarCubic> {
         None
     }
+    /// [`pack_part`] of this source, with the plan's header and point sizes as
+    /// constants. A method, so that a `dyn PackSource` is dispatched once a
+    /// part and the calls for each segment are static, inlined: through the
+    /// `dyn`, each segment's [`PackSource::planar_cubic`] was an indirect call
+    /// whose result came back through the stack, its reload the packing's
+    /// hottest instruction.
+    fn pack_part(
+        &self,
+        range: Range<usize>,
+        first: usize,
+        plan: &PartPlan<'_>,
+        name: &(dyn Fn(usize) -> usize + Sync),
+        views: Views<'_>,
+    ) -> Result<Option<Shape>> {
+        if plan.planar {
+            pack_part::<Self, 32, 8>(self, range, first, plan, name, views)
+        } else {
+            pack_part::<Self, 48, 16>(self, range, first, plan, name, views)
+        }
+    }
 }
 
 impl PackSource for &[Segment] {
@@ -710,13 +730,7 @@ pub(crate) fn pack_into<S: PackSource + ?Sized, V: PartViews>(
         stop: &stop,
     };
     let done = run_parallel(parts, |(r, first, mut v)| {
-        // (Each layout's header and point sizes, as constants.)
-        let views = v.views();
-        let packed = if plan.planar {
-            pack_part::<S, 32, 8>(segments, r, first, &part_plan, &name, views)
-        } else {
-            pack_part::<S, 48, 16>(segments, r, first, &part_plan, &name, views)
-        };
+        let packed = segments.pack_part(r, first, &part_plan, &name, v.views());
         (packed, v)
     });
     // The parts are in batch order, and each stops at its first error (or at a
@@ -748,7 +762,7 @@ pub(crate) fn pack_into<S: PackSource + ?Sized, V: PartViews>(
 
 /// What every part of a plan packs by: the room a strided plan gives each
 /// segment, the layout, and the flags the parts stop at.
-struct PartPlan<'a> {
+pub(crate) struct PartPlan<'a> {
     stride: Option<usize>,
     planar: bool,
     stop: &'a std::sync::atomic::AtomicU8,
@@ -778,7 +792,7 @@ impl PartPlan<'_> {
 /// What [`pack_part`] found of the segments it packed: the fewest and the most
 /// points of one (`usize::MAX` and 0 for none).
 #[derive(Debug, Clone, Copy)]
-struct Shape {
+pub(crate) struct Shape {
     least: usize,
     most: usize,
 }

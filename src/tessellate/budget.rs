@@ -456,7 +456,7 @@ pub(crate) struct CubicCount {
     max_level: u32,
 }
 
-/// Segments per block of [`CubicCount::block`].
+/// Segments per block of [`CubicCount::block_of`].
 pub(crate) const BLOCK: usize = 16;
 
 /// The count's ratio `max|Q''|/(8τ)` before its division: `(max|Q''|/8, τ)` in
@@ -589,11 +589,12 @@ impl CubicCount {
         self.block_of(segments.len(), |j| self.segment_ratio(&segments[j]), counts);
     }
 
-    /// [`CubicCount::block`] for `len` (at most [`BLOCK`]) segments whose ratios
-    /// `ratio(j)` gives ([`CubicCount::ratio`]). In stages over the block (the
-    /// ratios, their divisions, roots, estimates, then the counts): short loops of
-    /// independent iterations, which the processor overlaps, where one segment at
-    /// a time is a chain of two divisions and two roots that it waits on.
+    /// The counts of `CubicCount::block` (the tests' form) for `len` (at most
+    /// [`BLOCK`]) segments whose ratios `ratio(j)` gives ([`CubicCount::ratio`]).
+    /// In stages over the block (the ratios, their divisions, roots, estimates,
+    /// then the counts): short loops of independent iterations, which the
+    /// processor overlaps, where one segment at a time is a chain of two
+    /// divisions and two roots that it waits on.
     #[inline]
     pub(crate) fn block_of(
         &self,

@@ -119,12 +119,12 @@ impl GpuContext {
     /// handler and device-lost callback on it (replacing any the caller set): the
     /// renderer's own uncaptured errors on this device are then recorded there
     /// too (they no longer panic, as under wgpu's default handler) and come back as
-    /// [`Error::Gpu`](crate::Error::Gpu) from the next casteljau call. casteljau's
-    /// own work runs inside error scopes, so a renderer may set its handler again
-    /// after this call; only errors outside those scopes then go unseen by
-    /// casteljau. The device needs at least 4 storage buffers per
-    /// shader stage ([`GpuTessellator::new`](super::GpuTessellator::new) says so
-    /// otherwise; `wgpu::Limits::downlevel_defaults()` has them).
+    /// [`Error::Gpu`] from the next casteljau call. casteljau's own work runs
+    /// inside error scopes, so a renderer may set its handler again after this
+    /// call; only errors outside those scopes then go unseen by casteljau. The
+    /// device needs at least 4 storage buffers per shader stage
+    /// ([`GpuTessellator::new`](super::GpuTessellator::new) says so otherwise;
+    /// `wgpu::Limits::downlevel_defaults()` has them).
     /// Input and output go through staging memory unless the device was opened
     /// with `Features::MAPPABLE_PRIMARY_BUFFERS` and its adapter works in the
     /// host's memory (a CPU adapter or an integrated GPU): then the buffers

@@ -124,8 +124,8 @@ impl Workspace {
 }
 
 /// The host path's input buffers: the headers, the points and the segments'
-/// bounds (packed on the host: [`layout::stored_bound`]), and the segments and
-/// the bytes of points they hold.
+/// bounds (packed on the host: [`super::layout::stored_bound`]), and the
+/// segments and the bytes of points they hold.
 pub(super) type HostInput = (wgpu::Buffer, wgpu::Buffer, wgpu::Buffer, u64, u64);
 
 /// Bytes of one segment's placement.

@@ -76,15 +76,12 @@ fn max4(v: vec4<u32>) -> u32 {
 // Stores the exclusive prefix `acc` of the four values from values[i] (those
 // before the end); returns the prefix after them.
 fn write4(i: u32, acc: u32, v: vec4<u32>) -> u32 {
-    var a = acc;
-    store1(i, a);
-    a = add_saturating(a, v.x);
-    store1(i + 1u, a);
-    a = add_saturating(a, v.y);
-    store1(i + 2u, a);
-    a = add_saturating(a, v.z);
-    store1(i + 3u, a);
-    return add_saturating(a, v.w);
+    let p = prefixes4(acc, v);
+    store1(i, p.x);
+    store1(i + 1u, p.y);
+    store1(i + 2u, p.z);
+    store1(i + 3u, p.w);
+    return add_saturating(p.w, v.w);
 }
 
 fn store1(i: u32, x: u32) {

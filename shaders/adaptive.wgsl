@@ -7,9 +7,9 @@
 // The placement is tried when the uniform count is at most this (and more than
 // one). lavapipe ends an invocation's loops after 65535 iterations in all (each
 // loop entry costs its iterations plus one); a round of P pieces costs at most
-// about 6P + 160 (the pass that checks and measures the pieces, with its bin
-// searches and spreads, and the tables), so ten rounds of at most 512 pieces stay
-// near 32,000.
+// about 3P + 40 (the loop that checks and measures the pieces, and its bin
+// searches), and an invocation runs at most two rounds, so 512 pieces stay
+// near 3,200.
 // A check loop that did not reach its end is never taken as a pass.
 const ADAPTIVE_PIECES: u32 = 512u;
 const ROUNDS: u32 = 10u;
@@ -34,47 +34,88 @@ fn lerp3(x: vec3<f32>, y: vec3<f32>, t: f32) -> vec3<f32> {
     return (1.0 - t) * x + t * y;
 }
 
-// The segments the first count deferred (their first placement failed its check),
-// for the second: the count of them, then their indices (in no particular order).
-// Counted apart, each in full, they run side by side with others that also need
-// more rounds, instead of holding up the lanes beside them that passed at once.
+// The segments whose count is left to a later pass, in two lists that the
+// passes take in turn: list r (its half r % 2, from r·segment_count) holds those
+// whose next round is r. The first count lists in list 1 the segments whose
+// first placement fails its check; the pass of list 1 counts them again from the
+// first round (measuring it) through the second; the pass of list r > 1 runs
+// round r alone, from the state the round before stored (its placement's words
+// and, in the count's word, the pieces and the least count: `defer_round`); each
+// lists in list r + 1 the segments whose round failed. So every round runs on a
+// list of the segments that need it, side by side, instead of holding up the
+// lanes beside them that passed: on lavapipe a group of 8 lanes runs a loop as
+// often as its slowest lane needs (in one pass, 85 % of the groups held a
+// segment that needed more than one round).
 struct Retries {
-    count: atomic<u32>,
+    // the lengths of lists 0 and 1 (the halves of `list`)
+    count: array<atomic<u32>, 2>,
+    // the round whose list the next retry pass takes (written by `retry_dispatch`)
+    round: u32,
+    unused: u32,
     list: array<u32>,
 }
 @group(0) @binding(7) var<storage, read_write> retries: Retries;
 
-// The second count's workgroups, for its indirect dispatch: as many as the list
-// needs, over a 2D grid as `dispatch_linear` lays them out (an invocation past
-// the list costs lavapipe the zeroing of this code's function-local arrays).
+// The next retry pass's workgroups, for its indirect dispatch: as many as its
+// list needs, over a 2D grid as `dispatch_linear` lays them out (an invocation
+// past the list costs lavapipe the zeroing of this code's function-local
+// arrays). It advances the round and empties the list the pass fills.
 @group(0) @binding(8) var<storage, read_write> retry_groups: array<u32, 4>;
-
 @compute @workgroup_size(1)
 fn retry_dispatch() {
-    let groups = (min(atomicLoad(&retries.count), params.segment_count) + 63u) / 64u;
+    let round = retries.round + 1u;
+    retries.round = round;
+    let listed = min(atomicLoad(&retries.count[round % 2u]), params.segment_count);
+    atomicStore(&retries.count[(round + 1u) % 2u], 0u);
+    let groups = (listed + 63u) / 64u;
     retry_groups[0] = min(groups, 65535u);
     retry_groups[1] = (groups + 65534u) / 65535u;
     retry_groups[2] = 1u;
 }
 
-// The second count: every segment the first deferred, counted in full (the same
-// rounds, from the first, as a count without deferring).
+// Segment `i` of the list the current retry pass takes, if there is one.
+fn listed_segment(gid: vec3<u32>, groups: vec3<u32>) -> u32 {
+    let i = linear_index(gid, groups);
+    let round = retries.round;
+    if i < min(atomicLoad(&retries.count[round % 2u]), params.segment_count) {
+        return retries.list[(round % 2u) * params.segment_count + i];
+    }
+    return DEFERRED;
+}
+
+// The pass of list 1: each segment counted again from the first round (the
+// first count stopped at its first failing piece), through the second.
 @compute @workgroup_size(64)
 fn count_retry(
     @builtin(global_invocation_id) gid: vec3<u32>,
     @builtin(num_workgroups) groups: vec3<u32>,
 ) {
-    let i = linear_index(gid, groups);
-    if i < min(atomicLoad(&retries.count), params.segment_count) {
-        count_segment(retries.list[i], false);
+    let index = listed_segment(gid, groups);
+    if index != DEFERRED {
+        count_segment(index, Rounds(0u, 1u, false));
+    }
+}
+
+// The pass of list r > 1 (r = retries.round): round r of each segment, from the
+// state that round r − 1 stored.
+@compute @workgroup_size(64)
+fn count_round(
+    @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(num_workgroups) groups: vec3<u32>,
+) {
+    let index = listed_segment(gid, groups);
+    if index != DEFERRED {
+        let round = retries.round;
+        count_segment(index, Rounds(round, round, true));
     }
 }
 
 // The vertex count of segment `index` in adaptive mode (0: over max_level), its
-// placement written; DEFERRED (no count written, its placement left to the
-// second) where `deferring` and its first placement fails the check: the
-// segment is listed for the second count.
-fn adaptive_count(index: u32, n: u32, e: i32, tau: f32, ratio: f32, deferring: bool) -> u32 {
+// placement written, from `rounds`. DEFERRED where those rounds did not settle
+// it (no count written): the segment is listed for the pass of round
+// rounds.last + 1. The first count defers a segment at its first failing piece,
+// without measuring its pieces or storing a state.
+fn adaptive_count(index: u32, n: u32, e: i32, tau: f32, ratio: f32, rounds: Rounds) -> u32 {
     let pieces = exact_pieces(ratio);
     var total = pieces;
     var placed = 0u;
@@ -91,9 +132,11 @@ fn adaptive_count(index: u32, n: u32, e: i32, tau: f32, ratio: f32, deferring: b
             h.e2 = scale3(point_of(base + 3u), -e) - q2;
         }
         h.largest = max(max(length(h.e0), length(h.e1)), length(h.e2));
-        placed = adaptive_placement(index, h, tau, pieces, deferring);
+        placed = adaptive_placement(index, h, tau, pieces, rounds);
         if placed == DEFERRED {
-            retries.list[atomicAdd(&retries.count, 1u)] = index;
+            let list = (rounds.last + 1u) % 2u;
+            let at = atomicAdd(&retries.count[list], 1u);
+            retries.list[list * params.segment_count + at] = index;
             return DEFERRED;
         }
     }
@@ -285,15 +328,52 @@ fn quantized_pair(table: ptr<function, array<f32, 33>>, i: u32, previous: ptr<fu
     return low | (quantized_mass(table, i + 1u, previous) << 16u);
 }
 
-// Adds `mass`, spread evenly over [a, b] (2^-24 units), to the bins.
+// Adds `mass`, spread evenly over [a, b] (2^-24 units), to the bins: to each bin
+// `per` times its overlap with [a, b], in straight-line code, each bin at a
+// constant index once inlined (a loop over the bins that [a, b] meets indexes
+// the array at run time, which keeps it in memory on lavapipe).
 fn spread(bins: ptr<function, array<f32, 32>>, a: u32, b: u32, mass: f32) {
     let per = mass / f32(b - a);
-    var at = a;
-    while at < b {
-        let i = at / BIN;
-        let stop = min((i + 1u) * BIN, b);
-        (*bins)[i] += per * f32(stop - at);
-        at = stop;
+    spread_bin(bins, 0u, a, b, per);
+    spread_bin(bins, 1u, a, b, per);
+    spread_bin(bins, 2u, a, b, per);
+    spread_bin(bins, 3u, a, b, per);
+    spread_bin(bins, 4u, a, b, per);
+    spread_bin(bins, 5u, a, b, per);
+    spread_bin(bins, 6u, a, b, per);
+    spread_bin(bins, 7u, a, b, per);
+    spread_bin(bins, 8u, a, b, per);
+    spread_bin(bins, 9u, a, b, per);
+    spread_bin(bins, 10u, a, b, per);
+    spread_bin(bins, 11u, a, b, per);
+    spread_bin(bins, 12u, a, b, per);
+    spread_bin(bins, 13u, a, b, per);
+    spread_bin(bins, 14u, a, b, per);
+    spread_bin(bins, 15u, a, b, per);
+    spread_bin(bins, 16u, a, b, per);
+    spread_bin(bins, 17u, a, b, per);
+    spread_bin(bins, 18u, a, b, per);
+    spread_bin(bins, 19u, a, b, per);
+    spread_bin(bins, 20u, a, b, per);
+    spread_bin(bins, 21u, a, b, per);
+    spread_bin(bins, 22u, a, b, per);
+    spread_bin(bins, 23u, a, b, per);
+    spread_bin(bins, 24u, a, b, per);
+    spread_bin(bins, 25u, a, b, per);
+    spread_bin(bins, 26u, a, b, per);
+    spread_bin(bins, 27u, a, b, per);
+    spread_bin(bins, 28u, a, b, per);
+    spread_bin(bins, 29u, a, b, per);
+    spread_bin(bins, 30u, a, b, per);
+    spread_bin(bins, 31u, a, b, per);
+}
+
+// Bin i's part of `spread`: nothing where [a, b] misses it.
+fn spread_bin(bins: ptr<function, array<f32, 32>>, i: u32, a: u32, b: u32, per: f32) {
+    let low = max(a, i * BIN);
+    let high = min(b, (i + 1u) * BIN);
+    if high > low {
+        (*bins)[i] += per * f32(high - low);
     }
 }
 
@@ -305,66 +385,109 @@ fn add_sample(table: ptr<function, array<f32, 33>>, h: Hodograph, i: u32, previo
     return rho;
 }
 
-// The placement of segment `index` with hodograph h for the scaled tolerance tau
-// and the uniform count `uniform` (> 1): its pieces, the placement written; 0
-// where it takes the uniform count (its placement the caller's to write);
-// DEFERRED where `deferring` and the first placement fails the check (the words
-// the check stored are the second count's to overwrite).
-fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32, deferring: bool) -> u32 {
-    var table: array<f32, 33>;
-    let root = 1.0 / sqrt(tau);
-    // The density at the BINS + 1 sample points, summed into the table as an
-    // upper sum (src/tessellate/adaptive.rs, "Placement"), in straight-line code:
-    // each sample's t is a constant and each T[i] written at a constant index once
-    // inlined (as a loop, the samples took lavapipe a sixth more of the count).
-    var rho = sqrt(normal_curvature(h, 0.0) * 0.125) * root;
-    rho = add_sample(&table, h, 1u, rho, root);
-    rho = add_sample(&table, h, 2u, rho, root);
-    rho = add_sample(&table, h, 3u, rho, root);
-    rho = add_sample(&table, h, 4u, rho, root);
-    rho = add_sample(&table, h, 5u, rho, root);
-    rho = add_sample(&table, h, 6u, rho, root);
-    rho = add_sample(&table, h, 7u, rho, root);
-    rho = add_sample(&table, h, 8u, rho, root);
-    rho = add_sample(&table, h, 9u, rho, root);
-    rho = add_sample(&table, h, 10u, rho, root);
-    rho = add_sample(&table, h, 11u, rho, root);
-    rho = add_sample(&table, h, 12u, rho, root);
-    rho = add_sample(&table, h, 13u, rho, root);
-    rho = add_sample(&table, h, 14u, rho, root);
-    rho = add_sample(&table, h, 15u, rho, root);
-    rho = add_sample(&table, h, 16u, rho, root);
-    rho = add_sample(&table, h, 17u, rho, root);
-    rho = add_sample(&table, h, 18u, rho, root);
-    rho = add_sample(&table, h, 19u, rho, root);
-    rho = add_sample(&table, h, 20u, rho, root);
-    rho = add_sample(&table, h, 21u, rho, root);
-    rho = add_sample(&table, h, 22u, rho, root);
-    rho = add_sample(&table, h, 23u, rho, root);
-    rho = add_sample(&table, h, 24u, rho, root);
-    rho = add_sample(&table, h, 25u, rho, root);
-    rho = add_sample(&table, h, 26u, rho, root);
-    rho = add_sample(&table, h, 27u, rho, root);
-    rho = add_sample(&table, h, 28u, rho, root);
-    rho = add_sample(&table, h, 29u, rho, root);
-    rho = add_sample(&table, h, 30u, rho, root);
-    rho = add_sample(&table, h, 31u, rho, root);
-    rho = add_sample(&table, h, 32u, rho, root);
-    if !is_finite(table[BINS]) {
+// Defers segment `index` after a failed round (not the last) to the next, whose
+// table is `table` (cumulative, finite) and least count `least`: stores the
+// placement's words and the pieces that round computes at its start (the words
+// in the placement's, the pieces and `least` in the count's word) and returns
+// DEFERRED; or returns 0 where that round would take the uniform count
+// `uniform`.
+fn defer_round(index: u32, table: ptr<function, array<f32, 33>>, least: u32, uniform: u32) -> u32 {
+    // (A round after the first has no bias.)
+    let want = max(ceil((*table)[BINS]), f32(least));
+    if !(want < f32(uniform)) {
         return 0u;
     }
+    write_placement(index, quantize(table));
+    counts[index] = u32(want) | (least << 16u);
+    return DEFERRED;
+}
+
+// The placement of segment `index` with hodograph h for the scaled tolerance tau
+// and the uniform count `uniform` (> 1), its `rounds`: its pieces, the placement
+// written; 0 where it takes the uniform count (its placement the caller's to
+// write); DEFERRED where the rounds' last failed and is not round ROUNDS − 1 (its
+// state stored by `defer_round`, but after the first count's round, which checks
+// its pieces up to the first failure alone: the pass of list 1 runs that round
+// again, measuring them). The rounds are those of one count that runs them all in
+// one loop, as src/tessellate/adaptive.rs does.
+fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32, rounds: Rounds) -> u32 {
+    let first = rounds.first;
+    let last = rounds.last;
+    let deferring = !rounds.resume && last == 0u;
+    var table: array<f32, 33>;
     // After a failure at N pieces, the next placement has at least N (a second
     // failure at N: N + max(1, N/GROWTH)).
     var least = 1u;
-    let at = params.placement_base + index * PLACEMENT_WORDS;
-    for (var round = 0u; round < ROUNDS; round += 1u) {
-        let bias = select(1.0, BIAS, round == 0u);
-        let want = max(ceil(table[BINS] * bias), f32(least));
-        if !(want < f32(uniform)) {
+    var resumed = 0u;
+    if !rounds.resume {
+        let root = 1.0 / sqrt(tau);
+        // The density at the BINS + 1 sample points, summed into the table as an
+        // upper sum (src/tessellate/adaptive.rs, "Placement"), in straight-line
+        // code: each sample's t is a constant and each T[i] written at a constant
+        // index once inlined (as a loop, the samples took lavapipe a sixth more of
+        // the count).
+        var rho = sqrt(normal_curvature(h, 0.0) * 0.125) * root;
+        rho = add_sample(&table, h, 1u, rho, root);
+        rho = add_sample(&table, h, 2u, rho, root);
+        rho = add_sample(&table, h, 3u, rho, root);
+        rho = add_sample(&table, h, 4u, rho, root);
+        rho = add_sample(&table, h, 5u, rho, root);
+        rho = add_sample(&table, h, 6u, rho, root);
+        rho = add_sample(&table, h, 7u, rho, root);
+        rho = add_sample(&table, h, 8u, rho, root);
+        rho = add_sample(&table, h, 9u, rho, root);
+        rho = add_sample(&table, h, 10u, rho, root);
+        rho = add_sample(&table, h, 11u, rho, root);
+        rho = add_sample(&table, h, 12u, rho, root);
+        rho = add_sample(&table, h, 13u, rho, root);
+        rho = add_sample(&table, h, 14u, rho, root);
+        rho = add_sample(&table, h, 15u, rho, root);
+        rho = add_sample(&table, h, 16u, rho, root);
+        rho = add_sample(&table, h, 17u, rho, root);
+        rho = add_sample(&table, h, 18u, rho, root);
+        rho = add_sample(&table, h, 19u, rho, root);
+        rho = add_sample(&table, h, 20u, rho, root);
+        rho = add_sample(&table, h, 21u, rho, root);
+        rho = add_sample(&table, h, 22u, rho, root);
+        rho = add_sample(&table, h, 23u, rho, root);
+        rho = add_sample(&table, h, 24u, rho, root);
+        rho = add_sample(&table, h, 25u, rho, root);
+        rho = add_sample(&table, h, 26u, rho, root);
+        rho = add_sample(&table, h, 27u, rho, root);
+        rho = add_sample(&table, h, 28u, rho, root);
+        rho = add_sample(&table, h, 29u, rho, root);
+        rho = add_sample(&table, h, 30u, rho, root);
+        rho = add_sample(&table, h, 31u, rho, root);
+        rho = add_sample(&table, h, 32u, rho, root);
+        if !is_finite(table[BINS]) {
             return 0u;
         }
-        let pieces = u32(want);
-        let w = quantize(&table);
+    } else {
+        // The state round first − 1 stored (`defer_round`).
+        resumed = counts[index];
+        least = resumed >> 16u;
+    }
+    let at = params.placement_base + index * PLACEMENT_WORDS;
+    for (var round = first; round <= last && round < ROUNDS; round += 1u) {
+        var pieces: u32;
+        var w: Words;
+        if rounds.resume && round == first {
+            pieces = resumed & 0xffffu;
+            w = Words(
+                vec4<u32>(levels[at], levels[at + 1u], levels[at + 2u], levels[at + 3u]),
+                vec4<u32>(levels[at + 4u], levels[at + 5u], levels[at + 6u], levels[at + 7u]),
+                vec4<u32>(levels[at + 8u], levels[at + 9u], levels[at + 10u], levels[at + 11u]),
+                vec4<u32>(levels[at + 12u], levels[at + 13u], levels[at + 14u], levels[at + 15u]),
+            );
+        } else {
+            let bias = select(1.0, BIAS, round == 0u);
+            let want = max(ceil(table[BINS] * bias), f32(least));
+            if !(want < f32(uniform)) {
+                return 0u;
+            }
+            pieces = u32(want);
+            w = quantize(&table);
+        }
         var all = true;
         var a = 0u;
         var bin = 0u;
@@ -412,12 +535,45 @@ fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32, deferrin
             return pieces;
         }
         least = select(pieces, pieces + max(pieces / GROWTH, 1u), least == pieces);
+        // (Straight-line code: the tables at constant indices.)
         table[0] = 0.0;
-        for (var i = 0u; i < BINS; i += 1u) {
-            table[i + 1u] = table[i] + bins[i];
-        }
+        table[1] = table[0] + bins[0];
+        table[2] = table[1] + bins[1];
+        table[3] = table[2] + bins[2];
+        table[4] = table[3] + bins[3];
+        table[5] = table[4] + bins[4];
+        table[6] = table[5] + bins[5];
+        table[7] = table[6] + bins[6];
+        table[8] = table[7] + bins[7];
+        table[9] = table[8] + bins[8];
+        table[10] = table[9] + bins[9];
+        table[11] = table[10] + bins[10];
+        table[12] = table[11] + bins[11];
+        table[13] = table[12] + bins[12];
+        table[14] = table[13] + bins[13];
+        table[15] = table[14] + bins[14];
+        table[16] = table[15] + bins[15];
+        table[17] = table[16] + bins[16];
+        table[18] = table[17] + bins[17];
+        table[19] = table[18] + bins[18];
+        table[20] = table[19] + bins[19];
+        table[21] = table[20] + bins[20];
+        table[22] = table[21] + bins[21];
+        table[23] = table[22] + bins[22];
+        table[24] = table[23] + bins[23];
+        table[25] = table[24] + bins[24];
+        table[26] = table[25] + bins[25];
+        table[27] = table[26] + bins[26];
+        table[28] = table[27] + bins[27];
+        table[29] = table[28] + bins[28];
+        table[30] = table[29] + bins[29];
+        table[31] = table[30] + bins[30];
+        table[32] = table[31] + bins[31];
         if !is_finite(table[BINS]) {
             return 0u;
+        }
+        if round == last && round + 1u < ROUNDS {
+            return defer_round(index, &table, least, uniform);
         }
     }
     return 0u;

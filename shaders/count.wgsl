@@ -160,12 +160,27 @@ fn exact_pieces(r: f32) -> u32 {
     return n;
 }
 
-// What adaptive mode's first count returns for a segment it leaves to the second
-// (shaders/adaptive.wgsl): nothing is written for it but its level.
+// What adaptive mode's count returns for a segment it leaves to a later pass
+// (shaders/adaptive.wgsl): nothing is written for it but its level (and a state
+// for the next round).
 const DEFERRED: u32 = 0xffffffffu;
 
+// The rounds of adaptive mode's placement one count runs (shaders/adaptive.wgsl
+// `adaptive_placement`): from `first` (0: from the density; with `resume`, from
+// the state round first − 1 stored) to `last`. Constants in each entry point but
+// the later rounds' `first` and `last`, so that lavapipe (which runs both sides
+// of a branch) runs only the code of its own case.
+struct Rounds {
+    first: u32,
+    last: u32,
+    resume: bool,
+}
+
+// The first count: the first round, up to the first piece that fails.
+const FIRST_COUNT: Rounds = Rounds(0u, 0u, false);
+
 // No barrier and no atomic but on a refusal: the largest count is the scan's.
-// (In adaptive mode, also one atomic per segment deferred to the second count.)
+// (In adaptive mode, also one atomic per segment deferred to a later pass.)
 // Adaptive mode's count: one segment an invocation (its rounds differ between
 // segments).
 @compute @workgroup_size(64)
@@ -175,7 +190,7 @@ fn count(
 ) {
     let index = linear_index(gid, groups);
     if index < params.segment_count {
-        count_segment(index, true);
+        count_segment(index, FIRST_COUNT);
     }
 }
 
@@ -206,7 +221,7 @@ fn counted_within(index: u32) -> vec2<u32> {
     if index >= params.segment_count {
         return vec2<u32>(0u);
     }
-    let c = counted(index, true);
+    let c = counted(index, FIRST_COUNT);
     levels[index] = c.x;
     return c;
 }
@@ -249,8 +264,8 @@ fn refuse(index: u32) -> vec2<u32> {
 }
 
 // Counts segment `index`: writes its level and count.
-fn count_segment(index: u32, deferring: bool) {
-    let c = counted(index, deferring);
+fn count_segment(index: u32, rounds: Rounds) {
+    let c = counted(index, rounds);
     levels[index] = c.x;
     if c.y != DEFERRED {
         counts[index] = c.y;
@@ -258,10 +273,10 @@ fn count_segment(index: u32, deferring: bool) {
 }
 
 // Segment `index`'s level and vertex count, a refusal and a count over max_level
-// noted in the status. In adaptive mode, `deferring` leaves a segment whose first
-// placement fails its check to the second count (`count_retry`), which counts it
-// again in full: its count is DEFERRED, to be written by the second.
-fn counted(index: u32, deferring: bool) -> vec2<u32> {
+// noted in the status. In adaptive mode, the placement's `rounds`: a segment that
+// they leave unsettled goes to the list of a later pass (shaders/adaptive.wgsl),
+// its count DEFERRED, to be written by that pass.
+fn counted(index: u32, rounds: Rounds) -> vec2<u32> {
     var n = 0u;
     var e = 0;
     var r = 0.0;
@@ -375,7 +390,7 @@ fn counted(index: u32, deferring: bool) -> vec2<u32> {
             vertices = pieces + 1u;
         }
     } else {
-        vertices = adaptive_count(index, n, e, tau, ratio, deferring);
+        vertices = adaptive_count(index, n, e, tau, ratio, rounds);
         if vertices == DEFERRED {
             return vec2<u32>(level, DEFERRED);
         }

@@ -700,15 +700,21 @@ impl GpuTessellator {
         })?;
         let adaptive = call.options.subdivision == crate::Subdivision::Adaptive;
         let levels = self.levels(ws, adaptive);
-        // Adaptive mode counts in two passes: the segments whose first placement
-        // fails go to a list, and the second pass counts them in full.
+        // Adaptive mode counts in passes: the segments whose first placement
+        // fails go to a list, the next pass counts them from the first round
+        // through the second, and each pass after it runs one more round of the
+        // segments the pass before listed (shaders/adaptive.wgsl `Retries`).
         let retry = if adaptive {
-            Some((
-                self.kernel(Kernel::CountAdaptiveDispatch)?,
+            let retry_kernel = |resume| {
                 self.kernel(Kernel::CountAdaptiveRetry {
                     bounds: bounds_mode,
                     contents: input.contents,
-                })?,
+                    resume,
+                })
+            };
+            Some((
+                self.kernel(Kernel::CountAdaptiveDispatch)?,
+                (retry_kernel(false)?, retry_kernel(true)?),
                 self.retries(ws),
             ))
         } else {
@@ -784,26 +790,31 @@ impl GpuTessellator {
                 (6, bounds_view),
             ];
             if let Some((_, _, (retries, _))) = &retry {
-                encoder.clear_buffer(retries, 0, Some(4));
+                encoder.clear_buffer(retries, 0, Some(passes::RETRIES_HEADER));
                 bindings.push((7, retries));
             }
             // (Exact and pow2 mode count four segments an invocation.)
             let invocations = if adaptive { n } else { n.div_ceil(4) };
             self.encode_pass(&mut encoder, &count_kernel, &bindings, &views, invocations);
-            if let Some((dispatch, kernel, (retries, groups))) = &retry {
-                // The second count, over the deferred segments alone.
-                self.encode_pass(
-                    &mut encoder,
-                    dispatch,
-                    &[(0, &ws.params), (7, retries), (8, groups)],
-                    &[],
-                    1,
-                );
-                let group = self.bind_at(kernel, &bindings, &views);
-                let mut pass = encoder.begin_compute_pass(&Default::default());
-                pass.set_pipeline(kernel);
-                pass.set_bind_group(0, &group, &[]);
-                pass.dispatch_workgroups_indirect(groups, 0);
+            if let Some((dispatch, (retry, round), (retries, groups))) = &retry {
+                // The later counts, each over the segments the one before listed
+                // (rounds 1 to ROUNDS − 1), dispatched as many as its list needs.
+                let retry = (retry, self.bind_at(retry, &bindings, &views));
+                let round = (round, self.bind_at(round, &bindings, &views));
+                for r in 1..crate::tessellate::adaptive::ROUNDS {
+                    self.encode_pass(
+                        &mut encoder,
+                        dispatch,
+                        &[(0, &ws.params), (7, retries), (8, groups)],
+                        &[],
+                        1,
+                    );
+                    let (kernel, group) = if r == 1 { &retry } else { &round };
+                    let mut pass = encoder.begin_compute_pass(&Default::default());
+                    pass.set_pipeline(kernel);
+                    pass.set_bind_group(0, group, &[]);
+                    pass.dispatch_workgroups_indirect(groups, 0);
+                }
             }
             if let Some(t) = &placements {
                 // Adaptive mode's emit fetches the placements from a texture.

@@ -793,7 +793,13 @@ impl GpuTessellator {
                 contents,
             })?;
             if adaptive {
-                self.kernel(Kernel::CountAdaptiveRetry { bounds, contents })?;
+                for resume in [false, true] {
+                    self.kernel(Kernel::CountAdaptiveRetry {
+                        bounds,
+                        contents,
+                        resume,
+                    })?;
+                }
                 self.kernel(Kernel::CountAdaptiveDispatch)?;
             }
             for layout in [self.layout, VertexLayout::Vec4] {

@@ -12,6 +12,10 @@ use super::textures::{self, InputTextures, ScanQuads, SegmentTexels, Texels};
 use super::{EmitMapping, GpuTessellator, MAX_GROUPS, WORKGROUP, shaders};
 use crate::error::{Error, Result};
 
+/// The bytes before adaptive mode's lists of deferred segments (shaders/adaptive.wgsl
+/// `Retries`: two lengths and the round, cleared before each count).
+pub(super) const RETRIES_HEADER: u64 = 16;
+
 /// A kernel built on first use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub(super) enum Kernel {
@@ -30,13 +34,16 @@ pub(super) enum Kernel {
         bounds: u32,
         contents: shaders::Contents,
     },
-    /// Adaptive mode's second count, of the segments the first deferred (its
-    /// constants as the first's).
+    /// Adaptive mode's later counts, each of the segments the pass before it
+    /// listed (its constants as the first count's): the pass of list 1 (from the
+    /// first round, through the second) or, `resume`, of a later list (one round,
+    /// from the state the round before stored). shaders/adaptive.wgsl.
     CountAdaptiveRetry {
         bounds: u32,
         contents: shaders::Contents,
+        resume: bool,
     },
-    /// The workgroups of adaptive mode's second count.
+    /// The workgroups of adaptive mode's next later count, and its round.
     CountAdaptiveDispatch,
 }
 
@@ -106,9 +113,10 @@ pub(super) struct Workspace {
     /// Bound to the count's bounds binding where the count computes them (the
     /// caller's buffers: none packed).
     pub no_bounds: Texels,
-    /// Adaptive mode's list of the segments its first count deferred to the
-    /// second (a count, then one index per segment), and the second count's
-    /// indirect dispatch; made on first use.
+    /// Adaptive mode's two lists of the segments left to its later counts (two
+    /// lengths, the round, then two halves of one index per segment:
+    /// shaders/adaptive.wgsl `Retries`), and the later counts' indirect dispatch;
+    /// made on first use.
     pub retries: Option<(wgpu::Buffer, wgpu::Buffer)>,
     /// Adaptive mode's placements as its emit fetches them (copied after the
     /// count, [`textures::PLACEMENT_TEXELS`] a segment); made on first use.
@@ -232,11 +240,19 @@ impl GpuTessellator {
                     )
                 }
             }
-            Kernel::CountAdaptiveRetry { bounds, contents } => build_specialized(
+            Kernel::CountAdaptiveRetry {
+                bounds,
+                contents,
+                resume,
+            } => build_specialized(
                 device,
-                "count adaptive retry",
+                if resume {
+                    "count adaptive round"
+                } else {
+                    "count adaptive retry"
+                },
                 shaders::COUNT_ADAPTIVE,
-                "count_retry",
+                if resume { "count_round" } else { "count_retry" },
                 &[
                     ("MODE", 2.0),
                     ("BOUNDS", bounds.into()),
@@ -487,10 +503,10 @@ impl GpuTessellator {
         Ok(t)
     }
 
-    /// Adaptive mode's list of deferred segments and the second count's dispatch
+    /// Adaptive mode's lists of deferred segments and the later counts' dispatch
     /// ([`Workspace::retries`]).
     pub(super) fn retries(&self, ws: &mut Workspace) -> (wgpu::Buffer, wgpu::Buffer) {
-        let bytes = 4 + ws.segment_capacity * 4;
+        let bytes = RETRIES_HEADER + 2 * ws.segment_capacity * 4;
         ws.retries
             .get_or_insert_with(|| {
                 (

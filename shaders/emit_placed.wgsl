@@ -19,6 +19,12 @@ fn placement_word(index: u32, w: u32) -> u32 {
     return word_of(placement_texel(index, w >> 2u), w & 3u);
 }
 
+// Word w (0 to 15) of a placement.
+fn word_in(words: Words, w: u32) -> u32 {
+    let v = select(select(words.a, words.b, w >= 4u), select(words.c, words.d, w >= 12u), w >= 8u);
+    return word_of(v, w & 3u);
+}
+
 // Segment `index`'s placement.
 fn load_placement(index: u32) -> Words {
     return Words(
@@ -85,16 +91,21 @@ fn emit_placed(segment: Segment, index: u32, first: u32, pieces: u32) {
 // A loop of its own, beside emit_placed's: one loop choosing per vertex between
 // the loaded breakpoint and the table's made the emit 10 % slower on lavapipe
 // (1M cubics at 0.25: 154-160 ms against 139-148, alternated in the same minutes).
+// Its four texels fetched once, each breakpoint chosen from them: on lavapipe a
+// fetch a vertex took longer (1M cubics at 0.25: the emit's minima 47.6-48.4 ms
+// against 43.8-44.1, alternated in the same minutes).
 fn emit_listed(segment: Segment, index: u32, first: u32, pieces: u32) {
     if CUBICS_ONLY {
         let c = load_cubic(segment);
+        let words = load_placement(index);
         for (var k = 1u; k < pieces; k += 1u) {
-            store(first + k, cubic_vertex(c, f32(placement_word(index, k - 1u)) * GRID));
+            store(first + k, cubic_vertex(c, f32(word_in(words, k - 1u)) * GRID));
         }
         return;
     }
     let c = load_curve(segment);
+    let words = load_placement(index);
     for (var k = 1u; k < pieces; k += 1u) {
-        store(first + k, vertex(segment, c, k, pieces, placement_word(index, k - 1u)));
+        store(first + k, vertex(segment, c, k, pieces, word_in(words, k - 1u)));
     }
 }

@@ -119,6 +119,9 @@ fn adaptive_count(index: u32, n: u32, e: i32, tau: f32, ratio: f32, rounds: Roun
     let pieces = exact_pieces(ratio);
     var total = pieces;
     var placed = 0u;
+    let all_ones = vec4<u32>(0xffffffffu);
+    let uniform_words = Words(all_ones, all_ones, all_ones, all_ones);
+    var words = uniform_words;
     if (n == 2u || is_cubic(n)) && pieces >= 2u && pieces <= ADAPTIVE_PIECES {
         let base = first_point_of(index);
         let q0 = scale3(point_of(base), -e);
@@ -132,19 +135,26 @@ fn adaptive_count(index: u32, n: u32, e: i32, tau: f32, ratio: f32, rounds: Roun
             h.e2 = scale3(point_of(base + 3u), -e) - q2;
         }
         h.largest = max(max(length(h.e0), length(h.e1)), length(h.e2));
-        placed = adaptive_placement(index, h, tau, pieces, rounds);
+        placed = adaptive_placement(index, h, tau, pieces, rounds, &words);
         if placed == DEFERRED {
             let list = (rounds.last + 1u) % 2u;
             let at = atomicAdd(&retries.count[list], 1u);
             retries.list[list * params.segment_count + at] = index;
-            return DEFERRED;
         }
+    }
+    // The placement's one store, by every invocation: on lavapipe every store
+    // runs whether or not a lane takes its branch (so the uniform count's, a
+    // listed placement's and a table's, as three, cost all three), and each is a
+    // loop over the lanes.
+    if placed == 0u {
+        words = uniform_words;
+    }
+    write_placement(index, words);
+    if placed == DEFERRED {
+        return DEFERRED;
     }
     if placed != 0u {
         total = placed;
-    } else {
-        let all_ones = vec4<u32>(0xffffffffu);
-        write_placement(index, Words(all_ones, all_ones, all_ones, all_ones));
     }
     if total == 0u || total > (1u << params.max_level) {
         return 0u;
@@ -173,14 +183,28 @@ fn write_placement(index: u32, w: Words) {
     levels[at + 15u] = w.d.w;
 }
 
-// Ends segment `index`'s placement w, passed: its table, or for a placement
-// `listed` (its breakpoints already stored) the word that marks it placed.
-fn finish_placement(index: u32, w: Words, listed: bool) {
-    if listed {
-        levels[params.placement_base + index * PLACEMENT_WORDS + 15u] = 0u;
-    } else {
-        write_placement(index, w);
-    }
+// A placement's words: `listed`, its breakpoints (with word 15 0: placed),
+// else its table w.
+fn finished(w: Words, breakpoints: Words, listed: bool) -> Words {
+    return Words(
+        select(w.a, breakpoints.a, listed),
+        select(w.b, breakpoints.b, listed),
+        select(w.c, breakpoints.c, listed),
+        select(w.d, breakpoints.d, listed),
+    );
+}
+
+// `words` with word j (0 to 15) set to x where `on`.
+fn with_word(words: Words, j: u32, x: u32, on: bool) -> Words {
+    let at = vec4<u32>(select(PLACEMENT_WORDS, j, on));
+    let v = vec4<u32>(x);
+    let lanes = vec4<u32>(0u, 1u, 2u, 3u);
+    return Words(
+        select(words.a, v, lanes == at),
+        select(words.b, v, lanes + 4u == at),
+        select(words.c, v, lanes + 8u == at),
+        select(words.d, v, lanes + 12u == at),
+    );
 }
 
 // |Q''⊥(t)|: the part of Q'' normal to the tangent (all of |Q''| where the
@@ -391,13 +415,13 @@ fn add_sample(table: ptr<function, array<f32, 33>>, h: Hodograph, i: u32, previo
 // in the placement's, the pieces and `least` in the count's word) and returns
 // DEFERRED; or returns 0 where that round would take the uniform count
 // `uniform`.
-fn defer_round(index: u32, table: ptr<function, array<f32, 33>>, least: u32, uniform: u32) -> u32 {
+fn defer_round(index: u32, table: ptr<function, array<f32, 33>>, least: u32, uniform: u32, out: ptr<function, Words>) -> u32 {
     // (A round after the first has no bias.)
     let want = max(ceil((*table)[BINS]), f32(least));
     if !(want < f32(uniform)) {
         return 0u;
     }
-    write_placement(index, quantize(table));
+    *out = quantize(table);
     counts[index] = u32(want) | (least << 16u);
     return DEFERRED;
 }
@@ -410,7 +434,7 @@ fn defer_round(index: u32, table: ptr<function, array<f32, 33>>, least: u32, uni
 // its pieces up to the first failure alone: the pass of list 1 runs that round
 // again, measuring them). The rounds are those of one count that runs them all in
 // one loop, as src/tessellate/adaptive.rs does.
-fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32, rounds: Rounds) -> u32 {
+fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32, rounds: Rounds, out: ptr<function, Words>) -> u32 {
     let first = rounds.first;
     let last = rounds.last;
     let deferring = !rounds.resume && last == 0u;
@@ -492,24 +516,23 @@ fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32, rounds: 
         var a = 0u;
         var bin = 0u;
         var k = 1u;
-        // Each breakpoint is stored as it is checked, for a placement of few
-        // pieces (written as its breakpoints: LISTED); a later round's or the
-        // uniform count's placement overwrites them.
+        // Each breakpoint is kept as it is checked, for a placement of few pieces
+        // (written as its breakpoints: LISTED).
         let listed = pieces <= LISTED;
+        let none = vec4<u32>(0u);
+        var breakpoints = Words(none, none, none, none);
         if deferring {
             // Check every piece, stopping at the first that fails.
             for (; k <= pieces && all; k += 1u) {
                 let b = placed_parameter(w, k, pieces, &bin);
                 all = piece_ratio(h, a, b, tau) <= 1.0;
-                if listed && k < pieces {
-                    levels[at + k - 1u] = b;
-                }
+                breakpoints = with_word(breakpoints, k - 1u, b, listed && k < pieces);
                 a = b;
             }
             // Passed only if every piece was checked (a loop cut short is a
             // failure).
             if all && k == pieces + 1u {
-                finish_placement(index, w, listed);
+                *out = finished(w, breakpoints, listed);
                 return pieces;
             }
             return DEFERRED;
@@ -524,14 +547,12 @@ fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32, rounds: 
             let ratio = piece_ratio(h, a, b, tau);
             all = all && ratio <= 1.0;
             spread(&bins, a, b, sqrt(ratio));
-            if listed && k < pieces {
-                levels[at + k - 1u] = b;
-            }
+            breakpoints = with_word(breakpoints, k - 1u, b, listed && k < pieces);
             a = b;
         }
         // Passed only if every piece was checked (a loop cut short is a failure).
         if all && k == pieces + 1u {
-            finish_placement(index, w, listed);
+            *out = finished(w, breakpoints, listed);
             return pieces;
         }
         least = select(pieces, pieces + max(pieces / GROWTH, 1u), least == pieces);
@@ -573,7 +594,7 @@ fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32, rounds: 
             return 0u;
         }
         if round == last && round + 1u < ROUNDS {
-            return defer_round(index, &table, least, uniform);
+            return defer_round(index, &table, least, uniform, out);
         }
     }
     return 0u;

@@ -8,8 +8,8 @@
 // one). lavapipe ends an invocation's loops after 65535 iterations in all (each
 // loop entry costs its iterations plus one); a round of P pieces costs at most
 // about 3P + 40 (the loop that checks and measures the pieces, and its bin
-// searches), and an invocation runs at most two rounds, so 512 pieces stay
-// near 3,200.
+// searches), and an invocation runs at most ROUNDS − 2 rounds (`count_round`),
+// so 512 pieces stay near 13,000.
 // A check loop that did not reach its end is never taken as a pass.
 const ADAPTIVE_PIECES: u32 = 512u;
 const ROUNDS: u32 = 10u;
@@ -37,15 +37,18 @@ fn lerp3(x: vec3<f32>, y: vec3<f32>, t: f32) -> vec3<f32> {
 // The segments whose count is left to a later pass, in two lists that the
 // passes take in turn: list r (its half r % 2, from r·segment_count) holds those
 // whose next round is r. The first count lists in list 1 the segments whose
-// first placement fails its check; the pass of list 1 counts them again from the
-// first round (measuring it) through the second; the pass of list r > 1 runs
-// round r alone, from the state the round before stored (its placement's words
-// and, in the count's word, the pieces and the least count: `defer_round`); each
-// lists in list r + 1 the segments whose round failed. So every round runs on a
-// list of the segments that need it, side by side, instead of holding up the
-// lanes beside them that passed: on lavapipe a group of 8 lanes runs a loop as
-// often as its slowest lane needs (in one pass, 85 % of the groups held a
-// segment that needed more than one round).
+// first placement fails its check; the pass of list 1 (`count_retry`) counts them
+// again from the first round (measuring it) through the second, and lists in
+// list 2 those whose second round failed, with the state the third starts from
+// (its placement's words and, in the count's word, its pieces and the least
+// count: `defer_round`); the pass of list 2 (`count_round`) runs their remaining
+// rounds from that state. So the later rounds run on the segments that need
+// them, side by side, instead of holding up the lanes beside them that passed:
+// on lavapipe a group of 8 lanes runs a loop as often as its slowest lane needs
+// (in one pass, 85 % of the groups held a segment that needed more than one
+// round). (A pass for each round after the second took no less time on 1M
+// cubics, and each pass costs lavapipe about 0.1 ms whatever its size: with
+// ROUNDS − 1 of them, 2,000 cubics took 3 ms where three take 2.)
 struct Retries {
     // the lengths of lists 0 and 1 (the halves of `list`)
     count: array<atomic<u32>, 2>,
@@ -96,8 +99,8 @@ fn count_retry(
     }
 }
 
-// The pass of list r > 1 (r = retries.round): round r of each segment, from the
-// state that round r − 1 stored.
+// The pass of list 2 (retries.round): the rounds from the third of each segment,
+// from the state the second stored.
 @compute @workgroup_size(64)
 fn count_round(
     @builtin(global_invocation_id) gid: vec3<u32>,
@@ -106,7 +109,7 @@ fn count_round(
     let index = listed_segment(gid, groups);
     if index != DEFERRED {
         let round = retries.round;
-        count_segment(index, Rounds(round, round, true));
+        count_segment(index, Rounds(round, ROUNDS - 1u, true));
     }
 }
 

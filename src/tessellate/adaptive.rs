@@ -98,13 +98,14 @@
 //! # The two backends
 //!
 //! Both run the same rounds, the GPU in f32 and the CPU in f64 from the same f32
-//! form of the segment. (The GPU counts in passes: the first stops at each
+//! form of the segment. (The GPU counts in three passes: the first stops at each
 //! segment's first placement and lists the segments whose first placement fails;
-//! the next, dispatched over that list alone, counts those from the first round
-//! through the second, and each pass after it runs one more round of the segments
-//! the one before listed, from the state it stored — the same result as one pass
-//! of every round, without a group of lanes waiting on the one among them that
-//! needs more rounds: shaders/adaptive.wgsl `Retries`.) They agree but at ties: a piece's
+//! the second, dispatched over that list alone, counts those from the first round
+//! through the second and lists those still unsettled, with the state their
+//! third round starts from; the third runs their remaining rounds from it — the
+//! same result as one pass of every round, without a group of lanes waiting on
+//! the one among them that needs more rounds: shaders/adaptive.wgsl `Retries`.)
+//! They agree but at ties: a piece's
 //! bound within the rounding of the threshold, or a table value within it of a
 //! rounding boundary (one unit of the u16 table moves a breakpoint by about
 //! N/65,534 of a piece), can send the rounds down another path — usually a piece
@@ -145,7 +146,7 @@ pub fn has_structure(degree: usize) -> bool {
 pub const MASS: u32 = 65_534;
 
 /// Placements (checks) tried before the segment takes the uniform count.
-pub(crate) const ROUNDS: usize = 10;
+const ROUNDS: usize = 10;
 
 /// The first placement plans this much more than the density integral (fewer of
 /// them fail); later ones plan what the check measured.

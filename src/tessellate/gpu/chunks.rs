@@ -797,11 +797,12 @@ impl GpuTessellator {
             let invocations = if adaptive { n } else { n.div_ceil(4) };
             self.encode_pass(&mut encoder, &count_kernel, &bindings, &views, invocations);
             if let Some((dispatch, (retry, round), (retries, groups))) = &retry {
-                // The later counts, each over the segments the one before listed
-                // (rounds 1 to ROUNDS − 1), dispatched as many as its list needs.
+                // The later counts, each over the segments the one before listed,
+                // dispatched as many as its list needs: rounds 1 and 2, then the
+                // rest (shaders/adaptive.wgsl `Retries`).
                 let retry = (retry, self.bind_at(retry, &bindings, &views));
                 let round = (round, self.bind_at(round, &bindings, &views));
-                for r in 1..crate::tessellate::adaptive::ROUNDS {
+                for r in 1..=LATER_COUNTS {
                     self.encode_pass(
                         &mut encoder,
                         dispatch,

@@ -62,6 +62,10 @@ const WORKGROUP: u32 = 64;
 /// Adaptive mode's placements of at most this many pieces are written as their
 /// breakpoints (shaders/placement.wgsl `LISTED`, whose default it is).
 const LISTED: u32 = 16;
+/// Adaptive mode's counts after the first: one of the segments whose first
+/// placement failed (their first two rounds), one of those still unsettled after
+/// them (their remaining rounds): shaders/adaptive.wgsl `Retries`.
+const LATER_COUNTS: u32 = 2;
 /// The most vertices one invocation of the looping emit mappings writes (lavapipe
 /// ends an invocation's loops after 65535 iterations, all loops together).
 const LOOP_VERTICES: u32 = 32768;

@@ -35,8 +35,8 @@ fn lerp3(x: vec3<f32>, y: vec3<f32>, t: f32) -> vec3<f32> {
 }
 
 // The segments whose count is left to a later pass, in two lists that the
-// passes take in turn: list r (its half r % 2, from r·segment_count) holds those
-// whose next round is r. The first count lists in list 1 the segments whose
+// passes take in turn: list r (the half r % 2 of `list`, from (r % 2)·segment_count)
+// holds those whose next round is r. The first count lists in list 1 the segments whose
 // first placement fails its check; the pass of list 1 (`count_retry`) counts them
 // again from the first round (measuring it) through the second, and lists in
 // list 2 those whose second round failed, with the state the third starts from
@@ -46,13 +46,14 @@ fn lerp3(x: vec3<f32>, y: vec3<f32>, t: f32) -> vec3<f32> {
 // them, side by side, instead of holding up the lanes beside them that passed:
 // on lavapipe a group of 8 lanes runs a loop as often as its slowest lane needs
 // (in one pass, 85 % of the groups held a segment that needed more than one
-// round). (A pass for each round after the second took no less time on 1M
-// cubics, and each pass costs lavapipe about 0.1 ms whatever its size: with
-// ROUNDS − 1 of them, 2,000 cubics took 3 ms where three take 2.)
+// round). (A pass for each later round took no less time on 1M cubics, and each
+// pass costs lavapipe about 0.1 ms whatever its size: with ten passes in all,
+// 2,000 cubics took 3 ms where three take 2.)
 struct Retries {
     // the lengths of lists 0 and 1 (the halves of `list`)
     count: array<atomic<u32>, 2>,
-    // the round whose list the next retry pass takes (written by `retry_dispatch`)
+    // the round whose list the retry pass after `retry_dispatch` takes (which
+    // advances it)
     round: u32,
     unused: u32,
     list: array<u32>,
@@ -413,10 +414,10 @@ fn add_sample(table: ptr<function, array<f32, 33>>, h: Hodograph, i: u32, previo
 }
 
 // Defers segment `index` after a failed round (not the last) to the next, whose
-// table is `table` (cumulative, finite) and least count `least`: stores the
-// placement's words and the pieces that round computes at its start (the words
-// in the placement's, the pieces and `least` in the count's word) and returns
-// DEFERRED; or returns 0 where that round would take the uniform count
+// table is `table` (cumulative, finite) and least count `least`: the placement's
+// words that round computes at its start go to *out (which the caller stores in
+// the placement's), its pieces and `least` to the count's word, and it returns
+// DEFERRED; or it returns 0 where that round would take the uniform count
 // `uniform`.
 fn defer_round(index: u32, table: ptr<function, array<f32, 33>>, least: u32, uniform: u32, out: ptr<function, Words>) -> u32 {
     // (A round after the first has no bias.)
@@ -430,12 +431,12 @@ fn defer_round(index: u32, table: ptr<function, array<f32, 33>>, least: u32, uni
 }
 
 // The placement of segment `index` with hodograph h for the scaled tolerance tau
-// and the uniform count `uniform` (> 1), its `rounds`: its pieces, the placement
-// written; 0 where it takes the uniform count (its placement the caller's to
-// write); DEFERRED where the rounds' last failed and is not round ROUNDS − 1 (its
-// state stored by `defer_round`, but after the first count's round, which checks
-// its pieces up to the first failure alone: the pass of list 1 runs that round
-// again, measuring them). The rounds are those of one count that runs them all in
+// and the uniform count `uniform` (> 1), its `rounds`: its pieces, its
+// placement's words in *out; 0 where it takes the uniform count (*out the
+// caller's to set); DEFERRED where the rounds' last failed and is not round
+// ROUNDS − 1 (its state in *out and the count's word: `defer_round`; but not
+// after the first count's round, which checks its pieces up to the first failure
+// alone: the pass of list 1 runs that round again, measuring them). The rounds are those of one count that runs them all in
 // one loop, as src/tessellate/adaptive.rs does.
 fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32, rounds: Rounds, out: ptr<function, Words>) -> u32 {
     let first = rounds.first;

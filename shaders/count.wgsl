@@ -168,8 +168,8 @@ const DEFERRED: u32 = 0xffffffffu;
 // The rounds of adaptive mode's placement one count runs (shaders/adaptive.wgsl
 // `adaptive_placement`): from `first` (0: from the density; with `resume`, from
 // the state round first − 1 stored) to `last`. Constants in each entry point but
-// the later rounds' `first` and `last`, so that lavapipe (which runs both sides
-// of a branch) runs only the code of its own case.
+// the last pass's `first`, so that lavapipe (which runs both sides of a branch)
+// runs only the code of its own case.
 struct Rounds {
     first: u32,
     last: u32,

@@ -700,10 +700,10 @@ impl GpuTessellator {
         })?;
         let adaptive = call.options.subdivision == crate::Subdivision::Adaptive;
         let levels = self.levels(ws, adaptive);
-        // Adaptive mode counts in passes: the segments whose first placement
-        // fails go to a list, the next pass counts them from the first round
-        // through the second, and each pass after it runs one more round of the
-        // segments the pass before listed (shaders/adaptive.wgsl `Retries`).
+        // Adaptive mode counts in three passes: the segments whose first
+        // placement fails go to a list, the next pass counts them from the first
+        // round through the second, and the last runs the remaining rounds of
+        // those still unsettled (shaders/adaptive.wgsl `Retries`).
         let retry = if adaptive {
             let retry_kernel = |resume| {
                 self.kernel(Kernel::CountAdaptiveRetry {

@@ -36,8 +36,8 @@ pub(super) enum Kernel {
     },
     /// Adaptive mode's later counts, each of the segments the pass before it
     /// listed (its constants as the first count's): the pass of list 1 (from the
-    /// first round, through the second) or, `resume`, of a later list (one round,
-    /// from the state the round before stored). shaders/adaptive.wgsl.
+    /// first round, through the second) or, `resume`, of list 2 (the remaining
+    /// rounds, from the state the second stored). shaders/adaptive.wgsl `Retries`.
     CountAdaptiveRetry {
         bounds: u32,
         contents: shaders::Contents,

@@ -50,7 +50,8 @@ fn lerp3(x: vec3<f32>, y: vec3<f32>, t: f32) -> vec3<f32> {
 // pass costs lavapipe about 0.1 ms whatever its size: with ten passes in all,
 // 2,000 cubics took 3 ms where three take 2.)
 struct Retries {
-    // the lengths of lists 0 and 1 (the halves of `list`)
+    // the lengths of the lists in the halves 0 and 1 of `list` (list 2's and
+    // list 1's)
     count: array<atomic<u32>, 2>,
     // the round whose list the retry pass after `retry_dispatch` takes (which
     // advances it)
@@ -116,8 +117,8 @@ fn count_round(
 
 // The vertex count of segment `index` in adaptive mode (0: over max_level), its
 // placement written, from `rounds`. DEFERRED where those rounds did not settle
-// it (no count written): the segment is listed for the pass of round
-// rounds.last + 1. The first count defers a segment at its first failing piece,
+// it (no count written; after the second round, the next one's state): the
+// segment is listed for the pass of round rounds.last + 1. The first count defers a segment at its first failing piece,
 // without measuring its pieces or storing a state.
 fn adaptive_count(index: u32, n: u32, e: i32, tau: f32, ratio: f32, rounds: Rounds) -> u32 {
     let pieces = exact_pieces(ratio);
@@ -426,6 +427,8 @@ fn defer_round(index: u32, table: ptr<function, array<f32, 33>>, least: u32, uni
         return 0u;
     }
     *out = quantize(table);
+    // (Both below 2^16: want < uniform ≤ ADAPTIVE_PIECES, and least at most
+    // 17/16 of a round's pieces.)
     counts[index] = u32(want) | (least << 16u);
     return DEFERRED;
 }

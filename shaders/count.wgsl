@@ -161,8 +161,8 @@ fn exact_pieces(r: f32) -> u32 {
 }
 
 // What adaptive mode's count returns for a segment it leaves to a later pass
-// (shaders/adaptive.wgsl): nothing is written for it but its level (and a state
-// for the next round).
+// (shaders/adaptive.wgsl): its level and placement words are written, not its
+// count (after the second round, the count's word holds the next round's state).
 const DEFERRED: u32 = 0xffffffffu;
 
 // The rounds of adaptive mode's placement one count runs (shaders/adaptive.wgsl

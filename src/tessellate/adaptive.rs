@@ -97,30 +97,31 @@
 //!
 //! # The two backends
 //!
-//! Both run the same rounds, the GPU in f32 and the CPU in f64 from the same f32
-//! form of the segment. (The GPU counts in three passes: the first stops at each
-//! segment's first placement and lists the segments whose first placement fails;
-//! the second, dispatched over that list alone, counts those from the first round
-//! through the second and lists those still unsettled, with the state their
-//! third round starts from; the third runs their remaining rounds from it — the
-//! same result as one pass of every round, without a group of lanes waiting on
-//! the one among them that needs more rounds: shaders/adaptive.wgsl `Retries`.)
-//! They agree but at ties: a piece's
-//! bound within the rounding of the threshold, or a table value within it of a
+//! Both run the same rounds, the GPU in f32 and the CPU in f64 from the same
+//! f32 form of the segment. (The GPU counts in three passes: the first stops at
+//! each segment's first placement and lists the segments whose first placement
+//! fails; the second, dispatched over that list alone, counts those from the
+//! first round through the second and lists those still unsettled, with the
+//! state their third round starts from; the third runs their remaining rounds
+//! from it — the same result as one pass of every round, without a group of
+//! lanes waiting on the one among them that needs more rounds:
+//! shaders/adaptive.wgsl `Retries`.) They agree but at ties: a piece's bound
+//! within the rounding of the threshold, or a table value within it of a
 //! rounding boundary (one unit of the u16 table moves a breakpoint by about
-//! N/65,534 of a piece), can send the rounds down another path — usually a piece
-//! or two apart, rarely to a segment that finds no placement within its rounds on
-//! one backend and takes the uniform count there. How often depends on the data
-//! and grows as the tolerance shrinks. Measured (BENCHMARKS.md, stop 28): none of
-//! the corpus's segments at 0.25 or 0.01; of a million random cubics (±16 about a
-//! point), none at 0.25 and 4 at 0.01; of 20,000 random cubics in a 100-unit box
-//! (three seeds), none at 0.25, up to 2 at 0.01 and up to 3 at 1e-3, where one
-//! segment had 95 pieces on one backend and 30 on the other. Each backend's
-//! pieces pass its own check, so the guarantee holds for both. Where the counts
-//! agree the breakpoints may still differ: a table value a unit apart moves them
-//! (a new-user trial, 10,000 random cubics: 706 segments at 0.25 and 973 at 0.01
-//! with some breakpoint elsewhere, by at most 8.5e-4 in t), so the two backends'
-//! vertices agree only to within about the tolerance.
+//! N/65,534 of a piece), can send the rounds down another path — usually a
+//! piece or two apart, rarely to a segment that finds no placement within its
+//! rounds on one backend and takes the uniform count there. How often depends
+//! on the data and grows as the tolerance shrinks. Measured (BENCHMARKS.md,
+//! stop 28): none of the corpus's segments at 0.25 or 0.01; of a million random
+//! cubics (±16 about a point), none at 0.25 and 4 at 0.01; of 20,000 random
+//! cubics in a 100-unit box (three seeds), none at 0.25, up to 2 at 0.01 and up
+//! to 3 at 1e-3, where one segment had 95 pieces on one backend and 30 on the
+//! other. Each backend's pieces pass its own check, so the guarantee holds for
+//! both. Where the counts agree the breakpoints may still differ: a table value
+//! a unit apart moves them (a new-user trial, 10,000 random cubics: 706
+//! segments at 0.25 and 973 at 0.01 with some breakpoint elsewhere, by at most
+//! 8.5e-4 in t), so the two backends' vertices agree only to within about the
+//! tolerance.
 
 use std::ops::{Add, Mul, Sub};
 

@@ -798,8 +798,8 @@ impl GpuTessellator {
             self.encode_pass(&mut encoder, &count_kernel, &bindings, &views, invocations);
             if let Some((dispatch, (retry, round), (retries, groups))) = &retry {
                 // The later counts, each over the segments the one before listed,
-                // dispatched as many as its list needs: rounds 1 and 2, then the
-                // rest (shaders/adaptive.wgsl `Retries`).
+                // in as many workgroups as its list needs: rounds 0 and 1 again,
+                // then the rest (shaders/adaptive.wgsl `Retries`).
                 let retry = (retry, self.bind_at(retry, &bindings, &views));
                 let round = (round, self.bind_at(round, &bindings, &views));
                 for r in 1..=LATER_COUNTS {

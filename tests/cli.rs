@@ -2011,6 +2011,42 @@ fn render_draws_png_images() {
     ]);
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     assert_eq!(png_size(&std::fs::read(&out).unwrap()), (200, 100));
+    // A side from the aspect keeps the 8-pixel margin on every side: a 1000 × 30
+    // box is 1024 × 46 (1008 · 0.03 + 16; from the whole width, 31, the box was
+    // shrunk into the 15 pixels between the margins and spanned half the width),
+    // and it spans the width less the margins.
+    let flat = scratch("flat.json");
+    std::fs::write(
+        &flat,
+        r#"{"segments": [{"bezier": [[0, 0], [1000, 0]]}, {"bezier": [[1000, 0], [1000, 30]]},
+            {"bezier": [[1000, 30], [0, 30]]}, {"bezier": [[0, 30], [0, 0]]}]}"#,
+    )
+    .unwrap();
+    let r = run(&[
+        "render",
+        flat.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let bytes = std::fs::read(&out).unwrap();
+    assert_eq!(png_size(&bytes), (1024, 46));
+    let image = tiny_skia::Pixmap::decode_png(&bytes).unwrap();
+    let inked: Vec<u32> = (0..image.height())
+        .flat_map(|y| (0..image.width()).map(move |x| (x, y)))
+        .filter(|&(x, y)| {
+            let p = image.pixel(x, y).unwrap();
+            (p.red(), p.green(), p.blue()) != (255, 255, 255)
+        })
+        .map(|(x, _)| x)
+        .collect();
+    let (left, right) = (inked.iter().min().unwrap(), inked.iter().max().unwrap());
+    // The box's sides at x = 12 and 1012 (1000 pixels, centred in 1008 past the
+    // margin), a pixel's stroke and its antialiasing about them.
+    assert!(
+        (10..=13).contains(left) && (1011..=1014).contains(right),
+        "{left}..{right}"
+    );
     // A drawing too small for f32 pixels (1024 / 2e-37 is past f32's range) is
     // refused, naming the file and why; one that fits, at a pixel tolerance below
     // f32's range in its own units, names the file and the flag.
@@ -2084,7 +2120,8 @@ fn render_draws_png_images() {
         );
     }
     // A side derived from the other and the aspect is held to the same limit
-    // (not cut to it): a 2:1 drawing 9,000 pixels high would be 18,000 wide.
+    // (not cut to it): a 2:1 drawing 9,000 pixels high would be 17,984 wide
+    // (2 · 8,984 and the margins).
     let wide = scratch("wide.json");
     std::fs::write(&wide, r#"{"segments": [{"bezier": [[0, 0], [200, 100]]}]}"#).unwrap();
     let r = run(&[
@@ -2097,7 +2134,7 @@ fn render_draws_png_images() {
     ]);
     assert_eq!(r.status.code(), Some(2));
     let stderr = String::from_utf8_lossy(&r.stderr);
-    assert!(stderr.contains("--width 18000 (from"), "{stderr}");
+    assert!(stderr.contains("--width 17984 (from"), "{stderr}");
     assert!(!none.exists());
     let r = run(&[
         "tessellate",

@@ -112,7 +112,7 @@ enum FormatArg {
     Obj,
     Svg,
     Bin,
-    /// An image of the polylines, stroked 1 pixel wide, 1024 pixels wide (less for a drawing more than 16 times taller than wide; on the GPU)
+    /// An image of the polylines, stroked 1 pixel wide, 1024 pixels wide (less for a drawing more than about 16 times taller than wide; on the GPU)
     Png,
 }
 
@@ -133,7 +133,7 @@ struct RenderArgs {
     /// Output PNG file, or `-` for stdout
     #[arg(short, long)]
     output: String,
-    /// Image width in pixels, 1 to 16384 [default: 1024 (less for a drawing more than 16 times taller than wide), or from --height and the drawing's aspect]
+    /// Image width in pixels, 1 to 16384 [default: 1024 (less for a drawing more than about 16 times taller than wide), or from --height and the drawing's aspect]
     #[arg(long)]
     width: Option<u32>,
     /// Image height in pixels, 1 to 16384 [default: from the width and the drawing's aspect]
@@ -1023,6 +1023,10 @@ struct Drawing {
 /// The most pixels on one side of an image.
 const MAX_SIDE: u32 = 16384;
 
+/// The pixels left around a JSON drawing on every side (its control points'
+/// bounds fitted within them).
+const JSON_MARGIN: u32 = 8;
+
 /// An image side in pixels (`derived`: how it came from the other).
 fn check_side(flag: &str, v: u32, derived: &str) -> Result<(), Failure> {
     if v == 0 || v > MAX_SIDE {
@@ -1081,17 +1085,24 @@ impl Drawing {
             1.0
         };
         // A side derived from the other and the aspect is checked as a given one
-        // is (not cut to the limit, which would distort the drawing).
+        // is (not cut to the limit, which would distort the drawing). JSON input
+        // is fitted within a margin on every side: the drawing's part of a side,
+        // less the margins, is what the aspect scales.
+        let margin = match scene.view_box {
+            Some(_) => 0,
+            None => JSON_MARGIN,
+        };
         let side = |v: f64| v.round().clamp(1.0, f64::from(u32::MAX)) as u32;
+        let inner = |s: u32| f64::from(s.saturating_sub(2 * margin).max(1));
+        let across = |w: u32| side(inner(w) * aspect + f64::from(2 * margin));
+        let along = |h: u32| side(inner(h) / aspect + f64::from(2 * margin));
         let (width, height) = match (self.width, self.height) {
             (Some(w), Some(h)) => (w, h),
-            (Some(w), None) => (w, side(w as f64 * aspect)),
-            (None, Some(h)) => (side(h as f64 / aspect), h),
+            (Some(w), None) => (w, across(w)),
+            (None, Some(h)) => (along(h), h),
             // 1024 wide, or for a drawing too tall for that, as tall as allowed.
-            (None, None) if 1024.0 * aspect > f64::from(MAX_SIDE) => {
-                (side(f64::from(MAX_SIDE) / aspect), MAX_SIDE)
-            }
-            (None, None) => (1024, side(1024.0 * aspect)),
+            (None, None) if across(1024) > MAX_SIDE => (along(MAX_SIDE), MAX_SIDE),
+            (None, None) => (1024, across(1024)),
         };
         // (The sides given first: a side derived from a bad one is not the fault.)
         let mut sides = [
@@ -1114,7 +1125,7 @@ impl Drawing {
                 [view[0], view[1], view[0] + view[2], view[1] + view[3]],
                 width,
                 height,
-                8,
+                JSON_MARGIN,
             ),
         };
         // (A drawing whose extent is too small for f32 pixels: a scale, or an

@@ -572,6 +572,41 @@ fn error_paths() {
     // Named to four digits, rounded up: less than 1e-3 of itself above the finest
     // tolerance, so 0.999 of it is below the finest, and refused.
     assert_eq!(level(&(keeps * 0.999).to_string()).status.code(), Some(2));
+    // In adaptive mode the figure is the uniform count's, and the error says that
+    // a placement may keep finer ones: here a tolerance 100 times finer is kept.
+    let speed = write(
+        "errors-speed.json",
+        r#"{"segments":[{"bezier":[[0,0],[0,0],[100,100],[100,100]]}]}"#,
+    );
+    let adaptive = |tolerance: &str| {
+        tessellate_on_cpu(
+            &speed,
+            &[
+                "--subdivision",
+                "adaptive",
+                "--max-level",
+                "1",
+                "--tolerance",
+                tolerance,
+            ],
+        )
+    };
+    let out = adaptive("0.05");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains(" or more (adaptive placement may keep some finer ones)"),
+        "{err}"
+    );
+    let keeps = named_tolerance_is_kept(
+        &err,
+        (
+            "it keeps tolerances of ",
+            " or more (adaptive placement may keep some finer ones)",
+        ),
+        adaptive,
+    );
+    assert!(adaptive(&(keeps / 100.0).to_string()).status.success());
     // A flag's refused value names the flag, not the library's "invalid argument".
     for (flag, value, why) in [
         (

@@ -547,7 +547,8 @@ fn four_digits_up(x: f64) -> f64 {
 /// "; at max_level L, segments FIRST to LAST all keep tolerances of T UNIT or
 /// more" ([`keeps_from`] of `segments` scaled by `scale`, to four digits rounded
 /// up: [`four_digits_up`]; "at max_level L" where `level_named`, the user's
-/// flag), for the errors that a finer tolerance, or a lower max_level, gives.
+/// flag; in adaptive mode, that a placement may keep finer ones), for the errors
+/// that a finer tolerance, or a lower max_level, gives.
 fn keep_hint(
     (first, last): (usize, usize),
     segments: &[Segment],
@@ -570,10 +571,17 @@ fn keep_hint(
     } else {
         String::new()
     };
+    // In adaptive mode the figure is its uniform count's (never more pieces than
+    // a placement's): a placement may keep a finer tolerance too.
+    let finer = if options.subdivision == Subdivision::Adaptive {
+        " (adaptive placement may keep some finer ones)"
+    } else {
+        ""
+    };
     if first == last {
-        return format!("; {at}it keeps tolerances of {keeps}{unit} or more");
+        return format!("; {at}it keeps tolerances of {keeps}{unit} or more{finer}");
     }
-    format!("; {at}segments {first} to {last} all keep tolerances of {keeps}{unit} or more")
+    format!("; {at}segments {first} to {last} all keep tolerances of {keeps}{unit} or more{finer}")
 }
 
 /// The finest tolerance that every one of `segments` allows in `subdivision`.

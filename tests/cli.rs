@@ -2076,10 +2076,14 @@ fn render_draws_png_images() {
         .map(|(x, _)| x)
         .collect();
     let (left, right) = (inked.iter().min().unwrap(), inked.iter().max().unwrap());
-    // The box's sides at x = 12 and 1012 (1000 pixels, centred in 1008 past the
-    // margin), a pixel's stroke and its antialiasing about them.
+    // The box's sides at x = 12 and 1012 (scale 1: 1000 pixels centred in the
+    // 1008 past the margin, 8 + 4). A 1-pixel stroke about x = 12 covers
+    // [11.5, 12.5], so its leftmost inked column is 11 or (with no sample in
+    // column 11's half) 12; about x = 1012, its rightmost is 1012 or 1011 (a
+    // miter join at a corner reaches no farther out than the half width). With
+    // the old rule the box spanned columns 261 to 762.
     assert!(
-        (10..=13).contains(left) && (1011..=1014).contains(right),
+        (11..=12).contains(left) && (1011..=1012).contains(right),
         "{left}..{right}"
     );
     // A drawing too small for f32 pixels (1024 / 2e-37 is past f32's range) is

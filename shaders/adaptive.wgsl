@@ -188,6 +188,17 @@ fn write_placement(index: u32, w: Words) {
     levels[at + 15u] = w.d.w;
 }
 
+// Segment `index`'s placement as `write_placement` stored it.
+fn stored_placement(index: u32) -> Words {
+    let at = params.placement_base + index * PLACEMENT_WORDS;
+    return Words(
+        vec4<u32>(levels[at], levels[at + 1u], levels[at + 2u], levels[at + 3u]),
+        vec4<u32>(levels[at + 4u], levels[at + 5u], levels[at + 6u], levels[at + 7u]),
+        vec4<u32>(levels[at + 8u], levels[at + 9u], levels[at + 10u], levels[at + 11u]),
+        vec4<u32>(levels[at + 12u], levels[at + 13u], levels[at + 14u], levels[at + 15u]),
+    );
+}
+
 // A placement's words: `listed`, its breakpoints (with word 15 0: placed),
 // else its table w.
 fn finished(w: Words, breakpoints: Words, listed: bool) -> Words {
@@ -498,18 +509,12 @@ fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32, rounds: 
         resumed = counts[index];
         least = resumed >> 16u;
     }
-    let at = params.placement_base + index * PLACEMENT_WORDS;
     for (var round = first; round <= last && round < ROUNDS; round += 1u) {
         var pieces: u32;
         var w: Words;
         if rounds.resume && round == first {
             pieces = resumed & 0xffffu;
-            w = Words(
-                vec4<u32>(levels[at], levels[at + 1u], levels[at + 2u], levels[at + 3u]),
-                vec4<u32>(levels[at + 4u], levels[at + 5u], levels[at + 6u], levels[at + 7u]),
-                vec4<u32>(levels[at + 8u], levels[at + 9u], levels[at + 10u], levels[at + 11u]),
-                vec4<u32>(levels[at + 12u], levels[at + 13u], levels[at + 14u], levels[at + 15u]),
-            );
+            w = stored_placement(index);
         } else {
             let bias = select(1.0, BIAS, round == 0u);
             let want = max(ceil(table[BINS] * bias), f32(least));

@@ -3,12 +3,13 @@
 // shaders/ranges.wgsl is prepended).
 //
 // Output: a triangle list, three u32 per vertex (x and y as f32 bits, the
-// segment's level). Vertex v of the tessellation owns 12 output vertices: the
-// quad of its chord to v + 1 (6) and the join at v between its two chords (6:
-// a miter as two triangles, or a bevel as one). Segment s owns 48 more after
-// those: its start (24: the join with the segment it continues, or the start
-// cap) and its end cap (24, unused where a segment continues it). Caps: butt (nothing), square (a quad of half
-// the width past the end), round (a fan of 8 triangles). Slots a piece does not
+// segment's level), for one part of the chunk (StrokeParams). Vertex v owns 12
+// output vertices: the quad of its chord to v + 1 (6) and the join at v between
+// its two chords (6: a miter as two triangles, or a bevel as one). Segment s
+// owns 48 more, after the part's vertices': its start (24: the join with the
+// segment it continues, or the start cap) and its end cap (24, unused where a
+// segment continues it). Caps: butt (nothing), square (a quad of half the width
+// past the end), round (a fan of 8 triangles). Slots a piece does not
 // use are degenerate triangles at one point (no pixels). Zero-length chords have
 // no direction: their quads, joins and caps are left degenerate, so no NaN is
 // ever written.
@@ -29,6 +30,16 @@ struct StrokeParams {
     // data to pixels: p · scale + offset
     scale: vec2<f32>,
     offset: vec2<f32>,
+    // The part of the chunk this dispatch writes (a chunk's stroke larger than
+    // one buffer holds is written in parts, each into a buffer of its own): the
+    // slots of vertices first_vertex .. first_vertex + part_vertices, then those
+    // of segments first_segment .. first_segment + part_segments, from slot 0.
+    // Each piece still reads the whole chunk (its neighbours, the segment it
+    // continues), so the parts together are the chunk's stroke in one.
+    first_vertex: u32,
+    part_vertices: u32,
+    first_segment: u32,
+    part_segments: u32,
 }
 
 @group(0) @binding(0) var<uniform> params: StrokeParams;
@@ -148,9 +159,9 @@ fn stroke(
     @builtin(num_workgroups) groups: vec3<u32>,
 ) {
     let i = linear_index(gid, groups);
-    if i < params.vertex_count {
+    if i < params.part_vertices {
         // The segment whose vertices hold v: the last whose first is at or before it.
-        let v = i;
+        let v = params.first_vertex + i;
         var lo = 0u;
         var hi = params.segment_count;
         while hi - lo > 1u {
@@ -163,7 +174,7 @@ fn stroke(
         }
         let r = ranges[lo];
         let k = v - r.first;
-        let slot = VERTEX_SLOTS * v;
+        let slot = VERTEX_SLOTS * i;
         let p = point(v);
         if k + 1u < r.count {
             chord(slot, p, point(v + 1u), r.level);
@@ -177,12 +188,13 @@ fn stroke(
         }
         return;
     }
-    let s = i - params.vertex_count;
-    if s >= params.segment_count {
+    let part_s = i - params.part_vertices;
+    if part_s >= params.part_segments {
         return;
     }
+    let s = params.first_segment + part_s;
     let r = ranges[s];
-    let slot = VERTEX_SLOTS * params.vertex_count + 2u * CAP_SLOTS * s;
+    let slot = VERTEX_SLOTS * params.part_vertices + 2u * CAP_SLOTS * part_s;
     let p0 = point(r.first);
     let p1 = point(r.first + 1u);
     let j = joins[s];

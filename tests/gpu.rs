@@ -2011,7 +2011,7 @@ fn the_placements_quotients_are_exact() {
 mod rendering {
     use super::*;
     use casteljau::render::{
-        Cap, Image, Join, RenderOptions, Renderer, StrokeStyle, Transform, joins,
+        Cap, GpuStroke, Image, Join, RenderOptions, Renderer, StrokeStyle, Transform, joins,
     };
 
     fn renderer() -> Option<(&'static GpuTessellator, &'static Renderer)> {
@@ -2258,6 +2258,88 @@ mod rendering {
                 }
             }
         }
+    }
+
+    /// A stroke larger than one buffer holds is written in parts, one buffer
+    /// each: the same triangles as in one (the joins between parts too: each part
+    /// reads the whole chunk) and the same image. (With the tessellation's
+    /// default of one storage binding per chunk, 12,000 random cubics in a
+    /// 1000-unit box at 1024 pixels needed 146 MB of stroke, which was refused.)
+    #[test]
+    fn a_stroke_past_one_buffer_is_written_in_parts() {
+        let Some((gpu, r)) = renderer() else { return };
+        // One path of 40 joined cubics, closed, and 20 lone quadratics.
+        let p = |x: f64, y: f64| DVec3::new(x, y, 0.0);
+        let mut segments: Vec<Segment> = Vec::new();
+        let ring = |k: usize| {
+            let a = k as f64 / 40.0 * std::f64::consts::TAU;
+            p(128.0 + 90.0 * a.cos(), 128.0 + 90.0 * a.sin())
+        };
+        for k in 0..40 {
+            let (a, b) = (ring(k), ring(k + 1));
+            let bulge = DVec3::new(0.0, if k % 2 == 0 { 12.0 } else { -12.0 }, 0.0);
+            segments.push(
+                Bezier::new(vec![a, a + bulge, b + bulge, b])
+                    .unwrap()
+                    .into(),
+            );
+        }
+        let mut rng = Rng(7);
+        for _ in 0..20 {
+            let q: Vec<DVec3> = (0..3)
+                .map(|_| p(rng.range(10.0, 246.0), rng.range(10.0, 246.0)))
+                .collect();
+            segments.push(Bezier::new(q).unwrap().into());
+        }
+        let paths: Vec<u32> = (0..segments.len())
+            .map(|i| if i < 40 { 0 } else { i as u32 })
+            .collect();
+        let mut continues = joins(&segments, &paths);
+        continues[0] = Some(39);
+        let opts = options(0.05, Subdivision::Exact);
+        let resident = gpu.tessellate_resident(&segments, &opts).unwrap();
+        assert_eq!(resident.chunks.len(), 1);
+        let style = StrokeStyle {
+            cap: Cap::Round,
+            ..StrokeStyle::new(4.0)
+        };
+        let whole = r.stroke(&resident, &continues, &IDENTITY, &style).unwrap();
+        assert_eq!(whole.chunks.len(), 1);
+        let budget = 20_000;
+        let parted_renderer = Renderer::new(gpu.context())
+            .unwrap()
+            .with_stroke_part_bytes(budget);
+        let parted = parted_renderer
+            .stroke(&resident, &continues, &IDENTITY, &style)
+            .unwrap();
+        let triangles = |stroke: &GpuStroke| {
+            let mut all: Vec<[u32; 9]> = Vec::new();
+            for chunk in &stroke.chunks {
+                let bytes = read(gpu, &chunk.vertices, chunk.vertex_count as u64 * 12);
+                let words: Vec<u32> = bytemuck::pod_collect_to_vec(&bytes);
+                all.extend(words.chunks(9).map(|t| <[u32; 9]>::try_from(t).unwrap()));
+            }
+            all.sort_unstable();
+            all
+        };
+        let bytes = whole.chunks[0].vertex_count as u64 * 12;
+        assert!(parted.chunks.len() as u64 >= bytes.div_ceil(budget));
+        assert!(
+            parted
+                .chunks
+                .iter()
+                .all(|c| c.vertex_count as u64 * 12 <= budget)
+        );
+        assert_eq!(triangles(&parted), triangles(&whole));
+        let ro = RenderOptions::new(256, 256);
+        let image = r.render_stroke(&whole, &ro).unwrap();
+        assert!(
+            image
+                .pixels
+                .chunks(4)
+                .any(|p| inked([p[0], p[1], p[2], p[3]]))
+        );
+        assert_eq!(parted_renderer.render_stroke(&parted, &ro).unwrap(), image);
     }
 
     fn read(gpu: &GpuTessellator, buffer: &wgpu::Buffer, bytes: u64) -> Vec<u8> {

@@ -180,7 +180,7 @@ pub fn joins(segments: &[crate::Segment], paths: &[u32]) -> Vec<Option<usize>> {
     out
 }
 
-/// One chunk of a stroke: a triangle list.
+/// One part of a stroke: a triangle list in one buffer.
 #[derive(Debug)]
 pub struct StrokeChunk {
     /// Triangle-list vertices, 12 bytes each: `x, y` as `f32` pixels, then the
@@ -190,10 +190,14 @@ pub struct StrokeChunk {
     pub vertex_count: u32,
 }
 
-/// A stroked tessellation: triangles on the GPU, per chunk of the tessellation.
+/// A stroked tessellation: triangles on the GPU, in one buffer per chunk of the
+/// tessellation, or in several where a chunk's stroke needs more than one
+/// storage binding holds (`max_storage_buffer_binding_size`, 128 MiB on
+/// lavapipe; the triangles take 144 bytes per polyline vertex and 576 per
+/// segment).
 #[derive(Debug, Default)]
 pub struct GpuStroke {
-    /// In the tessellation's chunk order.
+    /// In the tessellation's order (a chunk's parts in order).
     pub chunks: Vec<StrokeChunk>,
 }
 
@@ -345,6 +349,21 @@ fn one_per_chunk(tessellation: &GpuTessellation, given: usize, what: &str) -> Re
     Ok(())
 }
 
+/// How many parts the stroke of a chunk of `vertices` and `segments` is written
+/// in, each at most `budget` bytes (at least 720: one vertex's and one segment's
+/// slots): the slots split evenly ([`even_part`]), each part at most one
+/// vertex's and one segment's slots (720 bytes) above an even share.
+fn stroke_parts(vertices: u64, segments: u64, budget: u64) -> u64 {
+    let bytes = 12 * (VERTEX_SLOTS * vertices + SEGMENT_SLOTS * segments);
+    let room = budget.saturating_sub(720).max(1);
+    bytes.div_ceil(room).clamp(1, vertices.max(1))
+}
+
+/// Part `k` of `n` of `0..total`, split evenly (the parts in order, covering it).
+fn even_part(total: u64, n: u64, k: u64) -> std::ops::Range<u64> {
+    (total * k / n)..(total * (k + 1) / n)
+}
+
 /// 3×5 digits, one row per byte (bit 2 the left column).
 const DIGITS: [[u8; 5]; 10] = [
     [0b111, 0b101, 0b101, 0b101, 0b111],
@@ -399,6 +418,10 @@ struct StrokeParams {
     _pad: u32,
     scale: [f32; 2],
     offset: [f32; 2],
+    first_vertex: u32,
+    part_vertices: u32,
+    first_segment: u32,
+    part_segments: u32,
 }
 
 #[repr(C)]
@@ -424,6 +447,9 @@ pub struct Renderer {
     stroke_pipeline: wgpu::RenderPipeline,
     /// Line pipelines by (layout, topology), built on first use.
     lines: Mutex<HashMap<(VertexLayout, bool), wgpu::RenderPipeline>>,
+    /// The most bytes of one stroke buffer: one storage binding's (a chunk's
+    /// stroke larger than that is written in parts).
+    part_bytes: u64,
 }
 
 impl Renderer {
@@ -481,7 +507,17 @@ impl Renderer {
             view_layout,
             stroke_pipeline,
             lines: Mutex::new(HashMap::new()),
+            part_bytes: ctx.max_binding_bytes(),
         })
+    }
+
+    /// Stroke buffers of at most `bytes` (at least one segment's and one
+    /// vertex's slots, 720) instead of one storage binding's, so that the tests
+    /// can stroke a chunk in parts without a tessellation of 128 MiB.
+    #[doc(hidden)]
+    pub fn with_stroke_part_bytes(mut self, bytes: u64) -> Self {
+        self.part_bytes = bytes.clamp(720, self.ctx.max_binding_bytes());
+        self
     }
 
     /// Expands the polylines of `tessellation` into triangles `style.width`
@@ -490,8 +526,10 @@ impl Renderer {
     /// joined instead of capped; a closed path's first segment continues its
     /// last), `None` where segment `i` starts a path ([`joins`] finds them). Empty
     /// means every segment stands alone. Joins across chunks of the tessellation
-    /// are capped instead. Blocks until the GPU has written the triangles (one
-    /// submission per chunk, waited for).
+    /// are capped instead. A chunk whose triangles need more than one storage
+    /// binding holds is written in parts, one buffer each, the same triangles
+    /// (joins between parts kept). Blocks until the GPU has written the
+    /// triangles (one submission per part, waited for).
     pub fn stroke(
         &self,
         tessellation: &GpuTessellation,
@@ -525,16 +563,6 @@ impl Renderer {
         let device = self.ctx.device();
         let mut out = GpuStroke::default();
         for chunk in &tessellation.chunks {
-            let slots = VERTEX_SLOTS * chunk.vertex_count as u64
-                + SEGMENT_SLOTS * chunk.segment_count as u64;
-            let bytes = slots * 12;
-            if bytes > self.ctx.max_binding_bytes() || slots > u32::MAX as u64 {
-                return Err(Error::LimitExceeded(format!(
-                    "the stroke of {} vertices needs {bytes} bytes, more than one GPU buffer holds ({})",
-                    chunk.vertex_count,
-                    self.ctx.max_binding_bytes()
-                )));
-            }
             // Chunk-local (previous, continued) pairs.
             let range = chunk.first_segment..chunk.first_segment + chunk.segment_count;
             let mut flags = vec![[u32::MAX, 0u32]; chunk.segment_count];
@@ -549,49 +577,67 @@ impl Renderer {
                     flags[j - range.start][1] = 1;
                 }
             }
-            let params = StrokeParams {
-                vertex_count: chunk.vertex_count,
-                segment_count: chunk.segment_count as u32,
-                components: tessellation.layout.components() as u32,
-                join: match style.join {
-                    Join::Miter => 0,
-                    Join::Bevel => 1,
-                },
-                cap: match style.cap {
-                    Cap::Butt => 0,
-                    Cap::Square => 1,
-                    Cap::Round => 2,
-                },
-                miter_limit: style.miter_limit.max(1.0),
-                half_width: style.width / 2.0,
-                _pad: 0,
-                scale: transform.scale,
-                offset: transform.offset,
-            };
-            let (vertices, submission) = self.ctx.scoped(|| {
-                let uniform = self.buffer(bytemuck::bytes_of(&params), wgpu::BufferUsages::UNIFORM);
-                let flags = self.buffer(bytemuck::cast_slice(&flags), wgpu::BufferUsages::STORAGE);
-                let vertices = device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some("stroke"),
-                    size: bytes.max(16),
-                    usage: wgpu::BufferUsages::VERTEX
-                        | wgpu::BufferUsages::STORAGE
-                        | wgpu::BufferUsages::COPY_SRC,
-                    mapped_at_creation: false,
-                });
-                let invocations = chunk.vertex_count as u64 + chunk.segment_count as u64;
-                let submission = self.dispatch(
-                    &self.stroke,
-                    &[&uniform, &chunk.vertices, &chunk.ranges, &flags, &vertices],
-                    invocations,
-                );
-                (vertices, submission)
+            let (vertex_count, segment_count) =
+                (chunk.vertex_count as u64, chunk.segment_count as u64);
+            let parts = stroke_parts(vertex_count, segment_count, self.part_bytes);
+            let flags = self.ctx.scoped(|| {
+                self.buffer(bytemuck::cast_slice(&flags), wgpu::BufferUsages::STORAGE)
             })?;
-            self.ctx.wait(submission, "stroking")?;
-            out.chunks.push(StrokeChunk {
-                vertices,
-                vertex_count: slots as u32,
-            });
+            for part in 0..parts {
+                let vertices = even_part(vertex_count, parts, part);
+                let segments = even_part(segment_count, parts, part);
+                let slots = VERTEX_SLOTS * (vertices.end - vertices.start)
+                    + SEGMENT_SLOTS * (segments.end - segments.start);
+                let bytes = slots * 12;
+                let params = StrokeParams {
+                    vertex_count: chunk.vertex_count,
+                    segment_count: chunk.segment_count as u32,
+                    components: tessellation.layout.components() as u32,
+                    join: match style.join {
+                        Join::Miter => 0,
+                        Join::Bevel => 1,
+                    },
+                    cap: match style.cap {
+                        Cap::Butt => 0,
+                        Cap::Square => 1,
+                        Cap::Round => 2,
+                    },
+                    miter_limit: style.miter_limit.max(1.0),
+                    half_width: style.width / 2.0,
+                    _pad: 0,
+                    scale: transform.scale,
+                    offset: transform.offset,
+                    first_vertex: vertices.start as u32,
+                    part_vertices: (vertices.end - vertices.start) as u32,
+                    first_segment: segments.start as u32,
+                    part_segments: (segments.end - segments.start) as u32,
+                };
+                let (buffer, submission) = self.ctx.scoped(|| {
+                    let uniform =
+                        self.buffer(bytemuck::bytes_of(&params), wgpu::BufferUsages::UNIFORM);
+                    let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+                        label: Some("stroke"),
+                        size: bytes.max(16),
+                        usage: wgpu::BufferUsages::VERTEX
+                            | wgpu::BufferUsages::STORAGE
+                            | wgpu::BufferUsages::COPY_SRC,
+                        mapped_at_creation: false,
+                    });
+                    let invocations =
+                        (vertices.end - vertices.start) + (segments.end - segments.start);
+                    let submission = self.dispatch(
+                        &self.stroke,
+                        &[&uniform, &chunk.vertices, &chunk.ranges, &flags, &buffer],
+                        invocations,
+                    );
+                    (buffer, submission)
+                })?;
+                self.ctx.wait(submission, "stroking")?;
+                out.chunks.push(StrokeChunk {
+                    vertices: buffer,
+                    vertex_count: slots as u32,
+                });
+            }
         }
         Ok(out)
     }
@@ -1091,6 +1137,10 @@ mod tests {
             ("_pad", offset_of!(StrokeParams, _pad)),
             ("scale", offset_of!(StrokeParams, scale)),
             ("offset", offset_of!(StrokeParams, offset)),
+            ("first_vertex", offset_of!(StrokeParams, first_vertex)),
+            ("part_vertices", offset_of!(StrokeParams, part_vertices)),
+            ("first_segment", offset_of!(StrokeParams, first_segment)),
+            ("part_segments", offset_of!(StrokeParams, part_segments)),
         ];
         let want: Vec<(String, u32)> = want
             .iter()

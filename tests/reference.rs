@@ -664,6 +664,56 @@ fn classify_hand_examples() {
     assert_eq!((j.class, j.next_failure), (Continuity::Gap, Some(0.5)));
 }
 
+/// Where a segment's first derivative vanishes at the joint (coincident control
+/// points, as SVG writes them), its direction there is the curve's own: that of
+/// its first control point apart from the end.
+#[test]
+fn classify_vanishing_end_derivatives() {
+    let angle = |p: &[[f64; 2]], q: &[[f64; 2]]| {
+        classify_joint(&bz(p), &bz(q), [0.0, 1.0, 2.0], 1e-9).unwrap()
+    };
+    // A line along x, then a quadratic leaving its start towards (2,1): Q'(0) = 0,
+    // Q leaves along Q2 − Q0 = (1,1), π/4 away.
+    let j = angle(
+        &[[0.0, 0.0], [1.0, 0.0]],
+        &[[1.0, 0.0], [1.0, 0.0], [2.0, 1.0]],
+    );
+    assert_eq!(j.class, Continuity::C0);
+    assert!((j.tangent_angle - std::f64::consts::FRAC_PI_4).abs() < 1e-12);
+    assert_eq!(j.next_failure, Some(j.tangent_angle));
+    // A cubic whose first three points coincide leaves along Q3 − Q0: on with the
+    // line, so the joint is G1 (and C1 fails: P' = (1,0), Q'(0) = 0).
+    let j = angle(
+        &[[4.0, 3.0], [5.0, 3.0]],
+        &[[5.0, 3.0], [5.0, 3.0], [5.0, 3.0], [6.0, 3.0]],
+    );
+    assert_eq!(j.class, Continuity::G1);
+    assert!(j.tangent_angle.abs() < 1e-12);
+    assert!((j.first_mismatch - 1.0).abs() < 1e-12);
+    // The end of P likewise: P2 = P3, so P arrives along P3 − P1 = (1,0).
+    let j = angle(
+        &[[0.0, 0.0], [1.0, 1.0], [2.0, 1.0], [2.0, 1.0]],
+        &[[2.0, 1.0], [3.0, 1.0]],
+    );
+    assert_eq!(j.class, Continuity::G1);
+    // Both derivatives zero at a right-angled corner: parametrically C1 (P' = Q'
+    // = 0), and the angle between the directions is π/2.
+    let j = angle(
+        &[[0.0, 0.0], [1.0, 0.0], [1.0, 0.0]],
+        &[[1.0, 0.0], [1.0, 0.0], [1.0, 1.0]],
+    );
+    assert_eq!(j.class, Continuity::C1);
+    assert!((j.tangent_angle - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+    // A point has no direction: π against a line, 0 against another point.
+    let point = [[1.0, 0.0], [1.0, 0.0], [1.0, 0.0]];
+    let j = angle(&[[0.0, 0.0], [1.0, 0.0]], &point);
+    assert_eq!(
+        (j.class, j.tangent_angle),
+        (Continuity::C0, std::f64::consts::PI)
+    );
+    assert_eq!(angle(&point, &point).tangent_angle, 0.0);
+}
+
 #[test]
 fn g2_without_c2() {
     // A circle-like joint: P ends at (1,0) moving (0,1) with curvature vector (−1,0)

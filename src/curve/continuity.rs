@@ -47,8 +47,12 @@ pub struct Joint {
     pub class: Continuity,
     /// `|P(end) − Q(start)|`.
     pub gap: f64,
-    /// Angle in radians between the end tangent of P and the start tangent of Q
-    /// (π when one of them is zero and the other is not).
+    /// Angle in radians between the directions P ends and Q starts along: their
+    /// first derivatives', or where one vanishes, that curve's own direction there
+    /// (that of the first control point apart from the end, which is the first
+    /// derivative that does not vanish), so that a segment whose first control
+    /// points coincide, as SVG's often do, is measured by where it goes. π when
+    /// one of the two is a point and the other is not; 0 when both are.
     pub tangent_angle: f64,
     /// `|P'(t1) − Q'(t1)|`, derivatives with respect to the global parameter.
     pub first_mismatch: f64,
@@ -101,9 +105,30 @@ pub fn classify_joint<A: Curve, B: Curve>(
     let tol1 = relative * (dp1.length().max(dq1.length()) + size / h);
     let tol2 = relative * (dp2.length().max(dq2.length()) + size / (h * h));
     let nonzero = |d: DVec3| d.length() > tol1;
-    let tangent_angle = match (nonzero(dp1), nonzero(dq1)) {
-        (true, true) => dp1.cross(dq1).length().atan2(dp1.dot(dq1)),
-        (false, false) => 0.0,
+    // The directions the curves leave the joint along: the first derivative's, or
+    // where it vanishes, the curve's own (the first control point apart from the
+    // end's: the first derivative that does not vanish).
+    let end = |c: &Bezier, d1: DVec3, at_end: bool| -> Option<DVec3> {
+        if nonzero(d1) {
+            return Some(d1);
+        }
+        let points = c.control_points();
+        let last = points.len() - 1;
+        let (origin, others): (DVec3, Vec<DVec3>) = if at_end {
+            (points[last], points[..last].iter().rev().copied().collect())
+        } else {
+            (points[0], points[1..].to_vec())
+        };
+        let sign = if at_end { -1.0 } else { 1.0 };
+        others
+            .into_iter()
+            .map(|p| (p - origin) * sign)
+            .find(|d| d.length() > relative * size)
+    };
+    let (up, uq) = (end(&p, dp1, true), end(&q, dq1, false));
+    let tangent_angle = match (up, uq) {
+        (Some(a), Some(b)) => a.cross(b).length().atan2(a.dot(b)),
+        (None, None) => 0.0,
         _ => std::f64::consts::PI,
     };
     let (kp, kq) = (curvature_vector(dp1, dp2), curvature_vector(dq1, dq2));
@@ -118,7 +143,7 @@ pub fn classify_joint<A: Curve, B: Curve>(
     let c0 = gap <= relative * size;
     let c1 = c0 && first_mismatch <= tol1;
     let c2 = c1 && second_mismatch <= tol2;
-    let g1 = c0 && nonzero(dp1) && nonzero(dq1) && tangent_angle <= relative.max(1e-12);
+    let g1 = c0 && up.is_some() && uq.is_some() && tangent_angle <= relative.max(1e-12);
     let g2 = g1 && curvature_mismatch <= relative * (curvature_scale + 1.0 / size);
 
     let (class, next_failure) = if !c0 {

@@ -49,8 +49,10 @@ impl Format {
 pub struct Header<'a> {
     /// The options the tessellation used.
     pub options: &'a TessellationOptions,
-    /// Merge consecutive segments of one path whose input end and start points
-    /// coincide into one polyline (each joint's duplicate vertex dropped).
+    /// Merge consecutive segments of one path that meet end to start into one
+    /// polyline (each joint's duplicate vertex dropped): where the input's end and
+    /// start points are the same, or the vertices written there are (the same
+    /// f32 x, y, z: input computed in f64 often misses by less than f32 resolves).
     pub join: bool,
     /// SVG output: the view box `[x, y, w, h]`; `None` takes the vertices'
     /// bounding box with a 2 % margin.
@@ -76,6 +78,8 @@ struct Open {
     first: u64,
     /// The input end point of its last segment, for `join`.
     end: glam::DVec3,
+    /// Its last vertex's x, y, z as written, for `join`.
+    last: [f32; 3],
 }
 
 /// Writes a tessellation in one of the [`Format`]s slice by slice, as it is made:
@@ -214,7 +218,10 @@ impl<W: Write + Seek> Writer<W> {
             let vertices = &tess.vertices[r.first as usize..(r.first + r.count) as usize];
             let joined = match &mut self.open {
                 Some(open)
-                    if self.join && open.path == path && open.end == segment.end_points().0 =>
+                    if self.join
+                        && open.path == path
+                        && (open.end == segment.end_points().0
+                            || vertices.first().is_some_and(|v| v[..3] == open.last)) =>
                 {
                     open.segment_count += 1;
                     if open.level != level {
@@ -235,6 +242,9 @@ impl<W: Write + Seek> Writer<W> {
             self.segments += 1;
             for v in vertices.iter().skip(skip) {
                 self.vertex(v, &mut number)?;
+            }
+            if let (Some(open), Some(v)) = (&mut self.open, vertices.last()) {
+                open.last = [v[0], v[1], v[2]];
             }
         }
         Ok(())
@@ -266,6 +276,7 @@ impl<W: Write + Seek> Writer<W> {
             level,
             first: self.vertices,
             end,
+            last: [f32::NAN; 3],
         });
         self.polylines += 1;
         Ok(())
@@ -660,5 +671,48 @@ mod tests {
         let vertices = tess.vertices.len() as u32 - 1;
         assert_eq!((at(16), at(20)), (1, vertices));
         assert_eq!(bytes.len(), 3 + 32 + 16 * vertices as usize + 12);
+    }
+
+    /// `join` merges where the vertices written are the same though the input's
+    /// points are not (apart by less than f32 resolves), and not where the
+    /// written vertices differ.
+    #[test]
+    fn join_merges_where_the_written_vertices_meet() {
+        let line =
+            |a: [f64; 2], b: [f64; 2]| -> Segment { Bezier::from_2d(&[a, b]).unwrap().into() };
+        let segments: Vec<Segment> = vec![
+            line([0.0, 0.0], [100.0, 0.0]),
+            line([100.00000000001, 0.0], [100.0, 100.0]),
+            line([100.0, 100.0 + 2f64.powi(-17)], [0.0, 100.0]),
+        ];
+        let options = TessellationOptions::new(0.25).unwrap();
+        let tess = tessellate_cpu(&segments, &options).unwrap();
+        let header = Header {
+            options: &options,
+            join: true,
+            view_box: None,
+        };
+        let scene = Scene {
+            segments,
+            paths: vec![0, 0, 0],
+            ..Scene::default()
+        };
+        let trailer = Trailer {
+            backend: "cpu",
+            adapter: None,
+        };
+        let text = write(
+            io::Cursor::new(Vec::new()),
+            Format::Obj,
+            &header,
+            &scene,
+            &tess,
+            &trailer,
+        )
+        .unwrap()
+        .into_inner();
+        let text = String::from_utf8(text).unwrap();
+        let lines: Vec<&str> = text.lines().filter(|l| l.starts_with("l ")).collect();
+        assert_eq!(lines, ["l 1 2 3", "l 4 5"]);
     }
 }

@@ -152,7 +152,9 @@ impl Transform {
 /// Which segment each one continues, for [`Renderer::stroke`]: within a run of
 /// segments of one path (`paths[i]`, e.g. the SVG reader's path ids; empty: one
 /// path), a segment continues the one before it when its first control point is
-/// that one's last; a chain whose last end is its first start is taken as closed
+/// that one's last (the same point, or the same in f32: input computed in f64
+/// often misses by less than a vertex resolves); a chain whose last end is its
+/// first start is taken as closed
 /// (its first segment continues its last). Closedness is inferred from the end
 /// points: an open subpath that happens to end where it began is joined too, and
 /// a subpath of one segment closed by `Z` is capped.
@@ -164,20 +166,29 @@ pub fn joins(segments: &[crate::Segment], paths: &[u32]) -> Vec<Option<usize>> {
         let continued = i > 0
             && i < segments.len()
             && path(i) == path(i - 1)
-            && segments[i].end_points().0 == segments[i - 1].end_points().1;
+            && meets(segments[i - 1].end_points().1, segments[i].end_points().0);
         if continued {
             out[i] = Some(i - 1);
             continue;
         }
         // The chain chain_start..i ends here: closed if it meets its start.
         if i > chain_start + 1
-            && segments[i - 1].end_points().1 == segments[chain_start].end_points().0
+            && meets(
+                segments[i - 1].end_points().1,
+                segments[chain_start].end_points().0,
+            )
         {
             out[chain_start] = Some(i - 1);
         }
         chain_start = i;
     }
     out
+}
+
+/// Whether an end point meets a start point (for [`joins`]): the same point, or
+/// the same f32 one.
+fn meets(end: glam::DVec3, start: glam::DVec3) -> bool {
+    end == start || end.as_vec3() == start.as_vec3()
 }
 
 /// One part of a stroke: a triangle list in one buffer.
@@ -1205,6 +1216,14 @@ mod tests {
         // Without path ids, the last segment continues the triangle.
         assert_eq!(joins(&segments, &[])[5], Some(4));
         assert!(joins(&[], &[]).is_empty());
+        // Points apart by less than f32 resolves meet (input computed in f64);
+        // apart by one f32 step at 100, they do not.
+        let near = vec![
+            line([0.0, 0.0], [100.0, 0.0]),
+            line([100.00000000001, 0.0], [100.0, 100.0]),
+            line([100.0, 100.0 + 2f64.powi(-17)], [0.0, 0.0]),
+        ];
+        assert_eq!(joins(&near, &[]), vec![None, Some(0), None]);
     }
 
     #[test]

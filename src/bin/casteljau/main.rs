@@ -182,7 +182,7 @@ struct TessellateArgs {
     /// Output format [default: from OUTPUT's extension, else json]
     #[arg(long, value_enum)]
     format: Option<FormatArg>,
-    /// Merge segments of one path that meet end to start into one polyline (dropping the duplicate vertex)
+    /// Merge segments of one path that meet end to start (the same point in f32, as the vertices are written) into one polyline (dropping the duplicate vertex)
     #[arg(long)]
     join: bool,
     /// Print counts (segments, paths as runs of consecutive segments of one path, vertices tessellated and, with --join, written), a histogram of levels, the time per phase and the peak memory on stderr (--quiet silences them too)

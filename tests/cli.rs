@@ -750,6 +750,18 @@ fn error_paths() {
             "invalid length 3, expected a Hermite segment: 4 points, [p0, p1, t0, t1]",
         ),
         (
+            // (serde's sequence form of a struct stopped after four: "trailing
+            // characters".)
+            "long.json",
+            r#"{"segments":[{"hermite":[[0,0],[1,1],[1,0],[0,1],[2,2]]}]}"#,
+            "invalid length 5, expected a Hermite segment: 4 points, [p0, p1, t0, t1]",
+        ),
+        (
+            "null.json",
+            r#"{"segments":[null]}"#,
+            "invalid type: null, expected a segment, {\"bezier\": [[x, y], …]} or {\"hermite\": …}",
+        ),
+        (
             "flat.json",
             r#"{"segments":[{"bezier":[[0,0],[1]]}]}"#,
             "segment 0: point 1 has 1 coordinate; points have 2 or 3",

@@ -9,9 +9,13 @@ use crate::error::coordinates;
 use crate::tessellate::{MAX_DEGREE, Segment};
 
 #[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(
+    deny_unknown_fields,
+    expecting = "a segment, {\"bezier\": [[x, y], …]} or {\"hermite\": …}"
+)]
 struct JsonSegment {
     bezier: Option<Vec<Vec<f64>>>,
+    #[serde(default, deserialize_with = "hermite")]
     hermite: Option<JsonHermite>,
     #[serde(default)]
     path: u32,
@@ -27,6 +31,47 @@ struct JsonHermite {
     p1: Vec<f64>,
     t0: Vec<f64>,
     t1: Vec<f64>,
+}
+
+/// A Hermite segment's four points, as an object or an array: an array of
+/// another length is refused by its length (serde's sequence form of a struct
+/// stops after four and leaves "trailing characters").
+fn hermite<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<JsonHermite>, D::Error> {
+    struct Points;
+    impl<'de> serde::de::Visitor<'de> for Points {
+        type Value = JsonHermite;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str(
+                "a Hermite segment: 4 points, [p0, p1, t0, t1] or {\"p0\", \"p1\", \"t0\", \"t1\"}",
+            )
+        }
+        fn visit_seq<A: serde::de::SeqAccess<'de>>(
+            self,
+            mut seq: A,
+        ) -> Result<JsonHermite, A::Error> {
+            let mut points: Vec<Vec<f64>> = Vec::with_capacity(4);
+            let mut count = 0usize;
+            while points.len() < 4 {
+                let Some(p) = seq.next_element()? else { break };
+                points.push(p);
+            }
+            while seq.next_element::<serde::de::IgnoredAny>()?.is_some() {
+                count += 1;
+            }
+            count += points.len();
+            match <[Vec<f64>; 4]>::try_from(points) {
+                Ok([p0, p1, t0, t1]) if count == 4 => Ok(JsonHermite { p0, p1, t0, t1 }),
+                _ => Err(serde::de::Error::invalid_length(
+                    count,
+                    &"a Hermite segment: 4 points, [p0, p1, t0, t1]",
+                )),
+            }
+        }
+        fn visit_map<A: serde::de::MapAccess<'de>>(self, map: A) -> Result<JsonHermite, A::Error> {
+            JsonHermite::deserialize(serde::de::value::MapAccessDeserializer::new(map))
+        }
+    }
+    d.deserialize_any(Points).map(Some)
 }
 
 /// Reads `{ "segments": [ { "bezier": [[x, y], …], "path": 0 }, { "hermite": { "p0",

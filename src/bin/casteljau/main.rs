@@ -387,7 +387,15 @@ fn open_input(
     }
     let mut bytes = Vec::new();
     reader.read_to_end(&mut bytes).map_err(fail)?;
-    let scene = io::read_svg(&bytes, true).map_err(|e| bad_input(format!("{name}: {e}")))?;
+    let scene = io::read_svg(&bytes, true).map_err(|e| {
+        // (Gzip is taken as SVGZ whatever it holds: say so where it held no SVG.)
+        let gzip = if bytes.starts_with(&[0x1f, 0x8b]) {
+            " (gzipped input is read as SVGZ)"
+        } else {
+            ""
+        };
+        bad_input(format!("{name}: {e}{gzip}"))
+    })?;
     // What the SVG reader leaves out is accounted for: an error with --strict, a
     // count on stderr without.
     if !scene.unread.is_empty() {

@@ -2148,6 +2148,7 @@ fn render_draws_png_images() {
     for (flag, value) in [
         ("--width", "0"),
         ("--stroke-width", "-1"),
+        ("--stroke-width", "2e6"),
         ("--tolerance", "0"),
         ("--height", "100000"),
     ] {

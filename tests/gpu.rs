@@ -2011,7 +2011,8 @@ fn the_placements_quotients_are_exact() {
 mod rendering {
     use super::*;
     use casteljau::render::{
-        Cap, GpuStroke, Image, Join, RenderOptions, Renderer, StrokeStyle, Transform, joins,
+        Cap, GpuStroke, Image, Join, MAX_STROKE_WIDTH, RenderOptions, Renderer, StrokeStyle,
+        Transform, joins,
     };
 
     fn renderer() -> Option<(&'static GpuTessellator, &'static Renderer)> {
@@ -2235,6 +2236,25 @@ mod rendering {
         ];
         let opts = options(0.25, Subdivision::Exact);
         let resident = gpu.tessellate_resident(&segments, &opts).unwrap();
+        // Widths past what f32 rasterizes are refused, not drawn in streaks.
+        for width in [0.0, -1.0, f32::NAN, f32::INFINITY, 2.0 * MAX_STROKE_WIDTH] {
+            assert!(
+                matches!(
+                    r.stroke(&resident, &[], &IDENTITY, &StrokeStyle::new(width)),
+                    Err(Error::InvalidArgument(_))
+                ),
+                "{width}"
+            );
+        }
+        assert!(
+            r.stroke(
+                &resident,
+                &[],
+                &IDENTITY,
+                &StrokeStyle::new(MAX_STROKE_WIDTH)
+            )
+            .is_ok()
+        );
         for join in [Join::Miter, Join::Bevel] {
             for cap in [Cap::Butt, Cap::Square, Cap::Round] {
                 let style = StrokeStyle {

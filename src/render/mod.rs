@@ -51,6 +51,13 @@ const DRAW: &str = concat!(
 );
 const RENDER: &str = include_str!("../../shaders/render.wgsl");
 
+/// The widest stroke [`Renderer::stroke`] takes, in pixels (2^20): the
+/// triangles' corners are that far from the polylines, and far beyond it the
+/// rasterizer's clipping in f32 no longer covers what they do (at 1e30 pixels a
+/// 64-pixel image came out in streaks), while any image is covered well within it
+/// (16384 pixels a side).
+pub const MAX_STROKE_WIDTH: f32 = 1_048_576.0;
+
 /// Output vertices per input vertex, and per segment, of the stroke pass.
 const VERTEX_SLOTS: u64 = 12;
 const SEGMENT_SLOTS: u64 = 48;
@@ -81,7 +88,7 @@ pub enum Cap {
 /// (miter, limit 4, butt).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StrokeStyle {
-    /// Width in pixels.
+    /// Width in pixels: above 0, at most [`MAX_STROKE_WIDTH`].
     pub width: f32,
     /// Joins between chords.
     pub join: Join,
@@ -565,9 +572,9 @@ impl Renderer {
                 continues.len()
             )));
         }
-        if !(style.width.is_finite() && style.width > 0.0) {
+        if !(style.width > 0.0 && style.width <= MAX_STROKE_WIDTH) {
             return Err(Error::InvalidArgument(format!(
-                "stroke width must be positive and finite, got {}",
+                "stroke width must be above 0 and at most {MAX_STROKE_WIDTH} pixels, got {}",
                 style.width
             )));
         }

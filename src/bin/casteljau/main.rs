@@ -139,7 +139,7 @@ struct RenderArgs {
     /// Image height in pixels, 1 to 16384 [default: from the width and the drawing's aspect]
     #[arg(long)]
     height: Option<u32>,
-    /// Stroke width in output pixels
+    /// Stroke width in output pixels, above 0 and at most 1048576 (2^20)
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     stroke_width: f32,
     /// Tolerance in output pixels (the polylines are within it of the curves)
@@ -1054,9 +1054,10 @@ fn check_side(flag: &str, v: u32, derived: &str) -> Result<(), Failure> {
 }
 
 fn check_stroke_width(width: f32) -> Result<(), Failure> {
-    if !(width.is_finite() && width > 0.0) {
+    use casteljau::render::MAX_STROKE_WIDTH;
+    if !(width > 0.0 && width <= MAX_STROKE_WIDTH) {
         return Err(bad_input(format!(
-            "--stroke-width {width}: must be positive"
+            "--stroke-width {width}: must be above 0 and at most {MAX_STROKE_WIDTH} pixels"
         )));
     }
     Ok(())

@@ -974,6 +974,30 @@ fn analyze_reports_joints() {
     // Path 2: Hermite tangents (0,−6,0) and (0,−6,0) meet → C1 at least; Q'' differ.
     assert!(text.contains("path 2 joint 4→5: C1"), "{text}");
     assert!(!text.contains("joint 2→3"), "joints only within a path");
+    // Where a first derivative vanishes (coincident control points, as SVG writes
+    // them), the angle is the curves' own directions': a line into a quadratic
+    // that leaves towards (2,1) turns by π/4; at a corner where both vanish the
+    // joint is parametrically C1 and its curvature undefined, which is said.
+    let corner = scratch("analyze-corner.json");
+    std::fs::write(
+        &corner,
+        r#"{"segments":[{"bezier":[[0,0],[1,0]]},{"bezier":[[1,0],[1,0],[2,1]]},
+            {"bezier":[[5,0],[6,0],[6,0]]},{"bezier":[[6,0],[6,0],[6,1]]}]}"#,
+    )
+    .unwrap();
+    let out = run(&["analyze", corner.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("joint 0→1: C0, next class fails by 7.853982e-1 (the angle"),
+        "{text}"
+    );
+    assert!(
+        text.contains(
+            "joint 2→3: C1, next class not measurable: a first derivative vanishes at the \
+             joint, where curvature is undefined (the directions differ by 1.570796e0 radians)"
+        ),
+        "{text}"
+    );
 }
 
 #[test]

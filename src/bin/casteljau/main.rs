@@ -1673,6 +1673,13 @@ fn analyze(input: &str, relative: f64, quiet: bool) -> Result<(), Failure> {
         *counts.entry(joint.class).or_insert(0usize) += 1;
         // The figure with what it measures (the units differ class by class).
         let next = match joint.next_failure {
+            // (C1 with a first derivative that vanishes: the curvature is not
+            // defined there, so G2 cannot be measured.)
+            Some(f) if f.is_infinite() => format!(
+                ", next class not measurable: a first derivative vanishes at the joint, \
+                 where curvature is undefined (the directions differ by {:.6e} radians)",
+                joint.tangent_angle
+            ),
             Some(f) => format!(
                 ", next class fails by {f:.6e} ({})",
                 failure_measure(&joint)

@@ -647,23 +647,7 @@ mod tests {
         let tess = tessellate_cpu(&segments, &options).unwrap();
         let mut out = io::Cursor::new(b"abc".to_vec());
         out.set_position(3);
-        let header = Header {
-            options: &options,
-            join: true,
-            view_box: None,
-        };
-        let scene = Scene {
-            segments,
-            paths: vec![0, 0],
-            ..Scene::default()
-        };
-        let trailer = Trailer {
-            backend: "cpu",
-            adapter: None,
-        };
-        let bytes = write(out, Format::Bin, &header, &scene, &tess, &trailer)
-            .unwrap()
-            .into_inner();
+        let bytes = write_joined(out, Format::Bin, segments, &options);
         let at = |o: usize| u32::from_le_bytes(bytes[3 + o..3 + o + 4].try_into().unwrap());
         assert_eq!(&bytes[..3], b"abc");
         assert_eq!(&bytes[3..11], &BIN_MAGIC);
@@ -671,6 +655,34 @@ mod tests {
         let vertices = tess.vertices.len() as u32 - 1;
         assert_eq!((at(16), at(20)), (1, vertices));
         assert_eq!(bytes.len(), 3 + 32 + 16 * vertices as usize + 12);
+    }
+
+    /// `segments` (one path) tessellated at `options` and written with `join` into
+    /// `out`.
+    fn write_joined(
+        out: io::Cursor<Vec<u8>>,
+        format: Format,
+        segments: Vec<Segment>,
+        options: &TessellationOptions,
+    ) -> Vec<u8> {
+        let tess = tessellate_cpu(&segments, options).unwrap();
+        let header = Header {
+            options,
+            join: true,
+            view_box: None,
+        };
+        let scene = Scene {
+            paths: vec![0; segments.len()],
+            segments,
+            ..Scene::default()
+        };
+        let trailer = Trailer {
+            backend: "cpu",
+            adapter: None,
+        };
+        write(out, format, &header, &scene, &tess, &trailer)
+            .unwrap()
+            .into_inner()
     }
 
     /// `join` merges where the vertices written are the same though the input's
@@ -686,31 +698,7 @@ mod tests {
             line([100.0, 100.0 + 2f64.powi(-17)], [0.0, 100.0]),
         ];
         let options = TessellationOptions::new(0.25).unwrap();
-        let tess = tessellate_cpu(&segments, &options).unwrap();
-        let header = Header {
-            options: &options,
-            join: true,
-            view_box: None,
-        };
-        let scene = Scene {
-            segments,
-            paths: vec![0, 0, 0],
-            ..Scene::default()
-        };
-        let trailer = Trailer {
-            backend: "cpu",
-            adapter: None,
-        };
-        let text = write(
-            io::Cursor::new(Vec::new()),
-            Format::Obj,
-            &header,
-            &scene,
-            &tess,
-            &trailer,
-        )
-        .unwrap()
-        .into_inner();
+        let text = write_joined(io::Cursor::new(Vec::new()), Format::Obj, segments, &options);
         let text = String::from_utf8(text).unwrap();
         let lines: Vec<&str> = text.lines().filter(|l| l.starts_with("l ")).collect();
         assert_eq!(lines, ["l 1 2 3", "l 4 5"]);

@@ -2362,6 +2362,74 @@ mod rendering {
         assert_eq!(parted_renderer.render_stroke(&parted, &ro).unwrap(), image);
     }
 
+    /// A batch, a resident tessellation or a stroke made on one device and handed
+    /// to a tessellator or renderer of another is refused, typed (wgpu panicked
+    /// on some, and on others quietly computed nothing: a quadratic came back as
+    /// two vertices at the origin).
+    #[test]
+    fn objects_of_another_device_are_refused() {
+        let Some((gpu, r)) = renderer() else { return };
+        let other = GpuTessellator::from_env().unwrap();
+        let other_renderer = Renderer::new(other.context()).unwrap();
+        let segments = vec![bezier(&[[0.0, 0.0], [10.0, 20.0], [30.0, 0.0]])];
+        let opts = options(0.1, Subdivision::Exact);
+        let refused = |what: &str, e: Error| {
+            assert!(
+                matches!(&e, Error::InvalidArgument(m) if m.contains("another device")),
+                "{what}: {e}"
+            );
+        };
+        let batch = gpu.upload(&segments).unwrap();
+        let mut out = casteljau::Tessellation::default();
+        refused(
+            "batch",
+            other
+                .tessellate_batch_into(&batch, &opts, &mut out)
+                .unwrap_err(),
+        );
+        refused("batch", other.tessellate_batch(&batch, &opts).unwrap_err());
+        refused("batch", other.prepare_pipelines(&batch, &opts).unwrap_err());
+        let resident = gpu.tessellate_batch(&batch, &opts).unwrap();
+        refused("resident", other.read_resident(&resident).unwrap_err());
+        refused("resident", other_renderer.draw_args(&resident).unwrap_err());
+        refused("resident", other_renderer.line_list(&resident).unwrap_err());
+        let style = StrokeStyle::new(2.0);
+        refused(
+            "resident",
+            other_renderer
+                .stroke(&resident, &[], &IDENTITY, &style)
+                .unwrap_err(),
+        );
+        let args = r.draw_args(&resident).unwrap();
+        let ro = RenderOptions::new(32, 32);
+        refused(
+            "resident",
+            other_renderer
+                .render_lines(&resident, &args, &IDENTITY, &ro)
+                .unwrap_err(),
+        );
+        let indices = r.line_list(&resident).unwrap();
+        refused(
+            "resident",
+            other_renderer
+                .render_line_list(&resident, &indices, &IDENTITY, &ro)
+                .unwrap_err(),
+        );
+        let stroke = r.stroke(&resident, &[], &IDENTITY, &style).unwrap();
+        refused(
+            "stroke",
+            other_renderer.render_stroke(&stroke, &ro).unwrap_err(),
+        );
+        // Each still works with the device that made it.
+        gpu.tessellate_batch_into(&batch, &opts, &mut out).unwrap();
+        assert_eq!(
+            out.segments,
+            tessellate_cpu(&segments, &opts).unwrap().segments
+        );
+        assert_eq!(gpu.read_resident(&resident).unwrap(), out);
+        r.render_stroke(&stroke, &ro).unwrap();
+    }
+
     fn read(gpu: &GpuTessellator, buffer: &wgpu::Buffer, bytes: u64) -> Vec<u8> {
         let device = gpu.context().device();
         let staging = device.create_buffer(&wgpu::BufferDescriptor {

@@ -33,6 +33,7 @@ use bytemuck::{Pod, Zeroable};
 
 use crate::error::{Error, Result};
 use crate::tessellate::Tessellation;
+use crate::tessellate::gpu::context::ContextToken;
 use crate::tessellate::gpu::passes::{build_pipeline, dispatch_linear};
 use crate::tessellate::gpu::{GpuContext, GpuTessellation, VertexLayout};
 
@@ -217,6 +218,8 @@ pub struct StrokeChunk {
 pub struct GpuStroke {
     /// In the tessellation's order (a chunk's parts in order).
     pub chunks: Vec<StrokeChunk>,
+    /// The context that made it (`None`: not known, for one made otherwise).
+    made: Option<ContextToken>,
 }
 
 /// How an image is rendered.
@@ -555,6 +558,7 @@ impl Renderer {
         transform: &Transform,
         style: &StrokeStyle,
     ) -> Result<GpuStroke> {
+        self.same_device(tessellation)?;
         if !continues.is_empty() && continues.len() != tessellation.segment_count {
             return Err(Error::InvalidArgument(format!(
                 "{} join entries for {} segments",
@@ -579,7 +583,10 @@ impl Renderer {
             )));
         }
         let device = self.ctx.device();
-        let mut out = GpuStroke::default();
+        let mut out = GpuStroke {
+            chunks: Vec::new(),
+            made: Some(self.ctx.token()),
+        };
         for chunk in &tessellation.chunks {
             // Chunk-local (previous, continued) pairs.
             let range = chunk.first_segment..chunk.first_segment + chunk.segment_count;
@@ -668,6 +675,7 @@ impl Renderer {
     /// Blocks until the GPU has written them (one submission per chunk, waited
     /// for): make them once per tessellation, not per frame.
     pub fn draw_args(&self, tessellation: &GpuTessellation) -> Result<Vec<wgpu::Buffer>> {
+        self.same_device(tessellation)?;
         tessellation
             .chunks
             .iter()
@@ -683,6 +691,7 @@ impl Renderer {
     /// one plain `draw_indexed` per chunk. Usages `INDEX | STORAGE | COPY_SRC`.
     /// Blocks until the GPU has written them, as [`Renderer::draw_args`] does.
     pub fn line_list(&self, tessellation: &GpuTessellation) -> Result<Vec<(wgpu::Buffer, u32)>> {
+        self.same_device(tessellation)?;
         tessellation
             .chunks
             .iter()
@@ -697,6 +706,12 @@ impl Renderer {
                 Ok((buffer, 2 * chords as u32))
             })
             .collect()
+    }
+
+    /// Fails unless `tessellation` lives on this renderer's device.
+    fn same_device(&self, tessellation: &GpuTessellation) -> Result<()> {
+        self.ctx
+            .check_device(tessellation.made(), "the tessellation")
     }
 
     fn per_segment(
@@ -728,6 +743,7 @@ impl Renderer {
 
     /// Renders `stroke`'s triangles.
     pub fn render_stroke(&self, stroke: &GpuStroke, options: &RenderOptions) -> Result<Image> {
+        self.ctx.check_device(stroke.made.as_ref(), "the stroke")?;
         let view = self.view(options, None, options.color_by_level);
         self.render(options, view, |pass| {
             pass.set_pipeline(&self.stroke_pipeline);
@@ -748,6 +764,7 @@ impl Renderer {
         transform: &Transform,
         options: &RenderOptions,
     ) -> Result<Image> {
+        self.same_device(tessellation)?;
         one_per_chunk(tessellation, draw_args.len(), "draw_args")?;
         let pipeline = self.line_pipeline(tessellation.layout, true)?;
         let view = self.view(options, Some(transform), false);
@@ -769,6 +786,7 @@ impl Renderer {
         transform: &Transform,
         options: &RenderOptions,
     ) -> Result<Image> {
+        self.same_device(tessellation)?;
         one_per_chunk(tessellation, indices.len(), "indices")?;
         let pipeline = self.line_pipeline(tessellation.layout, false)?;
         let view = self.view(options, Some(transform), false);

@@ -16,6 +16,9 @@ impl GpuTessellator {
         sink: &mut Sink<'_>,
     ) -> Result<()> {
         call.options.validate()?;
+        if let Source::Batch(b) = call.source {
+            self.ctx.check_device(b.made.as_ref(), "the batch")?;
+        }
         self.ctx.check_health()?;
         let mut workspace = self.workspace.lock().unwrap_or_else(|e| e.into_inner());
         let chunks = match call.source {

@@ -24,6 +24,10 @@ pub struct GpuContext {
     timeout: Duration,
 }
 
+/// Which [`GpuContext`] (or a clone of it) made an object.
+#[derive(Debug, Clone)]
+pub(crate) struct ContextToken(std::sync::Weak<Mutex<Option<String>>>);
+
 /// The adapters wgpu finds for the backends in `WGPU_BACKEND` (all when unset or
 /// empty).
 pub fn list_adapters() -> Vec<wgpu::AdapterInfo> {
@@ -115,7 +119,11 @@ impl GpuContext {
         self.maps_primary
     }
 
-    /// Uses the caller's device and queue. casteljau installs its own uncaptured-error
+    /// Uses the caller's device and queue. Make one context per device and clone
+    /// it (a renderer takes the tessellator's: `GpuTessellator::context`):
+    /// batches, resident tessellations and strokes are tied to the context that
+    /// made them, and one on another context is refused, as wgpu cannot tell two
+    /// devices of two instances apart. casteljau installs its own uncaptured-error
     /// handler and device-lost callback on it (replacing any the caller set): the
     /// renderer's own uncaptured errors on this device are then recorded there
     /// too (they no longer panic, as under wgpu's default handler) and come back as
@@ -186,6 +194,30 @@ impl GpuContext {
         limits
             .max_storage_buffer_binding_size
             .min(limits.max_buffer_size)
+    }
+
+    /// What the objects this context makes (batches, resident tessellations,
+    /// strokes) remember of it, to be refused by another ([`Self::check_device`]).
+    pub(crate) fn token(&self) -> ContextToken {
+        ContextToken(Arc::downgrade(&self.lost))
+    }
+
+    /// Fails unless `made` (the token of where `what` was made; `None`: not
+    /// known) is this context's or a clone's: wgpu panics on another instance's
+    /// resources and on others quietly computes nothing (wgpu's own device
+    /// comparison is by an id that two instances share, so the context is what
+    /// tells them apart).
+    pub(crate) fn check_device(&self, made: Option<&ContextToken>, what: &str) -> Result<()> {
+        match made {
+            Some(t) if !std::sync::Weak::ptr_eq(&t.0, &Arc::downgrade(&self.lost)) => {
+                Err(Error::InvalidArgument(format!(
+                    "{what} was made on another GPU context (another device, or another \
+                     GpuContext of it): use it with the tessellator or renderer that made it, \
+                     or one sharing its context"
+                )))
+            }
+            _ => Ok(()),
+        }
     }
 
     /// Fails if the device was lost or an uncaptured error was recorded.

@@ -18,13 +18,14 @@
 //! and the packing; `shaders` the WGSL sources, assembled per pass.
 
 mod chunks;
-mod context;
+pub(crate) mod context;
 pub mod layout;
 pub(crate) mod passes;
 pub mod plan;
 pub mod shaders;
 mod textures;
 
+use context::ContextToken;
 pub use context::{DEFAULT_TIMEOUT, GpuContext, list_adapters};
 pub use layout::{BezierF32, VertexLayout};
 
@@ -131,7 +132,9 @@ pub struct GpuChunk {
 /// first frames. So submit every command that reads its buffers before dropping
 /// it, and keep no clone of them (nor a bind group over them) past the drop: the
 /// next call's submission overwrites them. Take the chunks out (`std::mem::take(&mut
-/// t.chunks)`) to keep the buffers for good.
+/// t.chunks)`) to keep the buffers for good. Read, stroke and draw it with the
+/// tessellator's [`GpuContext`] (or a clone of it, as
+/// [`GpuTessellator::context`] gives): another's is refused.
 #[derive(Debug, Default)]
 pub struct GpuTessellation {
     /// The chunks, in batch order (one for any batch within the device's limits).
@@ -143,6 +146,16 @@ pub struct GpuTessellation {
     /// How the vertex buffers store each vertex.
     pub layout: VertexLayout,
     pool: Weak<Mutex<Pool>>,
+    /// The context that made it (a call on another is refused; `None` for the
+    /// empty default).
+    made: Option<ContextToken>,
+}
+
+impl GpuTessellation {
+    /// The context that made it.
+    pub(crate) fn made(&self) -> Option<&ContextToken> {
+        self.made.as_ref()
+    }
 }
 
 impl Drop for GpuTessellation {
@@ -160,11 +173,16 @@ impl Drop for GpuTessellation {
 /// [`GpuTessellator::upload_f32`]) or given in the caller's own buffers
 /// ([`GpuBatch::from_buffers`]), tessellated any number of times at any tolerance
 /// and subdivision mode ([`GpuTessellator::tessellate_batch`]) with no host work
-/// beyond uniform writes. Use it with the tessellator (device) that made it.
+/// beyond uniform writes. Use it with a tessellator of the [`GpuContext`] that
+/// uploaded it (or a clone of it): another's is refused, `Error::InvalidArgument`.
+/// (The caller's own buffers are not checked: wgpu does not say their device.)
 #[derive(Debug)]
 pub struct GpuBatch {
     chunks: Vec<BatchChunk>,
     segment_count: usize,
+    /// The context it was uploaded with (a call on another is refused); `None`
+    /// for the caller's buffers, whose device wgpu does not say.
+    made: Option<ContextToken>,
 }
 
 #[derive(Debug)]
@@ -288,6 +306,7 @@ impl GpuBatch {
                 textures: None,
             }],
             segment_count,
+            made: None,
         })
     }
 
@@ -773,6 +792,7 @@ impl GpuTessellator {
         Ok(GpuBatch {
             chunks,
             segment_count: source.len(),
+            made: Some(self.ctx.token()),
         })
     }
 
@@ -786,6 +806,7 @@ impl GpuTessellator {
     /// pipeline already built is not built again. (A chunk with a segment of over
     /// 32,768 vertices is emitted per vertex, by a pipeline built when needed.)
     pub fn prepare_pipelines(&self, batch: &GpuBatch, options: &TessellationOptions) -> Result<()> {
+        self.ctx.check_device(batch.made.as_ref(), "the batch")?;
         let mode = layout::mode(options.subdivision);
         let adaptive = options.subdivision == Subdivision::Adaptive;
         for chunk in &batch.chunks {
@@ -897,8 +918,15 @@ impl GpuTessellator {
         vertices: &mut Vec<V>,
         ranges: &mut Vec<SegmentRange>,
     ) -> Result<()> {
-        check_vertex_type::<V>(resident.layout)?;
         ranges.clear();
+        if let Err(e) = self
+            .ctx
+            .check_device(resident.made(), "the tessellation")
+            .and_then(|()| check_vertex_type::<V>(resident.layout))
+        {
+            vertices.clear();
+            return Err(e);
+        }
         if u32::try_from(resident.vertex_count).is_err() {
             vertices.clear();
             return Err(index_overflow(resident.vertex_count));
@@ -1016,6 +1044,7 @@ impl GpuTessellator {
             segment_count: len,
             layout: self.layout,
             pool: Arc::downgrade(&self.pool),
+            made: Some(self.ctx.token()),
         };
         let call = Call {
             source,

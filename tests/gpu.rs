@@ -875,6 +875,32 @@ fn caller_supplied_device() {
         matches!(err, Error::InvalidArgument(_)) && err.to_string().contains("storage buffers"),
         "{err}"
     );
+    // Limits below what the passes are laid out for are refused at once, naming
+    // the limit, where a call failed later (a 2,048-texel row past a 256-texel
+    // limit, as Error::Gpu and after it as Error::GpuValidation).
+    for (name, limits) in [
+        (
+            "max_texture_dimension_2d",
+            wgpu::Limits {
+                max_texture_dimension_2d: 256,
+                ..wgpu::Limits::downlevel_defaults()
+            },
+        ),
+        (
+            "max_compute_workgroups_per_dimension",
+            wgpu::Limits {
+                max_compute_workgroups_per_dimension: 64,
+                ..wgpu::Limits::downlevel_defaults()
+            },
+        ),
+    ] {
+        let (device, queue) = limited(limits);
+        let err = GpuTessellator::new(GpuContext::from_device(device, queue)).unwrap_err();
+        assert!(
+            matches!(err, Error::InvalidArgument(_)) && err.to_string().contains(name),
+            "{err}"
+        );
+    }
     // Over 2^16 segments: packed by one thread per core, each part into staging
     // memory of its own (this device does not map storage buffers).
     let segments = random_batch(21, 70_000);

@@ -477,6 +477,8 @@ impl Renderer {
     /// Builds the pipelines on `ctx`'s device (the tessellator's:
     /// `GpuTessellator::context`).
     pub fn new(ctx: &GpuContext) -> Result<Self> {
+        // (A device the tessellator refuses is refused here too.)
+        crate::tessellate::gpu::check_limits(&ctx.device().limits())?;
         let device = ctx.device();
         let (stroke, draw_args, line_list, render, view_layout, stroke_pipeline) =
             ctx.scoped(|| {

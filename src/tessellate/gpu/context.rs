@@ -130,9 +130,10 @@ impl GpuContext {
     /// [`Error::Gpu`] from the next casteljau call. casteljau's own work runs
     /// inside error scopes, so a renderer may set its handler again after this
     /// call; only errors outside those scopes then go unseen by casteljau. The
-    /// device needs at least 4 storage buffers per shader stage
-    /// ([`GpuTessellator::new`](super::GpuTessellator::new) says so otherwise;
-    /// `wgpu::Limits::downlevel_defaults()` has them).
+    /// device needs at least 4 storage buffers per shader stage, 2D textures of
+    /// 2,048 texels, 65,535 workgroups a dispatch dimension and workgroups of 64
+    /// invocations ([`GpuTessellator::new`](super::GpuTessellator::new) names
+    /// the limit otherwise; `wgpu::Limits::downlevel_defaults()` has them).
     /// Input and output go through staging memory unless the device was opened
     /// with `Features::MAPPABLE_PRIMARY_BUFFERS` and its adapter works in the
     /// host's memory (a CPU adapter or an integrated GPU): then the buffers

@@ -481,6 +481,50 @@ type Refused = (u32, bool);
 type Sink<'s> =
     dyn FnMut(&GpuTessellator, Counted, u64, Option<Output>, &mut Timings) -> Result<()> + 's;
 
+/// Fails unless a device's `limits` allow what the passes are laid out for
+/// (wgpu::Limits::downlevel_defaults() has each): STORAGE_BUFFERS storage
+/// buffers a stage, rows of ROW_TEXELS texels, dispatches of up to MAX_GROUPS
+/// workgroups a dimension, workgroups of WORKGROUP invocations.
+pub(crate) fn check_limits(limits: &wgpu::Limits) -> Result<()> {
+    let storage = limits.max_storage_buffers_per_shader_stage;
+    if storage < STORAGE_BUFFERS {
+        return Err(Error::InvalidArgument(format!(
+            "the device allows {storage} storage buffers per shader stage; the emit pass and \
+             adaptive mode's count bind {STORAGE_BUFFERS} (open it with \
+             wgpu::Limits::downlevel_defaults() or more)"
+        )));
+    }
+    let needs = [
+        (
+            "max_texture_dimension_2d",
+            limits.max_texture_dimension_2d,
+            textures::ROW_TEXELS,
+        ),
+        (
+            "max_compute_workgroups_per_dimension",
+            limits.max_compute_workgroups_per_dimension,
+            MAX_GROUPS,
+        ),
+        (
+            "max_compute_invocations_per_workgroup",
+            limits.max_compute_invocations_per_workgroup,
+            WORKGROUP,
+        ),
+        (
+            "max_compute_workgroup_size_x",
+            limits.max_compute_workgroup_size_x,
+            WORKGROUP,
+        ),
+    ];
+    if let Some((name, has, need)) = needs.into_iter().find(|(_, has, need)| has < need) {
+        return Err(Error::InvalidArgument(format!(
+            "the device's {name} is {has}; the passes need {need} (open it with \
+             wgpu::Limits::downlevel_defaults() or more)"
+        )));
+    }
+    Ok(())
+}
+
 impl GpuTessellator {
     /// Opens a device from the environment ([`GpuContext::from_env`]) and builds the pipelines.
     pub fn from_env() -> Result<Self> {
@@ -495,14 +539,7 @@ impl GpuTessellator {
         let device = ctx.device().clone();
         // (A caller's device may have been opened with fewer: downlevel limits
         // allow 4.)
-        let storage = device.limits().max_storage_buffers_per_shader_stage;
-        if storage < STORAGE_BUFFERS {
-            return Err(Error::InvalidArgument(format!(
-                "the device allows {storage} storage buffers per shader stage; the emit pass and \
-                 adaptive mode's count bind {STORAGE_BUFFERS} (open it with \
-                 wgpu::Limits::downlevel_defaults() or more)"
-            )));
-        }
+        check_limits(&device.limits())?;
         let [
             scan_blocks,
             add_block_offsets,

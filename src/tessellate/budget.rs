@@ -366,7 +366,7 @@ pub fn count(p: &Prepared, options: &TessellationOptions) -> Result<(u32, u32), 
 /// What the count pass finds for one segment.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Counted {
-    /// The pow2 level (in exact and adaptive mode, the level pow2 would have used).
+    /// The pow2 level for this mode's bound ([`SegmentRange::level`](crate::SegmentRange::level)).
     pub level: u32,
     /// Vertices: pieces + 1.
     pub count: u32,

@@ -35,10 +35,15 @@ pub const LEVEL_LIMIT: u32 = 24;
 /// How many pieces a segment is cut into.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Subdivision {
-    /// `2^L` pieces, `L = ceil(log2(sqrt(max|Q''| / (8·tol))))`.
+    /// `2^L` pieces, `L = ceil(log2(sqrt(max|Q''| / (8·tol))))`, with `tol` the
+    /// tolerance less the bound on the written vertices' f32 error (DESIGN.md
+    /// §5: a tolerance near what f32 resolves at the segment's coordinates takes
+    /// more pieces).
     #[default]
     Pow2,
-    /// `N = ceil(sqrt(max|Q''| / (8·tol)))` pieces (lyon_geom's count).
+    /// `N = ceil(sqrt(max|Q''| / (8·tol)))` pieces (lyon_geom's count), `tol` as
+    /// in `Pow2` (the f32 error bound a little larger: each vertex's parameter is
+    /// rounded too).
     Exact,
     /// Pieces placed where the curve bends, each checked: the tolerance is a
     /// Hausdorff distance between each segment and its polyline, not a parametric
@@ -350,8 +355,10 @@ pub struct SegmentRange {
     pub first: u32,
     /// Number of vertices (pieces + 1).
     pub count: u32,
-    /// The pow2 level `L` (in exact and adaptive mode, the level pow2 would have
-    /// used).
+    /// The pow2 level `L` for this mode's bound: pow2 mode's own in pow2 and
+    /// adaptive mode; in exact mode, whose budget for the written vertices' f32
+    /// error is a little larger, the level for that budget, which can be one
+    /// more than pow2 mode gives the segment.
     pub level: u32,
 }
 

@@ -4,8 +4,9 @@
 // The mirror of src/tessellate/adaptive.rs (`structure` and the piece check):
 // change both together. Its module docs derive the bound and its f32 error.
 
-// The placement is tried when the uniform count is at most this (and more than
-// one). lavapipe ends an invocation's loops after 65535 iterations in all (each
+// The most pieces a placement has: it is tried wherever the uniform count is
+// more than one, and kept with fewer pieces than that count and at most this
+// many. lavapipe ends an invocation's loops after 65535 iterations in all (each
 // loop entry costs its iterations plus one); a round of P pieces costs at most
 // about 3P + 40 (the loop that checks and measures the pieces, and its bin
 // searches), and an invocation runs at most ROUNDS − 2 rounds (`count_round`),
@@ -127,7 +128,7 @@ fn adaptive_count(index: u32, n: u32, e: i32, tau: f32, ratio: f32, rounds: Roun
     let all_ones = vec4<u32>(0xffffffffu);
     let uniform_words = Words(all_ones, all_ones, all_ones, all_ones);
     var words = uniform_words;
-    if (n == 2u || is_cubic(n)) && pieces >= 2u && pieces <= ADAPTIVE_PIECES {
+    if (n == 2u || is_cubic(n)) && pieces >= 2u {
         let base = first_point_of(index);
         let q0 = scale3(point_of(base), -e);
         let q1 = scale3(point_of(base + 1u), -e);
@@ -140,7 +141,10 @@ fn adaptive_count(index: u32, n: u32, e: i32, tau: f32, ratio: f32, rounds: Roun
             h.e2 = scale3(point_of(base + 3u), -e) - q2;
         }
         h.largest = max(max(length(h.e0), length(h.e1)), length(h.e2));
-        placed = adaptive_placement(index, h, tau, pieces, rounds, &words);
+        // (A placement has fewer pieces than the uniform count and at most
+        // ADAPTIVE_PIECES.)
+        let fewer = min(pieces, ADAPTIVE_PIECES + 1u);
+        placed = adaptive_placement(index, h, tau, fewer, rounds, &words);
         if placed == DEFERRED {
             let list = (rounds.last + 1u) % 2u;
             let at = atomicAdd(&retries.count[list], 1u);
@@ -223,8 +227,10 @@ fn with_word(words: Words, j: u32, x: u32, on: bool) -> Words {
     );
 }
 
-// |Q''⊥(t)|: the part of Q'' normal to the tangent (all of |Q''| where the
-// tangent vanishes).
+// |Q''⊥(t)|: the part of Q'' normal to the tangent; where the tangent vanishes,
+// all of |Q''| (a piece across a cusp needs that), but at the segment's ends,
+// where the tangent's limit is the direction of Q'' itself: 0 (src/tessellate/adaptive.rs
+// `normal_curvature`). t is a constant at every call once inlined.
 fn normal_curvature(h: Hodograph, t: f32) -> f32 {
     let s = 1.0 - t;
     var d1: vec3<f32>;
@@ -239,6 +245,9 @@ fn normal_curvature(h: Hodograph, t: f32) -> f32 {
     let tt = dot(d1, d1);
     if tt > 1e-20 {
         return length(d2 - (dot(d2, d1) / tt) * d1);
+    }
+    if t == 0.0 || t == 1.0 {
+        return 0.0;
     }
     return length(d2);
 }
@@ -438,7 +447,7 @@ fn defer_round(index: u32, table: ptr<function, array<f32, 33>>, least: u32, uni
         return 0u;
     }
     *out = quantize(table);
-    // (Both below 2^16: want < uniform ≤ ADAPTIVE_PIECES, and least at most
+    // (Both below 2^16: want < uniform ≤ ADAPTIVE_PIECES + 1, and least at most
     // 17/16 of a round's pieces.)
     counts[index] = u32(want) | (least << 16u);
     return DEFERRED;

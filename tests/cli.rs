@@ -573,10 +573,12 @@ fn error_paths() {
     // tolerance, so 0.999 of it is below the finest, and refused.
     assert_eq!(level(&(keeps * 0.999).to_string()).status.code(), Some(2));
     // In adaptive mode the figure is the uniform count's, and the error says that
-    // a placement may keep finer ones: here a tolerance 100 times finer is kept.
+    // a placement may keep finer ones: here a tolerance 100 times finer is kept,
+    // by a curve that speeds up and slows down along an all but straight line
+    // (its last tenth of a unit bent off it: 5 pieces at 0.01).
     let speed = write(
         "errors-speed.json",
-        r#"{"segments":[{"bezier":[[0,0],[0,0],[100,100],[100,100]]}]}"#,
+        r#"{"segments":[{"bezier":[[0,0],[0,0],[100,100],[100.1,100]]}]}"#,
     );
     let adaptive = |tolerance: &str| {
         tessellate_on_cpu(
@@ -591,7 +593,7 @@ fn error_paths() {
             ],
         )
     };
-    let out = adaptive("0.05");
+    let out = adaptive("0.01");
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(

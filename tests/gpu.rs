@@ -463,6 +463,42 @@ fn adaptive_mode_at_fine_tolerances_on_the_gpu() {
     assert_matches(&curves, &opts, &g, &c);
 }
 
+/// A straight line drawn as a cubic with its control points on its ends (as SVG
+/// often writes one) has no density in adaptive mode: its speed vanishes at its
+/// ends, where the tangent's limit is the direction of Q'' itself. So it takes one
+/// piece, where a spike of all of |Q''| at each end made 4 at 0.25 and 18 at
+/// 0.01; and past 512 uniform pieces the placement is still tried (at 1e-3 the
+/// uniform count is 1,058; the check's own f32 error needs 12). The same counts
+/// on both backends, and at one piece the same vertices (at 12, each backend's
+/// later rounds measure the pieces' bounds in its own precision, and the
+/// breakpoints differ by up to 1.5e-4 in t).
+#[test]
+fn a_straight_cubic_with_still_ends_takes_one_piece() {
+    let Some(gpu) = gpu() else { return };
+    let line = vec![bezier(&[
+        [0.0, 0.0],
+        [0.0, 0.0],
+        [1000.0, 0.0],
+        [1000.0, 0.0],
+    ])];
+    for (tolerance, pieces) in [(1.0, 1), (0.25, 1), (0.01, 1), (1e-3, 12)] {
+        let opts = options(tolerance, Subdivision::Adaptive);
+        let c = tessellate_cpu(&line, &opts).unwrap();
+        assert_eq!(c.segments[0].count, pieces + 1, "{tolerance}");
+        let g = gpu.tessellate(&line, &opts).unwrap();
+        if pieces == 1 {
+            assert_eq!(g, c, "{tolerance}");
+        } else {
+            assert_eq!(g.segments, c.segments, "{tolerance}");
+        }
+        let uniform = tessellate_cpu(&line, &opts.with_subdivision(Subdivision::Exact)).unwrap();
+        assert!(
+            uniform.segments[0].count > c.segments[0].count,
+            "{tolerance}"
+        );
+    }
+}
+
 #[test]
 fn adaptive_mode_on_both_backends() {
     let Some(gpu) = gpu() else { return };

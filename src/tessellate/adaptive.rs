@@ -26,8 +26,10 @@
 //! "The two backends" below).
 //!
 //! The first table integrates the density `ρ(t) = sqrt(|Q''⊥(t)| / (8·τ))`, where
-//! `Q''⊥` is the part of Q'' normal to the tangent and τ the tolerance left to the
-//! chords (a piece of parameter length h is about `h²/8·|Q''⊥|` from its chord), as
+//! `Q''⊥` is the part of Q'' normal to the tangent (where the tangent vanishes,
+//! all of Q'' inside the segment and none at its ends: [`normal_curvature`]) and τ
+//! the tolerance left to the chords (a piece of parameter length h is about
+//! `h²/8·|Q''⊥|` from its chord), as
 //! an upper sum over the 33 bin edges — each bin's mass the larger of the densities
 //! at its two edges, over BINS — and plans `ceil(1.02·∫ρ)` pieces. (A piece passes
 //! by the largest `|Q''⊥|` along it, not its mean: where the density varies, the
@@ -87,10 +89,10 @@
 //!
 //! # When there is no placement
 //!
-//! Lines need one piece. Degrees 4–7, segments whose uniform count is 1 or above
-//! [`ADAPTIVE_PIECES`] (512: what keeps ten rounds within lavapipe's loop cap), and
+//! Lines need one piece. Degrees 4–7, segments whose uniform count is 1, and
 //! segments whose rounds find no placement passing with fewer pieces than the
-//! uniform count take the uniform count: exact mode's count
+//! uniform count and at most [`ADAPTIVE_PIECES`] (512: what keeps ten rounds
+//! within lavapipe's loop cap) take the uniform count: exact mode's count
 //! for pow2's vertex error, with parameters `round(k·2^24/N)` ([`Placement::UNIFORM`]),
 //! which keeps the parametric distance, hence the Hausdorff distance. So a segment
 //! never has more pieces than in exact mode.
@@ -132,8 +134,9 @@ use super::budget::MARGIN;
 /// Bins of the mass table: the density is sampled at `i/BINS`, `i = 0..=BINS`.
 pub const BINS: usize = 32;
 
-/// The structure is tried when the uniform count is at most this (and more than
-/// one); above, the segment takes the uniform count.
+/// The most pieces a placement has: it is tried wherever the uniform count is
+/// more than one, and kept with fewer pieces than that count and at most this
+/// many (otherwise the segment takes the uniform count).
 pub const ADAPTIVE_PIECES: u64 = 512;
 
 /// Whether segments of `degree` get a placement (quadratics and cubics).
@@ -453,8 +456,13 @@ fn piece_ratio<V: Vector>(e: &[V], largest: f64, a: u32, b: u32, tau: f64) -> f6
     (d * MARGIN + unit_error) * h / tau
 }
 
-/// `|Q''⊥(t)|`, the part of Q'' normal to the tangent (all of `|Q''|` where the
-/// tangent vanishes), for a quadratic or cubic.
+/// `|Q''⊥(t)|`, the part of Q'' normal to the tangent, for a quadratic or cubic.
+/// Where the tangent vanishes inside the segment, all of `|Q''|` (a piece across
+/// a cusp is as far from its chord as `|Q''|` makes it); at an end, 0: there the
+/// tangent's limit is the direction of Q'' itself, and a piece that starts there is only
+/// as far from its chord as its inside makes it (so a straight segment whose
+/// speed vanishes at its ends, as an SVG line drawn as a cubic with its control
+/// points on its ends, has no density, and takes one piece).
 #[inline]
 fn normal_curvature<V: Vector>(q: &[V], t: f64) -> f64 {
     let s = 1.0 - t;
@@ -471,6 +479,9 @@ fn normal_curvature<V: Vector>(q: &[V], t: f64) -> f64 {
     let tt = d1.dot(d1);
     if tt > 1e-20 {
         (d2 - d1 * (d2.dot(d1) / tt)).length()
+    } else if t == 0.0 || t == 1.0 {
+        // At an end the tangent's limit is the direction of Q'' itself: no normal part.
+        0.0
     } else {
         d2.length()
     }
@@ -507,7 +518,13 @@ fn cubic_densities<const D: usize>(q: [[f64; D]; 4], root: f64) -> [f64; BINS + 
         let along = dot(&d2, &d1) / tt;
         let normal = tt > 1e-20;
         let w: [f64; D] = from_fn(|k| if normal { d2[k] - along * d1[k] } else { d2[k] });
-        let curvature = dot(&w, &w).sqrt();
+        // (At an end with no tangent, 0: `normal_curvature`.)
+        let end = i == 0 || i == BINS;
+        let curvature = if !normal && end {
+            0.0
+        } else {
+            dot(&w, &w).sqrt()
+        };
         *rho = (curvature * 0.125).sqrt() * root;
     }
     rho

@@ -417,11 +417,12 @@ pub fn count_pieces(p: &Prepared, options: &TessellationOptions) -> Result<Count
                 return Err(exceeded(None));
             };
             let mut counted = uniform(pieces as u32 + 1);
-            if adaptive::has_structure(p.degree)
-                && (2..=adaptive::ADAPTIVE_PIECES).contains(&pieces)
-            {
+            if adaptive::has_structure(p.degree) && pieces >= 2 {
                 let q = scaled_points(p, b.exponent);
-                if let Some((placement, pieces)) = adaptive::structure(&q[..=p.degree], tau, pieces)
+                // (A placement has fewer pieces than the uniform count and at most
+                // ADAPTIVE_PIECES.)
+                let fewer = pieces.min(adaptive::ADAPTIVE_PIECES + 1);
+                if let Some((placement, pieces)) = adaptive::structure(&q[..=p.degree], tau, fewer)
                 {
                     counted.count = pieces + 1;
                     counted.placement = placement;

@@ -355,6 +355,13 @@ fn json_input_every_format() {
         casteljau::io::read_json(&array).unwrap().segments,
         scene.segments
     );
+    // null is no segment of that kind, for "hermite" as for "bezier".
+    let nulls = r#"{"segments":[{"bezier":[[0,0],[1,1]],"hermite":null},
+        {"bezier":null,"hermite":[[0,0],[1,0],[1,1],[0,1]]}]}"#;
+    let read = casteljau::io::read_json(nulls).unwrap();
+    assert_eq!(read.segments.len(), 2);
+    assert_eq!(read.segments[0].degree(), 1);
+    assert!(matches!(read.segments[1], casteljau::Segment::Hermite(_)));
     let (json, tess) = tessellate_json(input, "cpu", &["--tolerance", "0.01"]).unwrap();
     assert_eq!(json["tolerance"], 0.01);
     assert_eq!(json["subdivision"], "pow2");

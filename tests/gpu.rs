@@ -2413,6 +2413,13 @@ mod rendering {
                 .all(|c| c.vertex_count as u64 * 12 <= budget)
         );
         assert_eq!(triangles(&parted), triangles(&whole));
+        // A budget the stroke fits, to the byte, keeps it whole.
+        let exact = Renderer::new(gpu.context())
+            .unwrap()
+            .with_stroke_part_bytes(bytes)
+            .stroke(&resident, &continues, &IDENTITY, &style)
+            .unwrap();
+        assert_eq!(exact.chunks.len(), 1);
         let ro = RenderOptions::new(256, 256);
         let image = r.render_stroke(&whole, &ro).unwrap();
         assert!(

@@ -39,7 +39,8 @@ struct JsonHermite {
 fn hermite<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<JsonHermite>, D::Error> {
     struct Points;
     impl<'de> serde::de::Visitor<'de> for Points {
-        type Value = JsonHermite;
+        // (null is no Hermite segment, as for "bezier".)
+        type Value = Option<JsonHermite>;
         fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
             f.write_str(
                 "a Hermite segment: 4 points, [p0, p1, t0, t1] or {\"p0\", \"p1\", \"t0\", \"t1\"}",
@@ -48,7 +49,7 @@ fn hermite<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<JsonHermite>
         fn visit_seq<A: serde::de::SeqAccess<'de>>(
             self,
             mut seq: A,
-        ) -> Result<JsonHermite, A::Error> {
+        ) -> Result<Option<JsonHermite>, A::Error> {
             let mut points: Vec<Vec<f64>> = Vec::with_capacity(4);
             let mut count = 0usize;
             while points.len() < 4 {
@@ -60,18 +61,24 @@ fn hermite<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<JsonHermite>
             }
             count += points.len();
             match <[Vec<f64>; 4]>::try_from(points) {
-                Ok([p0, p1, t0, t1]) if count == 4 => Ok(JsonHermite { p0, p1, t0, t1 }),
+                Ok([p0, p1, t0, t1]) if count == 4 => Ok(Some(JsonHermite { p0, p1, t0, t1 })),
                 _ => Err(serde::de::Error::invalid_length(
                     count,
                     &"a Hermite segment: 4 points, [p0, p1, t0, t1]",
                 )),
             }
         }
-        fn visit_map<A: serde::de::MapAccess<'de>>(self, map: A) -> Result<JsonHermite, A::Error> {
-            JsonHermite::deserialize(serde::de::value::MapAccessDeserializer::new(map))
+        fn visit_map<A: serde::de::MapAccess<'de>>(
+            self,
+            map: A,
+        ) -> Result<Option<JsonHermite>, A::Error> {
+            JsonHermite::deserialize(serde::de::value::MapAccessDeserializer::new(map)).map(Some)
+        }
+        fn visit_unit<E: serde::de::Error>(self) -> Result<Option<JsonHermite>, E> {
+            Ok(None)
         }
     }
-    d.deserialize_any(Points).map(Some)
+    d.deserialize_any(Points)
 }
 
 /// Reads `{ "segments": [ { "bezier": [[x, y], …], "path": 0 }, { "hermite": { "p0",

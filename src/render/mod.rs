@@ -372,10 +372,14 @@ fn one_per_chunk(tessellation: &GpuTessellation, given: usize, what: &str) -> Re
 
 /// How many parts the stroke of a chunk of `vertices` and `segments` is written
 /// in, each at most `budget` bytes (at least 720: one vertex's and one segment's
-/// slots): the slots split evenly ([`even_part`]), each part at most one
-/// vertex's and one segment's slots (720 bytes) above an even share.
+/// slots): one where it fits, else the slots split evenly ([`even_part`]), each
+/// part at most one vertex's and one segment's slots (720 bytes) above an even
+/// share.
 fn stroke_parts(vertices: u64, segments: u64, budget: u64) -> u64 {
     let bytes = 12 * (VERTEX_SLOTS * vertices + SEGMENT_SLOTS * segments);
+    if bytes <= budget {
+        return 1;
+    }
     let room = budget.saturating_sub(720).max(1);
     bytes.div_ceil(room).clamp(1, vertices.max(1))
 }

@@ -27,7 +27,7 @@
 //!
 //! The first table integrates the density `ρ(t) = sqrt(|Q''⊥(t)| / (8·τ))`, where
 //! `Q''⊥` is the part of Q'' normal to the tangent (where the tangent vanishes,
-//! all of Q'' inside the segment and none at its ends: [`normal_curvature`]) and τ
+//! all of Q'' inside the segment and none at its ends: `normal_curvature`) and τ
 //! the tolerance left to the chords (a piece of parameter length h is about
 //! `h²/8·|Q''⊥|` from its chord), as
 //! an upper sum over the 33 bin edges — each bin's mass the larger of the densities

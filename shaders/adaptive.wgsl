@@ -227,11 +227,20 @@ fn with_word(words: Words, j: u32, x: u32, on: bool) -> Words {
     );
 }
 
-// |Q''⊥(t)|: the part of Q'' normal to the tangent; where the tangent vanishes,
-// all of |Q''| (a piece across a cusp needs that), but at the segment's ends,
-// where the tangent's limit is the direction of Q'' itself: 0 (src/tessellate/adaptive.rs
-// `normal_curvature`). t is a constant at every call once inlined.
-fn normal_curvature(h: Hodograph, t: f32) -> f32 {
+// A density sample at t: the density sqrt(|Q''⊥(t)|/8)·root, and the tangent
+// and |Q''| there (for the turns between samples: `add_sample`).
+struct Sample {
+    rho: f32,
+    d1: vec3<f32>,
+    d2_length: f32,
+}
+
+// The sample at t. |Q''⊥(t)| is the part of Q'' normal to the tangent; where the
+// tangent vanishes, all of |Q''| (a piece across a cusp needs that), but at the
+// segment's ends, where the tangent's limit is the direction of Q'' itself: 0
+// (src/tessellate/adaptive.rs `normal_curvature`). t is a constant at every call
+// once inlined.
+fn sample(h: Hodograph, t: f32, root: f32) -> Sample {
     let s = 1.0 - t;
     var d1: vec3<f32>;
     var d2: vec3<f32>;
@@ -243,13 +252,14 @@ fn normal_curvature(h: Hodograph, t: f32) -> f32 {
         d2 = 2.0 * (h.e1 - h.e0);
     }
     let tt = dot(d1, d1);
+    let d2_length = length(d2);
+    var normal = d2_length;
     if tt > 1e-20 {
-        return length(d2 - (dot(d2, d1) / tt) * d1);
+        normal = length(d2 - (dot(d2, d1) / tt) * d1);
+    } else if t == 0.0 || t == 1.0 {
+        normal = 0.0;
     }
-    if t == 0.0 || t == 1.0 {
-        return 0.0;
-    }
-    return length(d2);
+    return Sample(sqrt(normal * 0.125) * root, d1, d2_length);
 }
 
 fn norm1(x: vec3<f32>) -> f32 {
@@ -427,11 +437,17 @@ fn spread_bin(bins: ptr<function, array<f32, 32>>, i: u32, a: u32, b: u32, per: 
 }
 
 // T[i] of the density table from T[i − 1]: bin i − 1's upper sum, the larger of
-// sample i − 1's density `previous` and sample i's, which it returns.
-fn add_sample(table: ptr<function, array<f32, 33>>, h: Hodograph, i: u32, previous: f32, root: f32) -> f32 {
-    let rho = sqrt(normal_curvature(h, f32(i) / f32(BINS)) * 0.125) * root;
-    (*table)[i] = (*table)[i - 1u] + max(previous, rho) / f32(BINS);
-    return rho;
+// sample i − 1's density (`previous`) and sample i's, which it returns; and where
+// the tangents at the two point apart (the tangent turns back between them: a
+// cusp, or a fold), at least a cusp's, sqrt(|Q''|/8)·root at the larger |Q''|
+// (src/tessellate/adaptive.rs `turn_densities`).
+fn add_sample(table: ptr<function, array<f32, 33>>, h: Hodograph, i: u32, previous: Sample, root: f32) -> Sample {
+    let next = sample(h, f32(i) / f32(BINS), root);
+    var mass = max(previous.rho, next.rho);
+    let turn = sqrt(max(previous.d2_length, next.d2_length) * 0.125) * root;
+    mass = select(mass, max(mass, turn), dot(previous.d1, next.d1) < 0.0);
+    (*table)[i] = (*table)[i - 1u] + mass / f32(BINS);
+    return next;
 }
 
 // Defers segment `index` after a failed round (not the last) to the next, whose
@@ -477,39 +493,39 @@ fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32, rounds: 
         // code: each sample's t is a constant and each T[i] written at a constant
         // index once inlined (as a loop, the samples took lavapipe a sixth more of
         // the count).
-        var rho = sqrt(normal_curvature(h, 0.0) * 0.125) * root;
-        rho = add_sample(&table, h, 1u, rho, root);
-        rho = add_sample(&table, h, 2u, rho, root);
-        rho = add_sample(&table, h, 3u, rho, root);
-        rho = add_sample(&table, h, 4u, rho, root);
-        rho = add_sample(&table, h, 5u, rho, root);
-        rho = add_sample(&table, h, 6u, rho, root);
-        rho = add_sample(&table, h, 7u, rho, root);
-        rho = add_sample(&table, h, 8u, rho, root);
-        rho = add_sample(&table, h, 9u, rho, root);
-        rho = add_sample(&table, h, 10u, rho, root);
-        rho = add_sample(&table, h, 11u, rho, root);
-        rho = add_sample(&table, h, 12u, rho, root);
-        rho = add_sample(&table, h, 13u, rho, root);
-        rho = add_sample(&table, h, 14u, rho, root);
-        rho = add_sample(&table, h, 15u, rho, root);
-        rho = add_sample(&table, h, 16u, rho, root);
-        rho = add_sample(&table, h, 17u, rho, root);
-        rho = add_sample(&table, h, 18u, rho, root);
-        rho = add_sample(&table, h, 19u, rho, root);
-        rho = add_sample(&table, h, 20u, rho, root);
-        rho = add_sample(&table, h, 21u, rho, root);
-        rho = add_sample(&table, h, 22u, rho, root);
-        rho = add_sample(&table, h, 23u, rho, root);
-        rho = add_sample(&table, h, 24u, rho, root);
-        rho = add_sample(&table, h, 25u, rho, root);
-        rho = add_sample(&table, h, 26u, rho, root);
-        rho = add_sample(&table, h, 27u, rho, root);
-        rho = add_sample(&table, h, 28u, rho, root);
-        rho = add_sample(&table, h, 29u, rho, root);
-        rho = add_sample(&table, h, 30u, rho, root);
-        rho = add_sample(&table, h, 31u, rho, root);
-        rho = add_sample(&table, h, 32u, rho, root);
+        var at = sample(h, 0.0, root);
+        at = add_sample(&table, h, 1u, at, root);
+        at = add_sample(&table, h, 2u, at, root);
+        at = add_sample(&table, h, 3u, at, root);
+        at = add_sample(&table, h, 4u, at, root);
+        at = add_sample(&table, h, 5u, at, root);
+        at = add_sample(&table, h, 6u, at, root);
+        at = add_sample(&table, h, 7u, at, root);
+        at = add_sample(&table, h, 8u, at, root);
+        at = add_sample(&table, h, 9u, at, root);
+        at = add_sample(&table, h, 10u, at, root);
+        at = add_sample(&table, h, 11u, at, root);
+        at = add_sample(&table, h, 12u, at, root);
+        at = add_sample(&table, h, 13u, at, root);
+        at = add_sample(&table, h, 14u, at, root);
+        at = add_sample(&table, h, 15u, at, root);
+        at = add_sample(&table, h, 16u, at, root);
+        at = add_sample(&table, h, 17u, at, root);
+        at = add_sample(&table, h, 18u, at, root);
+        at = add_sample(&table, h, 19u, at, root);
+        at = add_sample(&table, h, 20u, at, root);
+        at = add_sample(&table, h, 21u, at, root);
+        at = add_sample(&table, h, 22u, at, root);
+        at = add_sample(&table, h, 23u, at, root);
+        at = add_sample(&table, h, 24u, at, root);
+        at = add_sample(&table, h, 25u, at, root);
+        at = add_sample(&table, h, 26u, at, root);
+        at = add_sample(&table, h, 27u, at, root);
+        at = add_sample(&table, h, 28u, at, root);
+        at = add_sample(&table, h, 29u, at, root);
+        at = add_sample(&table, h, 30u, at, root);
+        at = add_sample(&table, h, 31u, at, root);
+        at = add_sample(&table, h, 32u, at, root);
         if !is_finite(table[BINS]) {
             return 0u;
         }

@@ -499,6 +499,26 @@ fn a_straight_cubic_with_still_ends_takes_one_piece() {
     }
 }
 
+/// A straight segment that folds back between two density samples has a turn in
+/// that bin, which gets a cusp's density: `[[0,0],[100,0],[30,0]]` (its tangent
+/// reverses at t = 10/17) took the uniform count, 66 pieces at 0.01 and 210 at
+/// 1e-3; it now takes 22 and 7, the same on both backends, each piece's Hausdorff
+/// distance certified.
+#[test]
+fn a_fold_between_the_samples_is_placed() {
+    let Some(gpu) = gpu() else { return };
+    let fold = vec![bezier(&[[0.0, 0.0], [100.0, 0.0], [30.0, 0.0]])];
+    for (tolerance, pieces) in [(0.01, 22), (1e-3, 7)] {
+        let opts = options(tolerance, Subdivision::Adaptive);
+        let c = tessellate_cpu(&fold, &opts).unwrap();
+        assert_eq!(c.segments[0].count, pieces + 1, "{tolerance}");
+        let g = gpu.tessellate(&fold, &opts).unwrap();
+        assert_eq!(g.segments, c.segments, "{tolerance}");
+        common::assert_hausdorff(&fold, &c, tolerance);
+        common::assert_hausdorff(&fold, &g, tolerance);
+    }
+}
+
 #[test]
 fn adaptive_mode_on_both_backends() {
     let Some(gpu) = gpu() else { return };

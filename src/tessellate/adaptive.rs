@@ -31,7 +31,8 @@
 //! the tolerance left to the chords (a piece of parameter length h is about
 //! `h²/8·|Q''⊥|` from its chord), as
 //! an upper sum over the 33 bin edges — each bin's mass the larger of the densities
-//! at its two edges, over BINS — and plans `ceil(1.02·∫ρ)` pieces. (A piece passes
+//! at its two edges, over BINS, and at least a cusp's where the tangent turns back
+//! between them (`turn_densities`) — and plans `ceil(1.02·∫ρ)` pieces. (A piece passes
 //! by the largest `|Q''⊥|` along it, not its mean: where the density varies, the
 //! upper sum gives the piece there the shorter length it needs, where it does not,
 //! nothing more. Against the trapezoid rule with `ceil(1.05·∫ρ)`, it left 14 % of
@@ -530,6 +531,41 @@ fn cubic_densities<const D: usize>(q: [[f64; D]; 4], root: f64) -> [f64; BINS + 
     rho
 }
 
+/// Per bin, the density of a turn inside it: where the tangents at its two edges
+/// point apart (`Q'(a)·Q'(b) < 0`), the tangent turns back inside (a cusp, or a
+/// fold of a straight segment, between the samples), and the bin's density is at
+/// least a cusp's, `sqrt(|Q''|/8)·root` at the larger `|Q''|` of its edges (what a
+/// vanishing tangent at a sample gives it: [`normal_curvature`]); 0 elsewhere.
+/// (Without it a fold between the samples has no density at all: `[[0,0],[100,0],
+/// [30,0]]` took the uniform count, 66 pieces at 0.01 and 210 at 1e-3; now 22 and
+/// 7.)
+fn turn_densities<V: Vector>(q: &[V], root: f64) -> [f64; BINS] {
+    let derivatives = |i: usize| {
+        let t = i as f64 / BINS as f64;
+        let s = 1.0 - t;
+        if q.len() == 3 {
+            let (e0, e1) = (q[1] - q[0], q[2] - q[1]);
+            ((e0 * s + e1 * t) * 2.0, (e1 - e0) * 2.0)
+        } else {
+            let (e0, e1, e2) = (q[1] - q[0], q[2] - q[1], q[3] - q[2]);
+            (
+                (e0 * (s * s) + e1 * (2.0 * s * t) + e2 * (t * t)) * 3.0,
+                ((e1 - e0) * s + (e2 - e1) * t) * 6.0,
+            )
+        }
+    };
+    let mut out = [0.0f64; BINS];
+    let (mut d1, mut d2) = derivatives(0);
+    for (i, out) in out.iter_mut().enumerate() {
+        let (e1, e2) = derivatives(i + 1);
+        if d1.dot(e1) < 0.0 {
+            *out = (max(d2.length(), e2.length()) * 0.125).sqrt() * root;
+        }
+        (d1, d2) = (e1, e2);
+    }
+    out
+}
+
 /// The placement table of a cumulative mass `c` (`c[0] = 0`):
 /// `floor(c[i]/c[BINS]·MASS + 1/2)`, non-decreasing (uniform for no mass).
 fn quantize(c: &[f64; BINS + 1]) -> [u32; BINS + 1] {
@@ -590,11 +626,12 @@ fn structure_in<V: Vector>(q: &[V], tau: f64, uniform: u64) -> Option<(Placement
     // The densities first (independent samples, which the processor overlaps),
     // then their running upper sum (module docs, "Placement").
     let rho = densities(q, root);
+    let turns = turn_densities(q, root);
     // (The running sum in a register: through the table, each step waited on
     // the store before it.)
     let mut sum = 0.0;
     for i in 1..=BINS {
-        sum += max(rho[i - 1], rho[i]) / BINS as f64;
+        sum += max(max(rho[i - 1], rho[i]), turns[i - 1]) / BINS as f64;
         table[i] = sum;
     }
     if !table[BINS].is_finite() {

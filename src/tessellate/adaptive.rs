@@ -466,17 +466,7 @@ fn piece_ratio<V: Vector>(e: &[V], largest: f64, a: u32, b: u32, tau: f64) -> f6
 /// points on its ends, has no density, and takes one piece).
 #[inline]
 fn normal_curvature<V: Vector>(q: &[V], t: f64) -> f64 {
-    let s = 1.0 - t;
-    let (d1, d2) = if q.len() == 3 {
-        let (e0, e1) = (q[1] - q[0], q[2] - q[1]);
-        ((e0 * s + e1 * t) * 2.0, (e1 - e0) * 2.0)
-    } else {
-        let (e0, e1, e2) = (q[1] - q[0], q[2] - q[1], q[3] - q[2]);
-        (
-            (e0 * (s * s) + e1 * (2.0 * s * t) + e2 * (t * t)) * 3.0,
-            ((e1 - e0) * s + (e2 - e1) * t) * 6.0,
-        )
-    };
+    let (d1, d2) = derivatives(q, t);
     let tt = d1.dot(d1);
     if tt > 1e-20 {
         (d2 - d1 * (d2.dot(d1) / tt)).length()
@@ -485,6 +475,22 @@ fn normal_curvature<V: Vector>(q: &[V], t: f64) -> f64 {
         0.0
     } else {
         d2.length()
+    }
+}
+
+/// `Q'(t)` and `Q''(t)` of a quadratic or cubic.
+#[inline]
+fn derivatives<V: Vector>(q: &[V], t: f64) -> (V, V) {
+    let s = 1.0 - t;
+    if q.len() == 3 {
+        let (e0, e1) = (q[1] - q[0], q[2] - q[1]);
+        ((e0 * s + e1 * t) * 2.0, (e1 - e0) * 2.0)
+    } else {
+        let (e0, e1, e2) = (q[1] - q[0], q[2] - q[1], q[3] - q[2]);
+        (
+            (e0 * (s * s) + e1 * (2.0 * s * t) + e2 * (t * t)) * 3.0,
+            ((e1 - e0) * s + (e2 - e1) * t) * 6.0,
+        )
     }
 }
 
@@ -540,24 +546,11 @@ fn cubic_densities<const D: usize>(q: [[f64; D]; 4], root: f64) -> [f64; BINS + 
 /// [30,0]]` took the uniform count, 66 pieces at 0.01 and 210 at 1e-3; now 22 and
 /// 7.)
 fn turn_densities<V: Vector>(q: &[V], root: f64) -> [f64; BINS] {
-    let derivatives = |i: usize| {
-        let t = i as f64 / BINS as f64;
-        let s = 1.0 - t;
-        if q.len() == 3 {
-            let (e0, e1) = (q[1] - q[0], q[2] - q[1]);
-            ((e0 * s + e1 * t) * 2.0, (e1 - e0) * 2.0)
-        } else {
-            let (e0, e1, e2) = (q[1] - q[0], q[2] - q[1], q[3] - q[2]);
-            (
-                (e0 * (s * s) + e1 * (2.0 * s * t) + e2 * (t * t)) * 3.0,
-                ((e1 - e0) * s + (e2 - e1) * t) * 6.0,
-            )
-        }
-    };
+    let at = |i: usize| derivatives(q, i as f64 / BINS as f64);
     let mut out = [0.0f64; BINS];
-    let (mut d1, mut d2) = derivatives(0);
+    let (mut d1, mut d2) = at(0);
     for (i, out) in out.iter_mut().enumerate() {
-        let (e1, e2) = derivatives(i + 1);
+        let (e1, e2) = at(i + 1);
         if d1.dot(e1) < 0.0 {
             *out = (max(d2.length(), e2.length()) * 0.125).sqrt() * root;
         }

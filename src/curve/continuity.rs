@@ -112,17 +112,10 @@ pub fn classify_joint<A: Curve, B: Curve>(
         if nonzero(d1) {
             return Some(d1);
         }
-        let points = c.control_points();
-        let last = points.len() - 1;
-        let (origin, others): (DVec3, Vec<DVec3>) = if at_end {
-            (points[last], points[..last].iter().rev().copied().collect())
-        } else {
-            (points[0], points[1..].to_vec())
-        };
-        let sign = if at_end { -1.0 } else { 1.0 };
-        others
-            .into_iter()
-            .map(|p| (p - origin) * sign)
+        let p = c.control_points();
+        let n = p.len() - 1;
+        (1..=n)
+            .map(|j| if at_end { p[n] - p[n - j] } else { p[j] - p[0] })
             .find(|d| d.length() > relative * size)
     };
     let (up, uq) = (end(&p, dp1, true), end(&q, dq1, false));

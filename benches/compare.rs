@@ -356,7 +356,8 @@ fn main() {
                 ("exact", Subdivision::Exact),
                 ("adaptive", Subdivision::Adaptive),
             ] {
-                // Adaptive mode: the end-to-end and re-tessellation rows only.
+                // Adaptive mode: the end-to-end and re-tessellation rows and the
+                // store-only kernel only.
                 let adaptive = subdivision == Subdivision::Adaptive;
                 let options = TessellationOptions::new(tolerance)
                     .expect("tolerance")
@@ -550,9 +551,8 @@ fn main() {
                         d,
                         Some(gpu_error),
                     );
-                    if adaptive {
-                        continue;
-                    }
+                    // (In adaptive mode too: the store-only kernel of adaptive
+                    // mode's own vertex bytes is the floor of its re-tessellation.)
                     let mut kernel: Vec<Duration> = (0..3)
                         .map(|_| tess.fill_ceiling(segments, &options).expect("fill"))
                         .collect();

@@ -2038,6 +2038,46 @@ fn png_size(bytes: &[u8]) -> (u32, u32) {
     (word(16), word(20))
 }
 
+/// A JSON drawing's margin makes room for a wide stroke's miter joins: a V whose
+/// apex at the top of the bounds has a miter 22.4 pixels long at 20 pixels wide.
+#[test]
+fn render_keeps_a_wide_strokes_joins_in_a_json_image() {
+    let v = scratch("wide-v.json");
+    std::fs::write(
+        &v,
+        r#"{"segments": [{"bezier": [[0, 1000], [500, 0]]}, {"bezier": [[500, 0], [1000, 1000]]}]}"#,
+    )
+    .unwrap();
+    let out = scratch("wide-v.png");
+    let r = run(&[
+        "render",
+        v.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--stroke-width",
+        "20",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let bytes = std::fs::read(&out).unwrap();
+    assert_eq!(png_size(&bytes), (1024, 1024));
+    let image = tiny_skia::Pixmap::decode_png(&bytes).unwrap();
+    let top = (0..image.height())
+        .find(|&y| {
+            (0..image.width()).any(|x| {
+                let p = image.pixel(x, y).unwrap();
+                (p.red(), p.green(), p.blue()) != (255, 255, 255)
+            })
+        })
+        .unwrap();
+    // The margin is 2 · 20 + 1 = 41 pixels (a miter reaches at most the limit, 4,
+    // times the half width past its joint), so the apex is at y = 41. The sides
+    // meet there at 2·atan(1/2) = 53.13°, and the miter reaches 10 / sin(26.57°) =
+    // 22.36 pixels above it, to y = 18.64. So the first inked row is 18, or 19
+    // when the tip's sliver in row 18 covers none of its samples. With the old
+    // 8-pixel margin the tip was cut off at the image's top edge, in row 0.
+    assert!((18..=19).contains(&top), "first inked row {top}");
+}
+
 #[test]
 fn render_draws_png_images() {
     let probe = run(&[

@@ -57,7 +57,9 @@ Examples:
 SVG input: its canvas (width × height, the viewBox mapped into it as a browser
 does) fills the image, aspect kept, centred (transforms applied).
 JSON input: its control points' bounds (the curves lie within them) with an
-8-pixel margin, y pointing down as in SVG. Strokes: miter joins (limit 4)
+8-pixel margin (for a stroke wider than 3.5 pixels, twice its width and a pixel,
+as far as a miter join reaches; at most a quarter of the smaller side given, or
+of 1024), y pointing down as in SVG. Strokes: miter joins (limit 4)
 between segments of one path that meet, butt caps. Needs a GPU adapter
 (lavapipe will do); exit code 3 without one.";
 
@@ -1040,8 +1042,19 @@ struct Drawing {
 const MAX_SIDE: u32 = 16384;
 
 /// The pixels left around a JSON drawing on every side (its control points'
-/// bounds fitted within them).
+/// bounds fitted within them), for strokes up to 3.5 pixels wide.
 const JSON_MARGIN: u32 = 8;
+
+/// The margin around a JSON drawing drawn with `style`: [`JSON_MARGIN`], or for a
+/// wider stroke as far as its miter joins may reach past the curves (the miter
+/// limit times half the width) and a pixel, at most a quarter of `side` (the
+/// smaller side given, else the default width), so that the drawing keeps half the
+/// image (a wider stroke is cut at the image's edge).
+fn json_margin(style: &casteljau::render::StrokeStyle, side: u32) -> u32 {
+    let reach = f64::from(style.miter_limit.max(1.0)) * f64::from(style.width) / 2.0;
+    let wanted = (reach.ceil() + 1.0).min(f64::from(u32::MAX)) as u32;
+    wanted.min(side / 4).max(JSON_MARGIN)
+}
 
 /// An image side in pixels (`derived`: how it came from the other).
 fn check_side(flag: &str, v: u32, derived: &str) -> Result<(), Failure> {
@@ -1105,9 +1118,12 @@ impl Drawing {
         // is (not cut to the limit, which would distort the drawing). JSON input
         // is fitted within a margin on every side: the drawing's part of a side,
         // less the margins, is what the aspect scales.
+        check_stroke_width(self.stroke_width)?;
+        let style = StrokeStyle::new(self.stroke_width);
+        let given = [self.width, self.height].into_iter().flatten().min();
         let margin = match scene.view_box {
             Some(_) => 0,
-            None => JSON_MARGIN,
+            None => json_margin(&style, given.unwrap_or(1024)),
         };
         let side = |v: f64| v.round().clamp(1.0, f64::from(u32::MAX)) as u32;
         let inner = |s: u32| f64::from(s.saturating_sub(2 * margin).max(1));
@@ -1135,14 +1151,13 @@ impl Drawing {
             };
             check_side(flag, v, derived)?;
         }
-        check_stroke_width(self.stroke_width)?;
         let transform = match scene.view_box {
             Some(_) => Transform::fit(view, width, height),
             None => Transform::fit_bounds(
                 [view[0], view[1], view[0] + view[2], view[1] + view[3]],
                 width,
                 height,
-                JSON_MARGIN,
+                margin,
             ),
         };
         // (A drawing whose extent is too small for f32 pixels: a scale, or an
@@ -1236,7 +1251,7 @@ impl Drawing {
                 &resident,
                 &joins(&scene.segments, &scene.paths),
                 &transform,
-                &StrokeStyle::new(self.stroke_width),
+                &style,
             )
             .map_err(gpu_error)?;
         let render = RenderOptions {

@@ -12,7 +12,8 @@
 // past the end), round (a fan of 8 triangles). Slots a piece does not
 // use are degenerate triangles at one point (no pixels). Zero-length chords have
 // no direction: their quads, joins and caps are left degenerate, so no NaN is
-// ever written.
+// ever written; but a segment that is one point throughout is capped along the
+// x axis, as SVG caps a zero-length subpath (a dot, or a square).
 
 struct StrokeParams {
     // vertices of the chunk, and segments
@@ -198,18 +199,28 @@ fn stroke(
     let p0 = point(r.first);
     let p1 = point(r.first + 1u);
     let j = joins[s];
+    // A segment that is one point throughout (a zero-length subpath, as SVG's
+    // `M x y Z`) has no direction: its start is capped toward −x and its end
+    // toward +x, so that round caps make a disc of the width and square caps a
+    // square, as SVG draws a zero-length subpath's caps.
+    var still = true;
+    for (var k = 1u; k < r.count && still; k += 1u) {
+        still = all(point(r.first + k) == p0);
+    }
+    let start_d = select(direction(p1, p0), vec2<f32>(-1.0, 0.0), still);
     if j.x < params.segment_count {
         let before = ranges[j.x];
         join(slot, point(before.first + before.count - 2u), p0, p1, r.level);
         degenerate(slot + 6u, CAP_SLOTS - 6u, p0, r.level);
     } else {
-        cap(slot, p0, direction(p1, p0), r.level);
+        cap(slot, p0, start_d, r.level);
     }
     let last = r.first + r.count - 1u;
     let pn = point(last);
     if j.y != 0u {
         degenerate(slot + CAP_SLOTS, CAP_SLOTS, pn, r.level);
     } else {
-        cap(slot + CAP_SLOTS, pn, direction(point(last - 1u), pn), r.level);
+        let end_d = select(direction(point(last - 1u), pn), vec2<f32>(1.0, 0.0), still);
+        cap(slot + CAP_SLOTS, pn, end_d, r.level);
     }
 }

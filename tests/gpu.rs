@@ -2215,6 +2215,41 @@ mod rendering {
         }
     }
 
+    /// A segment that is one point (a zero-length subpath) is capped along the x
+    /// axis, as SVG draws one: a disc of the width with round caps, a square of
+    /// the width with square caps, nothing with butt caps.
+    #[test]
+    fn a_point_with_each_cap() {
+        if renderer().is_none() {
+            return;
+        }
+        let (cx, cy) = (100.3, 120.6);
+        let dot: Segment = Bezier::from_2d(&[[cx, cy], [cx, cy], [cx, cy], [cx, cy]])
+            .unwrap()
+            .into();
+        for cap in [Cap::Butt, Cap::Square, Cap::Round] {
+            let image = stroke_image(std::slice::from_ref(&dot), 20.0, Join::Miter, cap, 256);
+            let checked = match cap {
+                Cap::Butt => (0..256 * 256)
+                    .map(|i| assert!(clear(image.pixel(i % 256, i / 256)), "{i}"))
+                    .count(),
+                // The round cap's half discs are fans of 8 triangles: their chords
+                // are within 10 · (1 − cos(π/16)) = 0.19 of the circle, inside the
+                // check's 0.25.
+                Cap::Round => check_shape(&image, |x, y| (x - cx).hypot(y - cy) - 10.0, 0.0),
+                Cap::Square => check_shape(
+                    &image,
+                    |x, y| (x - cx).abs().max((y - cy).abs()) - 10.0,
+                    0.0,
+                ),
+            };
+            assert!(checked > 60_000, "{cap:?}: {checked}");
+            // Inked at the point but for butt caps.
+            let centre = image.pixel(cx as u32, cy as u32);
+            assert_eq!(inked(centre), cap != Cap::Butt, "{cap:?}: {centre:?}");
+        }
+    }
+
     #[test]
     fn a_thick_square_with_miter_and_bevel_joins() {
         if renderer().is_none() {

@@ -73,7 +73,9 @@ pub enum Join {
     Bevel,
 }
 
-/// How a path ends.
+/// How a path ends. A segment that is one point throughout (a zero-length
+/// subpath) is capped along the x axis, as SVG caps one: a square of the width,
+/// or a disc.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Cap {
     /// At the end point.

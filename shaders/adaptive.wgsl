@@ -20,6 +20,9 @@ const BIAS: f32 = 1.02;
 const GROWTH: u32 = 16u;
 // The f32 error of the piece check, in units of u·h·E.
 const CHECK_ERROR: f32 = 128.0;
+// The multiple of u·E below which a tangent counts as vanishing, and of
+// u·(E + |Q''| + E·|Q''|/|Q'|) below which a normal part counts as none (`sample`).
+const NOISE: f32 = 256.0;
 
 // A quadratic's or cubic's control point differences, scaled (units of 2^e).
 struct Hodograph {
@@ -238,8 +241,8 @@ struct Sample {
 // The sample at t. |Q''⊥(t)| is the part of Q'' normal to the tangent; where the
 // tangent vanishes, all of |Q''| (a piece across a cusp needs that), but at the
 // segment's ends, where the tangent's limit is the direction of Q'' itself: 0
-// (src/tessellate/adaptive.rs `normal_curvature`). t is a constant at every call
-// once inlined.
+// (src/tessellate/adaptive.rs `normal_curvature`); and none below the rounding
+// noise. t is a constant at every call once inlined.
 fn sample(h: Hodograph, t: f32, root: f32) -> Sample {
     let s = 1.0 - t;
     var d1: vec3<f32>;
@@ -254,8 +257,16 @@ fn sample(h: Hodograph, t: f32, root: f32) -> Sample {
     let tt = dot(d1, d1);
     let d2_length = length(d2);
     var normal = d2_length;
-    if tt > 1e-20 {
+    // Below the rounding noise, a vanishing tangent and no normal part
+    // (src/tessellate/adaptive.rs `normal_curvature`, `NOISE`).
+    let noise = NOISE * U;
+    let still = noise * h.largest;
+    if tt > still * still {
         normal = length(d2 - (dot(d2, d1) / tt) * d1);
+        let floor = noise * (h.largest + d2_length + h.largest * d2_length / sqrt(tt));
+        if !(normal > floor) {
+            normal = 0.0;
+        }
     } else if t == 0.0 || t == 1.0 {
         normal = 0.0;
     }
@@ -336,6 +347,17 @@ fn piece_ratio(h: Hodograph, a: u32, b: u32, tau: f32) -> f32 {
         d = distance_bound(g0, g0, false, g0 + g1, unit_error);
     }
     return (d * MARGIN + unit_error) * len / tau;
+}
+
+// The pieces that piece [a, b] (2^-24 units), whose ratio is `ratio`, needs: its
+// bound is a part quadratic in its length (the curve's, r2) and a part linear in
+// it (the check's f32 error, r1), so m pieces of it have r2/m² + r1/m, and m =
+// (r1 + sqrt(r1² + 4·r2))/2 makes that 1 (src/tessellate/adaptive.rs
+// `piece_mass`).
+fn piece_mass(h: Hodograph, a: u32, b: u32, tau: f32, ratio: f32) -> f32 {
+    let r1 = CHECK_ERROR * U * h.largest * (f32(b - a) * GRID) / tau;
+    let r2 = max(ratio - r1, 0.0);
+    return 0.5 * (r1 + sqrt(r1 * r1 + 4.0 * r2));
 }
 
 fn is_finite(x: f32) -> bool {
@@ -574,8 +596,8 @@ fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32, rounds: 
             }
             return DEFERRED;
         }
-        // Check every piece and measure its mass (the square root of its ratio:
-        // the pieces it would need) into the next table, in one pass: each ratio
+        // Check every piece and measure its mass (the pieces it would need:
+        // `piece_mass`) into the next table, in one pass: each ratio
         // computed once (the same values as a check that stops at the first
         // failure and a measuring pass after it).
         var bins: array<f32, 32>;
@@ -583,7 +605,7 @@ fn adaptive_placement(index: u32, h: Hodograph, tau: f32, uniform: u32, rounds: 
             let b = placed_parameter(w, k, pieces, &bin);
             let ratio = piece_ratio(h, a, b, tau);
             all = all && ratio <= 1.0;
-            spread(&bins, a, b, sqrt(ratio));
+            spread(&bins, a, b, piece_mass(h, a, b, tau, ratio));
             breakpoints = with_word(breakpoints, k - 1u, b, listed && k < pieces);
             a = b;
         }

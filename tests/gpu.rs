@@ -502,13 +502,14 @@ fn a_straight_cubic_with_still_ends_takes_one_piece() {
 /// A straight segment that folds back between two density samples has a turn in
 /// that bin, which gets a cusp's density: `[[0,0],[100,0],[30,0]]` (its tangent
 /// reverses at t = 10/17) took the uniform count, 66 pieces at 0.01 and 210 at
-/// 1e-3; it now takes 22 and 7, the same on both backends, each piece's Hausdorff
-/// distance certified.
+/// 1e-3; it now takes 27 and 7, the same on both backends, each piece's Hausdorff
+/// distance certified. (22 at 0.01 before the measured rounds counted the check's
+/// f32 error as linear in a piece's length, stop 39: another path to a placement.)
 #[test]
 fn a_fold_between_the_samples_is_placed() {
     let Some(gpu) = gpu() else { return };
     let fold = vec![bezier(&[[0.0, 0.0], [100.0, 0.0], [30.0, 0.0]])];
-    for (tolerance, pieces) in [(0.01, 22), (1e-3, 7)] {
+    for (tolerance, pieces) in [(0.01, 27), (1e-3, 7)] {
         let opts = options(tolerance, Subdivision::Adaptive);
         let c = tessellate_cpu(&fold, &opts).unwrap();
         assert_eq!(c.segments[0].count, pieces + 1, "{tolerance}");
@@ -516,6 +517,88 @@ fn a_fold_between_the_samples_is_placed() {
         assert_eq!(g.segments, c.segments, "{tolerance}");
         common::assert_hausdorff(&fold, &c, tolerance);
         common::assert_hausdorff(&fold, &g, tolerance);
+    }
+}
+
+/// Straight segments (collinear control points, in f64) that stop or turn back
+/// along their line: after the f32 rounding of the points their curvature is
+/// rounding noise, which placed the pieces where the noise was, on each backend
+/// elsewhere (a new-user trial: 177 of 2,000 degenerate segments took other
+/// counts on the two at 0.25, some ten times as many). Now both see no density
+/// below the noise, and a round's measured masses count the check's f32 error as
+/// linear in a piece's length: `[[0,0],[1000,0],[0,0],[1000,0]]` (it stops at t =
+/// 1/2) takes 12 pieces at 1e-3 on both (the GPU took the uniform 1,496). Of these
+/// 600 segments, 34 at 0.25 and 68 at 0.01 take other counts on the two backends,
+/// 9 and 13 of them more than twice as many (before: 315 and 327, 168 and 103),
+/// nearly all cubics that turn back twice, whose rounds part at the pieces about
+/// a turn; held to 15 % and 5 %. Each is a tie that `assert_adaptive_tie` checks,
+/// every piece certified.
+#[test]
+fn straight_segments_are_placed_alike_on_both_backends() {
+    let Some(gpu) = gpu() else { return };
+    let stop = vec![bezier(&[
+        [0.0, 0.0],
+        [1000.0, 0.0],
+        [0.0, 0.0],
+        [1000.0, 0.0],
+    ])];
+    let opts = options(1e-3, Subdivision::Adaptive);
+    let (g, c) = (
+        gpu.tessellate(&stop, &opts).unwrap(),
+        tessellate_cpu(&stop, &opts).unwrap(),
+    );
+    assert_eq!(c.segments[0].count, 13);
+    assert_eq!(g.segments, c.segments);
+    let mut rng = Rng(39);
+    let mut point = || [rng.range(-100.0, 100.0), rng.range(-100.0, 100.0)];
+    let along =
+        |p: [f64; 2], q: [f64; 2], t: f64| [p[0] + t * (q[0] - p[0]), p[1] + t * (q[1] - p[1])];
+    let mut straight = Vec::new();
+    for k in 0..600 {
+        let (p, q) = (point(), point());
+        straight.push(match k % 3 {
+            // A cubic that goes past its end, back past its start and on to its end.
+            0 => bezier(&[p, along(p, q, 3.0), along(p, q, -2.0), q]),
+            // A quadratic that turns back (its middle point beyond an end).
+            1 => bezier(&[p, along(p, q, if k % 2 == 0 { -1.5 } else { 2.5 }), q]),
+            // A Hermite segment whose tangents point back along its chord.
+            _ => {
+                let d = DVec3::new(q[0] - p[0], q[1] - p[1], 0.0);
+                Hermite::new(
+                    DVec3::new(p[0], p[1], 0.0),
+                    DVec3::new(q[0], q[1], 0.0),
+                    -3.0 * d,
+                    -3.0 * d,
+                )
+                .into()
+            }
+        });
+    }
+    for tolerance in [0.25, 0.01] {
+        let opts = options(tolerance, Subdivision::Adaptive);
+        let g = gpu.tessellate(&straight, &opts).unwrap();
+        let c = tessellate_cpu(&straight, &opts).unwrap();
+        // (assert_matches holds ties to one in a thousand, as random curves have
+        // them; here each is checked by itself.)
+        let mut ties = 0;
+        for (i, (gs, cs)) in g.segments.iter().zip(&c.segments).enumerate() {
+            if gs.count != cs.count {
+                common::assert_adaptive_tie(&straight, i, &opts, &g, &c);
+                ties += 1;
+            }
+        }
+        let far = g
+            .segments
+            .iter()
+            .zip(&c.segments)
+            .filter(|(g, c)| g.count.max(c.count) > 2 * g.count.min(c.count))
+            .count();
+        assert!(
+            ties * 100 <= straight.len() * 15 && far * 100 <= straight.len() * 5,
+            "{tolerance}: {ties} ties, {far} far apart"
+        );
+        common::assert_hausdorff(&straight, &g, tolerance);
+        common::assert_hausdorff(&straight, &c, tolerance);
     }
 }
 

@@ -27,7 +27,8 @@
 //!
 //! The first table integrates the density `ρ(t) = sqrt(|Q''⊥(t)| / (8·τ))`, where
 //! `Q''⊥` is the part of Q'' normal to the tangent (where the tangent vanishes,
-//! all of Q'' inside the segment and none at its ends: `normal_curvature`) and τ
+//! all of Q'' inside the segment and none at its ends; none below the rounding
+//! noise: `normal_curvature`) and τ
 //! the tolerance left to the chords (a piece of parameter length h is about
 //! `h²/8·|Q''⊥|` from its chord), as
 //! an upper sum over the 33 bin edges — each bin's mass the larger of the densities
@@ -40,8 +41,9 @@
 //! 8.5 % at 0.01 instead of 26 %, with 0.4 % and 0.04 % fewer vertices; 1–3 %
 //! fewer on Nehab's drawings, 0.3–2 % more on the tiger: BENCHMARKS.md, stop 28.)
 //! The first placement whose pieces all pass the check is the segment's. After a
-//! failure, every piece's mass is measured as the square root of its bound over τ
-//! (the pieces it would need) into a new table, and the next round places
+//! failure, every piece's mass is measured as the pieces it would need (from its
+//! bound over τ, whose curve part is quadratic in the piece's length and whose
+//! f32 error part linear: `piece_mass`) into a new table, and the next round places
 //! `ceil(measured mass)` pieces from that, at least as many as failed (after a
 //! second failure at N: `N + max(1, floor(N/16))`, `GROWTH`). At most ten rounds.
 //!
@@ -119,8 +121,11 @@
 //! cubics (±16 about a point), none at 0.25 and 4 at 0.01; of 20,000 random
 //! cubics in a 100-unit box (three seeds), none at 0.25, up to 2 at 0.01 and up
 //! to 3 at 1e-3, where one segment had 95 pieces on one backend and 30 on the
-//! other. Each backend's pieces pass its own check, so the guarantee holds for
-//! both. Where the counts agree the breakpoints may still differ: a table value
+//! other; more often on straight segments that turn back along their line, whose
+//! rounds part at the pieces about a turn (600 of them, `tests/gpu.rs`: 34 at 0.25
+//! and 68 at 0.01, nearly all cubics that turn back twice; before the noise floor
+//! of `normal_curvature` and the linear part of `piece_mass`, 315 and 327). Each
+//! backend's pieces pass its own check, so the guarantee holds for both. Where the counts agree the breakpoints may still differ: a table value
 //! a unit apart moves them (a new-user trial, 10,000 random cubics: 706
 //! segments at 0.25 and 973 at 0.01 with some breakpoint elsewhere, by at most
 //! 8.5e-4 in t), so the two backends' vertices agree only to within about the
@@ -313,7 +318,7 @@ trait Vector: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<f64, Output =
         self.dot(self).sqrt()
     }
     /// [`cubic_densities`] of the cubic with these control points.
-    fn cubic_densities(q: [Self; 4], root: f64) -> [f64; BINS + 1];
+    fn cubic_densities(q: [Self; 4], root: f64, largest: f64) -> [f64; BINS + 1];
 }
 
 impl Vector for DVec3 {
@@ -326,8 +331,8 @@ impl Vector for DVec3 {
     fn norm1(self) -> f64 {
         self.x.abs() + self.y.abs() + self.z.abs()
     }
-    fn cubic_densities(q: [Self; 4], root: f64) -> [f64; BINS + 1] {
-        cubic_densities(q.map(|p| p.to_array()), root)
+    fn cubic_densities(q: [Self; 4], root: f64, largest: f64) -> [f64; BINS + 1] {
+        cubic_densities(q.map(|p| p.to_array()), root, largest)
     }
 }
 
@@ -341,8 +346,8 @@ impl Vector for DVec2 {
     fn norm1(self) -> f64 {
         self.x.abs() + self.y.abs()
     }
-    fn cubic_densities(q: [Self; 4], root: f64) -> [f64; BINS + 1] {
-        cubic_densities(q.map(|p| p.to_array()), root)
+    fn cubic_densities(q: [Self; 4], root: f64, largest: f64) -> [f64; BINS + 1] {
+        cubic_densities(q.map(|p| p.to_array()), root, largest)
     }
 }
 
@@ -457,6 +462,22 @@ fn piece_ratio<V: Vector>(e: &[V], largest: f64, a: u32, b: u32, tau: f64) -> f6
     (d * MARGIN + unit_error) * h / tau
 }
 
+/// The pieces that the piece `[a, b]` (2^-24 units), whose ratio is `ratio`, needs:
+/// its bound has a part quadratic in its length (the curve's, `r2`) and a part
+/// linear in it (the check's f32 error, `r1 = 128·u·E·h/τ`), so m pieces of it have
+/// ratios about `r2/m² + r1/m`, and `m = (r1 + sqrt(r1² + 4·r2))/2` makes that 1.
+/// (The square root of the ratio, which assumes the quadratic part alone, is too
+/// few where the error's part leads, on straight segments and at fine tolerances:
+/// a round then plans too few pieces where the last were long, fails again, and
+/// ten rounds can end at the uniform count, as 1,496 pieces where 12 do for
+/// `[[0,0],[1000,0],[0,0],[1000,0]]` at 1e-3 on the GPU.)
+fn piece_mass(largest: f64, a: u32, b: u32, tau: f64, ratio: f64) -> f64 {
+    let h = (b - a) as f64 / ONE as f64;
+    let r1 = CHECK_ERROR * super::budget::UNIT_ROUNDOFF * largest * h / tau;
+    let r2 = max(ratio - r1, 0.0);
+    0.5 * (r1 + (r1 * r1 + 4.0 * r2).sqrt())
+}
+
 /// `|Q''⊥(t)|`, the part of Q'' normal to the tangent, for a quadratic or cubic.
 /// Where the tangent vanishes inside the segment, all of `|Q''|` (a piece across
 /// a cusp is as far from its chord as `|Q''|` makes it); at an end, 0: there the
@@ -464,12 +485,28 @@ fn piece_ratio<V: Vector>(e: &[V], largest: f64, a: u32, b: u32, tau: f64) -> f6
 /// as far from its chord as its inside makes it (so a straight segment whose
 /// speed vanishes at its ends, as an SVG line drawn as a cubic with its control
 /// points on its ends, has no density, and takes one piece).
+///
+/// Below the rounding noise both are zero, on both backends: a tangent shorter
+/// than [`NOISE`]`·u·E` (E the largest control point difference, in the scaled
+/// units) counts as vanishing, and a normal part within `NOISE·u·(E + |Q''| +
+/// E·|Q''|/|Q'|)` as none. Those bound what the GPU's f32 arithmetic makes of
+/// Q', Q'' and the projection, and the curvature that rounding the control points
+/// to f32 gives a straight segment. So a segment straight to within f32 has no
+/// density on either backend (before, one backend's noise placed its pieces, and
+/// the other's elsewhere: of 2,000 degenerate segments a new-user trial counted,
+/// 177 took other counts on the two, some ten times as many). The curvature this
+/// hides bends a piece from its chord by less than the check's own f32 error term.
 #[inline]
-fn normal_curvature<V: Vector>(q: &[V], t: f64) -> f64 {
+fn normal_curvature<V: Vector>(q: &[V], t: f64, largest: f64) -> f64 {
     let (d1, d2) = derivatives(q, t);
     let tt = d1.dot(d1);
-    if tt > 1e-20 {
-        (d2 - d1 * (d2.dot(d1) / tt)).length()
+    let noise = NOISE * super::budget::UNIT_ROUNDOFF;
+    let still = noise * largest;
+    if tt > still * still {
+        let normal = (d2 - d1 * (d2.dot(d1) / tt)).length();
+        let d2_length = d2.length();
+        let floor = noise * (largest + d2_length + largest * d2_length / tt.sqrt());
+        if normal > floor { normal } else { 0.0 }
     } else if t == 0.0 || t == 1.0 {
         // At an end the tangent's limit is the direction of Q'' itself: no normal part.
         0.0
@@ -477,6 +514,12 @@ fn normal_curvature<V: Vector>(q: &[V], t: f64) -> f64 {
         d2.length()
     }
 }
+
+/// The multiple of `u·E` below which a tangent counts as vanishing, and the
+/// multiple of `u·(E + |Q''| + E·|Q''|/|Q'|)` below which a normal part of Q''
+/// counts as none, in the density: a segment straight to within the f32 rounding
+/// of its points has none (module docs, "Placement").
+pub const NOISE: f64 = 256.0;
 
 /// `Q'(t)` and `Q''(t)` of a quadratic or cubic.
 #[inline]
@@ -496,11 +539,13 @@ fn derivatives<V: Vector>(q: &[V], t: f64) -> (V, V) {
 
 /// The density at the bin edges, `sqrt(|Q''⊥(i/BINS)| / 8)·root`. A cubic's
 /// samples come from [`cubic_densities`], the same values side by side.
-fn densities<V: Vector>(q: &[V], root: f64) -> [f64; BINS + 1] {
+fn densities<V: Vector>(q: &[V], root: f64, largest: f64) -> [f64; BINS + 1] {
     if q.len() == 4 {
-        return V::cubic_densities([q[0], q[1], q[2], q[3]], root);
+        return V::cubic_densities([q[0], q[1], q[2], q[3]], root, largest);
     }
-    std::array::from_fn(|i| (normal_curvature(q, i as f64 / BINS as f64) * 0.125).sqrt() * root)
+    std::array::from_fn(|i| {
+        (normal_curvature(q, i as f64 / BINS as f64, largest) * 0.125).sqrt() * root
+    })
 }
 
 /// [`densities`] of a cubic: [`normal_curvature`]'s operations in its order, one
@@ -508,12 +553,14 @@ fn densities<V: Vector>(q: &[V], root: f64) -> [f64; BINS + 1] {
 /// computes two samples at once (the divisions and roots are most of the
 /// placement's time) — the same values, bit for bit.
 #[inline(never)]
-fn cubic_densities<const D: usize>(q: [[f64; D]; 4], root: f64) -> [f64; BINS + 1] {
+fn cubic_densities<const D: usize>(q: [[f64; D]; 4], root: f64, largest: f64) -> [f64; BINS + 1] {
     use std::array::from_fn;
     let e: [[f64; D]; 3] = from_fn(|i| from_fn(|k| q[i + 1][k] - q[i][k]));
     let f: [[f64; D]; 2] = from_fn(|i| from_fn(|k| e[i + 1][k] - e[i][k]));
     // x·y summed in coordinate order, from the first product (not from 0.0).
     let dot = |x: &[f64; D], y: &[f64; D]| (1..D).fold(x[0] * y[0], |s, k| s + x[k] * y[k]);
+    let noise = NOISE * super::budget::UNIT_ROUNDOFF;
+    let still = noise * largest;
     let mut rho = [0.0f64; BINS + 1];
     for (i, rho) in rho.iter_mut().enumerate() {
         let t = i as f64 / BINS as f64;
@@ -523,14 +570,19 @@ fn cubic_densities<const D: usize>(q: [[f64; D]; 4], root: f64) -> [f64; BINS + 
         let d2: [f64; D] = from_fn(|k| 6.0 * (s * f[0][k] + t * f[1][k]));
         let tt = dot(&d1, &d1);
         let along = dot(&d2, &d1) / tt;
-        let normal = tt > 1e-20;
+        let normal = tt > still * still;
         let w: [f64; D] = from_fn(|k| if normal { d2[k] - along * d1[k] } else { d2[k] });
-        // (At an end with no tangent, 0: `normal_curvature`.)
+        let d2_length = dot(&d2, &d2).sqrt();
+        let floor = noise * (largest + d2_length + largest * d2_length / tt.sqrt());
+        let w_length = dot(&w, &w).sqrt();
+        // (False for NaN, as `normal_curvature`'s test.)
+        let above = w_length > floor;
+        // (At an end with no tangent, 0; below the noise, 0: `normal_curvature`.)
         let end = i == 0 || i == BINS;
-        let curvature = if !normal && end {
+        let curvature = if !normal && end || normal && !above {
             0.0
         } else {
-            dot(&w, &w).sqrt()
+            w_length
         };
         *rho = (curvature * 0.125).sqrt() * root;
     }
@@ -618,7 +670,7 @@ fn structure_in<V: Vector>(q: &[V], tau: f64, uniform: u64) -> Option<(Placement
     let root = 1.0 / tau.sqrt();
     // The densities first (independent samples, which the processor overlaps),
     // then their running upper sum (module docs, "Placement").
-    let rho = densities(q, root);
+    let rho = densities(q, root, largest);
     let turns = turn_densities(q, root);
     // (The running sum in a register: through the table, each step waited on
     // the store before it.)
@@ -661,15 +713,15 @@ fn structure_in<V: Vector>(q: &[V], tau: f64, uniform: u64) -> Option<(Placement
         } else {
             pieces
         };
-        // Measure every piece's mass (the square root of its ratio: the pieces it
-        // would need) into the next table.
+        // Measure every piece's mass (the pieces it would need: `piece_mass`)
+        // into the next table.
         let mut bins = [0.0f64; BINS];
         for (k, (a, b)) in placement.pieces(pieces).enumerate() {
             let ratio = match kept.get(k) {
                 Some(&r) if k < checked => r,
                 _ => piece_ratio(e, largest, a, b, tau),
             };
-            spread(&mut bins, a, b, ratio.sqrt());
+            spread(&mut bins, a, b, piece_mass(largest, a, b, tau, ratio));
         }
         table[0] = 0.0;
         let mut sum = 0.0;
@@ -833,13 +885,15 @@ mod tests {
         ]);
         for q in cubics {
             let root = 0.75;
-            let rho = DVec3::cubic_densities(q, root);
+            let largest = hodograph(&q).1;
+            let rho = DVec3::cubic_densities(q, root, largest);
             // A planar cubic's densities through DVec2 are the same bits.
             let planar = q.map(|p| p.truncate());
-            let rho_2d =
-                (q.iter().all(|p| p.z == 0.0)).then(|| DVec2::cubic_densities(planar, root));
+            let rho_2d = (q.iter().all(|p| p.z == 0.0))
+                .then(|| DVec2::cubic_densities(planar, root, largest));
             for (i, r) in rho.iter().enumerate() {
-                let one = (normal_curvature(&q, i as f64 / BINS as f64) * 0.125).sqrt() * root;
+                let one =
+                    (normal_curvature(&q, i as f64 / BINS as f64, largest) * 0.125).sqrt() * root;
                 assert_eq!(
                     r.to_bits(),
                     one.to_bits(),

@@ -595,7 +595,7 @@ fn cubic_densities<const D: usize>(q: [[f64; D]; 4], root: f64, largest: f64) ->
 /// least a cusp's, `sqrt(|Q''|/8)·root` at the larger `|Q''|` of its edges (what a
 /// vanishing tangent at a sample gives it: [`normal_curvature`]); 0 elsewhere.
 /// (Without it a fold between the samples has no density at all: `[[0,0],[100,0],
-/// [30,0]]` took the uniform count, 66 pieces at 0.01 and 210 at 1e-3; now 22 and
+/// [30,0]]` took the uniform count, 66 pieces at 0.01 and 210 at 1e-3; now 27 and
 /// 7.)
 fn turn_densities<V: Vector>(q: &[V], root: f64) -> [f64; BINS] {
     let at = |i: usize| derivatives(q, i as f64 / BINS as f64);

@@ -159,7 +159,7 @@ pub enum Error {
     /// value, or a convex combination of such values, would not be): past
     /// [`MAX_COORDINATE`](crate::tessellate::budget::MAX_COORDINATE).
     #[error(
-        "{what} is outside the f32 range of the output (|coordinate| ≤ {:e})",
+        "{what} is beyond what the f32 output can hold (|coordinate| ≤ {:e}: f32's largest, less a margin for the vertices' evaluation)",
         crate::tessellate::budget::MAX_COORDINATE
     )]
     OutOfRange {

@@ -807,7 +807,7 @@ fn error_paths() {
     assert_fails(
         &["tessellate", &far, "--backend", "cpu"],
         2,
-        "far.json: segment 0: control point 1 is outside the f32 range of the output (|coordinate| ≤ 3.",
+        "far.json: segment 0: control point 1 is beyond what the f32 output can hold (|coordinate| ≤ 3.",
     );
     let svg = write(
         "broken.svg",
@@ -2036,6 +2036,61 @@ fn png_size(bytes: &[u8]) -> (u32, u32) {
     assert_eq!(&bytes[12..16], b"IHDR");
     let word = |at: usize| u32::from_be_bytes(bytes[at..at + 4].try_into().unwrap());
     (word(16), word(20))
+}
+
+/// An output that is the input file itself (by its own path, another spelling of
+/// it, or a link to it) is refused, exit 2, and the input is left as it was (it was
+/// replaced by its tessellation, and the next run failed on its fields); a JSON
+/// file that is gzipped is named as such.
+#[test]
+fn the_input_is_not_written_over_and_gzip_is_named() {
+    let input = scratch("own.json");
+    let text = r#"{"segments": [{"bezier": [[0, 0], [10, 20], [30, 0]]}]}"#;
+    std::fs::write(&input, text).unwrap();
+    let dir = input.parent().unwrap();
+    let link = scratch("own-link.json");
+    let _ = std::fs::remove_file(&link);
+    std::os::unix::fs::symlink(&input, &link).unwrap();
+    let respelled = dir.join(".").join("own.json");
+    for output in [&input, &respelled, &link] {
+        for command in ["tessellate", "render"] {
+            let r = run(&[
+                command,
+                input.to_str().unwrap(),
+                "-o",
+                output.to_str().unwrap(),
+            ]);
+            let stderr = String::from_utf8_lossy(&r.stderr);
+            assert_eq!(
+                r.status.code(),
+                Some(2),
+                "{command} -o {output:?}: {stderr}"
+            );
+            assert!(stderr.contains("is the input file"), "{stderr}");
+            assert_eq!(std::fs::read_to_string(&input).unwrap(), text);
+        }
+    }
+    // Another output beside it is written.
+    let other = scratch("own-out.json");
+    let r = run(&[
+        "tessellate",
+        input.to_str().unwrap(),
+        "-o",
+        other.to_str().unwrap(),
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    // Gzip in a .json file.
+    let gz = scratch("gzipped.json");
+    let zipped = Command::new("gzip").arg("-c").arg(&input).output().unwrap();
+    assert!(zipped.status.success());
+    std::fs::write(&gz, zipped.stdout).unwrap();
+    let r = run(&["tessellate", gz.to_str().unwrap(), "-o", "-"]);
+    let stderr = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("gzipped.json: starts with byte 0x1f, as gzip does"),
+        "{stderr}"
+    );
 }
 
 /// A JSON drawing's margin makes room for a wide stroke's miter joins: a V whose

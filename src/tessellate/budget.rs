@@ -1114,7 +1114,7 @@ mod tests {
         assert_eq!(
             e.to_string(),
             format!(
-                "control point 1 is outside the f32 range of the output (|coordinate| ≤ {MAX_COORDINATE:e})"
+                "control point 1 is beyond what the f32 output can hold (|coordinate| ≤ {MAX_COORDINATE:e}: f32's largest, less a margin for the vertices' evaluation)"
             )
         );
     }

@@ -43,7 +43,8 @@ missing or unwritable TMPDIR for a spool or spill file) or output path, a tolera
 
 Outputs: a regular file (or a new one) is written to a temporary file beside it and
 renamed into place (an existing file keeps its mode, a new one gets 0666 less the
-umask; a symlink's target is replaced); stdout (-, or /dev/stdout; another
+umask; a symlink's target is replaced; the input file itself is refused, exit 2);
+stdout (-, or /dev/stdout; another
 descriptor's path is refused), devices and FIFOs are written directly, as the
 input is read (an error in a later part of a large input leaves what was written
 before it there; the exit code says). SIGINT, SIGTERM and SIGHUP remove the
@@ -383,6 +384,14 @@ fn open_input(
         Some("json") => false,
         _ => first == Some(b'<') || first == Some(0x1f),
     };
+    // (JSON never starts with 0x1f; gzip does, and is read as SVGZ only where the
+    // name or stdin's content says SVG.)
+    if !is_svg && first == Some(0x1f) {
+        return Err(bad_input(format!(
+            "{name}: starts with byte 0x1f, as gzip does: JSON input is read uncompressed \
+             (gunzip it first; a gzipped SVG is read from a .svgz file, or from stdin)"
+        )));
+    }
     let mut reader = std::io::Cursor::new(head).chain(raw);
     if !is_svg {
         return Ok((name, Input::Json(Box::new(reader)), size));
@@ -851,6 +860,7 @@ fn tessellate(args: &TessellateArgs, quiet: bool) -> Result<(), Failure> {
     use std::sync::Arc;
     use std::sync::atomic::{AtomicU64, Ordering};
     let options = options_from(args)?;
+    output::refuse_input_as_output(&args.input, &args.output)?;
     let Some(format) = output_format(args, quiet) else {
         output::refuse_binary_on_terminal(&args.output, "PNG output")?;
         return tessellate_png(args, &options, quiet);
@@ -1303,6 +1313,7 @@ fn render(args: &RenderArgs, quiet: bool) -> Result<(), Failure> {
         side.map_or(Ok(()), |v| check_side(flag, v, ""))?;
     }
     check_stroke_width(args.stroke_width)?;
+    output::refuse_input_as_output(&args.input, &args.output)?;
     let scene = read_input(&args.input, false, quiet)?;
     let gpu = render_gpu()?;
     let drawing = Drawing {

@@ -285,6 +285,25 @@ fn stdout_file(prefix: &str, name: &str) -> Result<File, WriteFailure> {
     Ok(File::from(fd))
 }
 
+/// Refuses an output `path` that is the `input` file itself (through links, or as
+/// another spelling of its path): written there, the output would replace the
+/// input. Stdin and stdout, devices and FIFOs are not files to compare.
+pub fn refuse_input_as_output(input: &str, path: &str) -> Result<(), WriteFailure> {
+    if input == "-" || path == "-" {
+        return Ok(());
+    }
+    let (Ok(a), Ok(b)) = (fs::canonicalize(input), fs::canonicalize(path)) else {
+        // (An output that does not exist yet is not the input.)
+        return Ok(());
+    };
+    if a == b && fs::metadata(&a).is_ok_and(|m| m.is_file()) {
+        return Err(bad_path(format!(
+            "{path}: is the input file ({input}); the output would replace it: name another output"
+        )));
+    }
+    Ok(())
+}
+
 /// Writes `write`'s output to `path` (`-` is stdout); `seek`: the writer seeks
 /// back in what it wrote. A path to descriptor 1 (`/dev/stdout`,
 /// `/proc/self/fd/1`) is stdout, written through the descriptor as `-` is (so a

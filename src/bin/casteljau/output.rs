@@ -287,10 +287,16 @@ fn stdout_file(prefix: &str, name: &str) -> Result<File, WriteFailure> {
 
 /// Refuses an output `path` that is the `input` file itself (through links, or as
 /// another spelling of its path): written there, the output would replace the
-/// input. Stdin and stdout, devices and FIFOs are not files to compare.
+/// input. Stdin and stdout, descriptors' paths, devices and FIFOs are not files
+/// to compare.
 pub fn refuse_input_as_output(input: &str, path: &str) -> Result<(), WriteFailure> {
     if input == "-" || path == "-" {
         return Ok(());
+    }
+    // (A descriptor's path is `write_to`'s to refuse or write through.)
+    match resolve(Path::new(path)) {
+        Ok(target) if descriptor(&target).is_none() => {}
+        _ => return Ok(()),
     }
     let (Ok(a), Ok(b)) = (fs::canonicalize(input), fs::canonicalize(path)) else {
         // (An output that does not exist yet is not the input.)

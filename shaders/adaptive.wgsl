@@ -263,8 +263,8 @@ fn sample(h: Hodograph, t: f32, root: f32) -> Sample {
     let still = noise * h.largest;
     if tt > still * still {
         normal = length(d2 - (dot(d2, d1) / tt) * d1);
-        let floor = noise * (h.largest + d2_length + h.largest * d2_length / sqrt(tt));
-        if !(normal > floor) {
+        let noise_floor = noise * (h.largest + d2_length + h.largest * d2_length / sqrt(tt));
+        if !(normal > noise_floor) {
             normal = 0.0;
         }
     } else if t == 0.0 || t == 1.0 {

@@ -12,8 +12,9 @@
 // past the end), round (a fan of 8 triangles). Slots a piece does not
 // use are degenerate triangles at one point (no pixels). Zero-length chords have
 // no direction: their quads, joins and caps are left degenerate, so no NaN is
-// ever written; but a segment that is one point throughout is capped along the
-// x axis, as SVG caps a zero-length subpath (a dot, or a square).
+// ever written; but a segment that is one point throughout is capped: along the
+// x axis where it is a path of its own, as SVG caps a zero-length subpath (a dot,
+// or a square), and along the chord beside it at the end of a longer path.
 
 struct StrokeParams {
     // vertices of the chunk, and segments
@@ -199,15 +200,34 @@ fn stroke(
     let p0 = point(r.first);
     let p1 = point(r.first + 1u);
     let j = joins[s];
-    // A segment that is one point throughout (a zero-length subpath, as SVG's
-    // `M x y Z`) has no direction: its start is capped toward −x and its end
-    // toward +x, so that round caps make a disc of the width and square caps a
-    // square, as SVG draws a zero-length subpath's caps.
+    let last = r.first + r.count - 1u;
+    let pn = point(last);
+    // A segment that is one point throughout has no direction of its own. A path
+    // of its own (a zero-length subpath, as SVG's `M x y L x y`) is capped along
+    // the x axis, its start toward −x and its end toward +x, so that round caps
+    // make a disc of the width and square caps a square, as SVG draws a
+    // zero-length subpath's caps. At the end of a longer path, it caps the path
+    // along the chord beside it: its end along the last chord of the segment it
+    // continues, its start against the first of the one that continues it.
     var still = true;
     for (var k = 1u; k < r.count && still; k += 1u) {
         still = all(point(r.first + k) == p0);
     }
-    let start_d = select(direction(p1, p0), vec2<f32>(-1.0, 0.0), still);
+    var start_d = direction(p1, p0);
+    var end_d = direction(point(last - 1u), pn);
+    if still {
+        if j.x >= params.segment_count && j.y == 0u {
+            start_d = vec2<f32>(-1.0, 0.0);
+            end_d = vec2<f32>(1.0, 0.0);
+        } else if j.x < params.segment_count {
+            let before = ranges[j.x];
+            let b = before.first + before.count;
+            end_d = direction(point(b - 2u), point(b - 1u));
+        } else if s + 1u < params.segment_count && joins[s + 1u].x == s {
+            let next = ranges[s + 1u];
+            start_d = direction(point(next.first + 1u), point(next.first));
+        }
+    }
     if j.x < params.segment_count {
         let before = ranges[j.x];
         join(slot, point(before.first + before.count - 2u), p0, p1, r.level);
@@ -215,12 +235,9 @@ fn stroke(
     } else {
         cap(slot, p0, start_d, r.level);
     }
-    let last = r.first + r.count - 1u;
-    let pn = point(last);
     if j.y != 0u {
         degenerate(slot + CAP_SLOTS, CAP_SLOTS, pn, r.level);
     } else {
-        let end_d = select(direction(point(last - 1u), pn), vec2<f32>(1.0, 0.0), still);
         cap(slot + CAP_SLOTS, pn, end_d, r.level);
     }
 }

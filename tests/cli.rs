@@ -2039,7 +2039,8 @@ fn png_size(bytes: &[u8]) -> (u32, u32) {
 }
 
 /// An output that is the input file itself (by its own path, another spelling of
-/// it, or a link to it) is refused, exit 2, and the input is left as it was (it was
+/// it, a link to it, or the file stdin reads) is refused, exit 2, and the input is
+/// left as it was (it was
 /// replaced by its tessellation, and the next run failed on its fields); a JSON
 /// file that is gzipped is named as such.
 #[test]
@@ -2070,6 +2071,19 @@ fn the_input_is_not_written_over_and_gzip_is_named() {
             assert_eq!(std::fs::read_to_string(&input).unwrap(), text);
         }
     }
+    // Stdin read from it, the output named as the file.
+    let r = Command::new("sh")
+        .arg("-c")
+        .arg("\"$B\" tessellate - -o \"$F\" < \"$F\"")
+        .env("B", env!("CARGO_BIN_EXE_casteljau"))
+        .env("F", &input)
+        .env("WGPU_BACKEND", "vulkan")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "stdin: {stderr}");
+    assert!(stderr.contains("is the input file (stdin)"), "{stderr}");
+    assert_eq!(std::fs::read_to_string(&input).unwrap(), text);
     // Another output beside it is written.
     let other = scratch("own-out.json");
     let r = run(&[

@@ -2333,6 +2333,25 @@ mod rendering {
         }
     }
 
+    /// A point at the end of a longer path (a repeated last or first point, as
+    /// `M 60 40 L 60 200 L 60 200`) caps the path along its last chord: a square
+    /// cap past the line's end, not one along the x axis beside it.
+    #[test]
+    fn a_point_at_a_paths_end_caps_it_along_the_path() {
+        if renderer().is_none() {
+            return;
+        }
+        let line = bezier(&[[60.0, 40.0], [60.0, 200.0]]);
+        let at = |y: f64| bezier(&[[60.0, y], [60.0, y]]);
+        // The line with square caps: x in [56, 64], y in [36, 204].
+        let capped = |x: f64, y: f64| ((x - 60.0).abs() - 4.0).max((36.0 - y).max(y - 204.0));
+        for path in [vec![line.clone(), at(200.0)], vec![at(40.0), line.clone()]] {
+            let image = stroke_image(&path, 8.0, Join::Miter, Cap::Square, 256);
+            let checked = check_shape(&image, capped, 0.0);
+            assert!(checked > 60_000, "{checked}");
+        }
+    }
+
     #[test]
     fn a_thick_square_with_miter_and_bevel_joins() {
         if renderer().is_none() {

@@ -73,9 +73,11 @@ pub enum Join {
     Bevel,
 }
 
-/// How a path ends. A segment that is one point throughout (a zero-length
-/// subpath) is capped along the x axis, as SVG caps one: a square of the width,
-/// or a disc.
+/// How a path ends. A segment that is one point throughout and a path of its own
+/// (a zero-length subpath) is capped along the pixels' x axis, as SVG caps one: a
+/// square of the width, or a disc; at the end of a longer path, along the chord
+/// beside it. (A path of several such segments, which [`joins`] takes as closed,
+/// has no caps.)
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Cap {
     /// At the end point.

@@ -494,8 +494,11 @@ fn piece_mass(largest: f64, a: u32, b: u32, tau: f64, ratio: f64) -> f64 {
 /// to f32 gives a straight segment. So a segment straight to within f32 has no
 /// density on either backend (before, one backend's noise placed its pieces, and
 /// the other's elsewhere: of 2,000 degenerate segments a new-user trial counted,
-/// 177 took other counts on the two, some ten times as many). The curvature this
-/// hides bends a piece from its chord by less than the check's own f32 error term.
+/// 177 took other counts on the two, some ten times as many). The densities only
+/// guide the placement, and every piece is still checked; on a piece of length h
+/// the curvature this hides bends it from its chord by at most h²/8 of the
+/// floor, a small multiple of the check's own f32 error term (128·u·E·h) where h
+/// is short.
 #[inline]
 fn normal_curvature<V: Vector>(q: &[V], t: f64, largest: f64) -> f64 {
     let (d1, d2) = derivatives(q, t);

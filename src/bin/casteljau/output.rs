@@ -285,12 +285,12 @@ fn stdout_file(prefix: &str, name: &str) -> Result<File, WriteFailure> {
     Ok(File::from(fd))
 }
 
-/// Refuses an output `path` that is the `input` file itself (through links, or as
-/// another spelling of its path): written there, the output would replace the
-/// input. Stdin and stdout, descriptors' paths, devices and FIFOs are not files
-/// to compare.
+/// Refuses an output `path` that is the `input` file itself (the same file, by
+/// any path or link to it, or stdin, `-`, read from it): written there, the output
+/// would replace the input. Stdout, descriptors' paths, devices and FIFOs are not
+/// files to compare.
 pub fn refuse_input_as_output(input: &str, path: &str) -> Result<(), WriteFailure> {
-    if input == "-" || path == "-" {
+    if path == "-" {
         return Ok(());
     }
     // (A descriptor's path is `write_to`'s to refuse or write through.)
@@ -298,16 +298,36 @@ pub fn refuse_input_as_output(input: &str, path: &str) -> Result<(), WriteFailur
         Ok(target) if descriptor(&target).is_none() => {}
         _ => return Ok(()),
     }
-    let (Ok(a), Ok(b)) = (fs::canonicalize(input), fs::canonicalize(path)) else {
-        // (An output that does not exist yet is not the input.)
+    // (An output that does not exist yet is not the input.)
+    let Ok(written) = fs::metadata(path) else {
         return Ok(());
     };
-    if a == b && fs::metadata(&a).is_ok_and(|m| m.is_file()) {
+    let (source, name) = if input == "-" {
+        ("/dev/stdin", "stdin")
+    } else {
+        (input, input)
+    };
+    let Ok(read) = fs::metadata(source) else {
+        return Ok(());
+    };
+    if written.is_file() && same_file(&read, &written) {
         return Err(bad_path(format!(
-            "{path}: is the input file ({input}); the output would replace it: name another output"
+            "{path}: is the input file ({name}); the output would replace it: name another output"
         )));
     }
     Ok(())
+}
+
+/// Whether two files' metadata are of the same file (device and inode).
+#[cfg(unix)]
+fn same_file(a: &fs::Metadata, b: &fs::Metadata) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    a.dev() == b.dev() && a.ino() == b.ino()
+}
+
+#[cfg(not(unix))]
+fn same_file(_: &fs::Metadata, _: &fs::Metadata) -> bool {
+    false
 }
 
 /// Writes `write`'s output to `path` (`-` is stdout); `seek`: the writer seeks

@@ -593,6 +593,10 @@ fn straight_segments_are_placed_alike_on_both_backends() {
             .zip(&c.segments)
             .filter(|(g, c)| g.count.max(c.count) > 2 * g.count.min(c.count))
             .count();
+        // The bounds: the worst measured here (68 and 13 of 600: 11.3 % and 2.2 %)
+        // with room for another GPU's rounding ties, and below a third and a
+        // fifth of what the old placement gave (315 and 168: 52 % and 28 %), so
+        // either fix undone fails it.
         assert!(
             ties * 100 <= straight.len() * 15 && far * 100 <= straight.len() * 5,
             "{tolerance}: {ties} ties, {far} far apart"
